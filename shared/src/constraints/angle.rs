@@ -1,0 +1,191 @@
+//! Angle limits: the angle at `b` between the arms `b→a` and `b→c` stays in
+//! `[min, max]` ("elbows that do not bend backwards").
+//!
+//! Derivation. With `u = a - b`, `v = c - b`, `θ = acos(û·v̂)`, the gradients are
+//! `∇_a θ = -(v̂ - cosθ û) / (|u| sinθ)`, `∇_c θ = -(û - cosθ v̂) / (|v| sinθ)`,
+//! `∇_b θ = -(∇_a θ + ∇_c θ)` (θ is unchanged by translating all three). To move
+//! θ by `-C` (`C = θ - clamp(θ, min, max)`) with the least `Σ m_i |d_i|²`, the
+//! Lagrange conditions give `d_i = -λ w_i ∇_i θ`, and the linearised constraint
+//! `Σ ∇_i θ · d_i = -C` gives `λ = C / Σ w_i |∇_i θ|²` (`|∇_a θ| = 1/|u|`,
+//! `|∇_c θ| = 1/|v|`). That closed form is exact to first order; because θ is not
+//! linear in the positions, one projection repeats it from the displaced positions
+//! until `|C| < 1e-12` rad (at most [`NEWTON_ROUNDS`] times), so a lone angle
+//! constraint is satisfied after one projection. At `sinθ = 0` (arms folded or
+//! straight) the gradient direction is undefined; the bend is then made in a
+//! deterministic direction perpendicular to `u`.
+
+use glam::DVec3;
+
+use super::coloring::{self, Batches};
+use super::{ConstraintKind, ConstraintSet};
+use crate::math::DIRECTION_EPSILON;
+use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
+
+pub const NEWTON_ROUNDS: usize = 6;
+const ANGLE_EPSILON: f64 = 1.0e-12;
+
+/// The angle at `b` between `b→a` and `b→c` within `[min, max]` radians (0 to π).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleConstraint {
+    pub a: u32,
+    pub b: u32,
+    pub c: u32,
+    pub min: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Default)]
+pub struct AngleSet {
+    pub(crate) items: Vec<AngleConstraint>,
+    batches: Batches,
+}
+
+impl AngleSet {
+    pub fn constraints(&self) -> &[AngleConstraint] {
+        &self.items
+    }
+}
+
+/// The current angle and arm lengths, or `None` when an arm has zero length.
+#[inline]
+fn measure(pa: DVec3, pb: DVec3, pc: DVec3) -> Option<(f64, f64, f64, DVec3, DVec3)> {
+    let (u, v) = (pa - pb, pc - pb);
+    let (lu, lv) = (u.length(), v.length());
+    if lu <= DIRECTION_EPSILON || lv <= DIRECTION_EPSILON {
+        return None;
+    }
+    let (uh, vh) = (u / lu, v / lv);
+    let cos = uh.dot(vh).clamp(-1.0, 1.0);
+    Some((cos.acos(), lu, lv, uh, vh))
+}
+
+/// Violation in metres: the angular error times the shorter arm.
+fn violation_of(c: &AngleConstraint, pos: &[DVec3]) -> f64 {
+    match measure(pos[c.a as usize], pos[c.b as usize], pos[c.c as usize]) {
+        Some((theta, lu, lv, _, _)) => (theta - theta.clamp(c.min, c.max)).abs() * lu.min(lv),
+        None => 0.0,
+    }
+}
+
+/// The displacements of a, b, c that enforce `c` from these positions.
+fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 3], f64) {
+    let mut p = pos;
+    let mut violation = 0.0;
+    for round in 0..NEWTON_ROUNDS {
+        let Some((theta, lu, lv, uh, vh)) = measure(p[0], p[1], p[2]) else {
+            break;
+        };
+        let error = theta - theta.clamp(c.min, c.max);
+        if round == 0 {
+            violation = error.abs() * lu.min(lv);
+        }
+        if error.abs() < ANGLE_EPSILON {
+            break;
+        }
+        let sin = theta.sin();
+        let (grad_a, grad_c) = if sin > 1.0e-9 {
+            let cos = theta.cos();
+            (-(vh - uh * cos) / (lu * sin), -(uh - vh * cos) / (lv * sin))
+        } else {
+            // Folded (θ = 0: open by moving a and c apart) or straight (θ = π:
+            // bend by moving a and c the same way), along a fixed perpendicular.
+            let e = uh.any_orthonormal_vector();
+            if theta < 1.0 {
+                (-e / lu, e / lv)
+            } else {
+                (-e / lu, -e / lv)
+            }
+        };
+        let grad_b = -(grad_a + grad_c);
+        let denominator = w[0] * grad_a.length_squared()
+            + w[1] * grad_b.length_squared()
+            + w[2] * grad_c.length_squared();
+        if denominator <= 0.0 || !denominator.is_finite() {
+            break;
+        }
+        let lambda = error / denominator;
+        p[0] -= grad_a * (lambda * w[0]);
+        p[1] -= grad_b * (lambda * w[1]);
+        p[2] -= grad_c * (lambda * w[2]);
+    }
+    ([p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]], violation)
+}
+
+#[inline]
+fn gather(c: &AngleConstraint, particles: &Particles) -> ([DVec3; 3], [f64; 3]) {
+    let (a, b, cc) = (c.a as usize, c.b as usize, c.c as usize);
+    let pos = &particles.position;
+    let w = &particles.inv_mass;
+    ([pos[a], pos[b], pos[cc]], [w[a], w[b], w[cc]])
+}
+
+fn project_angle(c: &AngleConstraint, particles: &mut Particles) -> f64 {
+    let (pos, w) = gather(c, particles);
+    if violation_of(c, &particles.position) == 0.0 {
+        return 0.0;
+    }
+    let (d, violation) = displacements(c, pos, w);
+    particles.position[c.a as usize] += d[0];
+    particles.position[c.b as usize] += d[1];
+    particles.position[c.c as usize] += d[2];
+    violation
+}
+
+impl ConstraintSet for AngleSet {
+    fn kind(&self) -> ConstraintKind {
+        ConstraintKind::Angle
+    }
+    fn len(&self) -> usize {
+        self.items.len()
+    }
+    fn prepare(&mut self, particles: &Particles, order: ConstraintOrder) {
+        let inv_mass = &particles.inv_mass;
+        self.batches = match order {
+            ConstraintOrder::Batched => coloring::color(
+                self.items.len(),
+                particles.len(),
+                |p| inv_mass[p as usize] > 0.0,
+                |i, f| {
+                    f(self.items[i].a);
+                    f(self.items[i].b);
+                    f(self.items[i].c);
+                },
+            ),
+            _ => Batches::sequential(self.items.len()),
+        };
+    }
+    fn project_all(&self, particles: &mut Particles) -> f64 {
+        let mut largest = 0.0f64;
+        for &i in &self.batches.order {
+            largest = largest.max(project_angle(&self.items[i as usize], particles));
+        }
+        largest
+    }
+    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+        project_angle(&self.items[self.batches.order[index] as usize], particles)
+    }
+    fn violation(&self, index: usize, particles: &Particles) -> f64 {
+        violation_of(
+            &self.items[self.batches.order[index] as usize],
+            &particles.position,
+        )
+    }
+    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+        for &i in &self.batches.order {
+            let c = &self.items[i as usize];
+            out.extend([c.a, c.b, c.c]);
+        }
+    }
+    fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
+        let mut largest = 0.0f64;
+        for (&i, slot) in self.batches.order.iter().zip(out.chunks_exact_mut(3)) {
+            let c = &self.items[i as usize];
+            let (pos, w) = gather(c, particles);
+            let (d, violation) = displacements(c, pos, w);
+            slot.copy_from_slice(&d);
+            largest = largest.max(violation);
+        }
+        largest
+    }
+}

@@ -1,0 +1,192 @@
+//! Positional constraints: one typed array per kind, each projected by the
+//! mass-weighted minimal displacement of its particles.
+//!
+//! | kind | file | constraint |
+//! |---|---|---|
+//! | distance, min_distance, max_distance | `pair.rs` | `|a-b| = d`, `>= d`, `<= d` |
+//! | angle | `angle.rs` | angle at `b` of `(a,b,c)` in `[min, max]` |
+//! | coplanar, collinear | `point_set.rs` | N particles on one plane / one line |
+//! | volume | `volume.rs` | closed mesh keeps its volume (seed: uniform scale) |
+//! | pin | `pin.rs` | particle at a (movable) target |
+//! | plane | `plane.rs` | particle in a half-space `(p-q)·n >= r` |
+//!
+//! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
+//! `Option` per kind) and a step visits only those present.
+
+pub mod angle;
+pub mod coloring;
+pub mod pair;
+pub mod pin;
+pub mod plane;
+pub mod point_set;
+pub mod volume;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
+
+pub use angle::{AngleConstraint, AngleSet};
+pub use pair::{AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
+pub use pin::{Pin, PinId, PinSet};
+pub use plane::{HalfSpace, PlaneId, PlaneSet};
+pub use point_set::{Collinear, Coplanar, PointSetKind, PointSetSet};
+pub use volume::{VolumeConstraint, VolumeSet};
+
+/// The kinds of hard constraint, in the order an iteration solves them: shape
+/// constraints first, then pins, then half-spaces, so the last word in every
+/// iteration belongs to "do not go through the floor".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    Distance,
+    MinDistance,
+    MaxDistance,
+    Angle,
+    Coplanar,
+    Collinear,
+    Volume,
+    Pin,
+    Plane,
+}
+
+impl ConstraintKind {
+    pub const ALL: [ConstraintKind; 9] = [
+        ConstraintKind::Distance,
+        ConstraintKind::MinDistance,
+        ConstraintKind::MaxDistance,
+        ConstraintKind::Angle,
+        ConstraintKind::Coplanar,
+        ConstraintKind::Collinear,
+        ConstraintKind::Volume,
+        ConstraintKind::Pin,
+        ConstraintKind::Plane,
+    ];
+
+    /// The name used in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ConstraintKind::Distance => "distance",
+            ConstraintKind::MinDistance => "min_distance",
+            ConstraintKind::MaxDistance => "max_distance",
+            ConstraintKind::Angle => "angle",
+            ConstraintKind::Coplanar => "coplanar",
+            ConstraintKind::Collinear => "collinear",
+            ConstraintKind::Volume => "volume",
+            ConstraintKind::Pin => "pin",
+            ConstraintKind::Plane => "plane",
+        }
+    }
+}
+
+/// A handle to a constraint: its kind and its insertion index within that kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct ConstraintId {
+    pub kind: ConstraintKind,
+    pub index: u32,
+}
+
+/// What every constraint kind provides to the solver. Implementations keep their
+/// hot loop monomorphic; the solver dispatches once per kind per iteration.
+///
+/// Violations are in metres for every kind (the largest displacement the
+/// projection would apply), so one tolerance serves them all.
+pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
+    fn kind(&self) -> ConstraintKind;
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Rebuilds the solve order (colouring) after constraints, particles or
+    /// masses changed.
+    fn prepare(&mut self, particles: &Particles, order: ConstraintOrder);
+    /// One Gauss-Seidel sweep in solve order; returns the largest violation met.
+    fn project_all(&self, particles: &mut Particles) -> f64;
+    /// Projects constraint `index` (in solve order) alone; returns its violation before.
+    fn project_one(&self, index: usize, particles: &mut Particles) -> f64;
+    /// The violation of constraint `index` (in solve order), in metres.
+    fn violation(&self, index: usize, particles: &Particles) -> f64;
+    fn max_violation(&self, particles: &Particles) -> f64 {
+        (0..self.len())
+            .map(|i| self.violation(i, particles))
+            .fold(0.0, f64::max)
+    }
+    /// True when each constraint moves one particle only (pins, half-spaces): the
+    /// Jacobi solver projects these in place after the averaged update.
+    fn is_local(&self) -> bool {
+        false
+    }
+    /// Jacobi layout: appends the particle index of each correction slot.
+    /// Local kinds have none.
+    fn jacobi_slots(&self, _out: &mut Vec<u32>) {}
+    /// Jacobi: writes every slot's displacement, all computed from the same
+    /// positions; returns the largest violation met. Local kinds have none.
+    fn jacobi_corrections(&self, _particles: &Particles, _out: &mut [DVec3]) -> f64 {
+        0.0
+    }
+}
+
+/// The constraints of one world: an `Option` per kind, present only when used.
+#[derive(Debug, Default)]
+pub struct ConstraintStore {
+    pub distance: Option<PairSet<Rod>>,
+    pub min_distance: Option<PairSet<AtLeast>>,
+    pub max_distance: Option<PairSet<AtMost>>,
+    pub angle: Option<AngleSet>,
+    pub coplanar: Option<PointSetSet<Coplanar>>,
+    pub collinear: Option<PointSetSet<Collinear>>,
+    pub volume: Option<VolumeSet>,
+    pub pin: Option<PinSet>,
+    pub plane: Option<PlaneSet>,
+}
+
+macro_rules! each_set {
+    ($self:ident, $as:ident, $cast:ty) => {
+        [
+            $self.distance.$as().map(|s| s as $cast),
+            $self.min_distance.$as().map(|s| s as $cast),
+            $self.max_distance.$as().map(|s| s as $cast),
+            $self.angle.$as().map(|s| s as $cast),
+            $self.coplanar.$as().map(|s| s as $cast),
+            $self.collinear.$as().map(|s| s as $cast),
+            $self.volume.$as().map(|s| s as $cast),
+            $self.pin.$as().map(|s| s as $cast),
+            $self.plane.$as().map(|s| s as $cast),
+        ]
+        .into_iter()
+        .flatten()
+    };
+}
+
+impl ConstraintStore {
+    /// The kinds present, in solve order.
+    pub fn sets(&self) -> impl Iterator<Item = &dyn ConstraintSet> {
+        each_set!(self, as_ref, &dyn ConstraintSet)
+    }
+
+    pub fn sets_mut(&mut self) -> impl Iterator<Item = &mut dyn ConstraintSet> {
+        each_set!(self, as_mut, &mut dyn ConstraintSet)
+    }
+
+    /// Total number of constraints of every kind.
+    pub fn len(&self) -> usize {
+        self.sets().map(|s| s.len()).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The kinds present.
+    pub fn kinds(&self) -> Vec<ConstraintKind> {
+        self.sets().map(|s| s.kind()).collect()
+    }
+
+    /// Largest violation over every constraint, measured now (metres).
+    pub fn max_violation(&self, particles: &Particles) -> f64 {
+        self.sets()
+            .map(|s| s.max_violation(particles))
+            .fold(0.0, f64::max)
+    }
+}

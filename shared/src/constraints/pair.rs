@@ -1,0 +1,251 @@
+//! Constraints between two particles: distance (rod), at least, at most.
+//!
+//! Derivation (the seed's, for unequal masses). Minimise
+//! `m_a |d_a|² + m_b |d_b|²` subject to `|(p_a + d_a) - (p_b + d_b)| = L`.
+//! The Lagrange conditions give `m_a d_a = -λ n` and `m_b d_b = λ n` with
+//! `n = (p_a - p_b) / |p_a - p_b|`: both displacements lie along `n`, so the
+//! distance changes by `-(w_a + w_b) λ` where `w = 1/m`. Setting that to
+//! `-(|p_a - p_b| - L)` gives `λ = C / (w_a + w_b)` with `C = |p_a - p_b| - L`:
+//!
+//! `d_a = -w_a / (w_a + w_b) · C · n`, `d_b = +w_b / (w_a + w_b) · C · n`.
+//!
+//! This is the seed's `pa += mb/(ma+mb) δ v` written with inverse masses, which
+//! also covers infinite mass (`w = 0`: that particle does not move). The
+//! inequality kinds project only when violated (`C < 0` for at least, `C > 0`
+//! for at most) and otherwise move nothing. Coincident particles have no `n`:
+//! the engine then separates them along +x, deterministically.
+
+use std::marker::PhantomData;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use super::coloring::{self, Batches};
+use super::{ConstraintKind, ConstraintSet};
+use crate::math::DIRECTION_EPSILON;
+use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
+
+/// Above this many constraints the Jacobi pass runs on the rayon pool.
+const PARALLEL_THRESHOLD: usize = 4096;
+const PARALLEL_CHUNK: usize = 1024;
+
+/// Which way a pair constraint acts.
+pub trait PairRule: std::fmt::Debug + Send + Sync + 'static {
+    const KIND: ConstraintKind;
+    /// Whether a constraint whose `|a-b| - L` is `error` must be projected.
+    fn active(error: f64) -> bool;
+}
+
+/// `|a - b| = L`: a rigid rod.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Rod;
+/// `|a - b| >= L`: two spheres that may not overlap.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AtLeast;
+/// `|a - b| <= L`: an inextensible rope that can fold.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AtMost;
+
+impl PairRule for Rod {
+    const KIND: ConstraintKind = ConstraintKind::Distance;
+    #[inline(always)]
+    fn active(_error: f64) -> bool {
+        true
+    }
+}
+impl PairRule for AtLeast {
+    const KIND: ConstraintKind = ConstraintKind::MinDistance;
+    #[inline(always)]
+    fn active(error: f64) -> bool {
+        error < 0.0
+    }
+}
+impl PairRule for AtMost {
+    const KIND: ConstraintKind = ConstraintKind::MaxDistance;
+    #[inline(always)]
+    fn active(error: f64) -> bool {
+        error > 0.0
+    }
+}
+
+/// One pair constraint: particle indices and the length `L`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairConstraint {
+    pub a: u32,
+    pub b: u32,
+    pub length: f64,
+}
+
+/// All pair constraints of one rule, in insertion order and in solve order.
+#[derive(Debug, Default)]
+pub struct PairSet<R> {
+    added: Vec<PairConstraint>,
+    solve: Vec<PairConstraint>,
+    batches: Batches,
+    rule: PhantomData<R>,
+}
+
+impl<R: PairRule> PairSet<R> {
+    pub fn new() -> Self {
+        Self {
+            added: Vec::new(),
+            solve: Vec::new(),
+            batches: Batches::default(),
+            rule: PhantomData,
+        }
+    }
+
+    /// Adds a constraint; returns its insertion index. The solve order is rebuilt
+    /// by the next `prepare`.
+    pub fn push(&mut self, constraint: PairConstraint) -> u32 {
+        self.added.push(constraint);
+        (self.added.len() - 1) as u32
+    }
+
+    /// The constraints in insertion order.
+    pub fn constraints(&self) -> &[PairConstraint] {
+        &self.added
+    }
+
+    /// Number of independent batches in the current solve order.
+    pub fn batch_count(&self) -> usize {
+        self.batches.count()
+    }
+}
+
+/// The displacement of `a` (`b` gets the opposite, scaled by its own weight):
+/// returns `(error, correction)` where `a -= correction * w_a`, `b += correction * w_b`.
+#[inline(always)]
+fn pair_correction<R: PairRule>(
+    c: &PairConstraint,
+    pa: DVec3,
+    pb: DVec3,
+    w_sum: f64,
+) -> Option<(f64, DVec3)> {
+    let delta = pa - pb;
+    let length = delta.length();
+    let error = length - c.length;
+    if !R::active(error) || w_sum == 0.0 {
+        return None;
+    }
+    let correction = if length > DIRECTION_EPSILON {
+        delta * (error / (length * w_sum))
+    } else {
+        DVec3::X * (error / w_sum)
+    };
+    Some((error, correction))
+}
+
+#[inline(always)]
+fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[f64]) -> f64 {
+    let (a, b) = (c.a as usize, c.b as usize);
+    let (wa, wb) = (inv_mass[a], inv_mass[b]);
+    match pair_correction::<R>(c, pos[a], pos[b], wa + wb) {
+        Some((error, correction)) => {
+            pos[a] -= correction * wa;
+            pos[b] += correction * wb;
+            error.abs()
+        }
+        None => 0.0,
+    }
+}
+
+impl<R: PairRule> ConstraintSet for PairSet<R> {
+    fn kind(&self) -> ConstraintKind {
+        R::KIND
+    }
+
+    fn len(&self) -> usize {
+        self.added.len()
+    }
+
+    fn prepare(&mut self, particles: &Particles, order: ConstraintOrder) {
+        let inv_mass = &particles.inv_mass;
+        self.batches = match order {
+            ConstraintOrder::Batched => coloring::color(
+                self.added.len(),
+                particles.len(),
+                |p| inv_mass[p as usize] > 0.0,
+                |i, f| {
+                    f(self.added[i].a);
+                    f(self.added[i].b);
+                },
+            ),
+            ConstraintOrder::Sequential | ConstraintOrder::MostViolatedFirst => {
+                Batches::sequential(self.added.len())
+            }
+        };
+        self.solve = self
+            .batches
+            .order
+            .iter()
+            .map(|&i| self.added[i as usize])
+            .collect();
+    }
+
+    fn project_all(&self, particles: &mut Particles) -> f64 {
+        let pos = &mut particles.position;
+        let inv_mass = &particles.inv_mass;
+        let mut largest = 0.0f64;
+        for c in &self.solve {
+            largest = largest.max(project_pair::<R>(c, pos, inv_mass));
+        }
+        largest
+    }
+
+    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+        project_pair::<R>(
+            &self.solve[index],
+            &mut particles.position,
+            &particles.inv_mass,
+        )
+    }
+
+    fn violation(&self, index: usize, particles: &Particles) -> f64 {
+        let c = &self.solve[index];
+        let pos = &particles.position;
+        let error = (pos[c.a as usize] - pos[c.b as usize]).length() - c.length;
+        if R::active(error) { error.abs() } else { 0.0 }
+    }
+
+    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+        for c in &self.solve {
+            out.push(c.a);
+            out.push(c.b);
+        }
+    }
+
+    fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
+        let pos = &particles.position;
+        let inv_mass = &particles.inv_mass;
+        let run = |constraints: &[PairConstraint], slots: &mut [DVec3]| -> f64 {
+            let mut largest = 0.0f64;
+            for (c, slot) in constraints.iter().zip(slots.chunks_exact_mut(2)) {
+                let (a, b) = (c.a as usize, c.b as usize);
+                let (wa, wb) = (inv_mass[a], inv_mass[b]);
+                match pair_correction::<R>(c, pos[a], pos[b], wa + wb) {
+                    Some((error, correction)) => {
+                        slot[0] = -correction * wa;
+                        slot[1] = correction * wb;
+                        largest = largest.max(error.abs());
+                    }
+                    None => {
+                        slot[0] = DVec3::ZERO;
+                        slot[1] = DVec3::ZERO;
+                    }
+                }
+            }
+            largest
+        };
+        if self.solve.len() >= PARALLEL_THRESHOLD {
+            self.solve
+                .par_chunks(PARALLEL_CHUNK)
+                .zip(out.par_chunks_mut(2 * PARALLEL_CHUNK))
+                .map(|(constraints, slots)| run(constraints, slots))
+                .reduce(|| 0.0, f64::max)
+        } else {
+            run(&self.solve, out)
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! Stage 3: constraint projection, iterated.
+//!
+//! The seed's method is Gauss-Seidel: constraints enforced in cascade, each
+//! seeing the ones before it, until the largest violation is below the
+//! tolerance or the iteration budget runs out (soft real time: "never mind,
+//! next frames will fix it"). Variants: the most violated constraint first, and
+//! a Jacobi solver whose corrections are all computed from the same positions
+//! (parallel, converges slower per iteration).
+
+use crate::constraints::ConstraintStore;
+use crate::particles::Particles;
+use crate::settings::{ConstraintOrder, SolverKind, SolverSettings};
+
+use super::JacobiLayout;
+
+/// What one substep's solve did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveOutcome {
+    pub iterations: u32,
+    pub max_violation: f64,
+    pub converged: bool,
+}
+
+/// Runs up to `settings.iterations` iterations.
+pub(crate) fn run(
+    constraints: &ConstraintStore,
+    particles: &mut Particles,
+    settings: &SolverSettings,
+    jacobi: &mut JacobiLayout,
+) -> SolveOutcome {
+    if constraints.is_empty() {
+        return SolveOutcome {
+            iterations: 0,
+            max_violation: 0.0,
+            converged: true,
+        };
+    }
+    let mut outcome = SolveOutcome {
+        iterations: 0,
+        max_violation: 0.0,
+        converged: false,
+    };
+    for _ in 0..settings.iterations {
+        let largest = match (settings.solver, settings.order) {
+            (SolverKind::Jacobi, _) => jacobi.iterate(constraints, particles, settings.relaxation),
+            (SolverKind::GaussSeidel, ConstraintOrder::MostViolatedFirst) => {
+                most_violated_first(constraints, particles)
+            }
+            (SolverKind::GaussSeidel, _) => gauss_seidel(constraints, particles),
+        };
+        outcome.iterations += 1;
+        outcome.max_violation = largest;
+        if largest <= settings.tolerance {
+            outcome.converged = true;
+            break;
+        }
+    }
+    outcome
+}
+
+/// One cascade over every kind, each kind in its solve order.
+pub(crate) fn gauss_seidel(constraints: &ConstraintStore, particles: &mut Particles) -> f64 {
+    constraints
+        .sets()
+        .map(|set| set.project_all(particles))
+        .fold(0.0, f64::max)
+}
+
+/// One cascade visiting constraints from the most violated to the least, by
+/// their violation at the start of the iteration. Satisfied ones are skipped.
+fn most_violated_first(constraints: &ConstraintStore, particles: &mut Particles) -> f64 {
+    let sets: Vec<_> = constraints.sets().collect();
+    let mut queue: Vec<(f64, u32, u32)> = Vec::new();
+    for (s, set) in sets.iter().enumerate() {
+        for i in 0..set.len() {
+            let violation = set.violation(i, particles);
+            if violation > 0.0 {
+                queue.push((violation, s as u32, i as u32));
+            }
+        }
+    }
+    // Descending by violation; ties keep kind and index order (deterministic).
+    queue.sort_by(|l, r| r.0.total_cmp(&l.0).then(l.1.cmp(&r.1)).then(l.2.cmp(&r.2)));
+    let largest = queue.first().map_or(0.0, |q| q.0);
+    for &(_, s, i) in &queue {
+        sets[s as usize].project_one(i as usize, particles);
+    }
+    largest
+}

@@ -1,0 +1,272 @@
+//! [`World`]: the particles, the constraints and springs a scene uses, and the
+//! settings; the one object every stage, tool and test drives.
+
+mod build;
+mod state;
+
+use glam::DVec3;
+
+use crate::constraints::ConstraintStore;
+use crate::error::PhysicsError;
+use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
+use crate::settings::{SolverSettings, WorldSettings, validate_dt};
+use crate::springs::SpringSet;
+use crate::step::{self, JacobiLayout, StageClock, StageTimings, StepReport, forces, integrate};
+
+pub use state::Energy;
+
+/// A particle world stepped at a fixed `dt`.
+///
+/// Velocity is implicit in `(position, previous)`: `v = (p - p_old) / h` with
+/// `h = dt / substeps`. Only [`World::set_dt`] and [`World::set_solver`] change
+/// `h`, and both rewrite every previous position with the seed's correction so
+/// that no velocity changes.
+#[derive(Debug)]
+pub struct World {
+    pub(crate) particles: Particles,
+    pub(crate) constraints: ConstraintStore,
+    pub(crate) springs: Option<SpringSet>,
+    /// Forces for the next step only (N); present once any force was applied.
+    pub(crate) external_force: Option<Vec<DVec3>>,
+    pub(crate) settings: WorldSettings,
+    dt: f64,
+    time: f64,
+    steps: u64,
+    /// Solve orders, Jacobi layout and spring clamps are valid.
+    prepared: bool,
+    accel: Vec<DVec3>,
+    jacobi: JacobiLayout,
+}
+
+impl World {
+    /// An empty world. Fails on invalid settings or `dt`.
+    pub fn new(settings: WorldSettings, dt: f64) -> Result<Self, PhysicsError> {
+        settings.validate()?;
+        validate_dt(dt)?;
+        Ok(Self {
+            particles: Particles::default(),
+            constraints: ConstraintStore::default(),
+            springs: None,
+            external_force: None,
+            settings,
+            dt,
+            time: 0.0,
+            steps: 0,
+            prepared: false,
+            accel: Vec::new(),
+            jacobi: JacobiLayout::default(),
+        })
+    }
+
+    pub fn settings(&self) -> &WorldSettings {
+        &self.settings
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The integration step `h = dt / substeps`.
+    pub fn substep_dt(&self) -> f64 {
+        self.dt / f64::from(self.settings.solver.substeps)
+    }
+
+    /// Simulated time: the sum of the `dt` of every step taken.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn step_count(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    pub fn particle_count(&self) -> usize {
+        self.particles.len()
+    }
+
+    pub fn constraints(&self) -> &ConstraintStore {
+        &self.constraints
+    }
+
+    pub fn springs(&self) -> Option<&SpringSet> {
+        self.springs.as_ref()
+    }
+
+    /// Adds a particle. Its velocity is stored so that a constant acceleration
+    /// (gravity) is integrated exactly from the first step.
+    pub fn add_particle(&mut self, desc: ParticleDesc) -> Result<ParticleId, PhysicsError> {
+        desc.validate()?;
+        if self.particles.len() >= MAX_PARTICLES {
+            return Err(PhysicsError::TooMany {
+                what: "particles",
+                limit: MAX_PARTICLES,
+            });
+        }
+        let h = self.substep_dt();
+        let id = self.particles.push(&desc, h, self.settings.gravity);
+        if let Some(forces) = &mut self.external_force {
+            forces.push(DVec3::ZERO);
+        }
+        self.invalidate();
+        Ok(id)
+    }
+
+    /// Changes the step. Every previous position is rewritten with the seed's
+    /// correction, `p_old' = p_now (dt - dt') / dt + p_old dt' / dt` (here for the
+    /// substep `h`), so every velocity `(p_now - p_old) / h` and position is kept.
+    pub fn set_dt(&mut self, dt: f64) -> Result<(), PhysicsError> {
+        validate_dt(dt)?;
+        let old_h = self.substep_dt();
+        self.dt = dt;
+        self.rescale_history(old_h, self.substep_dt());
+        Ok(())
+    }
+
+    /// Changes iterations, tolerance, substeps, solver or order. A change of
+    /// substeps changes `h` and goes through the same correction as [`World::set_dt`].
+    pub fn set_solver(&mut self, solver: SolverSettings) -> Result<(), PhysicsError> {
+        solver.validate()?;
+        let old_h = self.substep_dt();
+        let reorder = solver.order != self.settings.solver.order;
+        self.settings.solver = solver;
+        self.rescale_history(old_h, self.substep_dt());
+        if reorder {
+            self.invalidate();
+        }
+        Ok(())
+    }
+
+    pub fn set_gravity(&mut self, gravity: DVec3) -> Result<(), PhysicsError> {
+        let mut settings = self.settings;
+        settings.gravity = gravity;
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    pub fn set_damping(&mut self, damping: f64) -> Result<(), PhysicsError> {
+        let mut settings = self.settings;
+        settings.damping = damping;
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// `p_old' = p_now - (p_now - p_old) · h'/h`: the seed's formula rearranged,
+    /// `p_now (h - h')/h + p_old h'/h`, with one subtraction of nearby values.
+    fn rescale_history(&mut self, old_h: f64, new_h: f64) {
+        if old_h == new_h {
+            return;
+        }
+        let ratio = new_h / old_h;
+        let Particles {
+            position, previous, ..
+        } = &mut self.particles;
+        for (old, &now) in previous.iter_mut().zip(position.iter()) {
+            *old = now - (now - *old) * ratio;
+        }
+        // Spring clamps depend on h.
+        self.prepared = false;
+    }
+
+    /// Marks solve orders and derived data stale; rebuilt before the next solve.
+    pub(crate) fn invalidate(&mut self) {
+        self.prepared = false;
+        self.jacobi.invalidate();
+    }
+
+    fn prepare(&mut self) {
+        if self.prepared {
+            return;
+        }
+        let order = self.settings.solver.order;
+        for set in self.constraints.sets_mut() {
+            set.prepare(&self.particles, order);
+        }
+        let h = self.substep_dt();
+        if let Some(springs) = &mut self.springs {
+            springs.prepare(&self.particles.inv_mass, h);
+        }
+        self.jacobi.invalidate();
+        self.prepared = true;
+    }
+
+    /// Advances the world by `dt`.
+    pub fn step(&mut self) -> StepReport {
+        self.step_inner(None)
+    }
+
+    /// Advances the world by `dt`, timing each stage with `clock`.
+    pub fn step_timed(&mut self, clock: &dyn StageClock) -> StepReport {
+        self.step_inner(Some(clock))
+    }
+
+    fn step_inner(&mut self, clock: Option<&dyn StageClock>) -> StepReport {
+        self.prepare();
+        let solver = self.settings.solver;
+        let h = self.substep_dt();
+        let keep = integrate::velocity_factor(self.settings.damping, h);
+        let gravity = self.settings.gravity;
+        let mut timings = StageTimings::default();
+        let mut report = StepReport {
+            converged: true,
+            ..StepReport::default()
+        };
+        for _ in 0..solver.substeps {
+            let has_accel = step::timed(clock, &mut timings.forces_ns, || {
+                forces::accumulate(
+                    &self.particles,
+                    gravity,
+                    self.external_force.as_deref(),
+                    self.springs.as_ref(),
+                    h,
+                    &mut self.accel,
+                )
+            });
+            step::timed(clock, &mut timings.integrate_ns, || {
+                let accel = has_accel.then_some(self.accel.as_slice());
+                integrate::verlet(&mut self.particles, h, keep, gravity, accel);
+            });
+            let outcome = step::timed(clock, &mut timings.solve_ns, || {
+                step::solve::run(
+                    &self.constraints,
+                    &mut self.particles,
+                    &solver,
+                    &mut self.jacobi,
+                )
+            });
+            report.iterations += outcome.iterations;
+            report.max_violation = outcome.max_violation;
+            report.converged &= outcome.converged;
+        }
+        if let Some(forces) = &mut self.external_force {
+            forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+        }
+        self.time += self.dt;
+        self.steps += 1;
+        report.timings = clock.map(|_| timings);
+        report
+    }
+
+    /// Runs `iterations` Gauss-Seidel sweeps of the constraints alone (no
+    /// integration, no time passes) and returns the largest violation met in the
+    /// last one. For settling a scene, and for inspecting convergence.
+    pub fn relax(&mut self, iterations: u32) -> f64 {
+        self.prepare();
+        let mut largest = 0.0;
+        for _ in 0..iterations {
+            largest = step::solve::gauss_seidel(&self.constraints, &mut self.particles);
+        }
+        largest
+    }
+
+    /// The largest violation of any constraint now, in metres.
+    pub fn max_violation(&mut self) -> f64 {
+        self.prepare();
+        self.constraints.max_violation(&self.particles)
+    }
+}
