@@ -1,1 +1,199 @@
-fn main() {}
+//! Constraint-solver throughput: distance projections per second on a 100×100
+//! cloth and a 1,000-segment rope, beside a bare hand-written loop of the same
+//! projection (plain order and coloured batches), so the engine's overhead is
+//! measured side by side in one run.
+//!
+//! `cargo bench -p quiver-shared --bench constraints`
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use glam::DVec3;
+use quiver_shared::constraints::ConstraintSet;
+use quiver_shared::{
+    ConstraintOrder, DVec3 as Vec3, SolverKind, SolverSettings, World, WorldSettings, builders,
+};
+
+const CLOTH: usize = 100;
+const ITERATIONS: u32 = 10;
+
+fn cloth_world(solver: SolverKind, order: ConstraintOrder) -> World {
+    let settings = WorldSettings {
+        solver: SolverSettings {
+            iterations: ITERATIONS,
+            solver,
+            order,
+            ..SolverSettings::default()
+        },
+        ..WorldSettings::default()
+    };
+    let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    let ids = builders::cloth(
+        &mut world,
+        Vec3::new(0.0, 5.0, 0.0),
+        CLOTH,
+        CLOTH,
+        0.02,
+        0.01,
+        true,
+    )
+    .expect("cloth builds");
+    // Hang it by two corners, like a flag, so the constraints keep working.
+    world.add_pin(ids[0], None).expect("pin");
+    world.add_pin(ids[CLOTH - 1], None).expect("pin");
+    for _ in 0..30 {
+        world.step();
+    }
+    world
+}
+
+fn distance_count(world: &World) -> u64 {
+    world
+        .constraints()
+        .distance
+        .as_ref()
+        .map_or(0, |d| d.len() as u64)
+}
+
+fn bench_cloth(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cloth-100x100");
+    group.sample_size(20);
+    for (name, solver, order) in [
+        (
+            "gauss-seidel-batched",
+            SolverKind::GaussSeidel,
+            ConstraintOrder::Batched,
+        ),
+        (
+            "gauss-seidel-sequential",
+            SolverKind::GaussSeidel,
+            ConstraintOrder::Sequential,
+        ),
+        (
+            "jacobi-1-thread",
+            SolverKind::Jacobi,
+            ConstraintOrder::Batched,
+        ),
+    ] {
+        let mut world = cloth_world(solver, order);
+        group.throughput(Throughput::Elements(
+            distance_count(&world) * u64::from(ITERATIONS),
+        ));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("pool");
+        group.bench_function(name, |b| {
+            b.iter(|| pool.install(|| black_box(world.step())))
+        });
+    }
+    let mut world = cloth_world(SolverKind::Jacobi, ConstraintOrder::Batched);
+    group.throughput(Throughput::Elements(
+        distance_count(&world) * u64::from(ITERATIONS),
+    ));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
+    group.bench_function("jacobi-2-threads", |b| {
+        b.iter(|| pool.install(|| black_box(world.step())))
+    });
+    group.finish();
+}
+
+fn bench_rope(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rope-1000");
+    for (name, order) in [
+        ("gauss-seidel-batched", ConstraintOrder::Batched),
+        ("gauss-seidel-sequential", ConstraintOrder::Sequential),
+    ] {
+        let settings = WorldSettings {
+            solver: SolverSettings {
+                iterations: ITERATIONS,
+                order,
+                ..SolverSettings::default()
+            },
+            ..WorldSettings::default()
+        };
+        let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+        builders::rope(
+            &mut world,
+            Vec3::new(0.0, 50.0, 0.0),
+            Vec3::X,
+            1000,
+            0.05,
+            0.1,
+            true,
+        )
+        .expect("rope builds");
+        for _ in 0..30 {
+            world.step();
+        }
+        group.throughput(Throughput::Elements(
+            distance_count(&world) * u64::from(ITERATIONS),
+        ));
+        group.bench_function(name, |b| b.iter(|| black_box(world.step())));
+    }
+    group.finish();
+}
+
+/// The bare loop: the same mass-weighted distance projection with no engine
+/// around it, over `(a, b, length)` triples.
+fn bare_sweep(pos: &mut [DVec3], inv_mass: &[f64], constraints: &[(u32, u32, f64)]) {
+    for &(a, b, length) in constraints {
+        let (a, b) = (a as usize, b as usize);
+        let (wa, wb) = (inv_mass[a], inv_mass[b]);
+        let delta = pos[a] - pos[b];
+        let current = delta.length();
+        let w = wa + wb;
+        if current > 1e-12 && w > 0.0 {
+            let correction = delta * ((current - length) / (current * w));
+            pos[a] -= correction * wa;
+            pos[b] += correction * wb;
+        }
+    }
+}
+
+fn bench_bare(c: &mut Criterion) {
+    let world = cloth_world(SolverKind::GaussSeidel, ConstraintOrder::Sequential);
+    let plain: Vec<(u32, u32, f64)> = world
+        .constraints()
+        .distance
+        .as_ref()
+        .expect("cloth has distances")
+        .constraints()
+        .iter()
+        .map(|c| (c.a, c.b, c.length))
+        .collect();
+    let batched_world = cloth_world(SolverKind::GaussSeidel, ConstraintOrder::Batched);
+    let batched = batched_world
+        .constraints()
+        .distance
+        .as_ref()
+        .expect("cloth has distances")
+        .solve_order()
+        .iter()
+        .map(|c| (c.a, c.b, c.length))
+        .collect::<Vec<_>>();
+    let inv_mass = world.particles().inverse_masses().to_vec();
+    let mut group = c.benchmark_group("cloth-100x100-bare-loop");
+    group.sample_size(20);
+    group.throughput(Throughput::Elements(
+        plain.len() as u64 * u64::from(ITERATIONS),
+    ));
+    for (name, constraints) in [("plain-order", &plain), ("batched", &batched)] {
+        let mut pos = world.particles().positions().to_vec();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                for _ in 0..ITERATIONS {
+                    bare_sweep(&mut pos, &inv_mass, constraints);
+                }
+                black_box(&pos);
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_cloth, bench_rope, bench_bare);
+criterion_main!(benches);

@@ -10,6 +10,7 @@
 //! mass-weighted minimal displacement of its particles.
 
 pub mod builders;
+pub mod collision;
 pub mod constraints;
 mod error;
 pub mod math;
@@ -26,4 +27,4 @@ pub use particles::{ParticleDesc, ParticleId, Particles};
 pub use settings::{ConstraintOrder, SolverKind, SolverSettings, WorldSettings};
 pub use springs::{SpringDesc, SpringId};
 pub use step::{StageClock, StageTimings, StepReport};
-pub use world::{Energy, World};
+pub use world::{ColliderId, Energy, World};

@@ -7,10 +7,21 @@
 //! θ by `-C` (`C = θ - clamp(θ, min, max)`) with the least `Σ m_i |d_i|²`, the
 //! Lagrange conditions give `d_i = -λ w_i ∇_i θ`, and the linearised constraint
 //! `Σ ∇_i θ · d_i = -C` gives `λ = C / Σ w_i |∇_i θ|²` (`|∇_a θ| = 1/|u|`,
-//! `|∇_c θ| = 1/|v|`). That closed form is exact to first order; because θ is not
-//! linear in the positions, one projection repeats it from the displaced positions
-//! until `|C| < 1e-12` rad (at most [`NEWTON_ROUNDS`] times), so a lone angle
-//! constraint is satisfied after one projection. At `sinθ = 0` (arms folded or
+//! `|∇_c θ| = 1/|v|`). That closed form is exact to first order only; θ is not
+//! linear in the positions, so one projection iterates it (at most
+//! [`NEWTON_ROUNDS`] times) towards the true minimiser, the KKT point
+//! `x = p - λ W ∇θ(x)` with `θ(x)` on the violated bound: each round linearises θ
+//! at the current `x` but keeps the displacement measured from the original `p`
+//! (`λ = (C(x) + ∇θ(x)·(p - x)) / Σ w_i |∇_i θ(x)|²`, Lagrange-Newton). Merely
+//! re-projecting from the displaced positions would also end on the bound, but
+//! up to 17% above the least `Σ m_i |d_i|²` for a 55° correction. The bound is
+//! the one violated at the start (an overshoot into the range does not stop the
+//! projection short of it). That iteration converges linearly, so from the round
+//! where its error stops halving, and in the last [`FEASIBILITY_ROUNDS`] rounds,
+//! it re-projects from the current positions instead (Newton on `C` alone,
+//! quadratic, the engine's original rule); either way the loop ends
+//! once `|C| < 1e-12` rad, so a lone angle constraint is satisfied after one
+//! projection. At `sinθ = 0` (arms folded or
 //! straight) the gradient direction is undefined; the bend is then made in a
 //! deterministic direction perpendicular to `u`.
 
@@ -22,7 +33,9 @@ use crate::math::DIRECTION_EPSILON;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
-pub const NEWTON_ROUNDS: usize = 6;
+pub const NEWTON_ROUNDS: usize = 24;
+/// The last rounds of a projection that only seek feasibility (see the module doc).
+pub const FEASIBILITY_ROUNDS: usize = 4;
 const ANGLE_EPSILON: f64 = 1.0e-12;
 
 /// The angle at `b` between `b→a` and `b→c` within `[min, max]` radians (0 to π).
@@ -72,14 +85,17 @@ fn violation_of(c: &AngleConstraint, pos: &[DVec3]) -> f64 {
 fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 3], f64) {
     let mut p = pos;
     let mut violation = 0.0;
+    let mut bound = 0.0;
+    let mut previous_error = f64::INFINITY;
     for round in 0..NEWTON_ROUNDS {
         let Some((theta, lu, lv, uh, vh)) = measure(p[0], p[1], p[2]) else {
             break;
         };
-        let error = theta - theta.clamp(c.min, c.max);
         if round == 0 {
-            violation = error.abs() * lu.min(lv);
+            bound = theta.clamp(c.min, c.max);
+            violation = (theta - bound).abs() * lu.min(lv);
         }
+        let error = theta - bound;
         if error.abs() < ANGLE_EPSILON {
             break;
         }
@@ -104,10 +120,20 @@ fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 
         if denominator <= 0.0 || !denominator.is_finite() {
             break;
         }
-        let lambda = error / denominator;
-        p[0] -= grad_a * (lambda * w[0]);
-        p[1] -= grad_b * (lambda * w[1]);
-        p[2] -= grad_c * (lambda * w[2]);
+        // Minimal-displacement rounds re-linearise about the original positions;
+        // the final rounds (or once the error stops halving) about the current ones.
+        let anchored =
+            round + FEASIBILITY_ROUNDS < NEWTON_ROUNDS && error.abs() < 0.5 * previous_error.abs();
+        previous_error = if anchored { error } else { 0.0 };
+        let from = if anchored { pos } else { p };
+        let lambda = (error
+            + grad_a.dot(from[0] - p[0])
+            + grad_b.dot(from[1] - p[1])
+            + grad_c.dot(from[2] - p[2]))
+            / denominator;
+        p[0] = from[0] - grad_a * (lambda * w[0]);
+        p[1] = from[1] - grad_b * (lambda * w[1]);
+        p[2] = from[2] - grad_c * (lambda * w[2]);
     }
     ([p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]], violation)
 }
@@ -133,8 +159,8 @@ fn project_angle(c: &AngleConstraint, particles: &mut Particles) -> f64 {
 }
 
 impl ConstraintSet for AngleSet {
-    fn kind(&self) -> ConstraintKind {
-        ConstraintKind::Angle
+    fn name(&self) -> &'static str {
+        ConstraintKind::Angle.name()
     }
     fn len(&self) -> usize {
         self.items.len()
@@ -155,14 +181,14 @@ impl ConstraintSet for AngleSet {
             _ => Batches::sequential(self.items.len()),
         };
     }
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for &i in &self.batches.order {
             largest = largest.max(project_angle(&self.items[i as usize], particles));
         }
         largest
     }
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         project_angle(&self.items[self.batches.order[index] as usize], particles)
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {

@@ -9,6 +9,7 @@
 //! | volume | `volume.rs` | closed mesh keeps its volume (seed: uniform scale) |
 //! | pin | `pin.rs` | particle at a (movable) target |
 //! | plane | `plane.rs` | particle in a half-space `(p-q)·n >= r` |
+//! | contact, static_contact | `collision/contacts.rs` | made each substep by the collision stage |
 //!
 //! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
 //! `Option` per kind) and a step visits only those present.
@@ -24,6 +25,7 @@ pub mod volume;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use crate::collision::contacts::{ContactSet, StaticContactSet};
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
@@ -93,7 +95,9 @@ pub struct ConstraintId {
 /// Violations are in metres for every kind (the largest displacement the
 /// projection would apply), so one tolerance serves them all.
 pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
-    fn kind(&self) -> ConstraintKind;
+    /// The kind's name: a scene-file constraint kind, or `contact` /
+    /// `static_contact` for the sets the collision stage makes.
+    fn name(&self) -> &'static str;
     fn len(&self) -> usize;
     fn is_empty(&self) -> bool {
         self.len() == 0
@@ -102,9 +106,9 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
     /// masses changed.
     fn prepare(&mut self, particles: &Particles, order: ConstraintOrder);
     /// One Gauss-Seidel sweep in solve order; returns the largest violation met.
-    fn project_all(&self, particles: &mut Particles) -> f64;
+    fn project_all(&mut self, particles: &mut Particles) -> f64;
     /// Projects constraint `index` (in solve order) alone; returns its violation before.
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64;
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64;
     /// The violation of constraint `index` (in solve order), in metres.
     fn violation(&self, index: usize, particles: &Particles) -> f64;
     fn max_violation(&self, particles: &Particles) -> f64 {
@@ -137,6 +141,8 @@ pub struct ConstraintStore {
     pub coplanar: Option<PointSetSet<Coplanar>>,
     pub collinear: Option<PointSetSet<Collinear>>,
     pub volume: Option<VolumeSet>,
+    pub contact: Option<ContactSet>,
+    pub static_contact: Option<StaticContactSet>,
     pub pin: Option<PinSet>,
     pub plane: Option<PlaneSet>,
 }
@@ -151,6 +157,8 @@ macro_rules! each_set {
             $self.coplanar.$as().map(|s| s as $cast),
             $self.collinear.$as().map(|s| s as $cast),
             $self.volume.$as().map(|s| s as $cast),
+            $self.contact.$as().map(|s| s as $cast),
+            $self.static_contact.$as().map(|s| s as $cast),
             $self.pin.$as().map(|s| s as $cast),
             $self.plane.$as().map(|s| s as $cast),
         ]
@@ -178,9 +186,9 @@ impl ConstraintStore {
         self.len() == 0
     }
 
-    /// The kinds present.
-    pub fn kinds(&self) -> Vec<ConstraintKind> {
-        self.sets().map(|s| s.kind()).collect()
+    /// The names of the kinds present, in solve order.
+    pub fn kinds(&self) -> Vec<&'static str> {
+        self.sets().map(|s| s.name()).collect()
     }
 
     /// Largest violation over every constraint, measured now (metres).

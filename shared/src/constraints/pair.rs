@@ -108,6 +108,11 @@ impl<R: PairRule> PairSet<R> {
         &self.added
     }
 
+    /// The constraints in solve order (valid after the world prepared them).
+    pub fn solve_order(&self) -> &[PairConstraint] {
+        &self.solve
+    }
+
     /// Number of independent batches in the current solve order.
     pub fn batch_count(&self) -> usize {
         self.batches.count()
@@ -152,8 +157,8 @@ fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[
 }
 
 impl<R: PairRule> ConstraintSet for PairSet<R> {
-    fn kind(&self) -> ConstraintKind {
-        R::KIND
+    fn name(&self) -> &'static str {
+        R::KIND.name()
     }
 
     fn len(&self) -> usize {
@@ -184,17 +189,39 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
             .collect();
     }
 
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let pos = &mut particles.position;
         let inv_mass = &particles.inv_mass;
         let mut largest = 0.0f64;
+        // The hot loop of the engine: kept as plain as the bare benchmark loop.
         for c in &self.solve {
-            largest = largest.max(project_pair::<R>(c, pos, inv_mass));
+            let (a, b) = (c.a as usize, c.b as usize);
+            let (wa, wb) = (inv_mass[a], inv_mass[b]);
+            let delta = pos[a] - pos[b];
+            let length = delta.length();
+            let error = length - c.length;
+            if !R::active(error) {
+                continue;
+            }
+            let w = wa + wb;
+            if length > DIRECTION_EPSILON && w > 0.0 {
+                let correction = delta * (error / (length * w));
+                pos[a] -= correction * wa;
+                pos[b] += correction * wb;
+            } else if w > 0.0 {
+                let correction = DVec3::X * (error / w);
+                pos[a] -= correction * wa;
+                pos[b] += correction * wb;
+            }
+            let magnitude = error.abs();
+            if magnitude > largest {
+                largest = magnitude;
+            }
         }
         largest
     }
 
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         project_pair::<R>(
             &self.solve[index],
             &mut particles.position,

@@ -45,20 +45,20 @@ fn project_pin(pin: &Pin, particles: &mut Particles) -> f64 {
 }
 
 impl ConstraintSet for PinSet {
-    fn kind(&self) -> ConstraintKind {
-        ConstraintKind::Pin
+    fn name(&self) -> &'static str {
+        ConstraintKind::Pin.name()
     }
     fn len(&self) -> usize {
         self.pins.len()
     }
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.pins
             .iter()
             .map(|pin| project_pin(pin, particles))
             .fold(0.0, f64::max)
     }
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         project_pin(&self.pins[index], particles)
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {

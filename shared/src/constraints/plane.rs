@@ -67,8 +67,8 @@ impl PlaneSet {
 }
 
 impl ConstraintSet for PlaneSet {
-    fn kind(&self) -> ConstraintKind {
-        ConstraintKind::Plane
+    fn name(&self) -> &'static str {
+        ConstraintKind::Plane.name()
     }
     fn len(&self) -> usize {
         self.members.len()
@@ -87,14 +87,14 @@ impl ConstraintSet for PlaneSet {
             }
         }
     }
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for &member in &self.members {
             largest = largest.max(self.project_member(member, particles));
         }
         largest
     }
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         self.project_member(self.members[index], particles)
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {

@@ -245,8 +245,8 @@ impl<K: PointSetKind> PointSetSet<K> {
 }
 
 impl<K: PointSetKind> ConstraintSet for PointSetSet<K> {
-    fn kind(&self) -> ConstraintKind {
-        K::KIND
+    fn name(&self) -> &'static str {
+        K::KIND.name()
     }
     fn len(&self) -> usize {
         self.ranges.len()
@@ -263,14 +263,14 @@ impl<K: PointSetKind> ConstraintSet for PointSetSet<K> {
             _ => Batches::sequential(self.ranges.len()),
         };
     }
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.batches
             .order
             .iter()
             .map(|&i| self.project(i as usize, particles))
             .fold(0.0, f64::max)
     }
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         self.project(self.batches.order[index] as usize, particles)
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {

@@ -181,8 +181,8 @@ pub(crate) fn mesh_volume(
 }
 
 impl ConstraintSet for VolumeSet {
-    fn kind(&self) -> ConstraintKind {
-        ConstraintKind::Volume
+    fn name(&self) -> &'static str {
+        ConstraintKind::Volume.name()
     }
     fn len(&self) -> usize {
         self.items.len()
@@ -203,14 +203,14 @@ impl ConstraintSet for VolumeSet {
             _ => Batches::sequential(self.items.len()),
         };
     }
-    fn project_all(&self, particles: &mut Particles) -> f64 {
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.batches
             .order
             .iter()
             .map(|&i| self.project(i as usize, particles))
             .fold(0.0, f64::max)
     }
-    fn project_one(&self, index: usize, particles: &mut Particles) -> f64 {
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         self.project(self.batches.order[index] as usize, particles)
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {

@@ -64,7 +64,7 @@ impl JacobiLayout {
     /// One Jacobi iteration; returns the largest violation met.
     pub fn iterate(
         &mut self,
-        constraints: &ConstraintStore,
+        constraints: &mut ConstraintStore,
         particles: &mut Particles,
         relaxation: f64,
     ) -> f64 {
@@ -110,7 +110,7 @@ impl JacobiLayout {
                 gather(i, p);
             }
         }
-        for set in constraints.sets().filter(|s| s.is_local()) {
+        for set in constraints.sets_mut().filter(|s| s.is_local()) {
             largest = largest.max(set.project_all(particles));
         }
         largest

@@ -3,10 +3,14 @@
 //!
 //! 1. [`forces`]: gravity, external forces and springs into an acceleration;
 //! 2. [`integrate`]: Verlet with the seed's implicit damping;
-//! 3. [`solve`]: constraint projection (Gauss-Seidel, Jacobi or most-violated-first).
+//! 3. `collide`: swept tests against static colliders and this substep's contacts
+//!    (skipped when the scene has nothing that collides);
+//! 4. [`solve`]: constraint projection (Gauss-Seidel, Jacobi or most-violated-first),
+//!    then the contacts' restitution pass.
 //!
 //! With substeps the three run `substeps` times with `h = dt / substeps`.
 
+pub(crate) mod collide;
 pub mod forces;
 pub mod integrate;
 mod jacobi;
@@ -25,12 +29,13 @@ pub trait StageClock {
 pub struct StageTimings {
     pub forces_ns: u64,
     pub integrate_ns: u64,
+    pub collide_ns: u64,
     pub solve_ns: u64,
 }
 
 impl StageTimings {
     pub fn total_ns(&self) -> u64 {
-        self.forces_ns + self.integrate_ns + self.solve_ns
+        self.forces_ns + self.integrate_ns + self.collide_ns + self.solve_ns
     }
 }
 

@@ -23,7 +23,7 @@ pub struct SolveOutcome {
 
 /// Runs up to `settings.iterations` iterations.
 pub(crate) fn run(
-    constraints: &ConstraintStore,
+    constraints: &mut ConstraintStore,
     particles: &mut Particles,
     settings: &SolverSettings,
     jacobi: &mut JacobiLayout,
@@ -59,17 +59,17 @@ pub(crate) fn run(
 }
 
 /// One cascade over every kind, each kind in its solve order.
-pub(crate) fn gauss_seidel(constraints: &ConstraintStore, particles: &mut Particles) -> f64 {
+pub(crate) fn gauss_seidel(constraints: &mut ConstraintStore, particles: &mut Particles) -> f64 {
     constraints
-        .sets()
+        .sets_mut()
         .map(|set| set.project_all(particles))
         .fold(0.0, f64::max)
 }
 
 /// One cascade visiting constraints from the most violated to the least, by
 /// their violation at the start of the iteration. Satisfied ones are skipped.
-fn most_violated_first(constraints: &ConstraintStore, particles: &mut Particles) -> f64 {
-    let sets: Vec<_> = constraints.sets().collect();
+fn most_violated_first(constraints: &mut ConstraintStore, particles: &mut Particles) -> f64 {
+    let mut sets: Vec<_> = constraints.sets_mut().collect();
     let mut queue: Vec<(f64, u32, u32)> = Vec::new();
     for (s, set) in sets.iter().enumerate() {
         for i in 0..set.len() {

@@ -2,17 +2,22 @@
 //! settings; the one object every stage, tool and test drives.
 
 mod build;
+mod collision;
 mod state;
 
 use glam::DVec3;
 
+use crate::collision::detect::CollisionState;
 use crate::constraints::ConstraintStore;
 use crate::error::PhysicsError;
 use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
 use crate::settings::{SolverSettings, WorldSettings, validate_dt};
 use crate::springs::SpringSet;
-use crate::step::{self, JacobiLayout, StageClock, StageTimings, StepReport, forces, integrate};
+use crate::step::{
+    self, JacobiLayout, StageClock, StageTimings, StepReport, collide, forces, integrate,
+};
 
+pub use collision::ColliderId;
 pub use state::Energy;
 
 /// A particle world stepped at a fixed `dt`.
@@ -29,6 +34,7 @@ pub struct World {
     /// Forces for the next step only (N); present once any force was applied.
     pub(crate) external_force: Option<Vec<DVec3>>,
     pub(crate) settings: WorldSettings,
+    pub(crate) collision: CollisionState,
     dt: f64,
     time: f64,
     steps: u64,
@@ -49,6 +55,7 @@ impl World {
             springs: None,
             external_force: None,
             settings,
+            collision: CollisionState::default(),
             dt,
             time: 0.0,
             steps: 0,
@@ -111,6 +118,7 @@ impl World {
         if let Some(forces) = &mut self.external_force {
             forces.push(DVec3::ZERO);
         }
+        self.grow_collision_arrays();
         self.invalidate();
         Ok(id)
     }
@@ -191,6 +199,8 @@ impl World {
         if let Some(springs) = &mut self.springs {
             springs.prepare(&self.particles.inv_mass, h);
         }
+        self.collision
+            .prepare(&self.particles, &self.constraints, self.springs.as_ref());
         self.jacobi.invalidate();
         self.prepared = true;
     }
@@ -231,14 +241,29 @@ impl World {
                 let accel = has_accel.then_some(self.accel.as_slice());
                 integrate::verlet(&mut self.particles, h, keep, gravity, accel);
             });
+            if collide::needed(&self.collision, &self.constraints) {
+                step::timed(clock, &mut timings.collide_ns, || {
+                    collide::detect(
+                        &mut self.particles,
+                        &mut self.collision,
+                        &mut self.constraints,
+                        solver.order,
+                        h,
+                    );
+                });
+                self.jacobi.invalidate();
+            }
             let outcome = step::timed(clock, &mut timings.solve_ns, || {
                 step::solve::run(
-                    &self.constraints,
+                    &mut self.constraints,
                     &mut self.particles,
                     &solver,
                     &mut self.jacobi,
                 )
             });
+            if collide::needed(&self.collision, &self.constraints) {
+                collide::restitution(&mut self.particles, &self.collision, &self.constraints, h);
+            }
             report.iterations += outcome.iterations;
             report.max_violation = outcome.max_violation;
             report.converged &= outcome.converged;
@@ -259,7 +284,7 @@ impl World {
         self.prepare();
         let mut largest = 0.0;
         for _ in 0..iterations {
-            largest = step::solve::gauss_seidel(&self.constraints, &mut self.particles);
+            largest = step::solve::gauss_seidel(&mut self.constraints, &mut self.particles);
         }
         largest
     }

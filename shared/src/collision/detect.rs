@@ -1,0 +1,248 @@
+//! Per-world collision state and contact generation, run once per substep after
+//! integration: swept tests against static colliders, then static contacts,
+//! then sphere–sphere contacts from the broad phase.
+
+use glam::DVec3;
+
+use super::contacts::{Contact, ContactSet, StaticContact, StaticContactSet};
+use super::grid::SpatialHash;
+use super::material::Material;
+use crate::constraints::ConstraintStore;
+use crate::particles::Particles;
+use crate::springs::SpringSet;
+
+/// How collisions are found.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CollisionSettings {
+    /// Contacts are made for pairs closer than `(1 + margin) × (r_a + r_b)` (and
+    /// static contacts within `margin × r` of touching), so a contact made at the
+    /// start of a substep still exists when the iterations push things together.
+    pub margin: f64,
+    /// Let particles joined by a constraint or spring collide with each other.
+    pub collide_connected: bool,
+    /// Impacts slower than this (m/s) do not bounce, so resting contacts stay at rest.
+    pub restitution_threshold: f64,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        Self {
+            margin: 0.25,
+            collide_connected: false,
+            restitution_threshold: 0.5,
+        }
+    }
+}
+
+/// Collision data of a world. Empty (and skipped) when the scene has no
+/// colliding particles and no static colliders.
+#[derive(Debug, Default)]
+pub struct CollisionState {
+    pub settings: CollisionSettings,
+    /// Particle indices with radius > 0: they collide with each other.
+    members: Vec<u32>,
+    largest_radius: f64,
+    /// Collision group per particle (0 = none); equal non-zero groups do not collide.
+    pub(crate) group: Option<Vec<u32>>,
+    /// Material index per particle into `materials` (0 = the default material).
+    pub(crate) material: Option<Vec<u16>>,
+    pub(crate) materials: Vec<Material>,
+    /// Per particle, the sorted particles joined to it by a constraint or spring.
+    joined_start: Vec<u32>,
+    joined: Vec<u32>,
+    grid: SpatialHash,
+}
+
+impl CollisionState {
+    /// Whether any particle–particle collision can happen.
+    pub fn has_members(&self) -> bool {
+        self.members.len() >= 2
+    }
+
+    pub(crate) fn material_of(&self, particle: usize) -> Material {
+        match &self.material {
+            Some(m) => self.materials[m[particle] as usize],
+            None => self.materials.first().copied().unwrap_or_default(),
+        }
+    }
+
+    /// Rebuilds members and the joined-pairs index (after the world changed).
+    pub(crate) fn prepare(
+        &mut self,
+        particles: &Particles,
+        constraints: &ConstraintStore,
+        springs: Option<&SpringSet>,
+    ) {
+        if self.materials.is_empty() {
+            self.materials.push(Material::default());
+        }
+        self.members = (0..particles.len() as u32)
+            .filter(|&i| particles.radius[i as usize] > 0.0)
+            .collect();
+        self.largest_radius = self
+            .members
+            .iter()
+            .map(|&i| particles.radius[i as usize])
+            .fold(0.0, f64::max);
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        if !self.settings.collide_connected && self.has_members() {
+            let mut add = |a: u32, b: u32| {
+                pairs.push((a, b));
+                pairs.push((b, a));
+            };
+            for set in [
+                constraints.distance.as_ref().map(|s| s.constraints()),
+                constraints.min_distance.as_ref().map(|s| s.constraints()),
+                constraints.max_distance.as_ref().map(|s| s.constraints()),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                set.iter().for_each(|c| add(c.a, c.b));
+            }
+            if let Some(angles) = &constraints.angle {
+                for c in angles.constraints() {
+                    add(c.a, c.b);
+                    add(c.b, c.c);
+                    add(c.a, c.c);
+                }
+            }
+            if let Some(springs) = springs {
+                springs.springs.iter().for_each(|s| add(s.a, s.b));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        self.joined_start = vec![0; particles.len() + 1];
+        for &(a, _) in &pairs {
+            self.joined_start[a as usize + 1] += 1;
+        }
+        for i in 0..particles.len() {
+            self.joined_start[i + 1] += self.joined_start[i];
+        }
+        self.joined = pairs.into_iter().map(|(_, b)| b).collect();
+    }
+
+    fn joined(&self, a: u32, b: u32) -> bool {
+        let range =
+            self.joined_start[a as usize] as usize..self.joined_start[a as usize + 1] as usize;
+        self.joined[range].binary_search(&b).is_ok()
+    }
+
+    fn same_group(&self, a: u32, b: u32) -> bool {
+        self.group.as_ref().is_some_and(|g| {
+            let (ga, gb) = (g[a as usize], g[b as usize]);
+            ga != 0 && ga == gb
+        })
+    }
+}
+
+/// Moves every fast particle back to where its sweep first touches a static
+/// collider, so it cannot pass through in one substep (continuous detection).
+pub(crate) fn sweep_statics(particles: &mut Particles, statics: &StaticContactSet) {
+    if statics.colliders.is_empty() {
+        return;
+    }
+    for i in 0..particles.len() {
+        if particles.inv_mass[i] == 0.0 {
+            continue;
+        }
+        let (from, to, radius) = (
+            particles.previous[i],
+            particles.position[i],
+            particles.radius[i],
+        );
+        let travel = (to - from).length();
+        // Slow particles are caught by their contacts; sweeping them costs for nothing.
+        if travel <= radius.max(1.0e-3) {
+            continue;
+        }
+        let first = statics
+            .colliders
+            .iter()
+            .filter_map(|(shape, _)| shape.sweep(from, to, radius))
+            .fold(f64::INFINITY, f64::min);
+        if first.is_finite() {
+            particles.position[i] = from + (to - from) * first;
+        }
+    }
+}
+
+/// Static contacts: every movable particle within reach of a collider.
+pub(crate) fn static_contacts(
+    particles: &Particles,
+    state: &CollisionState,
+    statics: &mut StaticContactSet,
+    h: f64,
+) {
+    statics.contacts.clear();
+    let margin = state.settings.margin;
+    for (k, (shape, material)) in statics.colliders.iter().enumerate() {
+        let bounds = shape.bounds();
+        for i in 0..particles.len() {
+            if particles.inv_mass[i] == 0.0 {
+                continue;
+            }
+            let p = particles.position[i];
+            let radius = particles.radius[i];
+            let reach = radius * (1.0 + margin) + 1.0e-3;
+            if let Some((lo, hi)) = bounds {
+                if (p - (lo - reach)).min_element() < 0.0 || ((hi + reach) - p).min_element() < 0.0
+                {
+                    continue;
+                }
+            }
+            let (distance, n) = shape.distance(p);
+            if distance < reach {
+                let velocity = (p - particles.previous[i]) / h;
+                statics.contacts.push(StaticContact {
+                    particle: i as u32,
+                    collider: k as u32,
+                    material: material.combine(&state.material_of(i)),
+                    approach: velocity.dot(n),
+                    depth: 0.0,
+                });
+            }
+        }
+    }
+}
+
+/// Sphere–sphere contacts from the broad phase.
+pub(crate) fn particle_contacts(
+    particles: &Particles,
+    state: &mut CollisionState,
+    contacts: &mut ContactSet,
+    h: f64,
+) {
+    let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
+    let mut grid = std::mem::take(&mut state.grid);
+    grid.build(&particles.position, &state.members, cell);
+    let mut found = Vec::with_capacity(contacts.contacts.len());
+    let margin = 1.0 + state.settings.margin;
+    grid.for_each_pair(&state.members, |a, b| {
+        let (ia, ib) = (a as usize, b as usize);
+        let reach = particles.radius[ia] + particles.radius[ib];
+        let delta = particles.position[ia] - particles.position[ib];
+        if delta.length_squared() >= (reach * margin) * (reach * margin) {
+            return;
+        }
+        if (particles.inv_mass[ia] == 0.0 && particles.inv_mass[ib] == 0.0)
+            || state.same_group(a, b)
+            || state.joined(a, b)
+        {
+            return;
+        }
+        let n = crate::math::normalize_or(delta, DVec3::X);
+        let relative = (delta - (particles.previous[ia] - particles.previous[ib])) / h;
+        found.push(Contact {
+            a,
+            b,
+            reach,
+            material: state.material_of(ia).combine(&state.material_of(ib)),
+            approach: relative.dot(n),
+            depth: 0.0,
+        });
+    });
+    state.grid = grid;
+    contacts.set(found);
+}

@@ -1,0 +1,50 @@
+//! Stage 2½: collision detection, between integration and the solve. Fast
+//! particles are swept against static colliders (so they cannot tunnel), then
+//! the substep's contacts are made; the solver enforces them with the other
+//! constraints, and after it the restitution pass makes impacts bounce.
+
+use crate::collision::detect::{self, CollisionState};
+use crate::constraints::{ConstraintSet, ConstraintStore};
+use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
+
+/// Whether the world has anything to collide: static colliders, or at least two
+/// particles with a radius.
+pub(crate) fn needed(state: &CollisionState, constraints: &ConstraintStore) -> bool {
+    state.has_members() || constraints.static_contact.is_some()
+}
+
+/// Makes this substep's contacts.
+pub(crate) fn detect(
+    particles: &mut Particles,
+    state: &mut CollisionState,
+    constraints: &mut ConstraintStore,
+    order: ConstraintOrder,
+    h: f64,
+) {
+    if let Some(statics) = &mut constraints.static_contact {
+        detect::sweep_statics(particles, statics);
+        detect::static_contacts(particles, state, statics, h);
+    }
+    if state.has_members() {
+        let contacts = constraints.contact.get_or_insert_with(Default::default);
+        detect::particle_contacts(particles, state, contacts, h);
+        contacts.prepare(particles, order);
+    }
+}
+
+/// After the solve: bounce impacts whose material has restitution.
+pub(crate) fn restitution(
+    particles: &mut Particles,
+    state: &CollisionState,
+    constraints: &ConstraintStore,
+    h: f64,
+) {
+    let threshold = state.settings.restitution_threshold;
+    if let Some(contacts) = &constraints.contact {
+        contacts.restitution(particles, h, threshold);
+    }
+    if let Some(statics) = &constraints.static_contact {
+        statics.restitution(particles, h, threshold);
+    }
+}

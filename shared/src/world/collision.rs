@@ -1,0 +1,111 @@
+//! Static colliders, materials and collision groups.
+
+use super::World;
+use crate::collision::contacts::StaticContactSet;
+use crate::collision::{CollisionSettings, Material, Shape};
+use crate::error::{PhysicsError, in_range};
+use crate::particles::ParticleId;
+
+/// A stable handle to a static collider.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ColliderId(pub u32);
+
+impl World {
+    /// Adds static geometry that every movable particle collides with.
+    pub fn add_collider(
+        &mut self,
+        shape: Shape,
+        material: Material,
+    ) -> Result<ColliderId, PhysicsError> {
+        let shape = shape.validated()?;
+        material.validate()?;
+        let statics = self
+            .constraints
+            .static_contact
+            .get_or_insert_with(StaticContactSet::default);
+        statics.colliders.push((shape, material));
+        let id = ColliderId((statics.colliders.len() - 1) as u32);
+        self.invalidate();
+        Ok(id)
+    }
+
+    /// Gives a particle a surface material (default: μs 0.5, μk 0.4, e 0).
+    pub fn set_material(
+        &mut self,
+        particle: ParticleId,
+        material: Material,
+    ) -> Result<(), PhysicsError> {
+        let index = self.particles.check(particle)?;
+        material.validate()?;
+        let state = &mut self.collision;
+        if state.materials.is_empty() {
+            state.materials.push(Material::default());
+        }
+        let slot = match state.materials.iter().position(|m| *m == material) {
+            Some(slot) => slot,
+            None => {
+                if state.materials.len() >= usize::from(u16::MAX) {
+                    return Err(PhysicsError::TooMany {
+                        what: "distinct materials",
+                        limit: usize::from(u16::MAX),
+                    });
+                }
+                state.materials.push(material);
+                state.materials.len() - 1
+            }
+        };
+        let count = self.particles.len();
+        state.material.get_or_insert_with(|| vec![0; count])[index] = slot as u16;
+        Ok(())
+    }
+
+    /// Puts a particle in a collision group: particles of one non-zero group do
+    /// not collide with each other (the particles of one rigid body, say).
+    pub fn set_collision_group(
+        &mut self,
+        particle: ParticleId,
+        group: u32,
+    ) -> Result<(), PhysicsError> {
+        let index = self.particles.check(particle)?;
+        let count = self.particles.len();
+        self.collision.group.get_or_insert_with(|| vec![0; count])[index] = group;
+        Ok(())
+    }
+
+    pub fn collision_settings(&self) -> &CollisionSettings {
+        &self.collision.settings
+    }
+
+    pub fn set_collision_settings(
+        &mut self,
+        settings: CollisionSettings,
+    ) -> Result<(), PhysicsError> {
+        in_range(
+            "collision margin",
+            settings.margin,
+            0.0,
+            10.0,
+            "0 to 10 (fraction of the contact distance)",
+        )?;
+        in_range(
+            "restitution threshold",
+            settings.restitution_threshold,
+            0.0,
+            1.0e3,
+            "0 to 1000 m/s",
+        )?;
+        self.collision.settings = settings;
+        self.invalidate();
+        Ok(())
+    }
+
+    /// Keeps per-particle collision arrays as long as the particle arrays.
+    pub(crate) fn grow_collision_arrays(&mut self) {
+        if let Some(group) = &mut self.collision.group {
+            group.push(0);
+        }
+        if let Some(material) = &mut self.collision.material {
+            material.push(0);
+        }
+    }
+}
