@@ -1,1 +1,55 @@
+//! Helpers for Quiver's integration tests: scratch directories, reading the CSV
+//! that `quiver-server simulate` writes. Tests that run a binary live in that
+//! binary's package (`server/tests/`), where cargo builds it and sets
+//! `CARGO_BIN_EXE_<name>`.
 
+use std::path::{Path, PathBuf};
+
+/// A fresh, empty directory under the system temp dir, unique to this process and `tag`.
+pub fn scratch_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("quiver-tests-{}-{tag}", std::process::id()));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).expect("remove an old scratch directory");
+    }
+    std::fs::create_dir_all(&dir).expect("create a scratch directory");
+    dir
+}
+
+/// One data row of a `simulate` CSV.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Row {
+    pub step: u64,
+    pub time: f64,
+    pub particle: usize,
+    pub position: [f64; 3],
+}
+
+/// Reads a `simulate` CSV: the header line and the rows.
+pub fn read_csv(path: &Path) -> (String, Vec<Row>) {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_owned();
+    let rows = lines.map(parse_row).collect();
+    (header, rows)
+}
+
+fn parse_row(line: &str) -> Row {
+    let fields: Vec<&str> = line.split(',').collect();
+    assert_eq!(fields.len(), 6, "a row has 6 fields: {line}");
+    let number = |i: usize| -> f64 {
+        fields[i]
+            .parse()
+            .unwrap_or_else(|e| panic!("field {i} of `{line}`: {e}"))
+    };
+    Row {
+        step: fields[0]
+            .parse()
+            .unwrap_or_else(|e| panic!("step of `{line}`: {e}")),
+        time: number(1),
+        particle: fields[2]
+            .parse()
+            .unwrap_or_else(|e| panic!("particle of `{line}`: {e}")),
+        position: [number(3), number(4), number(5)],
+    }
+}

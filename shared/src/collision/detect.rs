@@ -51,6 +51,9 @@ pub struct CollisionState {
     joined_start: Vec<u32>,
     joined: Vec<u32>,
     grid: SpatialHash,
+    body_grid: SpatialHash,
+    /// Per particle, the rigid hull it belongs to (`u32::MAX`: none).
+    hull_owner: Vec<u32>,
 }
 
 impl CollisionState {
@@ -70,9 +73,19 @@ impl CollisionState {
     pub(crate) fn prepare(
         &mut self,
         particles: &Particles,
-        constraints: &ConstraintStore,
+        constraints: &mut ConstraintStore,
         springs: Option<&SpringSet>,
+        bodies: &crate::bodies::BodySet,
     ) {
+        if bodies.rigid.is_empty() {
+            constraints.face_contact = None;
+            self.hull_owner.clear();
+        } else {
+            let faces = constraints
+                .face_contact
+                .get_or_insert_with(Default::default);
+            self.hull_owner = super::faces::build_hulls(faces, bodies, particles.len());
+        }
         if self.materials.is_empty() {
             self.materials.push(Material::default());
         }
@@ -138,7 +151,10 @@ impl CollisionState {
 }
 
 /// Moves every fast particle back to where its sweep first touches a static
-/// collider, so it cannot pass through in one substep (continuous detection).
+/// collider when the discrete contact at its end point could not bring it back
+/// (continuous detection, so it cannot tunnel). A particle whose end point is
+/// inside a shape with the outward normal facing back along its motion is left
+/// to the contact: that keeps sliding contacts sliding.
 pub(crate) fn sweep_statics(particles: &mut Particles, statics: &StaticContactSet) {
     if statics.colliders.is_empty() {
         return;
@@ -152,18 +168,23 @@ pub(crate) fn sweep_statics(particles: &mut Particles, statics: &StaticContactSe
             particles.position[i],
             particles.radius[i],
         );
-        let travel = (to - from).length();
+        let motion = to - from;
         // Slow particles are caught by their contacts; sweeping them costs for nothing.
-        if travel <= radius.max(1.0e-3) {
+        if motion.length() <= radius.max(1.0e-3) {
             continue;
         }
         let first = statics
             .colliders
             .iter()
+            .filter(|(shape, _)| {
+                let (distance, normal) = shape.distance(to);
+                let recoverable = distance < radius && normal.dot(motion) <= 0.0;
+                !recoverable
+            })
             .filter_map(|(shape, _)| shape.sweep(from, to, radius))
             .fold(f64::INFINITY, f64::min);
         if first.is_finite() {
-            particles.position[i] = from + (to - from) * first;
+            particles.position[i] = from + motion * first;
         }
     }
 }
@@ -245,4 +266,24 @@ pub(crate) fn particle_contacts(
     });
     state.grid = grid;
     contacts.set(found);
+}
+
+/// Face contacts between rigid hulls and the particles near them.
+pub(crate) fn face_contacts(
+    particles: &Particles,
+    state: &mut CollisionState,
+    faces: &mut super::faces::FaceContactSet,
+) {
+    let mut grid = std::mem::take(&mut state.body_grid);
+    let materials = |i: usize| state.material_of(i);
+    super::faces::detect(
+        particles,
+        faces,
+        &state.hull_owner,
+        &state.members,
+        &materials,
+        state.settings.margin,
+        &mut grid,
+    );
+    state.body_grid = grid;
 }

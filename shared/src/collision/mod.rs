@@ -4,6 +4,7 @@
 
 pub mod contacts;
 pub mod detect;
+pub mod faces;
 pub mod grid;
 pub mod material;
 pub mod shapes;

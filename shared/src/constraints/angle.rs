@@ -83,6 +83,25 @@ fn violation_of(c: &AngleConstraint, pos: &[DVec3]) -> f64 {
 
 /// The displacements of a, b, c that enforce `c` from these positions.
 fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 3], f64) {
+    // The minimal (anchored) solve, unless it strays further than a plain
+    // re-projection ever moves a particle (the arc of the error on the longer
+    // arm, twice over): then the bounded re-projection alone.
+    let (d, violation) = solve(c, pos, w, true);
+    let limit = match measure(pos[0], pos[1], pos[2]) {
+        Some((theta, lu, lv, _, _)) => {
+            2.0 * (theta - theta.clamp(c.min, c.max)).abs() * lu.max(lv) + 1.0e-12
+        }
+        None => 0.0,
+    };
+    if d.iter().all(|x| x.length() <= limit) {
+        (d, violation)
+    } else {
+        solve(c, pos, w, false)
+    }
+}
+
+/// Newton rounds; `anchor` allows the minimal-displacement rounds.
+fn solve(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3], anchor: bool) -> ([DVec3; 3], f64) {
     let mut p = pos;
     let mut violation = 0.0;
     let mut bound = 0.0;
@@ -122,8 +141,9 @@ fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 
         }
         // Minimal-displacement rounds re-linearise about the original positions;
         // the final rounds (or once the error stops halving) about the current ones.
-        let anchored =
-            round + FEASIBILITY_ROUNDS < NEWTON_ROUNDS && error.abs() < 0.5 * previous_error.abs();
+        let anchored = anchor
+            && round + FEASIBILITY_ROUNDS < NEWTON_ROUNDS
+            && error.abs() < 0.5 * previous_error.abs();
         previous_error = if anchored { error } else { 0.0 };
         let from = if anchored { pos } else { p };
         let lambda = (error
@@ -131,9 +151,33 @@ fn displacements(c: &AngleConstraint, pos: [DVec3; 3], w: [f64; 3]) -> ([DVec3; 
             + grad_b.dot(from[1] - p[1])
             + grad_c.dot(from[2] - p[2]))
             / denominator;
-        p[0] = from[0] - grad_a * (lambda * w[0]);
-        p[1] = from[1] - grad_b * (lambda * w[1]);
-        p[2] = from[2] - grad_c * (lambda * w[2]);
+        let next = [
+            from[0] - grad_a * (lambda * w[0]),
+            from[1] - grad_b * (lambda * w[1]),
+            from[2] - grad_c * (lambda * w[2]),
+        ];
+        // A Newton round that diverges (an arm collapsing to a point) keeps the
+        // last finite positions: never NaN out of a projection.
+        if !next.iter().all(|q| q.is_finite()) {
+            break;
+        }
+        // Trust region: one round moves no particle further than the arc of at
+        // most a quarter radian on the shorter arm. The linear step is only good
+        // for small errors; where the angle barely depends on a particle (b near
+        // the circle through a and c) it would be enormous.
+        // (Anchored rounds are checked as a whole by `displacements` instead.)
+        let cap = error.abs().min(0.25) * lu.min(lv);
+        let step = (0..3)
+            .map(|k| (next[k] - p[k]).length())
+            .fold(0.0, f64::max);
+        if !anchored && step > cap {
+            let scale = cap / step;
+            for k in 0..3 {
+                p[k] += (next[k] - p[k]) * scale;
+            }
+        } else {
+            p = next;
+        }
     }
     ([p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]], violation)
 }

@@ -10,6 +10,7 @@
 //! | pin | `pin.rs` | particle at a (movable) target |
 //! | plane | `plane.rs` | particle in a half-space `(p-q)·n >= r` |
 //! | contact, static_contact | `collision/contacts.rs` | made each substep by the collision stage |
+//! | face_contact | `collision/faces.rs` | points inside rigid hulls, made each substep |
 //!
 //! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
 //! `Option` per kind) and a step visits only those present.
@@ -26,6 +27,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::collision::contacts::{ContactSet, StaticContactSet};
+use crate::collision::faces::FaceContactSet;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
@@ -142,6 +144,7 @@ pub struct ConstraintStore {
     pub collinear: Option<PointSetSet<Collinear>>,
     pub volume: Option<VolumeSet>,
     pub contact: Option<ContactSet>,
+    pub face_contact: Option<FaceContactSet>,
     pub static_contact: Option<StaticContactSet>,
     pub pin: Option<PinSet>,
     pub plane: Option<PlaneSet>,
@@ -158,6 +161,7 @@ macro_rules! each_set {
             $self.collinear.$as().map(|s| s as $cast),
             $self.volume.$as().map(|s| s as $cast),
             $self.contact.$as().map(|s| s as $cast),
+            $self.face_contact.$as().map(|s| s as $cast),
             $self.static_contact.$as().map(|s| s as $cast),
             $self.pin.$as().map(|s| s as $cast),
             $self.plane.$as().map(|s| s as $cast),

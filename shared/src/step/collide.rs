@@ -11,7 +11,9 @@ use crate::settings::ConstraintOrder;
 /// Whether the world has anything to collide: static colliders, or at least two
 /// particles with a radius.
 pub(crate) fn needed(state: &CollisionState, constraints: &ConstraintStore) -> bool {
-    state.has_members() || constraints.static_contact.is_some()
+    state.has_members()
+        || constraints.static_contact.is_some()
+        || constraints.face_contact.is_some()
 }
 
 /// Makes this substep's contacts.
@@ -25,6 +27,9 @@ pub(crate) fn detect(
     if let Some(statics) = &mut constraints.static_contact {
         detect::sweep_statics(particles, statics);
         detect::static_contacts(particles, state, statics, h);
+    }
+    if let Some(faces) = &mut constraints.face_contact {
+        detect::face_contacts(particles, state, faces);
     }
     if state.has_members() {
         let contacts = constraints.contact.get_or_insert_with(Default::default);

@@ -1,12 +1,14 @@
 //! [`World`]: the particles, the constraints and springs a scene uses, and the
 //! settings; the one object every stage, tool and test drives.
 
+mod bodies;
 mod build;
 mod collision;
 mod state;
 
 use glam::DVec3;
 
+use crate::bodies::BodySet;
 use crate::collision::detect::CollisionState;
 use crate::constraints::ConstraintStore;
 use crate::error::PhysicsError;
@@ -35,6 +37,7 @@ pub struct World {
     pub(crate) external_force: Option<Vec<DVec3>>,
     pub(crate) settings: WorldSettings,
     pub(crate) collision: CollisionState,
+    pub(crate) bodies: BodySet,
     dt: f64,
     time: f64,
     steps: u64,
@@ -56,6 +59,7 @@ impl World {
             external_force: None,
             settings,
             collision: CollisionState::default(),
+            bodies: BodySet::default(),
             dt,
             time: 0.0,
             steps: 0,
@@ -199,8 +203,12 @@ impl World {
         if let Some(springs) = &mut self.springs {
             springs.prepare(&self.particles.inv_mass, h);
         }
-        self.collision
-            .prepare(&self.particles, &self.constraints, self.springs.as_ref());
+        self.collision.prepare(
+            &self.particles,
+            &mut self.constraints,
+            self.springs.as_ref(),
+            &self.bodies,
+        );
         self.jacobi.invalidate();
         self.prepared = true;
     }
@@ -270,6 +278,9 @@ impl World {
         }
         if let Some(forces) = &mut self.external_force {
             forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
+        }
+        if !self.bodies.rigid.is_empty() {
+            self.recover_poses();
         }
         self.time += self.dt;
         self.steps += 1;
