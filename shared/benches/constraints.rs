@@ -177,6 +177,15 @@ fn bench_bare(c: &mut Criterion) {
         .collect::<Vec<_>>();
     let inv_mass = world.particles().inverse_masses().to_vec();
     let mut group = c.benchmark_group("cloth-100x100-bare-loop");
+    let mut relaxed = cloth_world(SolverKind::GaussSeidel, ConstraintOrder::Batched);
+    group.throughput(Throughput::Elements(
+        plain.len() as u64 * u64::from(ITERATIONS),
+    ));
+    group.bench_function("engine-relax-only", |b| {
+        b.iter(|| black_box(relaxed.relax(ITERATIONS)))
+    });
+    let mut stepped = cloth_world(SolverKind::GaussSeidel, ConstraintOrder::Batched);
+    group.bench_function("engine-step", |b| b.iter(|| black_box(stepped.step())));
     group.sample_size(20);
     group.throughput(Throughput::Elements(
         plain.len() as u64 * u64::from(ITERATIONS),

@@ -17,9 +17,16 @@ pub const MAX_COLORS: usize = 64;
 pub struct Batches {
     pub order: Vec<u32>,
     pub starts: Vec<u32>,
+    /// The last batch is the overflow batch: its constraints may conflict.
+    pub overflow: bool,
 }
 
 impl Batches {
+    /// Whether batch `index` holds only independent constraints.
+    pub fn independent(&self, index: usize) -> bool {
+        !(self.overflow && index + 1 == self.count())
+    }
+
     /// Number of batches (colours, plus the overflow batch if used).
     pub fn count(&self) -> usize {
         self.starts.len().saturating_sub(1)
@@ -30,6 +37,7 @@ impl Batches {
         Self {
             order: (0..count as u32).collect(),
             starts: vec![0, count as u32],
+            overflow: true,
         }
     }
 }
@@ -81,7 +89,11 @@ pub fn color(
         order[*slot as usize] = i as u32;
         *slot += 1;
     }
-    Batches { order, starts }
+    Batches {
+        order,
+        starts,
+        overflow: per_color[MAX_COLORS] > 0,
+    }
 }
 
 #[cfg(test)]

@@ -156,6 +156,76 @@ fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[
     }
 }
 
+/// Constraints processed side by side: a batch has no two constraints on one
+/// movable particle, so `LANES` of them can be gathered, solved in lock-step
+/// (the compiler turns the lane loops into SIMD: four square roots and
+/// divisions at once) and scattered back, with the same result as one by one.
+const LANES: usize = 4;
+
+fn project_independent<R: PairRule>(
+    constraints: &[PairConstraint],
+    pos: &mut [DVec3],
+    inv_mass: &[f64],
+) -> f64 {
+    let mut largest = [0.0f64; LANES];
+    let (chunks, rest) = constraints.as_chunks::<LANES>();
+    for chunk in chunks {
+        let mut delta = [[0.0f64; LANES]; 3];
+        let (mut wa, mut wb, mut length) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+        for k in 0..LANES {
+            let c = &chunk[k];
+            let (a, b) = (c.a as usize, c.b as usize);
+            let d = pos[a] - pos[b];
+            delta[0][k] = d.x;
+            delta[1][k] = d.y;
+            delta[2][k] = d.z;
+            wa[k] = inv_mass[a];
+            wb[k] = inv_mass[b];
+            length[k] = c.length;
+        }
+        let mut scale = [0.0f64; LANES];
+        let mut degenerate = false;
+        for k in 0..LANES {
+            let current =
+                (delta[0][k] * delta[0][k] + delta[1][k] * delta[1][k] + delta[2][k] * delta[2][k])
+                    .sqrt();
+            let error = current - length[k];
+            let w = wa[k] + wb[k];
+            let active = R::active(error) && w > 0.0;
+            degenerate |= active && current <= DIRECTION_EPSILON;
+            scale[k] = if active && current > DIRECTION_EPSILON {
+                error / (current * w)
+            } else {
+                0.0
+            };
+            let magnitude = if active { error.abs() } else { 0.0 };
+            largest[k] = if magnitude > largest[k] {
+                magnitude
+            } else {
+                largest[k]
+            };
+        }
+        if degenerate {
+            // Rare: coincident particles need the fallback direction; redo one by one.
+            for c in chunk {
+                project_pair::<R>(c, pos, inv_mass);
+            }
+            continue;
+        }
+        for k in 0..LANES {
+            let c = &chunk[k];
+            let correction = DVec3::new(delta[0][k], delta[1][k], delta[2][k]) * scale[k];
+            pos[c.a as usize] -= correction * wa[k];
+            pos[c.b as usize] += correction * wb[k];
+        }
+    }
+    let mut tail = 0.0f64;
+    for c in rest {
+        tail = tail.max(project_pair::<R>(c, pos, inv_mass));
+    }
+    largest.into_iter().fold(tail, f64::max)
+}
+
 impl<R: PairRule> ConstraintSet for PairSet<R> {
     fn name(&self) -> &'static str {
         R::KIND.name()
@@ -190,32 +260,19 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
     }
 
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
-        let pos = &mut particles.position;
-        let inv_mass = &particles.inv_mass;
+        let pos: &mut [DVec3] = &mut particles.position;
+        let inv_mass: &[f64] = &particles.inv_mass;
         let mut largest = 0.0f64;
-        // The hot loop of the engine: kept as plain as the bare benchmark loop.
-        for c in &self.solve {
-            let (a, b) = (c.a as usize, c.b as usize);
-            let (wa, wb) = (inv_mass[a], inv_mass[b]);
-            let delta = pos[a] - pos[b];
-            let length = delta.length();
-            let error = length - c.length;
-            if !R::active(error) {
-                continue;
-            }
-            let w = wa + wb;
-            if length > DIRECTION_EPSILON && w > 0.0 {
-                let correction = delta * (error / (length * w));
-                pos[a] -= correction * wa;
-                pos[b] += correction * wb;
-            } else if w > 0.0 {
-                let correction = DVec3::X * (error / w);
-                pos[a] -= correction * wa;
-                pos[b] += correction * wb;
-            }
-            let magnitude = error.abs();
-            if magnitude > largest {
-                largest = magnitude;
+        for batch in 0..self.batches.count() {
+            let range =
+                self.batches.starts[batch] as usize..self.batches.starts[batch + 1] as usize;
+            let constraints = &self.solve[range];
+            if self.batches.independent(batch) {
+                largest = largest.max(project_independent::<R>(constraints, pos, inv_mass));
+            } else {
+                for c in constraints {
+                    largest = largest.max(project_pair::<R>(c, pos, inv_mass));
+                }
             }
         }
         largest
