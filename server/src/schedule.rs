@@ -54,12 +54,12 @@ impl FromStr for DtSchedule {
                 .parse()
                 .map_err(|e| at(format!("dt `{}`: {e}", dt.trim())))?;
             check_dt(dt).map_err(at)?;
-            if let Some(&(previous, _)) = entries.last() {
-                if step <= previous {
-                    return Err(at(format!(
-                        "step {step} must be after the previous entry's step {previous}"
-                    )));
-                }
+            if let Some(&(previous, _)) = entries.last()
+                && step <= previous
+            {
+                return Err(at(format!(
+                    "step {step} must be after the previous entry's step {previous}"
+                )));
             }
             entries.push((step, dt));
         }

@@ -186,14 +186,14 @@ impl Simulation {
                 rows += write_state(csv, world)?;
             }
         }
-        if let Some(&(step, _)) = self.schedule.entries().last() {
-            if step >= self.steps {
-                tracing::warn!(
-                    step,
-                    steps = self.steps,
-                    "a --dt-schedule entry is at or after the last step and was not used"
-                );
-            }
+        if let Some(&(step, _)) = self.schedule.entries().last()
+            && step >= self.steps
+        {
+            tracing::warn!(
+                step,
+                steps = self.steps,
+                "a --dt-schedule entry is at or after the last step and was not used"
+            );
         }
         Ok(Summary {
             scene: self.scene.source().to_owned(),

@@ -170,7 +170,7 @@ fn swing(changes: &[f64]) -> Result<DVec3, Box<dyn std::error::Error>> {
     world.add_distance(pivot, bob, None)?;
     let mut next = 0;
     while world.time() < 3.0 - 1.0e-9 {
-        if !changes.is_empty() && world.step_count() % 40 == 0 {
+        if !changes.is_empty() && world.step_count().is_multiple_of(40) {
             world.set_dt(changes[next % changes.len()])?;
             next += 1;
         }

@@ -207,11 +207,11 @@ pub(crate) fn static_contacts(
             let p = particles.position[i];
             let radius = particles.radius[i];
             let reach = radius * (1.0 + margin) + 1.0e-3;
-            if let Some((lo, hi)) = bounds {
-                if (p - (lo - reach)).min_element() < 0.0 || ((hi + reach) - p).min_element() < 0.0
-                {
-                    continue;
-                }
+            if let Some((lo, hi)) = bounds
+                && ((p - (lo - reach)).min_element() < 0.0
+                    || ((hi + reach) - p).min_element() < 0.0)
+            {
+                continue;
             }
             let (distance, n) = shape.distance(p);
             if distance < reach {

@@ -230,13 +230,13 @@ impl Resolver<'_> {
                 "give `triangles` (a closed mesh) or `tetrahedra`; without them `particles` must be exactly 4 (one tetrahedron)",
             ));
         }
-        if let Some(v) = c.volume {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(self.error(
-                    format!("{path}.volume"),
-                    format!("the rest volume must be a positive number of m³, got {v}"),
-                ));
-            }
+        if let Some(v) = c.volume
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(self.error(
+                format!("{path}.volume"),
+                format!("the rest volume must be a positive number of m³, got {v}"),
+            ));
         }
         Ok(SceneConstraint::Volume {
             particles,

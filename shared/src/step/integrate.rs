@@ -43,10 +43,10 @@ pub fn verlet(
             continue;
         }
         let mut c = keep;
-        if let Some(drag) = drag.as_deref() {
-            if drag[i] > 0.0 {
-                c *= (-drag[i] * inv_mass[i] * h).exp();
-            }
+        if let Some(drag) = drag.as_deref()
+            && drag[i] > 0.0
+        {
+            c *= (-drag[i] * inv_mass[i] * h).exp();
         }
         let pull = match accel {
             Some(a) => a[i] * h2,
