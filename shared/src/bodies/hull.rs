@@ -49,6 +49,12 @@ pub fn convex_hull(points: &[DVec3]) -> Option<Vec<Face>> {
                 if above && below {
                     continue;
                 }
+                if !above && !below {
+                    // Every point lies on this triple's plane: the set is flat
+                    // and has no hull with volume (it used to get faces facing
+                    // both ways, and a body with no inside).
+                    return None;
+                }
                 // A supporting plane: a face (coplanar points give overlapping
                 // triangles of one plane, harmless for containment tests).
                 let outward = side(centre) < 0.0;

@@ -122,6 +122,13 @@ impl ContactSet {
     pub(crate) fn set(&mut self, contacts: Vec<Contact>) {
         self.contacts = contacts;
     }
+
+    /// The contact buffer, emptied, for the next substep to refill.
+    pub(crate) fn take(&mut self) -> Vec<Contact> {
+        let mut contacts = std::mem::take(&mut self.contacts);
+        contacts.clear();
+        contacts
+    }
 }
 
 impl ConstraintSet for ContactSet {

@@ -238,9 +238,15 @@ pub(crate) fn particle_contacts(
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
     let mut grid = std::mem::take(&mut state.grid);
     grid.build(&particles.position, &state.members, cell);
-    let mut found = Vec::with_capacity(contacts.contacts.len());
+    // Last substep's buffer, refilled: no allocation once the pile has formed.
+    let mut found = contacts.take();
     let margin = 1.0 + state.settings.margin;
-    grid.for_each_pair(&state.members, |a, b| {
+    // Without per-particle materials every contact has the same one.
+    let uniform = state.material.is_none().then(|| {
+        let m = state.material_of(0);
+        m.combine(&m)
+    });
+    grid.for_each_pair(|a, b| {
         let (ia, ib) = (a as usize, b as usize);
         let reach = particles.radius[ia] + particles.radius[ib];
         let delta = particles.position[ia] - particles.position[ib];
@@ -259,7 +265,8 @@ pub(crate) fn particle_contacts(
             a,
             b,
             reach,
-            material: state.material_of(ia).combine(&state.material_of(ib)),
+            material: uniform
+                .unwrap_or_else(|| state.material_of(ia).combine(&state.material_of(ib))),
             approach: relative.dot(n),
             depth: 0.0,
         });

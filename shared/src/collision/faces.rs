@@ -372,7 +372,7 @@ pub(crate) fn detect(
             depth: 0.0,
         });
     };
-    grid.for_each_pair(&entries, |a, b| {
+    grid.for_each_pair(|a, b| {
         let (a, b) = (a as usize, b as usize);
         if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + margin) {
             return;

@@ -1,20 +1,62 @@
-//! Broad phase: a spatial hash over a uniform grid, rebuilt every substep in
-//! linear time (counting sort of particles by hashed cell), queried over the
-//! 3×3×3 cells around each particle. Cost is O(n + pairs) for particles of
-//! similar size; the cell is the largest diameter plus the contact margin.
+//! Broad phase: a uniform grid rebuilt every substep in linear time (counting
+//! sort of particles by cell). Each particle is paired with the later entries of
+//! its own cell and every entry of the 13 cells of the half-neighbourhood
+//! "after" it (the other 13 of the 3×3×3 block pair with it from their side), so
+//! every pair of neighbouring cells is visited once. Cost is O(n + pairs) for
+//! particles of similar size; the cell is the largest diameter plus the contact
+//! margin.
 //!
-//! Deterministic: buckets are filled in particle order, pairs are reported in a
-//! fixed order, for any input.
+//! When the particles' bounding box holds few enough cells (a pile, a cloud), the
+//! grid is dense: cells are numbered x-major, z fastest, so the entries are
+//! sorted in space, a half-neighbourhood is five contiguous runs of entries and
+//! nothing needs hashing or telling apart. Otherwise (a few particles spread far)
+//! cells are hashed into a table; each entry keeps its cell so two cells that
+//! share a bucket are told apart (no pair twice, none from a far cell). Either
+//! way each entry's position is stored beside it, in entry order, so the
+//! distance test of a candidate reads contiguous memory.
+//!
+//! Deterministic: entries are sorted stably in particle order, pairs are
+//! reported in a fixed order, for any input.
 
 use glam::DVec3;
+
+/// The 13 neighbour offsets with `(dx, dy, dz)` lexicographically after
+/// `(0, 0, 0)`: with the cell itself, half of the 3×3×3 block.
+const FORWARD: [[i64; 3]; 13] = [
+    [0, 0, 1],
+    [0, 1, -1],
+    [0, 1, 0],
+    [0, 1, 1],
+    [1, -1, -1],
+    [1, -1, 0],
+    [1, -1, 1],
+    [1, 0, -1],
+    [1, 0, 0],
+    [1, 0, 1],
+    [1, 1, -1],
+    [1, 1, 0],
+    [1, 1, 1],
+];
+
+/// A dense grid is used while it has at most this many cells per particle.
+const DENSE_CELLS_PER_PARTICLE: usize = 8;
 
 /// Reusable broad-phase storage.
 #[derive(Debug, Default)]
 pub struct SpatialHash {
     cell: f64,
+    /// Dense: cells per axis (`None`: hashed, `mask + 1` buckets).
+    dims: Option<[i64; 3]>,
     mask: usize,
+    /// Entry range of each cell (dense) or bucket (hashed): `start[k]..start[k + 1]`.
     start: Vec<u32>,
+    fill: Vec<u32>,
+    /// Particle indices sorted by cell (dense) or bucket (hashed), stable.
     entries: Vec<u32>,
+    /// The cell (relative to `origin` when dense) and position of each entry.
+    entry_cells: Vec<[i64; 3]>,
+    entry_positions: Vec<DVec3>,
+    /// The cell of each member, in member order.
     cells: Vec<[i64; 3]>,
 }
 
@@ -34,59 +76,133 @@ impl SpatialHash {
         [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64]
     }
 
-    /// Indexes `members` (particle indices) at `positions` with cells of size `cell`.
-    pub fn build(&mut self, positions: &[DVec3], members: &[u32], cell: f64) {
-        self.cell = cell.max(1.0e-6);
-        let table = (members.len() * 2).next_power_of_two().max(64);
-        self.mask = table - 1;
-        self.start.clear();
-        self.start.resize(table + 1, 0);
-        self.cells.clear();
-        for &m in members {
-            let c = self.cell_of(positions[m as usize]);
-            self.cells.push(c);
-            self.start[hash(c, self.mask) + 1] += 1;
-        }
-        for i in 0..table {
-            self.start[i + 1] += self.start[i];
-        }
-        let mut fill = self.start.clone();
-        self.entries.clear();
-        self.entries.resize(members.len(), 0);
-        for (k, &m) in members.iter().enumerate() {
-            let bucket = hash(self.cells[k], self.mask);
-            self.entries[fill[bucket] as usize] = m;
-            fill[bucket] += 1;
+    /// The slot (dense cell number or hash bucket) of `cell`.
+    #[inline]
+    fn slot(&self, cell: [i64; 3]) -> usize {
+        match self.dims {
+            Some([_, ny, nz]) => ((cell[0] * ny + cell[1]) * nz + cell[2]) as usize,
+            None => hash(cell, self.mask),
         }
     }
 
-    /// Calls `f(i, j)` once for every pair of indexed particles in neighbouring
-    /// cells with `i < j` (candidates: the caller checks the distance).
-    pub fn for_each_pair(&self, members: &[u32], mut f: impl FnMut(u32, u32)) {
-        let mut seen = [usize::MAX; 27];
-        for (k, &i) in members.iter().enumerate() {
+    /// Indexes `members` (particle indices) at `positions` with cells of size `cell`.
+    pub fn build(&mut self, positions: &[DVec3], members: &[u32], cell: f64) {
+        self.cell = cell.max(1.0e-6);
+        self.cells.clear();
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for &m in members {
+            let c = self.cell_of(positions[m as usize]);
+            for axis in 0..3 {
+                lo[axis] = lo[axis].min(c[axis]);
+                hi[axis] = hi[axis].max(c[axis]);
+            }
+            self.cells.push(c);
+        }
+        let limit = (members.len() * DENSE_CELLS_PER_PARTICLE).max(64) as i128;
+        let extent = |axis: usize| i128::from(hi[axis]) - i128::from(lo[axis]) + 1;
+        let dense = !members.is_empty() && extent(0) * extent(1) * extent(2) <= limit;
+        let slots = if dense {
+            let dims = [0, 1, 2].map(|axis| hi[axis] - lo[axis] + 1);
+            for c in &mut self.cells {
+                *c = [c[0] - lo[0], c[1] - lo[1], c[2] - lo[2]];
+            }
+            self.dims = Some(dims);
+            (dims[0] * dims[1] * dims[2]) as usize
+        } else {
+            self.dims = None;
+            let table = (members.len() * 2).next_power_of_two().max(64);
+            self.mask = table - 1;
+            table
+        };
+        self.start.clear();
+        self.start.resize(slots + 1, 0);
+        for k in 0..self.cells.len() {
+            let s = self.slot(self.cells[k]);
+            self.start[s + 1] += 1;
+        }
+        for i in 0..slots {
+            self.start[i + 1] += self.start[i];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..slots]);
+        self.entries.clear();
+        self.entries.resize(members.len(), 0);
+        self.entry_cells.clear();
+        self.entry_cells.resize(members.len(), [0; 3]);
+        self.entry_positions.clear();
+        self.entry_positions.resize(members.len(), DVec3::ZERO);
+        for (k, &m) in members.iter().enumerate() {
             let c = self.cells[k];
-            let mut count = 0;
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        let bucket = hash([c[0] + dx, c[1] + dy, c[2] + dz], self.mask);
-                        // Two neighbouring cells may share a bucket: visit it once.
-                        if seen[..count].contains(&bucket) {
-                            continue;
-                        }
-                        seen[count] = bucket;
-                        count += 1;
-                        let range = self.start[bucket] as usize..self.start[bucket + 1] as usize;
-                        for &j in &self.entries[range] {
-                            if j > i {
-                                f(i, j);
-                            }
+            let s = self.slot(c);
+            let e = self.fill[s] as usize;
+            self.fill[s] += 1;
+            self.entries[e] = m;
+            self.entry_cells[e] = c;
+            self.entry_positions[e] = positions[m as usize];
+        }
+    }
+
+    /// Calls `f(i, j)` once, with `i < j`, for every pair of indexed particles
+    /// closer than the cell size (candidates: the caller applies its own test,
+    /// which must not reach further than the cell). Pairs come in entry order.
+    pub fn for_each_pair(&self, mut f: impl FnMut(u32, u32)) {
+        let reach2 = self.cell * self.cell;
+        let mut visit = |e: usize, range: std::ops::Range<usize>, cell: Option<[i64; 3]>| {
+            let (i, p) = (self.entries[e], self.entry_positions[e]);
+            for k in range {
+                if cell.is_some_and(|c| self.entry_cells[k] != c) {
+                    continue;
+                }
+                if self.entry_positions[k].distance_squared(p) < reach2 {
+                    let j = self.entries[k];
+                    f(i.min(j), i.max(j));
+                }
+            }
+        };
+        match self.dims {
+            Some([nx, ny, nz]) => {
+                // The entries of cells (x, y, z0..=z1): one contiguous run.
+                let run = |x: i64, y: i64, z0: i64, z1: i64| {
+                    let first = ((x * ny + y) * nz + z0) as usize;
+                    let last = ((x * ny + y) * nz + z1) as usize;
+                    self.start[first] as usize..self.start[last + 1] as usize
+                };
+                for e in 0..self.entries.len() {
+                    let [x, y, z] = self.entry_cells[e];
+                    let (z0, z1) = ((z - 1).max(0), (z + 1).min(nz - 1));
+                    // The later entries of this cell, then those of cell z + 1.
+                    visit(e, e + 1..run(x, y, z, z1).end, None);
+                    if y + 1 < ny {
+                        visit(e, run(x, y + 1, z0, z1), None);
+                    }
+                    if x + 1 < nx {
+                        for yy in (y - 1).max(0)..=(y + 1).min(ny - 1) {
+                            visit(e, run(x + 1, yy, z0, z1), None);
                         }
                     }
                 }
             }
+            None => {
+                for e in 0..self.entries.len() {
+                    let c = self.entry_cells[e];
+                    let own = self.bucket(c);
+                    visit(e, own.start.max(e + 1)..own.end, Some(c));
+                    // Entries of the bucket before `e` that are in this cell were
+                    // paired when they were visited; the rest are other cells.
+                    for d in FORWARD {
+                        let n = [c[0] + d[0], c[1] + d[1], c[2] + d[2]];
+                        visit(e, self.bucket(n), Some(n));
+                    }
+                }
+            }
         }
+    }
+
+    /// The entry range of the bucket `cell` hashes to.
+    #[inline]
+    fn bucket(&self, cell: [i64; 3]) -> std::ops::Range<usize> {
+        let b = hash(cell, self.mask);
+        self.start[b] as usize..self.start[b + 1] as usize
     }
 }
 
@@ -94,33 +210,34 @@ impl SpatialHash {
 mod tests {
     use super::*;
 
-    #[test]
-    fn finds_exactly_the_pairs_a_brute_force_finds() {
-        // A deterministic pseudo-random cloud.
-        let mut state = 12345u64;
-        let mut next = || {
+    /// A deterministic pseudo-random number in [0, 1).
+    fn source(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let positions: Vec<DVec3> = (0..500)
-            .map(|_| DVec3::new(next() * 10.0, next() * 10.0, next() * 10.0))
-            .collect();
-        let members: Vec<u32> = (0..500).collect();
-        let reach = 0.8;
+        }
+    }
+
+    /// The grid reports exactly the pairs a brute force finds, each once.
+    fn matches_brute_force(positions: &[DVec3], reach: f64, dense: bool) {
+        let members: Vec<u32> = (0..positions.len() as u32).collect();
         let mut grid = SpatialHash::default();
-        grid.build(&positions, &members, reach);
+        grid.build(positions, &members, reach);
+        assert_eq!(grid.dims.is_some(), dense, "dense grid expected: {dense}");
         let mut found = Vec::new();
-        grid.for_each_pair(&members, |i, j| {
+        grid.for_each_pair(|i, j| {
+            assert!(i < j);
             if positions[i as usize].distance(positions[j as usize]) < reach {
                 found.push((i, j));
             }
         });
         found.sort();
         let mut expected = Vec::new();
-        for i in 0..500u32 {
-            for j in i + 1..500 {
+        for i in 0..positions.len() as u32 {
+            for j in i + 1..positions.len() as u32 {
                 if positions[i as usize].distance(positions[j as usize]) < reach {
                     expected.push((i, j));
                 }
@@ -128,5 +245,29 @@ mod tests {
         }
         assert!(!expected.is_empty());
         assert_eq!(found, expected);
+    }
+
+    #[test]
+    fn dense_grid_finds_exactly_the_pairs_a_brute_force_finds() {
+        let mut next = source(12345);
+        let positions: Vec<DVec3> = (0..500)
+            .map(|_| DVec3::new(next() * 10.0 - 5.0, next() * 10.0, next() * 10.0 - 3.0))
+            .collect();
+        matches_brute_force(&positions, 0.8, true);
+    }
+
+    #[test]
+    fn hashed_grid_finds_exactly_the_pairs_a_brute_force_finds() {
+        // 50 tight clusters scattered over a kilometre: far too many cells for a
+        // dense grid, and a small table, so distinct cells share buckets.
+        let mut next = source(777);
+        let mut positions = Vec::new();
+        for _ in 0..50 {
+            let centre = DVec3::new(next(), next(), next()) * 1000.0 - 500.0;
+            for _ in 0..10 {
+                positions.push(centre + DVec3::new(next(), next(), next()) * 2.0);
+            }
+        }
+        matches_brute_force(&positions, 0.8, false);
     }
 }

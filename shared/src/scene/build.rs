@@ -9,7 +9,9 @@ use crate::world::World;
 
 impl Scene {
     /// Builds the world: every particle (ids in file order), then the
-    /// constraints in file order, then the springs.
+    /// constraints in file order, then the springs; then the collision
+    /// settings, the static colliders and the bodies (their particles after
+    /// the file's own).
     pub fn build(&self) -> Result<World, SceneError> {
         let source = self.source.as_str();
         let mut world = World::new(self.settings, self.dt)
@@ -36,6 +38,7 @@ impl Scene {
                 SceneError::physics(source, format!("spring[{i}].{field}"), &e)
             })?;
         }
+        super::body_build::build_all(&mut world, source, self)?;
         Ok(world)
     }
 }

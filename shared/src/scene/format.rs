@@ -19,6 +19,12 @@ pub(crate) struct SceneFile {
     pub constraint: Vec<ConstraintTable>,
     #[serde(default)]
     pub spring: Vec<SpringTable>,
+    #[serde(default)]
+    pub body: Vec<super::format_bodies::BodyTable>,
+    #[serde(default)]
+    pub collider: Vec<super::format_bodies::ColliderTable>,
+    pub collision: Option<super::format_bodies::CollisionTable>,
+    pub avatar: Option<super::format_bodies::AvatarTable>,
 }
 
 /// `[world]`: every key optional; defaults are those of `WorldSettings`.

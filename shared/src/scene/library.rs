@@ -8,10 +8,14 @@ use std::path::Path;
 use super::{Scene, SceneError};
 
 /// The scene used when none is named.
-pub const DEFAULT: &str = "pendulum";
+pub const DEFAULT: &str = "playground";
 
 /// Every built-in scene: its name and its TOML text.
 const BUILTINS: &[(&str, &str)] = &[
+    (
+        "playground",
+        include_str!("../../../scenes/playground.toml"),
+    ),
     ("pendulum", include_str!("../../../scenes/pendulum.toml")),
     (
         "hanging-chain",
@@ -22,6 +26,22 @@ const BUILTINS: &[(&str, &str)] = &[
         include_str!("../../../scenes/rope-bridge.toml"),
     ),
     ("mixed", include_str!("../../../scenes/mixed.toml")),
+    (
+        "cloth-flag",
+        include_str!("../../../scenes/cloth-flag.toml"),
+    ),
+    (
+        "ragdoll-drop",
+        include_str!("../../../scenes/ragdoll-drop.toml"),
+    ),
+    ("box-stack", include_str!("../../../scenes/box-stack.toml")),
+    ("pyramid", include_str!("../../../scenes/pyramid.toml")),
+    (
+        "sphere-pile",
+        include_str!("../../../scenes/sphere-pile.toml"),
+    ),
+    ("balloon", include_str!("../../../scenes/balloon.toml")),
+    ("cubes-901", include_str!("../../../scenes/cubes-901.toml")),
 ];
 
 /// The names of the built-in scenes, the default first.

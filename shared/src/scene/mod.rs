@@ -24,22 +24,30 @@
 //! [`library::load_scene`] takes a built-in name or a path. Every error is a
 //! [`SceneError`] naming the scene, the field (`constraint[3].b`) and the reason.
 
+mod body;
+mod body_build;
 mod build;
+mod collider;
 mod constraint;
 mod error;
 mod format;
+mod format_bodies;
 pub mod library;
 mod model;
+mod model_bodies;
 mod resolve;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod tests_bad_input;
+mod values;
 
 use std::path::Path;
 
+pub use collider::MAX_PLAYERS;
 pub use error::SceneError;
 pub use model::{Scene, SceneConstraint, SceneParticle};
+pub use model_bodies::{AvatarShape, AvatarTemplate, BodySpec, SceneBody, SceneCollider};
 pub use resolve::DEFAULT_DT;
 
 impl Scene {

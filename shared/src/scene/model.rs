@@ -5,6 +5,8 @@ use std::collections::BTreeMap;
 
 use glam::DVec3;
 
+use super::model_bodies::{AvatarTemplate, SceneBody, SceneCollider};
+use crate::collision::CollisionSettings;
 use crate::particles::{ParticleDesc, ParticleId};
 use crate::settings::WorldSettings;
 use crate::springs::SpringDesc;
@@ -73,7 +75,8 @@ pub enum SceneConstraint {
     },
 }
 
-/// A scene: world settings, named particles, constraints and springs.
+/// A scene: world settings, named particles, constraints, springs, bodies,
+/// static colliders, collision settings and an optional avatar template.
 ///
 /// Made by [`Scene::from_str`] or [`Scene::load`], which check everything that
 /// does not need the engine (keys, names, indices, angle ranges); the engine's
@@ -89,6 +92,10 @@ pub struct Scene {
     pub(crate) names: BTreeMap<String, ParticleId>,
     pub(crate) constraints: Vec<SceneConstraint>,
     pub(crate) springs: Vec<SpringDesc>,
+    pub(crate) bodies: Vec<SceneBody>,
+    pub(crate) colliders: Vec<SceneCollider>,
+    pub(crate) collision: CollisionSettings,
+    pub(crate) avatar: Option<AvatarTemplate>,
 }
 
 impl Scene {
@@ -130,6 +137,26 @@ impl Scene {
 
     pub fn springs(&self) -> &[SpringDesc] {
         &self.springs
+    }
+
+    /// The `[[body]]` tables, in file order.
+    pub fn bodies(&self) -> &[SceneBody] {
+        &self.bodies
+    }
+
+    /// The `[[collider]]` tables, in file order.
+    pub fn colliders(&self) -> &[SceneCollider] {
+        &self.colliders
+    }
+
+    /// `[collision]` onto the defaults.
+    pub fn collision(&self) -> &CollisionSettings {
+        &self.collision
+    }
+
+    /// The player avatar template, when the scene has an `[avatar]` table.
+    pub fn avatar(&self) -> Option<&AvatarTemplate> {
+        self.avatar.as_ref()
     }
 
     /// Every named particle and its id, in name order.

@@ -44,6 +44,24 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .enumerate()
         .map(|(i, s)| resolver.spring(i, s))
         .collect::<Result<Vec<_>, _>>()?;
+    let bodies = file
+        .body
+        .iter()
+        .enumerate()
+        .map(|(i, b)| resolver.body(i, b))
+        .collect::<Result<Vec<_>, _>>()?;
+    let colliders = file
+        .collider
+        .iter()
+        .enumerate()
+        .map(|(i, c)| resolver.collider(i, c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let collision = resolver.collision(file.collision.as_ref());
+    let avatar = file
+        .avatar
+        .as_ref()
+        .map(|a| resolver.avatar(a))
+        .transpose()?;
     Ok(Scene {
         source: source.to_owned(),
         name: file.world.name.clone(),
@@ -54,6 +72,10 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         names: resolver.names,
         constraints,
         springs,
+        bodies,
+        colliders,
+        collision,
+        avatar,
     })
 }
 

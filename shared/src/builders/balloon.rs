@@ -1,0 +1,234 @@
+//! Balloons: a closed triangle mesh (an icosphere) whose edges are skin links
+//! and whose enclosed volume is held by a volume constraint (the seed's uniform
+//! scaling about the barycentre), the gas: its rest volume is
+//! `pressure × initial volume`.
+//!
+//! The skin of [`balloon`] is inextensible fabric: max_distance links that can
+//! fold but never stretch beyond `(1 + slack)` times their starting length. A
+//! sphere already holds the most volume its skin allows, so `pressure` above
+//! about `(1 + slack)³` cannot be reached (the skin has the last say before the
+//! gas does not: the two then fight); below it, the balloon is soft and
+//! squashes at constant volume until its skin is taut. [`super::soft_balloon`]
+//! has an elastic skin (springs) instead.
+
+use std::collections::BTreeSet;
+
+use glam::DVec3;
+
+use super::{Built, check_count, check_mass, name_body};
+use crate::bodies::BodyKind;
+use crate::collision::Material;
+use crate::error::{PhysicsError, finite_vec, in_range};
+use crate::particles::{ParticleDesc, ParticleId};
+use crate::world::World;
+
+/// A balloon.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BalloonDesc {
+    pub centre: DVec3,
+    pub radius: f64,
+    /// Icosphere level: 12 · 4^level particles or so (0: 12, 1: 42, 2: 162, 3: 642).
+    pub subdivisions: u32,
+    /// Total mass of the skin (kg).
+    pub mass: f64,
+    /// Rest volume as a multiple of the starting volume.
+    pub pressure: f64,
+    /// How far each skin link may exceed its starting length, as a fraction.
+    pub slack: f64,
+    /// Collision radius of the skin particles; `None`: half the shortest edge,
+    /// so neighbours touch and nothing slips between them.
+    pub particle_radius: Option<f64>,
+    pub material: Material,
+}
+
+impl BalloonDesc {
+    pub fn new(centre: DVec3, radius: f64, mass: f64) -> Self {
+        Self {
+            centre,
+            radius,
+            subdivisions: 2,
+            mass,
+            pressure: 1.0,
+            slack: 0.0,
+            particle_radius: None,
+            material: Material::default(),
+        }
+    }
+}
+
+/// A unit icosphere: vertices on the unit sphere and triangles wound outwards
+/// (counter-clockwise seen from outside), `level` times subdivided.
+pub fn icosphere(level: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut vertices: Vec<DVec3> = [
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
+    .collect();
+    let mut triangles: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut midpoints = std::collections::BTreeMap::new();
+        let mut midpoint = |a: u32, b: u32, vertices: &mut Vec<DVec3>| -> u32 {
+            let key = (a.min(b), a.max(b));
+            *midpoints.entry(key).or_insert_with(|| {
+                let m = (vertices[a as usize] + vertices[b as usize]).normalize();
+                vertices.push(m);
+                (vertices.len() - 1) as u32
+            })
+        };
+        let mut finer = Vec::with_capacity(triangles.len() * 4);
+        for [a, b, c] in triangles {
+            let ab = midpoint(a, b, &mut vertices);
+            let bc = midpoint(b, c, &mut vertices);
+            let ca = midpoint(c, a, &mut vertices);
+            finer.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        triangles = finer;
+    }
+    // Wind every triangle outwards (its normal along its centroid).
+    for tri in &mut triangles {
+        let [a, b, c] = tri.map(|i| vertices[i as usize]);
+        if (b - a).cross(c - a).dot(a + b + c) < 0.0 {
+            tri.swap(1, 2);
+        }
+    }
+    (vertices, triangles)
+}
+
+/// The particles, triangles and unique edges of a balloon-shaped shell.
+pub(crate) struct Shell {
+    pub particles: Vec<ParticleId>,
+    pub triangles: Vec<[ParticleId; 3]>,
+    pub edges: Vec<(ParticleId, ParticleId)>,
+}
+
+/// Adds the particles of an icosphere shell of `radius` at `centre`.
+pub(crate) fn shell(
+    world: &mut World,
+    centre: DVec3,
+    radius: f64,
+    subdivisions: u32,
+    mass: f64,
+    particle_radius: Option<f64>,
+    material: Material,
+) -> Result<Shell, PhysicsError> {
+    finite_vec("balloon centre", centre)?;
+    in_range("balloon radius", radius, 1.0e-4, 1.0e4, "1e-4 to 1e4 m")?;
+    check_count(
+        "balloon subdivisions",
+        subdivisions as usize,
+        (0, 5),
+        "0 to 5",
+    )?;
+    check_mass(mass)?;
+    let (unit, tris) = icosphere(subdivisions);
+    let mut edges = BTreeSet::new();
+    for [a, b, c] in &tris {
+        for (p, q) in [(a, b), (b, c), (c, a)] {
+            edges.insert((*p.min(q), *p.max(q)));
+        }
+    }
+    let shortest = edges
+        .iter()
+        .map(|&(a, b)| (unit[a as usize] - unit[b as usize]).length() * radius)
+        .fold(f64::INFINITY, f64::min);
+    let particle_radius = match particle_radius {
+        Some(r) => in_range("balloon particle radius", r, 0.0, 1.0e4, "0 to 1e4 m")?,
+        None => 0.5 * shortest,
+    };
+    let each = mass / unit.len() as f64;
+    let mut particles = Vec::with_capacity(unit.len());
+    for v in &unit {
+        let p = ParticleDesc::new(centre + *v * radius, each).with_radius(particle_radius);
+        let id = world.add_particle(p)?;
+        world.set_material(id, material)?;
+        particles.push(id);
+    }
+    let id = |i: u32| particles[i as usize];
+    Ok(Shell {
+        triangles: tris.iter().map(|t| t.map(id)).collect(),
+        edges: edges.iter().map(|&(a, b)| (id(a), id(b))).collect(),
+        particles,
+    })
+}
+
+/// Adds the gas: a volume constraint at `pressure` times the shell's volume now.
+pub(crate) fn inflate(world: &mut World, shell: &Shell, pressure: f64) -> Result<(), PhysicsError> {
+    in_range("balloon pressure", pressure, 0.01, 100.0, "0.01 to 100")?;
+    let triangles: Vec<[u32; 3]> = shell.triangles.iter().map(|t| t.map(|p| p.0)).collect();
+    let now = crate::constraints::volume::mesh_volume(
+        world.particles().positions(),
+        shell.particles[0].0,
+        &triangles,
+        &[],
+    );
+    world.add_volume(
+        &shell.particles,
+        &shell.triangles,
+        &[],
+        Some(now * pressure),
+    )?;
+    Ok(())
+}
+
+/// Builds a balloon with an inextensible skin and registers it as a `Balloon` body.
+pub fn balloon(
+    world: &mut World,
+    desc: &BalloonDesc,
+    name: Option<String>,
+) -> Result<Built, PhysicsError> {
+    in_range("balloon slack", desc.slack, 0.0, 10.0, "0 to 10")?;
+    let shell = shell(
+        world,
+        desc.centre,
+        desc.radius,
+        desc.subdivisions,
+        desc.mass,
+        desc.particle_radius,
+        desc.material,
+    )?;
+    for &(a, b) in &shell.edges {
+        let length = (world.position(a)? - world.position(b)?).length();
+        world.add_max_distance(a, b, Some(length * (1.0 + desc.slack)))?;
+    }
+    inflate(world, &shell, desc.pressure)?;
+    let body = world.add_body(BodyKind::Balloon, &shell.particles, None)?;
+    name_body(world, body, name);
+    Ok(Built {
+        body,
+        particles: shell.particles,
+    })
+}

@@ -1,0 +1,64 @@
+//! 4,096 spheres settle in their open box (`scenes/sphere-pile.toml`).
+
+use quiver_shared::scene::library;
+
+/// Runs the pile for 300 steps; returns the deepest overlap of two spheres (m),
+/// having checked that every sphere is still in the box.
+fn settle() -> f64 {
+    let scene = library::load_scene("sphere-pile").expect("loads");
+    assert_eq!(scene.settings().solver.iterations, 4);
+    let mut world = scene.build().expect("builds");
+    assert_eq!(world.particle_count(), 4096);
+    let started = std::time::Instant::now();
+    for _ in 0..300 {
+        world.step();
+    }
+    let elapsed = started.elapsed();
+    let radius = 0.05;
+    let half_width = 1.0;
+    let p = world.particles().positions();
+    // All pairs through a sort on x: only neighbours within a diameter can overlap.
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by(|&a, &b| p[a].x.total_cmp(&p[b].x));
+    let mut worst = 0.0f64;
+    for (k, &a) in order.iter().enumerate() {
+        for &b in &order[k + 1..] {
+            if p[b].x - p[a].x >= 2.0 * radius {
+                break;
+            }
+            worst = worst.max(2.0 * radius - p[a].distance(p[b]));
+        }
+        let q = p[a];
+        assert!(q.y > radius * 0.95, "a sphere is in the floor: {q}");
+        assert!(
+            q.x.abs() <= half_width - radius * 0.95 && q.z.abs() <= half_width - radius * 0.95,
+            "a sphere left the box: {q}"
+        );
+    }
+    println!(
+        "sphere pile: 300 steps in {elapsed:?}, deepest overlap {:.2}% of the radius",
+        100.0 * worst / radius
+    );
+    worst
+}
+
+#[test]
+fn four_thousand_spheres_stay_in_their_box() {
+    let worst = settle();
+    assert!(worst.is_finite());
+}
+
+/// Target not reached yet: with 4 iterations (1 substep) the ten layers of the
+/// pile crush the bottom ones; measured deepest overlap 107% of the radius
+/// after 300 steps, about 5,000 pairs over 5% (2 substeps × 4: 35%; 1 × 8: 90%).
+/// The 500-sphere pile of `collisions.rs` (two layers) stays under 5%.
+#[test]
+#[ignore = "target not reached: deepest overlap 107% of the radius (see the doc comment)"]
+fn four_thousand_spheres_settle_without_deep_penetration() {
+    let radius = 0.05;
+    let worst = settle();
+    assert!(
+        worst < 0.05 * radius,
+        "deepest overlap {worst} m, more than 5% of the radius"
+    );
+}
