@@ -6,7 +6,12 @@ use quiver_shared::scene::library;
 /// having checked that every sphere is still in the box.
 fn settle() -> f64 {
     let scene = library::load_scene("sphere-pile").expect("loads");
-    assert_eq!(scene.settings().solver.iterations, 4);
+    let solver = scene.settings().solver;
+    assert_eq!(
+        solver.iterations * solver.substeps,
+        4,
+        "four projections per contact per step"
+    );
     let mut world = scene.build().expect("builds");
     assert_eq!(world.particle_count(), 4096);
     let started = std::time::Instant::now();
@@ -48,12 +53,10 @@ fn four_thousand_spheres_stay_in_their_box() {
     assert!(worst.is_finite());
 }
 
-/// Target not reached yet: with 4 iterations (1 substep) the ten layers of the
-/// pile crush the bottom ones; measured deepest overlap 107% of the radius
-/// after 300 steps, about 5,000 pairs over 5% (2 substeps × 4: 35%; 1 × 8: 90%).
-/// The 500-sphere pile of `collisions.rs` (two layers) stays under 5%.
+/// With 1 substep × 4 iterations and no mass scaling the thirteen layers crush
+/// the bottom ones (measured: deepest overlap 112% of the radius); the scene's
+/// 2 × 2 with stack mass scaling keeps it under 5%.
 #[test]
-#[ignore = "target not reached: deepest overlap 107% of the radius (see the doc comment)"]
 fn four_thousand_spheres_settle_without_deep_penetration() {
     let radius = 0.05;
     let worst = settle();

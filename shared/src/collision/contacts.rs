@@ -31,6 +31,9 @@ pub struct Contact {
     pub approach: f64,
     /// Normal correction accumulated this substep (m).
     pub depth: f64,
+    /// Factors on the two inverse masses for this contact (stack mass scaling:
+    /// the higher particle counts as lighter); `[1, 1]` when off.
+    pub weight_scale: [f64; 2],
 }
 
 /// A sphere–static-shape contact.
@@ -74,7 +77,10 @@ impl ContactSet {
 
     fn project(c: &mut Contact, particles: &mut Particles) -> f64 {
         let (a, b) = (c.a as usize, c.b as usize);
-        let (wa, wb) = (particles.inv_mass[a], particles.inv_mass[b]);
+        let (wa, wb) = (
+            particles.inv_mass[a] * c.weight_scale[0],
+            particles.inv_mass[b] * c.weight_scale[1],
+        );
         let w = wa + wb;
         let delta = particles.position[a] - particles.position[b];
         let length = delta.length();

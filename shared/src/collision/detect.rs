@@ -22,6 +22,11 @@ pub struct CollisionSettings {
     pub collide_connected: bool,
     /// Impacts slower than this (m/s) do not bounce, so resting contacts stay at rest.
     pub restitution_threshold: f64,
+    /// Stack mass scaling `k` (1/m), as in Macklin et al. 2014 (§5.2): within a
+    /// sphere–sphere contact each particle's inverse mass is scaled by
+    /// `exp(k · height)`, so the lower one counts as heavier and a tall pile is
+    /// held up from the bottom in few iterations. 0 turns it off (exact momentum).
+    pub stack_mass_scaling: f64,
 }
 
 impl Default for CollisionSettings {
@@ -30,6 +35,7 @@ impl Default for CollisionSettings {
             margin: 0.25,
             collide_connected: false,
             restitution_threshold: 0.5,
+            stack_mass_scaling: 0.0,
         }
     }
 }
@@ -52,6 +58,8 @@ pub struct CollisionState {
     joined: Vec<u32>,
     grid: SpatialHash,
     body_grid: SpatialHash,
+    /// The world's up (against gravity), for stack mass scaling.
+    pub(crate) up: DVec3,
     /// Per particle, the rigid hull it belongs to (`u32::MAX`: none).
     hull_owner: Vec<u32>,
 }
@@ -261,7 +269,15 @@ pub(crate) fn particle_contacts(
         }
         let n = crate::math::normalize_or(delta, DVec3::X);
         let relative = (delta - (particles.previous[ia] - particles.previous[ib])) / h;
+        let weight_scale = if state.settings.stack_mass_scaling > 0.0 {
+            // Relative to the pair's mid-height, so no factor can overflow.
+            let rise = delta.dot(state.up) * 0.5 * state.settings.stack_mass_scaling;
+            [rise.exp(), (-rise).exp()]
+        } else {
+            [1.0, 1.0]
+        };
         found.push(Contact {
+            weight_scale,
             a,
             b,
             reach,

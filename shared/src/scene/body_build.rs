@@ -156,6 +156,7 @@ pub(super) fn build_all(
     world.set_collision_settings(scene.collision).map_err(|e| {
         let key = match what(&e) {
             "restitution threshold" => "restitution_threshold",
+            "stack mass scaling" => "stack_mass_scaling",
             _ => "margin",
         };
         SceneError::physics(source, format!("collision.{key}"), &e)

@@ -131,6 +131,8 @@ impl Resolver<'_> {
             settings.restitution_threshold = t
                 .restitution_threshold
                 .unwrap_or(settings.restitution_threshold);
+            settings.stack_mass_scaling =
+                t.stack_mass_scaling.unwrap_or(settings.stack_mass_scaling);
         }
         settings
     }

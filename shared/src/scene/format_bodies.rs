@@ -221,6 +221,7 @@ pub(crate) struct CollisionTable {
     pub margin: Option<f64>,
     pub collide_connected: Option<bool>,
     pub restitution_threshold: Option<f64>,
+    pub stack_mass_scaling: Option<f64>,
 }
 
 /// `shape` of the `[avatar]`.

@@ -94,6 +94,13 @@ impl World {
             1.0e3,
             "0 to 1000 m/s",
         )?;
+        in_range(
+            "stack mass scaling",
+            settings.stack_mass_scaling,
+            0.0,
+            1.0e3,
+            "0 (off) to 1000 per metre",
+        )?;
         self.collision.settings = settings;
         self.invalidate();
         Ok(())

@@ -250,6 +250,7 @@ impl World {
                 integrate::verlet(&mut self.particles, h, keep, gravity, accel);
             });
             if collide::needed(&self.collision, &self.constraints) {
+                self.collision.up = (-gravity).normalize_or(DVec3::Y);
                 step::timed(clock, &mut timings.collide_ns, || {
                     collide::detect(
                         &mut self.particles,
