@@ -47,10 +47,9 @@ fn pyramid_does_not_collapse_in_five_seconds() {
     assert!(sink < 0.01, "a box sank {sink} m");
 }
 
-/// Target not reached yet: measured worst horizontal drift 8.8 mm after 5 s
-/// at 8 × 10 (4.3 mm before the concurrent broad-phase change, 32 mm at 8 × 5).
+/// Without stack mass scaling a box drifted 8.8 mm (8 × 10); the scene's
+/// 8 × 5 with scaling keeps every box within 1 mm (measured 0.9 mm).
 #[test]
-#[ignore = "target not reached: a box drifts 8.8 mm in 5 s (see the doc comment)"]
 fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
     let (_, worst_drift, _) = settle();
     assert!(
@@ -59,11 +58,10 @@ fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
     );
 }
 
-/// Target not reached yet: the 55 boxes keep jittering (measured 1.7e-2 J
-/// after 5 s at 8 substeps × 10 iterations, 7.6e-2 J at 8 × 5): Gauss-Seidel
-/// does not carry the weight of ten rows down to the ground in 80 sweeps.
+/// Without stack mass scaling the boxes kept jittering (1.7e-2 J after 5 s at
+/// 8 × 10): Gauss-Seidel does not carry ten rows of weight to the ground; with
+/// the scene's scaling they rest (measured 7.9e-4 J).
 #[test]
-#[ignore = "target not reached: kinetic energy 1.7e-2 J after 5 s (see the doc comment)"]
 fn pyramid_comes_to_rest_within_five_seconds() {
     let (kinetic, _, _) = settle();
     assert!(kinetic < 1.0e-3, "kinetic energy {kinetic} J after 5 s");

@@ -307,6 +307,7 @@ pub(crate) fn face_contacts(
         &materials,
         state.settings.margin,
         &mut grid,
+        (state.up, state.settings.stack_mass_scaling),
     );
     state.body_grid = grid;
 }

@@ -41,6 +41,9 @@ pub struct FaceContact {
     pub face: u16,
     pub material: Material,
     pub depth: f64,
+    /// Factors on the inverse masses of the particle and of the face's vertices
+    /// (stack mass scaling by body height); `[1, 1]` when off.
+    pub weight_scale: [f64; 2],
 }
 
 /// A face's plane: unit outward normal (Newell's method) and centroid.
@@ -159,10 +162,12 @@ impl FaceContactSet {
         let x = pos[i] - n * (error + particles.radius[i]);
         let beta = weights(pos, &face, x);
         let count = face.1 as usize;
-        let wp = particles.inv_mass[i];
+        let [point_scale, face_scale] = c.weight_scale;
+        let wp = particles.inv_mass[i] * point_scale;
+        let wq = |q: usize| particles.inv_mass[q] * face_scale;
         let mut denominator = wp;
         for k in 0..count {
-            denominator += beta[k] * beta[k] * particles.inv_mass[face.0[k] as usize];
+            denominator += beta[k] * beta[k] * wq(face.0[k] as usize);
         }
         if denominator <= 0.0 {
             return 0.0;
@@ -171,7 +176,7 @@ impl FaceContactSet {
         particles.position[i] += n * (wp * lambda);
         for k in 0..count {
             let q = face.0[k] as usize;
-            particles.position[q] -= n * (particles.inv_mass[q] * beta[k] * lambda);
+            particles.position[q] -= n * (wq(q) * beta[k] * lambda);
         }
         c.depth -= error;
         // Friction on the motion of p relative to the face point under it.
@@ -192,7 +197,7 @@ impl FaceContactSet {
             particles.position[i] -= cancel * wp;
             for k in 0..count {
                 let q = face.0[k] as usize;
-                particles.position[q] += cancel * (particles.inv_mass[q] * beta[k]);
+                particles.position[q] += cancel * (wq(q) * beta[k]);
             }
         }
         -error
@@ -253,10 +258,12 @@ impl ConstraintSet for FaceContactSet {
                 continue;
             }
             let beta = weights(pos, &face, pos[i] - n * (error + particles.radius[i]));
-            let wp = particles.inv_mass[i];
+            let [point_scale, face_scale] = c.weight_scale;
+            let wp = particles.inv_mass[i] * point_scale;
             let mut denominator = wp;
             for k in 0..count {
-                denominator += beta[k] * beta[k] * particles.inv_mass[face.0[k] as usize];
+                denominator +=
+                    beta[k] * beta[k] * particles.inv_mass[face.0[k] as usize] * face_scale;
             }
             if denominator <= 0.0 {
                 continue;
@@ -264,7 +271,8 @@ impl ConstraintSet for FaceContactSet {
             let lambda = -error / denominator;
             slots[0] = n * (wp * lambda);
             for k in 0..count {
-                slots[1 + k] = -n * (particles.inv_mass[face.0[k] as usize] * beta[k] * lambda);
+                slots[1 + k] =
+                    -n * (particles.inv_mass[face.0[k] as usize] * face_scale * beta[k] * lambda);
             }
             largest = largest.max(-error);
         }
@@ -319,6 +327,7 @@ pub(crate) fn detect(
     materials: &dyn Fn(usize) -> Material,
     margin: f64,
     grid: &mut super::grid::SpatialHash,
+    (up, stack_mass_scaling): (DVec3, f64),
 ) {
     faces.contacts.clear();
     let pos = &particles.position;
@@ -346,7 +355,16 @@ pub(crate) fn detect(
     let entries: Vec<u32> = (0..centres.len() as u32).collect();
     grid.build(&centres, &entries, 2.0 * largest * (1.0 + margin) + 1.0e-6);
     let mut found = Vec::new();
-    let test = |point: u32, hull: usize, found: &mut Vec<FaceContact>| {
+    // Stack mass scaling by the height of the two bodies' centres.
+    let scale = |from: DVec3, to: DVec3| -> [f64; 2] {
+        if stack_mass_scaling > 0.0 {
+            let rise = (from - to).dot(up) * 0.5 * stack_mass_scaling;
+            [rise.exp(), (-rise).exp()]
+        } else {
+            [1.0, 1.0]
+        }
+    };
+    let test = |point: u32, hull: usize, weight_scale: [f64; 2], found: &mut Vec<FaceContact>| {
         let i = point as usize;
         if particles.inv_mass[i] == 0.0
             && faces.hulls[hull]
@@ -370,6 +388,7 @@ pub(crate) fn detect(
             face,
             material: materials(i).combine(&materials(other)),
             depth: 0.0,
+            weight_scale,
         });
     };
     grid.for_each_pair(|a, b| {
@@ -380,14 +399,24 @@ pub(crate) fn detect(
         match (a < hull_count, b < hull_count) {
             (true, true) => {
                 for &p in &faces.hulls[a].particles {
-                    test(p, b, &mut found);
+                    test(p, b, scale(centres[a], centres[b]), &mut found);
                 }
                 for &p in &faces.hulls[b].particles {
-                    test(p, a, &mut found);
+                    test(p, a, scale(centres[b], centres[a]), &mut found);
                 }
             }
-            (true, false) => test(free[b - hull_count], a, &mut found),
-            (false, true) => test(free[a - hull_count], b, &mut found),
+            (true, false) => test(
+                free[b - hull_count],
+                a,
+                scale(centres[b], centres[a]),
+                &mut found,
+            ),
+            (false, true) => test(
+                free[a - hull_count],
+                b,
+                scale(centres[a], centres[b]),
+                &mut found,
+            ),
             (false, false) => {}
         }
     });
