@@ -299,15 +299,14 @@ pub(crate) fn face_contacts(
 ) {
     let mut grid = std::mem::take(&mut state.body_grid);
     let materials = |i: usize| state.material_of(i);
-    super::faces::detect(
-        particles,
-        faces,
-        &state.hull_owner,
-        &state.members,
-        &materials,
-        state.settings.margin,
-        &mut grid,
-        (state.up, state.settings.stack_mass_scaling),
-    );
+    let search = super::faces::FaceSearch {
+        owner: &state.hull_owner,
+        spheres: &state.members,
+        materials: &materials,
+        margin: state.settings.margin,
+        up: state.up,
+        stack_mass_scaling: state.settings.stack_mass_scaling,
+    };
+    super::faces::detect(particles, faces, &search, &mut grid);
     state.body_grid = grid;
 }

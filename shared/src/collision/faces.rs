@@ -318,17 +318,33 @@ pub(crate) fn build_hulls(
     owner
 }
 
+/// Where the face-contact search looks and how it weighs.
+pub(crate) struct FaceSearch<'a> {
+    /// Per particle, its hull (`u32::MAX`: none).
+    pub owner: &'a [u32],
+    /// Particles with a radius (free ones are tested against hulls).
+    pub spheres: &'a [u32],
+    pub materials: &'a dyn Fn(usize) -> Material,
+    pub margin: f64,
+    pub up: DVec3,
+    pub stack_mass_scaling: f64,
+}
+
 /// Face contacts of this substep: rigid corners and free spheres near a hull.
 pub(crate) fn detect(
     particles: &Particles,
     faces: &mut FaceContactSet,
-    owner: &[u32],
-    spheres: &[u32],
-    materials: &dyn Fn(usize) -> Material,
-    margin: f64,
+    search: &FaceSearch<'_>,
     grid: &mut super::grid::SpatialHash,
-    (up, stack_mass_scaling): (DVec3, f64),
 ) {
+    let FaceSearch {
+        owner,
+        spheres,
+        materials,
+        margin,
+        up,
+        stack_mass_scaling,
+    } = *search;
     faces.contacts.clear();
     let pos = &particles.position;
     // Entries: hulls first, then free spheres; each a centre and a radius.
