@@ -16,9 +16,11 @@ pub mod constraints;
 mod error;
 pub mod math;
 mod particles;
+pub mod protocol;
 pub mod scene;
 mod settings;
 mod springs;
+pub mod stats;
 pub mod step;
 mod world;
 

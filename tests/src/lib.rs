@@ -1,7 +1,11 @@
-//! Helpers for Quiver's integration tests: scratch directories, reading the CSV
-//! that `quiver-server simulate` writes. Tests that run a binary live in that
-//! binary's package (`server/tests/`), where cargo builds it and sets
-//! `CARGO_BIN_EXE_<name>`.
+//! Helpers for Quiver's integration tests: a simulated network link and a
+//! harness that runs the server and client cores over it with a hand-driven
+//! clock; scratch directories; the CSV that `quiver-server simulate` writes.
+//! Tests that run a binary live in that binary's package (`server/tests/`),
+//! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
+
+pub mod harness;
+pub mod link;
 
 use std::path::{Path, PathBuf};
 

@@ -99,6 +99,55 @@ impl World {
         Ok(())
     }
 
+    /// Whether a particle rests on something below it (along `up`): a static
+    /// collider, another sphere, or a rigid body's face, in the last substep.
+    pub fn is_supported(
+        &self,
+        particle: ParticleId,
+        up: glam::DVec3,
+    ) -> Result<bool, PhysicsError> {
+        let i = self.particles.check(particle)? as u32;
+        let p = self.particles.position[i as usize];
+        let threshold = 0.5;
+        if let Some(statics) = &self.constraints.static_contact {
+            for c in statics
+                .contacts()
+                .iter()
+                .filter(|c| c.particle == i && c.depth > 0.0)
+            {
+                let (_, normal) = statics.colliders()[c.collider as usize].0.distance(p);
+                if normal.dot(up) > threshold {
+                    return Ok(true);
+                }
+            }
+        }
+        if let Some(contacts) = &self.constraints.contact {
+            for c in contacts
+                .contacts()
+                .iter()
+                .filter(|c| c.depth > 0.0 && (c.a == i || c.b == i))
+            {
+                let other = if c.a == i { c.b } else { c.a };
+                let normal = crate::math::normalize_or(
+                    p - self.particles.position[other as usize],
+                    glam::DVec3::ZERO,
+                );
+                if normal.dot(up) > threshold {
+                    return Ok(true);
+                }
+            }
+        }
+        if let Some(faces) = &self.constraints.face_contact
+            && faces
+                .contacts()
+                .iter()
+                .any(|c| c.particle == i && c.depth > 0.0)
+        {
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
     /// Keeps per-particle collision arrays as long as the particle arrays.
     pub(crate) fn grow_collision_arrays(&mut self) {
         if let Some(group) = &mut self.collision.group {

@@ -62,6 +62,25 @@ impl World {
         Ok(())
     }
 
+    /// Changes a particle's mass (0 makes it immovable and stops it). The solve
+    /// order and spring clamps are rebuilt before the next step.
+    pub fn set_mass(&mut self, id: ParticleId, mass: f64) -> Result<(), PhysicsError> {
+        let i = self.particles.check(id)?;
+        crate::error::in_range(
+            "particle mass",
+            mass,
+            0.0,
+            crate::particles::MAX_MASS,
+            "0 (immovable) to 1e12 kg",
+        )?;
+        self.particles.inv_mass[i] = if mass == 0.0 { 0.0 } else { 1.0 / mass };
+        if mass == 0.0 {
+            self.particles.previous[i] = self.particles.position[i];
+        }
+        self.invalidate();
+        Ok(())
+    }
+
     /// Moves a particle to `position`, keeping its velocity.
     pub fn teleport(&mut self, id: ParticleId, position: DVec3) -> Result<(), PhysicsError> {
         let i = self.particles.check(id)?;

@@ -1,0 +1,234 @@
+//! The client's protocol state machine: `Hello`, `Welcome`, inputs out,
+//! snapshots in. No sockets, no clock.
+
+mod snapshots;
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use quiver_shared::protocol::control::{self, ClientControl, ServerControl, Welcome};
+use quiver_shared::protocol::datagram::{
+    self, ClientDatagram, INPUT_HISTORY, Input, ServerDatagram,
+};
+use quiver_shared::protocol::framing::FrameDecoder;
+use quiver_shared::protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
+
+pub use snapshots::{ReceivedSnapshot, SnapshotBuffer};
+
+/// Something for the driver to send.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClientTransmit {
+    Control(Vec<u8>),
+    Datagram(Vec<u8>),
+    Close(String),
+}
+
+/// Where the session is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClientPhase {
+    /// `Hello` sent, waiting for `Welcome`.
+    Joining,
+    Playing,
+    /// Kicked, told bye, or broken; the reason.
+    Closed(String),
+}
+
+/// What the client has seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ClientCounters {
+    pub snapshot_datagrams: u64,
+    pub snapshots_complete: u64,
+    pub datagrams_malformed: u64,
+    pub inputs_sent: u64,
+    pub tick_rate_changes: u64,
+}
+
+/// The client state machine.
+#[derive(Debug)]
+pub struct ClientCore {
+    phase: ClientPhase,
+    welcome: Option<Welcome>,
+    tick_hz: u32,
+    dt: f64,
+    decoder: FrameDecoder,
+    outbox: VecDeque<ClientTransmit>,
+    snapshots: SnapshotBuffer,
+    next_sequence: u32,
+    history: VecDeque<Input>,
+    counters: ClientCounters,
+    /// The server's own tick time, from its stats messages (ms).
+    pub server_tick_ms: Option<(f64, f64)>,
+    last_heard: Duration,
+}
+
+impl ClientCore {
+    /// A client that says `Hello` as `name` (with `token` if the server wants one).
+    pub fn new(now: Duration, name: &str, token: Option<String>) -> Self {
+        let mut client = Self {
+            phase: ClientPhase::Joining,
+            welcome: None,
+            tick_hz: 0,
+            dt: 0.0,
+            decoder: FrameDecoder::new(MAX_CONTROL_FRAME),
+            outbox: VecDeque::new(),
+            snapshots: SnapshotBuffer::default(),
+            next_sequence: 1,
+            history: VecDeque::new(),
+            counters: ClientCounters::default(),
+            server_tick_ms: None,
+            last_heard: now,
+        };
+        client.send_control(&ClientControl::Hello {
+            version: PROTOCOL_VERSION,
+            name: name.to_string(),
+            token,
+        });
+        client
+    }
+
+    pub fn phase(&self) -> &ClientPhase {
+        &self.phase
+    }
+
+    pub fn welcome(&self) -> Option<&Welcome> {
+        self.welcome.as_ref()
+    }
+
+    pub fn tick_hz(&self) -> u32 {
+        self.tick_hz
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn counters(&self) -> ClientCounters {
+        self.counters
+    }
+
+    pub fn snapshots(&self) -> &SnapshotBuffer {
+        &self.snapshots
+    }
+
+    pub fn last_heard(&self) -> Duration {
+        self.last_heard
+    }
+
+    /// Bytes received on the control stream.
+    pub fn handle_stream_bytes(&mut self, now: Duration, bytes: &[u8]) {
+        self.last_heard = now;
+        self.decoder.push(bytes);
+        loop {
+            match self.decoder.next_frame() {
+                Ok(Some(frame)) => match control::decode_server(&frame) {
+                    Ok(message) => self.handle_control(message),
+                    Err(e) => {
+                        return self.fail(&format!("bad control message from the server: {e}"));
+                    }
+                },
+                Ok(None) => return,
+                Err(e) => return self.fail(&format!("bad control stream from the server: {e}")),
+            }
+        }
+    }
+
+    fn handle_control(&mut self, message: ServerControl) {
+        match message {
+            ServerControl::Welcome(welcome) => {
+                self.tick_hz = welcome.tick_hz;
+                self.dt = welcome.dt;
+                self.welcome = Some(welcome);
+                self.phase = ClientPhase::Playing;
+            }
+            ServerControl::TickRate { tick_hz, dt, .. } => {
+                self.tick_hz = tick_hz;
+                self.dt = dt;
+                self.counters.tick_rate_changes += 1;
+            }
+            ServerControl::Stats {
+                tick_ms_p50,
+                tick_ms_p99,
+                ..
+            } => {
+                self.server_tick_ms = Some((tick_ms_p50, tick_ms_p99));
+            }
+            ServerControl::Kick { reason } => {
+                self.phase = ClientPhase::Closed(format!("kicked: {reason}"))
+            }
+            ServerControl::Bye { reason } => {
+                self.phase = ClientPhase::Closed(format!("server closed: {reason}"))
+            }
+        }
+    }
+
+    /// One datagram from the server.
+    pub fn handle_datagram(&mut self, now: Duration, bytes: &[u8]) {
+        self.last_heard = now;
+        match datagram::decode_server(bytes) {
+            Ok(ServerDatagram::Snapshot { header, body }) => {
+                self.counters.snapshot_datagrams += 1;
+                if self.snapshots.insert(now, header, body) {
+                    self.counters.snapshots_complete += 1;
+                }
+            }
+            Err(_) => self.counters.datagrams_malformed += 1,
+        }
+    }
+
+    /// Queues this tick's input (the newest first, with the last few again).
+    /// Returns its sequence number.
+    pub fn send_input(
+        &mut self,
+        tick: u64,
+        movement: [f32; 3],
+        jump: bool,
+        grab: bool,
+    ) -> Result<u32, ProtocolError> {
+        let sequence = self.next_sequence;
+        self.next_sequence = self.next_sequence.wrapping_add(1).max(1);
+        self.history.push_front(Input {
+            sequence,
+            tick,
+            movement,
+            jump,
+            grab,
+        });
+        self.history.truncate(INPUT_HISTORY);
+        let bytes = datagram::encode_client(&ClientDatagram::Input {
+            inputs: self.history.iter().copied().collect(),
+            ack_snapshot_tick: self.snapshots.newest_tick().unwrap_or(0),
+        })?;
+        self.outbox.push_back(ClientTransmit::Datagram(bytes));
+        self.counters.inputs_sent += 1;
+        Ok(sequence)
+    }
+
+    /// Says `Bye` and closes.
+    pub fn leave(&mut self) {
+        self.send_control(&ClientControl::Bye);
+        self.outbox.push_back(ClientTransmit::Close("bye".into()));
+        self.phase = ClientPhase::Closed("left".into());
+    }
+
+    /// Sends an admin command (the server honours it only with an admin token).
+    pub fn admin(&mut self, command: control::AdminCommand) {
+        self.send_control(&ClientControl::Admin(command));
+    }
+
+    pub fn poll_transmit(&mut self) -> Option<ClientTransmit> {
+        self.outbox.pop_front()
+    }
+
+    fn send_control(&mut self, message: &ClientControl) {
+        match control::encode_frame(message) {
+            Ok(frame) => self.outbox.push_back(ClientTransmit::Control(frame)),
+            Err(e) => self.fail(&format!("could not encode a control message: {e}")),
+        }
+    }
+
+    fn fail(&mut self, reason: &str) {
+        self.phase = ClientPhase::Closed(reason.to_string());
+        self.outbox
+            .push_back(ClientTransmit::Close(reason.to_string()));
+    }
+}

@@ -1,0 +1,5 @@
+//! Quiver's headless client as a library: a sans-IO core ([`core::ClientCore`])
+//! that takes bytes and `now` and hands back what to send, like the server's.
+//! Interpolation, prediction, bots and the load test build on it.
+
+pub mod core;

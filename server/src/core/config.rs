@@ -1,0 +1,143 @@
+//! Server settings: what an operator chooses.
+
+use std::time::Duration;
+
+use quiver_shared::DVec3;
+
+/// The player avatar: a sphere that inputs push around.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AvatarConfig {
+    pub radius: f64,
+    pub mass: f64,
+    /// Force at full input (N).
+    pub move_force: f64,
+    /// Horizontal speed the movement force cannot push beyond (m/s).
+    pub max_speed: f64,
+    /// Upward speed a jump gives (m/s).
+    pub jump_speed: f64,
+    /// How far a grab reaches from the avatar's surface (m).
+    pub grab_reach: f64,
+    /// Pull of a grab (N per m of separation, capped at `move_force`).
+    pub grab_stiffness: f64,
+    /// Where players appear, used in turn.
+    pub spawn: Vec<DVec3>,
+}
+
+impl Default for AvatarConfig {
+    fn default() -> Self {
+        Self {
+            radius: 0.4,
+            mass: 70.0,
+            move_force: 1400.0,
+            max_speed: 6.0,
+            jump_speed: 5.0,
+            grab_reach: 0.6,
+            grab_stiffness: 600.0,
+            spawn: vec![DVec3::new(0.0, 1.0, 0.0)],
+        }
+    }
+}
+
+/// Everything the server core needs besides the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ServerConfig {
+    pub tick_hz: u32,
+    pub snapshot_hz: u32,
+    pub max_clients: usize,
+    /// A session with no traffic for this long is dropped.
+    pub idle_timeout: Duration,
+    /// Most steps one `tick` call runs to catch up; the rest of the backlog is
+    /// dropped, so an overloaded server slows down instead of spiralling.
+    pub max_catch_up: u32,
+    /// Lower the tick rate by itself when ticks overrun their budget, and raise
+    /// it back (up to `tick_hz`) when load falls.
+    pub adaptive_tick_rate: bool,
+    pub min_tick_hz: u32,
+    /// How often the server sends its tick-time statistics to clients.
+    pub stats_interval: Duration,
+    pub avatar: AvatarConfig,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            tick_hz: 60,
+            snapshot_hz: 30,
+            max_clients: 1024,
+            idle_timeout: Duration::from_secs(10),
+            max_catch_up: 4,
+            adaptive_tick_rate: true,
+            min_tick_hz: 15,
+            stats_interval: Duration::from_secs(1),
+            avatar: AvatarConfig::default(),
+        }
+    }
+}
+
+/// A bad setting.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("invalid server setting `{field}`: {reason}")]
+pub struct ConfigError {
+    pub field: &'static str,
+    pub reason: String,
+}
+
+impl ServerConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let fail = |field, reason: String| Err(ConfigError { field, reason });
+        if !(1..=1000).contains(&self.tick_hz) {
+            return fail("tick_hz", format!("{} is not in 1..=1000", self.tick_hz));
+        }
+        if !(1..=self.tick_hz).contains(&self.snapshot_hz) {
+            return fail(
+                "snapshot_hz",
+                format!(
+                    "{} must be between 1 and the tick rate ({})",
+                    self.snapshot_hz, self.tick_hz
+                ),
+            );
+        }
+        if !(1..=self.tick_hz).contains(&self.min_tick_hz) {
+            return fail(
+                "min_tick_hz",
+                format!("{} must be between 1 and tick_hz", self.min_tick_hz),
+            );
+        }
+        if self.max_clients == 0 || self.max_clients > 100_000 {
+            return fail(
+                "max_clients",
+                format!("{} is not in 1..=100000", self.max_clients),
+            );
+        }
+        if self.max_catch_up == 0 {
+            return fail("max_catch_up", "must be at least 1".into());
+        }
+        let a = &self.avatar;
+        for (field, value) in [
+            ("avatar.radius", a.radius),
+            ("avatar.mass", a.mass),
+            ("avatar.move_force", a.move_force),
+            ("avatar.max_speed", a.max_speed),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return fail(field, format!("{value} must be a positive number"));
+            }
+        }
+        for (field, value) in [
+            ("avatar.jump_speed", a.jump_speed),
+            ("avatar.grab_reach", a.grab_reach),
+            ("avatar.grab_stiffness", a.grab_stiffness),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return fail(field, format!("{value} must be a non-negative number"));
+            }
+        }
+        if a.spawn.is_empty() || a.spawn.iter().any(|p| !p.is_finite()) {
+            return fail(
+                "avatar.spawn",
+                "needs at least one finite spawn point".into(),
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,97 @@
+//! One connected client, from connection to close.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use quiver_shared::ParticleId;
+use quiver_shared::protocol::MAX_CONTROL_FRAME;
+use quiver_shared::protocol::datagram::Input;
+use quiver_shared::protocol::framing::FrameDecoder;
+
+use super::avatars::AvatarControl;
+
+/// Inputs further ahead of the server than this many ticks are ignored.
+pub const INPUT_WINDOW: u64 = 128;
+
+/// The server's handle for a connection.
+pub type ClientId = u32;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Connected; waiting for `Hello`.
+    Connecting,
+    /// Welcomed; has an avatar.
+    Playing,
+}
+
+#[derive(Debug)]
+pub struct Session {
+    pub id: ClientId,
+    pub phase: Phase,
+    pub name: String,
+    pub admin: bool,
+    pub avatar: Option<ParticleId>,
+    pub control: AvatarControl,
+    /// Inputs waiting for the tick they name.
+    pub pending: BTreeMap<u64, Input>,
+    /// The newest input received (by sequence).
+    pub newest: Option<Input>,
+    /// The newest input sequence applied to the world.
+    pub last_applied: u32,
+    pub last_heard: Duration,
+    pub ack_snapshot_tick: u64,
+    pub max_datagram: usize,
+    pub decoder: FrameDecoder,
+}
+
+impl Session {
+    pub fn new(id: ClientId, now: Duration, max_datagram: usize) -> Self {
+        Self {
+            id,
+            phase: Phase::Connecting,
+            name: String::new(),
+            admin: false,
+            avatar: None,
+            control: AvatarControl::default(),
+            pending: BTreeMap::new(),
+            newest: None,
+            last_applied: 0,
+            last_heard: now,
+            ack_snapshot_tick: 0,
+            max_datagram,
+            decoder: FrameDecoder::new(MAX_CONTROL_FRAME),
+        }
+    }
+
+    /// Files received inputs (newest first, repeated across datagrams):
+    /// duplicates and inputs already applied are dropped.
+    pub fn receive_inputs(&mut self, inputs: &[Input], server_tick: u64) {
+        for input in inputs {
+            if input.sequence == 0 || input.sequence <= self.last_applied {
+                continue;
+            }
+            if self.newest.is_none_or(|n| input.sequence > n.sequence) {
+                self.newest = Some(*input);
+            }
+            if input.tick > server_tick && input.tick <= server_tick + INPUT_WINDOW {
+                self.pending.entry(input.tick).or_insert(*input);
+            }
+        }
+    }
+
+    /// The input for `tick`: the one that names it if it arrived in time,
+    /// else the newest received.
+    pub fn input_for(&mut self, tick: u64) -> Option<Input> {
+        let scheduled = self.pending.remove(&tick);
+        // Inputs for ticks already past are no longer useful as scheduled ones.
+        while let Some((&first, _)) = self.pending.first_key_value() {
+            if first > tick {
+                break;
+            }
+            self.pending.remove(&first);
+        }
+        let chosen = scheduled.or(self.newest)?;
+        self.last_applied = self.last_applied.max(chosen.sequence);
+        Some(chosen)
+    }
+}

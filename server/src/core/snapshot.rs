@@ -1,0 +1,65 @@
+//! What a snapshot holds: every rigid body as a quantised pose (not its
+//! particles) and every other movable particle as a quantised position, both
+//! with velocities. Immovable particles are in the `Welcome` instead.
+
+use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody};
+use quiver_shared::protocol::quantize;
+use quiver_shared::{DVec3, World};
+
+/// Which particles travel on their own (not as part of a rigid body's pose).
+#[derive(Debug, Default)]
+pub struct SnapshotLayout {
+    in_rigid_body: Vec<bool>,
+}
+
+impl SnapshotLayout {
+    pub fn of(world: &World) -> Self {
+        let mut in_rigid_body = vec![false; world.particle_count()];
+        for id in world.bodies().rigid_ids() {
+            if let Some(body) = world.bodies().get(id) {
+                for &p in &body.particles {
+                    in_rigid_body[p as usize] = true;
+                }
+            }
+        }
+        Self { in_rigid_body }
+    }
+
+    /// The world's movable state now.
+    pub fn capture(&mut self, world: &World) -> SnapshotBody {
+        if self.in_rigid_body.len() != world.particle_count() {
+            *self = Self::of(world);
+        }
+        let particles = world.particles();
+        let h = world.substep_dt();
+        let velocity =
+            |i: usize| (particles.positions()[i] - particles.previous_positions()[i]) / h;
+        let mut body = SnapshotBody::default();
+        for id in world.bodies().rigid_ids() {
+            let (Some(pose), Some(b)) = (world.body_pose(id), world.bodies().get(id)) else {
+                continue;
+            };
+            let mean_velocity = b
+                .particles
+                .iter()
+                .fold(DVec3::ZERO, |acc, &p| acc + velocity(p as usize))
+                / b.particles.len().max(1) as f64;
+            body.bodies.push(BodyState {
+                id: id.0,
+                position: quantize::position(pose.position),
+                orientation: quantize::orientation(pose.orientation),
+                velocity: quantize::velocity(mean_velocity),
+            });
+        }
+        for (i, &w) in particles.inverse_masses().iter().enumerate() {
+            if w > 0.0 && !self.in_rigid_body[i] {
+                body.particles.push(ParticleState::new(
+                    i as u32,
+                    particles.positions()[i],
+                    velocity(i),
+                ));
+            }
+        }
+        body
+    }
+}

@@ -1,0 +1,179 @@
+//! The tick loop: fixed steps as time allows, inputs at the tick they name,
+//! snapshots at the snapshot rate, idle sessions dropped, the tick rate adapted
+//! to load.
+
+use std::time::Duration;
+
+use quiver_shared::protocol::control::ServerControl;
+use quiver_shared::protocol::datagram::EncodedSnapshot;
+
+use super::avatars::{self, AvatarPool};
+use super::session::{ClientId, Phase};
+use super::{ServerCore, Transmit};
+
+/// Ticks in the window the adaptive tick rate judges.
+const LOAD_WINDOW: usize = 60;
+
+impl ServerCore {
+    /// Runs the steps due at `now` and queues what they produce. Returns the
+    /// number of steps run (the driver times the call and reports it with
+    /// [`ServerCore::record_tick_time`]).
+    pub fn tick(&mut self, now: Duration) -> u32 {
+        self.expire_idle(now);
+        let steps = self.clock.due(now, self.config.max_catch_up);
+        for _ in 0..steps {
+            self.step_once();
+        }
+        if now.saturating_sub(self.last_stats) >= self.config.stats_interval {
+            self.last_stats = now;
+            self.send_stats();
+        }
+        steps
+    }
+
+    /// Runs exactly one step now, regardless of time (tests and benchmarks).
+    pub fn step_once(&mut self) {
+        let tick = self.tick + 1;
+        let config = &self.config.avatar;
+        let pool: &AvatarPool = &self.avatars;
+        let grab =
+            |world: &quiver_shared::World, id| avatars::nearest_grabbable(world, id, pool, config);
+        for session in self
+            .sessions
+            .values_mut()
+            .filter(|s| s.phase == Phase::Playing)
+        {
+            let (Some(avatar), Some(input)) = (session.avatar, session.input_for(tick)) else {
+                continue;
+            };
+            // The avatar and every value in the input were checked on arrival;
+            // the world refuses nothing here, but a refusal only skips this input.
+            if avatars::apply_input(
+                &mut self.world,
+                avatar,
+                &input,
+                &mut session.control,
+                config,
+                &grab,
+            )
+            .is_ok()
+            {
+                self.counters.inputs_applied += 1;
+            }
+        }
+        self.world.step();
+        self.tick = tick;
+        self.counters.ticks += 1;
+        if self.world.time() + 1e-9 >= self.next_snapshot_time {
+            self.next_snapshot_time = self.world.time() + 1.0 / f64::from(self.config.snapshot_hz);
+            self.send_snapshot();
+        }
+    }
+
+    /// Encodes the world once per datagram size and queues every part for
+    /// every playing client.
+    fn send_snapshot(&mut self) {
+        let body = self.layout.capture(&self.world);
+        let mut encoded: Vec<(usize, EncodedSnapshot)> = Vec::new();
+        let playing: Vec<(ClientId, usize, u32)> = self
+            .sessions
+            .values()
+            .filter(|s| s.phase == Phase::Playing)
+            .map(|s| (s.id, s.max_datagram, s.last_applied))
+            .collect();
+        for (client, size, ack) in playing {
+            let index = match encoded.iter().position(|(s, _)| *s == size) {
+                Some(i) => i,
+                None => match EncodedSnapshot::split(self.tick, self.world.time(), &body, size) {
+                    Ok(snapshot) => {
+                        encoded.push((size, snapshot));
+                        encoded.len() - 1
+                    }
+                    Err(_) => continue,
+                },
+            };
+            let snapshot = &encoded[index].1;
+            for part in 0..snapshot.parts.len() {
+                if let Ok(bytes) = snapshot.datagram(part, ack) {
+                    self.outbox.push_back(Transmit::Datagram { client, bytes });
+                    self.counters.snapshot_datagrams += 1;
+                }
+            }
+        }
+    }
+
+    fn expire_idle(&mut self, now: Duration) {
+        let timeout = self.config.idle_timeout;
+        let idle: Vec<ClientId> = self
+            .sessions
+            .values()
+            .filter(|s| now.saturating_sub(s.last_heard) > timeout)
+            .map(|s| s.id)
+            .collect();
+        for client in idle {
+            self.counters.timeouts += 1;
+            self.kick(
+                client,
+                &format!("no traffic for {} s", timeout.as_secs_f64()),
+            );
+        }
+    }
+
+    fn send_stats(&mut self) {
+        let message = ServerControl::Stats {
+            tick_ms_p50: self.tick_ms.quantile(0.5),
+            tick_ms_p99: self.tick_ms.quantile(0.99),
+            clients: self.players() as u32,
+        };
+        self.tick_ms.clear();
+        let playing: Vec<ClientId> = self
+            .sessions
+            .values()
+            .filter(|s| s.phase == Phase::Playing)
+            .map(|s| s.id)
+            .collect();
+        for client in playing {
+            self.send_control(client, &message);
+        }
+    }
+
+    /// Reports how long the last `tick` call took for the steps it ran. With
+    /// `adaptive_tick_rate`, a window whose 90th percentile is over 90% of the
+    /// step's budget lowers the rate by a quarter (not below `min_tick_hz`), and
+    /// three calm windows in a row (under 40% of the next rate's budget) raise it
+    /// back toward the configured rate.
+    pub fn record_tick_time(&mut self, elapsed: Duration, steps: u32) {
+        if steps == 0 {
+            return;
+        }
+        let per_step = elapsed.as_secs_f64() * 1e3 / f64::from(steps);
+        for _ in 0..steps {
+            self.tick_ms.record(per_step);
+            self.tick_ms_total.record(per_step);
+            self.recent_tick_ms.push_back(per_step);
+        }
+        if !self.config.adaptive_tick_rate || self.recent_tick_ms.len() < LOAD_WINDOW {
+            return;
+        }
+        let mut window: Vec<f64> = self.recent_tick_ms.drain(..).collect();
+        window.sort_by(f64::total_cmp);
+        let p90 = window[window.len() * 9 / 10];
+        let budget_ms = 1e3 / f64::from(self.tick_hz);
+        if p90 > 0.9 * budget_ms && self.tick_hz > self.config.min_tick_hz {
+            self.calm_windows = 0;
+            let lower = (self.tick_hz * 3 / 4).max(self.config.min_tick_hz);
+            let _ = self.set_tick_rate(lower);
+        } else if self.tick_hz < self.config.tick_hz {
+            let higher = (self.tick_hz * 4 / 3 + 1).min(self.config.tick_hz);
+            if p90 < 0.4 * 1e3 / f64::from(higher) {
+                self.calm_windows += 1;
+                if self.calm_windows >= 3 {
+                    self.calm_windows = 0;
+                    let _ = self.set_tick_rate(higher);
+                }
+            } else {
+                self.calm_windows = 0;
+            }
+        }
+    }
+}

@@ -1,0 +1,82 @@
+//! bincode 2 (serde mode) with a decode limit, and the protocol's error type.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use thiserror::Error;
+
+/// Everything that can be wrong with bytes from a peer.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ProtocolError {
+    #[error("message of {size} bytes exceeds the limit of {limit}")]
+    TooLarge { size: usize, limit: usize },
+    #[error("malformed {what}: {reason}")]
+    Malformed { what: &'static str, reason: String },
+    #[error("{what} has {extra} trailing bytes")]
+    Trailing { what: &'static str, extra: usize },
+    #[error("protocol version {got} is not supported (this side speaks {supported})")]
+    Version { got: u32, supported: u32 },
+    #[error("invalid {what}: {reason}")]
+    Invalid { what: &'static str, reason: String },
+}
+
+fn config() -> bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Varint,
+    bincode::config::Limit<{ super::MAX_CONTROL_FRAME }>,
+> {
+    bincode::config::standard().with_limit::<{ super::MAX_CONTROL_FRAME }>()
+}
+
+/// Encodes `value`.
+pub fn encode<T: Serialize>(value: &T, what: &'static str) -> Result<Vec<u8>, ProtocolError> {
+    bincode::serde::encode_to_vec(value, config()).map_err(|e| ProtocolError::Malformed {
+        what,
+        reason: e.to_string(),
+    })
+}
+
+/// Appends the encoding of `value` to `out`.
+pub fn encode_into<T: Serialize>(
+    value: &T,
+    out: &mut Vec<u8>,
+    what: &'static str,
+) -> Result<(), ProtocolError> {
+    let bytes = encode(value, what)?;
+    out.extend_from_slice(&bytes);
+    Ok(())
+}
+
+/// Decodes one `T` that must fill `bytes` exactly, refusing input over `limit`.
+pub fn decode<T: DeserializeOwned>(
+    bytes: &[u8],
+    limit: usize,
+    what: &'static str,
+) -> Result<T, ProtocolError> {
+    let (value, used) = decode_prefix(bytes, limit, what)?;
+    if used != bytes.len() {
+        return Err(ProtocolError::Trailing {
+            what,
+            extra: bytes.len() - used,
+        });
+    }
+    Ok(value)
+}
+
+/// Decodes one `T` from the start of `bytes`; returns it and the bytes used.
+pub fn decode_prefix<T: DeserializeOwned>(
+    bytes: &[u8],
+    limit: usize,
+    what: &'static str,
+) -> Result<(T, usize), ProtocolError> {
+    if bytes.len() > limit {
+        return Err(ProtocolError::TooLarge {
+            size: bytes.len(),
+            limit,
+        });
+    }
+    // The configured limit bounds every allocation a length prefix can ask for.
+    bincode::serde::decode_from_slice(bytes, config()).map_err(|e| ProtocolError::Malformed {
+        what,
+        reason: e.to_string(),
+    })
+}

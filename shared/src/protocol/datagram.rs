@@ -1,0 +1,309 @@
+//! Per-tick traffic in unreliable datagrams: client inputs, server snapshots.
+//!
+//! A snapshot of a large world is split into parts, each one datagram and each
+//! decodable alone (a lost part loses only its bodies, for one snapshot).
+//! Rigid bodies travel as quantised poses, other movable particles as quantised
+//! positions; both with velocities, for extrapolation and prediction.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::codec::{self, ProtocolError};
+use super::quantize;
+
+/// Inputs repeated in every input datagram, newest first, so a lost datagram
+/// costs nothing while the next one arrives.
+pub const INPUT_HISTORY: usize = 8;
+
+/// One tick of a player's intent.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Input {
+    /// Increases by one per input; 0 is never used.
+    pub sequence: u32,
+    /// The server tick this input is meant for.
+    pub tick: u64,
+    /// Desired direction of motion, length at most 1 (longer is clamped).
+    pub movement: [f32; 3],
+    pub jump: bool,
+    pub grab: bool,
+}
+
+impl Input {
+    /// The movement with NaN and infinity zeroed and the length clamped to 1.
+    pub fn sanitized_movement(&self) -> DVec3 {
+        let m = DVec3::new(
+            f64::from(self.movement[0]),
+            f64::from(self.movement[1]),
+            f64::from(self.movement[2]),
+        );
+        if !m.is_finite() {
+            return DVec3::ZERO;
+        }
+        let length = m.length();
+        if length > 1.0 { m / length } else { m }
+    }
+}
+
+/// Client → server datagram.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ClientDatagram {
+    Input {
+        /// Newest first, at most [`INPUT_HISTORY`].
+        inputs: Vec<Input>,
+        /// The newest snapshot tick this client has received (0: none).
+        ack_snapshot_tick: u64,
+    },
+}
+
+/// The fixed part of every snapshot datagram.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotHeader {
+    pub tick: u64,
+    /// Simulated server time at that tick (s).
+    pub time: f64,
+    /// The newest input sequence of this client the server has applied (0: none).
+    pub ack_input: u32,
+    pub part: u16,
+    pub parts: u16,
+}
+
+/// A rigid body's quantised pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BodyState {
+    pub id: u32,
+    pub position: [i32; 3],
+    pub orientation: [i16; 4],
+    pub velocity: [i32; 3],
+}
+
+/// A free particle's quantised state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ParticleState {
+    pub index: u32,
+    pub position: [i32; 3],
+    pub velocity: [i32; 3],
+}
+
+impl ParticleState {
+    pub fn new(index: u32, position: DVec3, velocity: DVec3) -> Self {
+        Self {
+            index,
+            position: quantize::position(position),
+            velocity: quantize::velocity(velocity),
+        }
+    }
+}
+
+/// The world state in one part.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SnapshotBody {
+    pub bodies: Vec<BodyState>,
+    pub particles: Vec<ParticleState>,
+}
+
+/// Server → client datagram.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ServerDatagram {
+    Snapshot {
+        header: SnapshotHeader,
+        body: SnapshotBody,
+    },
+}
+
+/// Bytes reserved for the tag and header in every snapshot datagram.
+pub const SNAPSHOT_HEADER_BUDGET: usize = 40;
+
+pub fn encode_client(datagram: &ClientDatagram) -> Result<Vec<u8>, ProtocolError> {
+    codec::encode(datagram, "client datagram")
+}
+
+pub fn decode_client(bytes: &[u8]) -> Result<ClientDatagram, ProtocolError> {
+    let datagram: ClientDatagram = codec::decode(bytes, super::MAX_DATAGRAM, "client datagram")?;
+    let ClientDatagram::Input { inputs, .. } = &datagram;
+    if inputs.len() > INPUT_HISTORY {
+        return Err(ProtocolError::Invalid {
+            what: "input datagram",
+            reason: format!("{} inputs, at most {INPUT_HISTORY}", inputs.len()),
+        });
+    }
+    Ok(datagram)
+}
+
+pub fn decode_server(bytes: &[u8]) -> Result<ServerDatagram, ProtocolError> {
+    codec::decode(bytes, super::MAX_DATAGRAM, "server datagram")
+}
+
+/// A snapshot's state, split once per snapshot tick into encoded part bodies
+/// that all clients share; [`EncodedSnapshot::datagram`] adds a client's header.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EncodedSnapshot {
+    pub tick: u64,
+    pub time: f64,
+    /// Each part's encoded `SnapshotBody`.
+    pub parts: Vec<Vec<u8>>,
+}
+
+impl EncodedSnapshot {
+    /// Splits `body` into parts whose datagrams fit in `max_datagram` bytes.
+    pub fn split(
+        tick: u64,
+        time: f64,
+        body: &SnapshotBody,
+        max_datagram: usize,
+    ) -> Result<Self, ProtocolError> {
+        let budget = max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET);
+        // Varint lengths of the two vectors take at most 5 bytes each.
+        let item_budget = budget.saturating_sub(10);
+        let mut parts = Vec::new();
+        let mut current = SnapshotBody::default();
+        let mut used = 0usize;
+        let flush =
+            |current: &mut SnapshotBody, parts: &mut Vec<Vec<u8>>| -> Result<(), ProtocolError> {
+                if !current.bodies.is_empty() || !current.particles.is_empty() {
+                    parts.push(codec::encode(current, "snapshot body")?);
+                    *current = SnapshotBody::default();
+                }
+                Ok(())
+            };
+        for b in &body.bodies {
+            let size = codec::encode(b, "body state")?.len();
+            if used + size > item_budget {
+                flush(&mut current, &mut parts)?;
+                used = 0;
+            }
+            current.bodies.push(*b);
+            used += size;
+        }
+        for p in &body.particles {
+            let size = codec::encode(p, "particle state")?.len();
+            if used + size > item_budget {
+                flush(&mut current, &mut parts)?;
+                used = 0;
+            }
+            current.particles.push(*p);
+            used += size;
+        }
+        flush(&mut current, &mut parts)?;
+        if parts.is_empty() {
+            parts.push(codec::encode(&SnapshotBody::default(), "snapshot body")?);
+        }
+        if parts.len() > usize::from(u16::MAX) {
+            return Err(ProtocolError::TooLarge {
+                size: parts.len(),
+                limit: usize::from(u16::MAX),
+            });
+        }
+        Ok(Self { tick, time, parts })
+    }
+
+    /// The datagram of part `part` for a client whose newest applied input is `ack_input`.
+    pub fn datagram(&self, part: usize, ack_input: u32) -> Result<Vec<u8>, ProtocolError> {
+        let header = SnapshotHeader {
+            tick: self.tick,
+            time: self.time,
+            ack_input,
+            part: part as u16,
+            parts: self.parts.len() as u16,
+        };
+        // bincode encodes an enum as its variant index then its fields in order,
+        // so tag + header + pre-encoded body is exactly `ServerDatagram::Snapshot`.
+        let mut out = codec::encode(&0u32, "datagram tag")?;
+        codec::encode_into(&header, &mut out, "snapshot header")?;
+        out.extend_from_slice(&self.parts[part]);
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(bodies: usize, particles: usize) -> SnapshotBody {
+        SnapshotBody {
+            bodies: (0..bodies as u32)
+                .map(|i| BodyState {
+                    id: i,
+                    position: [i as i32 * 1000, -5000, 123_456],
+                    orientation: [100, -2000, 30000, 5],
+                    velocity: [1, 2, -3],
+                })
+                .collect(),
+            particles: (0..particles as u32)
+                .map(|i| ParticleState {
+                    index: 10_000 + i,
+                    position: [i as i32, 2, 3],
+                    velocity: [0, -900, 0],
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn parts_fit_the_datagram_and_reassemble_the_state() {
+        let body = sample(901, 300);
+        let snapshot = EncodedSnapshot::split(42, 0.7, &body, 1160).expect("split");
+        assert!(snapshot.parts.len() > 10, "{} parts", snapshot.parts.len());
+        let mut bodies = Vec::new();
+        let mut particles = Vec::new();
+        for part in 0..snapshot.parts.len() {
+            let bytes = snapshot.datagram(part, 7).expect("encode");
+            assert!(bytes.len() <= 1160, "part {part} is {} bytes", bytes.len());
+            let ServerDatagram::Snapshot { header, body } = decode_server(&bytes).expect("decode");
+            assert_eq!(
+                (header.tick, header.ack_input, header.part as usize),
+                (42, 7, part)
+            );
+            assert_eq!(header.parts as usize, snapshot.parts.len());
+            bodies.extend(body.bodies);
+            particles.extend(body.particles);
+        }
+        assert_eq!(bodies, body.bodies);
+        assert_eq!(particles, body.particles);
+    }
+
+    #[test]
+    fn garbage_is_an_error_not_a_panic() {
+        for bytes in [
+            &[][..],
+            &[0xff; 3][..],
+            &[0, 0xff, 0xff, 0xff, 0xff, 0xff, 0x0f][..],
+        ] {
+            assert!(decode_server(bytes).is_err());
+            assert!(decode_client(bytes).is_err());
+        }
+    }
+
+    #[test]
+    fn oversized_input_history_is_refused() {
+        let input = Input {
+            sequence: 1,
+            tick: 1,
+            movement: [0.0; 3],
+            jump: false,
+            grab: false,
+        };
+        let bytes = encode_client(&ClientDatagram::Input {
+            inputs: vec![input; INPUT_HISTORY + 1],
+            ack_snapshot_tick: 0,
+        })
+        .expect("encode");
+        assert!(matches!(
+            decode_client(&bytes),
+            Err(ProtocolError::Invalid { .. })
+        ));
+    }
+
+    #[test]
+    fn movement_is_sanitised() {
+        let mut input = Input {
+            sequence: 1,
+            tick: 1,
+            movement: [f32::NAN, 0.0, 0.0],
+            jump: false,
+            grab: false,
+        };
+        assert_eq!(input.sanitized_movement(), DVec3::ZERO);
+        input.movement = [30.0, 40.0, 0.0];
+        assert!((input.sanitized_movement().length() - 1.0).abs() < 1e-12);
+    }
+}

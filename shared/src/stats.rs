@@ -1,0 +1,134 @@
+//! A small log-bucket histogram for timings and intervals: constant memory,
+//! O(1) record, quantiles within one bucket (about 5%).
+
+/// Buckets grow by this factor.
+const GROWTH: f64 = 1.05;
+/// Values below this land in bucket 0.
+const SMALLEST: f64 = 1.0e-3;
+const BUCKETS: usize = 512;
+
+/// Records non-negative values (e.g. milliseconds) and answers quantiles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Histogram {
+    counts: Vec<u64>,
+    total: u64,
+    max: f64,
+    sum: f64,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self {
+            counts: vec![0; BUCKETS],
+            total: 0,
+            max: 0.0,
+            sum: 0.0,
+        }
+    }
+}
+
+fn bucket_of(value: f64) -> usize {
+    if !(value > SMALLEST) {
+        return 0;
+    }
+    let b = ((value / SMALLEST).ln() / GROWTH.ln()).floor() as usize + 1;
+    b.min(BUCKETS - 1)
+}
+
+/// The upper edge of bucket `b`.
+fn edge(b: usize) -> f64 {
+    if b == 0 {
+        SMALLEST
+    } else {
+        SMALLEST * GROWTH.powi(b as i32)
+    }
+}
+
+impl Histogram {
+    pub fn record(&mut self, value: f64) {
+        let value = if value.is_finite() {
+            value.max(0.0)
+        } else {
+            return;
+        };
+        self.counts[bucket_of(value)] += 1;
+        self.total += 1;
+        self.sum += value;
+        self.max = self.max.max(value);
+    }
+
+    pub fn count(&self) -> u64 {
+        self.total
+    }
+
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+
+    pub fn mean(&self) -> f64 {
+        if self.total == 0 {
+            0.0
+        } else {
+            self.sum / self.total as f64
+        }
+    }
+
+    /// The value below which a fraction `q` of the records fall (bucket upper
+    /// edge, never above the maximum seen); 0 when empty.
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.total == 0 {
+            return 0.0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.total as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (b, &n) in self.counts.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return edge(b).min(self.max);
+            }
+        }
+        self.max
+    }
+
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    pub fn merge(&mut self, other: &Histogram) {
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            *a += b;
+        }
+        self.total += other.total;
+        self.sum += other.sum;
+        self.max = self.max.max(other.max);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_are_within_a_bucket() {
+        let mut h = Histogram::default();
+        for i in 1..=1000 {
+            h.record(i as f64 * 0.01);
+        }
+        let p50 = h.quantile(0.5);
+        let p99 = h.quantile(0.99);
+        assert!((p50 - 5.0).abs() / 5.0 < 0.06, "{p50}");
+        assert!((p99 - 9.9).abs() / 9.9 < 0.06, "{p99}");
+        assert!(p50 <= p99 && p99 <= h.max());
+        assert_eq!(h.max(), 10.0);
+    }
+
+    #[test]
+    fn empty_and_odd_values() {
+        let mut h = Histogram::default();
+        assert_eq!(h.quantile(0.99), 0.0);
+        h.record(f64::NAN);
+        h.record(-1.0);
+        assert_eq!(h.count(), 1);
+        assert_eq!(h.quantile(1.0), 0.0);
+    }
+}

@@ -1,0 +1,142 @@
+//! Server core and client cores in one process over simulated links, with a
+//! clock advanced by hand: the netcode test bench (quinn-proto's `Pair`, with
+//! many clients).
+
+use std::time::Duration;
+
+use quiver_client::core::{ClientCore, ClientTransmit};
+use quiver_server::core::{ClientId, ServerCore, Transmit};
+
+use crate::link::{Link, LinkConfig, StreamLink};
+
+/// The datagram size the simulated path allows (a 1,200-byte QUIC path).
+pub const MAX_DATAGRAM: usize = 1160;
+
+/// One client and its links.
+#[derive(Debug)]
+pub struct Peer {
+    pub id: ClientId,
+    pub core: ClientCore,
+    pub up: Link,
+    pub down: Link,
+    up_stream: StreamLink,
+    down_stream: StreamLink,
+    /// False once either side closed the connection.
+    pub connected: bool,
+    /// Whether this client still speaks (false: it vanished without a word).
+    pub alive: bool,
+    pub close_reason: Option<String>,
+}
+
+#[derive(Debug)]
+pub struct Harness {
+    pub server: ServerCore,
+    pub peers: Vec<Peer>,
+    pub now: Duration,
+    seed: u64,
+}
+
+impl Harness {
+    pub fn new(server: ServerCore, seed: u64) -> Self {
+        Self {
+            server,
+            peers: Vec::new(),
+            now: Duration::ZERO,
+            seed,
+        }
+    }
+
+    /// Connects a client whose links behave as `link` both ways.
+    pub fn add_client(&mut self, name: &str, link: LinkConfig) -> usize {
+        let id = self.server.connect(self.now, MAX_DATAGRAM);
+        let index = self.peers.len();
+        let seed = self
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(index as u64 * 2);
+        self.peers.push(Peer {
+            id,
+            core: ClientCore::new(self.now, name, None),
+            up: Link::new(link, seed),
+            down: Link::new(link, seed + 1),
+            up_stream: StreamLink::new(link.latency),
+            down_stream: StreamLink::new(link.latency),
+            connected: true,
+            alive: true,
+            close_reason: None,
+        });
+        index
+    }
+
+    /// Advances time by `dt`: clients' output crosses the links, the server
+    /// ticks, the server's output crosses back.
+    pub fn step(&mut self, dt: Duration) {
+        self.now += dt;
+        let now = self.now;
+        for peer in &mut self.peers {
+            while let Some(t) = peer.core.poll_transmit() {
+                if !peer.connected || !peer.alive {
+                    continue;
+                }
+                match t {
+                    ClientTransmit::Control(frame) => peer.up_stream.send(now, frame),
+                    ClientTransmit::Datagram(bytes) => peer.up.send(now, bytes),
+                    ClientTransmit::Close(_) => {}
+                }
+            }
+            for chunk in peer.up_stream.receive(now) {
+                if peer.connected {
+                    self.server.handle_stream_bytes(now, peer.id, &chunk);
+                }
+            }
+            for datagram in peer.up.receive(now) {
+                if peer.connected {
+                    self.server.handle_datagram(now, peer.id, &datagram);
+                }
+            }
+        }
+        self.server.tick(now);
+        while let Some(t) = self.server.poll_transmit() {
+            let (client, action) = match t {
+                Transmit::Datagram { client, bytes } => (client, Some((false, bytes))),
+                Transmit::Control { client, frame } => (client, Some((true, frame))),
+                Transmit::Close { client, reason } => {
+                    if let Some(peer) = self.peers.iter_mut().find(|p| p.id == client) {
+                        peer.connected = false;
+                        peer.close_reason = Some(reason);
+                    }
+                    (client, None)
+                }
+            };
+            if let (Some((reliable, bytes)), Some(peer)) =
+                (action, self.peers.iter_mut().find(|p| p.id == client))
+            {
+                if reliable {
+                    peer.down_stream.send(now, bytes);
+                } else {
+                    peer.down.send(now, bytes);
+                }
+            }
+        }
+        for peer in &mut self.peers {
+            // A closed connection still delivers what was sent before the close.
+            for chunk in peer.down_stream.receive(now) {
+                peer.core.handle_stream_bytes(now, &chunk);
+            }
+            for datagram in peer.down.receive(now) {
+                if peer.connected && peer.alive {
+                    peer.core.handle_datagram(now, &datagram);
+                }
+            }
+        }
+    }
+
+    /// Runs `duration` in steps of `dt`, calling `each` before every step.
+    pub fn run(&mut self, duration: Duration, dt: Duration, mut each: impl FnMut(&mut Harness)) {
+        let end = self.now + duration;
+        while self.now < end {
+            each(self);
+            self.step(dt);
+        }
+    }
+}
