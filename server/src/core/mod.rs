@@ -154,7 +154,8 @@ impl ServerCore {
         self.counters
     }
 
-    pub fn tick_ms(&self) -> &Histogram {
+    /// Tick cost in milliseconds over the whole run.
+    pub fn tick_ms_total(&self) -> &Histogram {
         &self.tick_ms_total
     }
 
