@@ -9,6 +9,7 @@
 //! in (position, previous position), and every constraint is enforced by the
 //! mass-weighted minimal displacement of its particles.
 
+pub mod avatar;
 pub mod bodies;
 pub mod builders;
 pub mod collision;

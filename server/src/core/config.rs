@@ -3,36 +3,20 @@
 use std::time::Duration;
 
 use quiver_shared::DVec3;
+use quiver_shared::avatar::AvatarSpec;
 
-/// The player avatar: a sphere that inputs push around.
+/// The player avatar: a sphere that inputs push around, and where it appears.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AvatarConfig {
-    pub radius: f64,
-    pub mass: f64,
-    /// Force at full input (N).
-    pub move_force: f64,
-    /// Horizontal speed the movement force cannot push beyond (m/s).
-    pub max_speed: f64,
-    /// Upward speed a jump gives (m/s).
-    pub jump_speed: f64,
-    /// How far a grab reaches from the avatar's surface (m).
-    pub grab_reach: f64,
-    /// Pull of a grab (N per m of separation, capped at `move_force`).
-    pub grab_stiffness: f64,
-    /// Where players appear, used in turn.
+    pub spec: AvatarSpec,
+    /// Where players appear, used in turn (then spiralling outwards).
     pub spawn: Vec<DVec3>,
 }
 
 impl Default for AvatarConfig {
     fn default() -> Self {
         Self {
-            radius: 0.4,
-            mass: 70.0,
-            move_force: 1400.0,
-            max_speed: 6.0,
-            jump_speed: 5.0,
-            grab_reach: 0.6,
-            grab_stiffness: 600.0,
+            spec: AvatarSpec::default(),
             spawn: vec![DVec3::new(0.0, 1.0, 0.0)],
         }
     }
@@ -112,7 +96,7 @@ impl ServerConfig {
         if self.max_catch_up == 0 {
             return fail("max_catch_up", "must be at least 1".into());
         }
-        let a = &self.avatar;
+        let a = &self.avatar.spec;
         for (field, value) in [
             ("avatar.radius", a.radius),
             ("avatar.mass", a.mass),
@@ -132,7 +116,7 @@ impl ServerConfig {
                 return fail(field, format!("{value} must be a non-negative number"));
             }
         }
-        if a.spawn.is_empty() || a.spawn.iter().any(|p| !p.is_finite()) {
+        if self.avatar.spawn.is_empty() || self.avatar.spawn.iter().any(|p| !p.is_finite()) {
             return fail(
                 "avatar.spawn",
                 "needs at least one finite spawn point".into(),

@@ -365,6 +365,7 @@ impl ServerCore {
             version: PROTOCOL_VERSION,
             client_id: client,
             avatar: avatar.0,
+            avatar_spec: self.config.avatar.spec,
             tick_hz: self.tick_hz,
             dt: self.world.dt(),
             snapshot_hz: self.config.snapshot_hz,
@@ -400,9 +401,20 @@ impl ServerCore {
         }
     }
 
+    /// An operator's tick rate: applied now and made the rate the adaptive
+    /// tick rate returns to (and the floor lowered to it if needed), so that
+    /// load adaptation does not undo the operator's choice.
+    pub fn set_tick_rate(&mut self, hz: u32) -> Result<(), String> {
+        self.change_tick_rate(hz)?;
+        self.config.tick_hz = hz;
+        self.config.min_tick_hz = self.config.min_tick_hz.min(hz);
+        self.calm_windows = 0;
+        Ok(())
+    }
+
     /// Changes the tick rate through `World::set_dt` (velocities kept) and tells
     /// every client.
-    pub fn set_tick_rate(&mut self, hz: u32) -> Result<(), String> {
+    fn change_tick_rate(&mut self, hz: u32) -> Result<(), String> {
         if !(1..=1000).contains(&hz) {
             return Err(format!("tick rate {hz} Hz is not in 1..=1000"));
         }

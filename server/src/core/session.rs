@@ -8,7 +8,7 @@ use quiver_shared::protocol::MAX_CONTROL_FRAME;
 use quiver_shared::protocol::datagram::Input;
 use quiver_shared::protocol::framing::FrameDecoder;
 
-use super::avatars::AvatarControl;
+use quiver_shared::avatar::AvatarControl;
 
 /// Inputs further ahead of the server than this many ticks are ignored.
 pub const INPUT_WINDOW: u64 = 128;

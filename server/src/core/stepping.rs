@@ -7,7 +7,9 @@ use std::time::Duration;
 use quiver_shared::protocol::control::ServerControl;
 use quiver_shared::protocol::datagram::EncodedSnapshot;
 
-use super::avatars::{self, AvatarPool};
+use quiver_shared::avatar;
+
+use super::avatars::AvatarPool;
 use super::session::{ClientId, Phase};
 use super::{ServerCore, Transmit};
 
@@ -34,10 +36,12 @@ impl ServerCore {
     /// Runs exactly one step now, regardless of time (tests and benchmarks).
     pub fn step_once(&mut self) {
         let tick = self.tick + 1;
-        let config = &self.config.avatar;
+        let spec = &self.config.avatar.spec;
         let pool: &AvatarPool = &self.avatars;
-        let grab =
-            |world: &quiver_shared::World, id| avatars::nearest_grabbable(world, id, pool, config);
+        let grabbable = |p| !pool.is_avatar(p);
+        let grab = |world: &quiver_shared::World, id| {
+            avatar::nearest_grabbable(world, id, spec, &grabbable)
+        };
         for session in self
             .sessions
             .values_mut()
@@ -48,12 +52,12 @@ impl ServerCore {
             };
             // The avatar and every value in the input were checked on arrival;
             // the world refuses nothing here, but a refusal only skips this input.
-            if avatars::apply_input(
+            if avatar::apply_input(
                 &mut self.world,
                 avatar,
                 &input,
                 &mut session.control,
-                config,
+                spec,
                 &grab,
             )
             .is_ok()
@@ -162,14 +166,14 @@ impl ServerCore {
         if p90 > 0.9 * budget_ms && self.tick_hz > self.config.min_tick_hz {
             self.calm_windows = 0;
             let lower = (self.tick_hz * 3 / 4).max(self.config.min_tick_hz);
-            let _ = self.set_tick_rate(lower);
+            let _ = self.change_tick_rate(lower);
         } else if self.tick_hz < self.config.tick_hz {
             let higher = (self.tick_hz * 4 / 3 + 1).min(self.config.tick_hz);
             if p90 < 0.4 * 1e3 / f64::from(higher) {
                 self.calm_windows += 1;
                 if self.calm_windows >= 3 {
                     self.calm_windows = 0;
-                    let _ = self.set_tick_rate(higher);
+                    let _ = self.change_tick_rate(higher);
                 }
             } else {
                 self.calm_windows = 0;

@@ -67,6 +67,8 @@ pub struct Welcome {
     pub client_id: u32,
     /// The particle that is this player's avatar.
     pub avatar: u32,
+    /// What the avatar is and how inputs move it, for prediction.
+    pub avatar_spec: crate::avatar::AvatarSpec,
     pub tick_hz: u32,
     pub dt: f64,
     pub snapshot_hz: u32,
