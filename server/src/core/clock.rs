@@ -64,14 +64,22 @@ mod tests {
 
     #[test]
     fn steps_follow_time_and_catch_up_is_bounded() {
+        // Times in multiples of the clock's own dt: `Duration::from_secs_f64`
+        // rounds 1/60 s to the nearest nanosecond, so round milliseconds would
+        // fall on either side of a step depending on the toolchain.
         let mut clock = TickClock::new(60);
+        let dt = clock.dt();
+        let ms = Duration::from_millis(1);
         assert_eq!(clock.due(Duration::ZERO, 4), 0);
-        assert_eq!(clock.due(Duration::from_millis(17), 4), 1);
-        assert_eq!(clock.due(Duration::from_millis(50), 4), 2);
+        assert_eq!(clock.due(dt + ms, 4), 1);
+        assert_eq!(clock.due(dt * 3 + ms, 4), 2);
         // A one-second stall: four steps now, the rest dropped, not owed.
-        assert_eq!(clock.due(Duration::from_millis(1050), 4), 4);
+        let stalled = dt * 3 + ms + Duration::from_secs(1);
+        assert_eq!(clock.due(stalled, 4), 4);
         assert!(clock.dropped_steps >= 50, "{}", clock.dropped_steps);
-        assert_eq!(clock.due(Duration::from_millis(1060), 4), 0);
-        assert_eq!(clock.due(Duration::from_millis(1080), 4), 1);
+        let next = clock.next_due().expect("running");
+        assert!(next > stalled && next <= stalled + dt, "{next:?}");
+        assert_eq!(clock.due(next - ms, 4), 0);
+        assert_eq!(clock.due(next, 4), 1);
     }
 }
