@@ -1,9 +1,14 @@
 //! Quiver's server: the `quiver-server` binary's commands as a library, so
-//! that each command is a function that tests can call with a writer.
+//! that each command is a function that tests can call.
 //!
 //! - [`core`]: the authoritative server as a sans-IO state machine;
+//! - [`net`]: the thin tokio + quinn driver around it;
+//! - [`serve`] and [`config`]: the `serve` command's settings (flags, file);
 //! - [`simulate`]: run a scene headless and write the trajectory as CSV.
 
+pub mod config;
 pub mod core;
+pub mod net;
 pub mod schedule;
+pub mod serve;
 pub mod simulate;

@@ -1,4 +1,5 @@
-//! `quiver-server`: the authoritative server and its offline tools.
+//! `quiver-server`: the authoritative server (`serve`, the default) and its
+//! offline tools (`simulate`).
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
@@ -6,18 +7,33 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use quiver_server::net::commands;
+use quiver_server::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::simulate::{self, SimulateArgs};
+use quiver_shared::protocol::fingerprint;
+use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
 
 #[derive(Debug, Parser)]
-#[command(name = "quiver-server", version, about)]
+#[command(
+    name = "quiver-server",
+    version,
+    about,
+    args_conflicts_with_subcommands = true,
+    after_help = "With no command, `serve` runs with the options above.\n\
+                  Standard input takes commands while serving: tick-rate HZ | kick ID [REASON] | status | quit"
+)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: ServeArgs,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the dedicated server over QUIC (the default command).
+    Serve(ServeArgs),
     /// Run a scene headless for N steps and write every particle's position as CSV.
     Simulate(SimulateArgs),
 }
@@ -32,7 +48,9 @@ fn main() -> ExitCode {
         .with_ansi(std::io::stderr().is_terminal())
         .init();
     let result = match &cli.command {
-        Command::Simulate(args) => run_simulate(args),
+        Some(Command::Simulate(args)) => run_simulate(args),
+        Some(Command::Serve(args)) => run_serve(args),
+        None => run_serve(&cli.serve),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -41,6 +59,72 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
+    let settings = ServeSettings::resolve(args)?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    runtime.block_on(async {
+        let (server, identity) = serve::start(&settings)?;
+        let addr = server.local_addr()?;
+        let hex = fingerprint::to_hex(&server.fingerprint());
+        let cert = identity.cert_path.display();
+        if identity.created {
+            tracing::info!("made a new self-signed certificate: {cert}");
+        }
+        tracing::info!(
+            scene = settings.scene,
+            tick_hz = settings.tick_hz,
+            snapshot_hz = settings.snapshot_hz,
+            max_clients = settings.max_clients,
+            "serving on {addr}"
+        );
+        let mut stdout = std::io::stdout().lock();
+        writeln!(stdout, "listening: {addr}")?;
+        writeln!(stdout, "certificate: {cert}")?;
+        writeln!(stdout, "cert-sha256: {hex}")?;
+        drop(stdout);
+        let (requests, commands_rx) = mpsc::channel(16);
+        commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
+        let summary = server.run(commands_rx, shutdown_signal()).await;
+        tracing::info!(
+            ticks = summary.ticks,
+            joins = summary.joins,
+            snapshot_datagrams = summary.snapshot_datagrams,
+            tick_ms_p50 = summary.tick_ms_p50,
+            tick_ms_p99 = summary.tick_ms_p99,
+            "stopped"
+        );
+        Ok(())
+    })
+}
+
+/// Ctrl-C, or SIGTERM on Unix.
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                term.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {}
+        () = terminate => {}
     }
 }
 

@@ -23,6 +23,31 @@ pub enum ClientTransmit {
     Close(String),
 }
 
+/// Something that happened, for the driver's user (polled with
+/// [`ClientCore::poll_event`]). At most [`MAX_EVENTS`] wait; older ones are
+/// dropped when nobody polls.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClientEvent {
+    /// Joined: the `Welcome` is in [`ClientCore::welcome`].
+    Welcome { client_id: u32, avatar: u32 },
+    /// The server changed its tick rate.
+    TickRate { tick_hz: u32, dt: f64, tick: u64 },
+    /// The server's tick-time statistics.
+    Stats {
+        tick_ms_p50: f64,
+        tick_ms_p99: f64,
+        clients: u32,
+    },
+    /// A snapshot part arrived; `complete` once all of that tick's parts have.
+    /// The state is in [`ClientCore::snapshots`].
+    Snapshot { tick: u64, complete: bool },
+    /// The session ended: kicked, told bye, left, or the transport is gone.
+    Closed { reason: String },
+}
+
+/// Events kept for a driver that does not poll them.
+pub const MAX_EVENTS: usize = 1024;
+
 /// Where the session is.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ClientPhase {
@@ -59,6 +84,7 @@ pub struct ClientCore {
     /// The server's own tick time, from its stats messages (ms).
     pub server_tick_ms: Option<(f64, f64)>,
     last_heard: Duration,
+    events: VecDeque<ClientEvent>,
 }
 
 impl ClientCore {
@@ -77,6 +103,7 @@ impl ClientCore {
             counters: ClientCounters::default(),
             server_tick_ms: None,
             last_heard: now,
+            events: VecDeque::new(),
         };
         client.send_control(&ClientControl::Hello {
             version: PROTOCOL_VERSION,
@@ -137,27 +164,33 @@ impl ClientCore {
             ServerControl::Welcome(welcome) => {
                 self.tick_hz = welcome.tick_hz;
                 self.dt = welcome.dt;
+                self.push_event(ClientEvent::Welcome {
+                    client_id: welcome.client_id,
+                    avatar: welcome.avatar,
+                });
                 self.welcome = Some(welcome);
                 self.phase = ClientPhase::Playing;
             }
-            ServerControl::TickRate { tick_hz, dt, .. } => {
+            ServerControl::TickRate { tick_hz, dt, tick } => {
                 self.tick_hz = tick_hz;
                 self.dt = dt;
                 self.counters.tick_rate_changes += 1;
+                self.push_event(ClientEvent::TickRate { tick_hz, dt, tick });
             }
             ServerControl::Stats {
                 tick_ms_p50,
                 tick_ms_p99,
-                ..
+                clients,
             } => {
                 self.server_tick_ms = Some((tick_ms_p50, tick_ms_p99));
+                self.push_event(ClientEvent::Stats {
+                    tick_ms_p50,
+                    tick_ms_p99,
+                    clients,
+                });
             }
-            ServerControl::Kick { reason } => {
-                self.phase = ClientPhase::Closed(format!("kicked: {reason}"))
-            }
-            ServerControl::Bye { reason } => {
-                self.phase = ClientPhase::Closed(format!("server closed: {reason}"))
-            }
+            ServerControl::Kick { reason } => self.close(format!("kicked: {reason}")),
+            ServerControl::Bye { reason } => self.close(format!("server closed: {reason}")),
         }
     }
 
@@ -167,9 +200,12 @@ impl ClientCore {
         match datagram::decode_server(bytes) {
             Ok(ServerDatagram::Snapshot { header, body }) => {
                 self.counters.snapshot_datagrams += 1;
-                if self.snapshots.insert(now, header, body) {
+                let tick = header.tick;
+                let complete = self.snapshots.insert(now, header, body);
+                if complete {
                     self.counters.snapshots_complete += 1;
                 }
+                self.push_event(ClientEvent::Snapshot { tick, complete });
             }
             Err(_) => self.counters.datagrams_malformed += 1,
         }
@@ -207,7 +243,34 @@ impl ClientCore {
     pub fn leave(&mut self) {
         self.send_control(&ClientControl::Bye);
         self.outbox.push_back(ClientTransmit::Close("bye".into()));
-        self.phase = ClientPhase::Closed("left".into());
+        self.close("left".into());
+    }
+
+    /// The transport connection is gone (closed by the server, lost, timed
+    /// out); `reason` says how. Nothing to send any more.
+    pub fn transport_closed(&mut self, reason: &str) {
+        self.close(format!("connection closed: {reason}"));
+    }
+
+    /// The next event, oldest first.
+    pub fn poll_event(&mut self) -> Option<ClientEvent> {
+        self.events.pop_front()
+    }
+
+    fn push_event(&mut self, event: ClientEvent) {
+        if self.events.len() >= MAX_EVENTS {
+            self.events.pop_front();
+        }
+        self.events.push_back(event);
+    }
+
+    /// Enters `Closed` once: the first reason is kept and announced.
+    fn close(&mut self, reason: String) {
+        if matches!(self.phase, ClientPhase::Closed(_)) {
+            return;
+        }
+        self.phase = ClientPhase::Closed(reason.clone());
+        self.push_event(ClientEvent::Closed { reason });
     }
 
     /// Sends an admin command (the server honours it only with an admin token).
@@ -227,7 +290,7 @@ impl ClientCore {
     }
 
     fn fail(&mut self, reason: &str) {
-        self.phase = ClientPhase::Closed(reason.to_string());
+        self.close(reason.to_string());
         self.outbox
             .push_back(ClientTransmit::Close(reason.to_string()));
     }

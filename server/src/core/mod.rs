@@ -150,6 +150,10 @@ impl ServerCore {
         self.tick_hz
     }
 
+    pub fn max_clients(&self) -> usize {
+        self.config.max_clients
+    }
+
     pub fn counters(&self) -> Counters {
         self.counters
     }

@@ -7,6 +7,7 @@
 //! - Unreliable QUIC datagrams carry per-tick traffic ([`datagram`]): client
 //!   inputs and server snapshots, a snapshot split into parts that each fit one
 //!   datagram and decode alone.
+//! - A client pins the server's certificate by its SHA-256 ([`fingerprint`]).
 //!
 //! Every decoder has a size limit and returns an error, never panics: a hostile
 //! length prefix cannot make it allocate.
@@ -15,6 +16,7 @@ pub mod codec;
 pub mod control;
 pub mod datagram;
 pub mod describe;
+pub mod fingerprint;
 pub mod framing;
 pub mod quantize;
 

@@ -1,0 +1,310 @@
+//! [`Connection`]: one QUIC connection to a server running a [`ClientCore`].
+//!
+//! A reader task forwards stream chunks and datagrams to the connection's
+//! queue; a writer task owns the send half of the control stream, so a frame
+//! is never half-written when a caller drops a future. `next_event` feeds the
+//! core and hands back its events; it is cancel-safe.
+
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use bytes::Bytes;
+use quinn::crypto::rustls::QuicClientConfig;
+use quiver_shared::protocol::ALPN;
+use quiver_shared::protocol::control::AdminCommand;
+use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
+
+use super::NetError;
+use super::verify::{self, CertPin};
+use crate::core::{ClientCore, ClientEvent, ClientTransmit};
+
+/// How long a close waits for the control stream to be acknowledged.
+const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
+/// Largest stream chunk read at once.
+const CHUNK: usize = 64 * 1024;
+/// Received items waiting for `next_event`; the reader waits when it is full.
+const QUEUE: usize = 1024;
+
+/// Where to connect and how to trust the server.
+#[derive(Clone, Debug)]
+pub struct ConnectOptions {
+    pub addr: SocketAddr,
+    pub pin: CertPin,
+    pub name: String,
+    pub token: Option<String>,
+    /// The TLS server name sent (the pin, not the name, decides trust).
+    pub server_name: String,
+    /// The ALPN offered: [`ALPN`] (another value only to test refusal).
+    pub alpn: Vec<u8>,
+    pub handshake_timeout: Duration,
+    /// QUIC keep-alive, so an idle client is not timed out by the transport.
+    pub keep_alive: Duration,
+    pub idle_timeout: Duration,
+}
+
+impl ConnectOptions {
+    pub fn new(addr: SocketAddr, pin: CertPin, name: &str) -> Self {
+        Self {
+            addr,
+            pin,
+            name: name.to_string(),
+            token: None,
+            server_name: "localhost".into(),
+            alpn: ALPN.to_vec(),
+            handshake_timeout: Duration::from_secs(5),
+            keep_alive: Duration::from_secs(2),
+            idle_timeout: Duration::from_secs(15),
+        }
+    }
+}
+
+enum Incoming {
+    Stream(Bytes),
+    Datagram(Bytes),
+    Closed(String),
+}
+
+enum Outgoing {
+    Frame(Vec<u8>),
+    Close(String),
+}
+
+/// A live session with a server.
+#[derive(Debug)]
+pub struct Connection {
+    core: ClientCore,
+    start: Instant,
+    endpoint: quinn::Endpoint,
+    quic: quinn::Connection,
+    incoming: mpsc::Receiver<Incoming>,
+    control: mpsc::UnboundedSender<Outgoing>,
+    writer: JoinHandle<()>,
+    transport_gone: bool,
+}
+
+impl std::fmt::Debug for Incoming {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Incoming::Stream(b) => write!(f, "Stream({} bytes)", b.len()),
+            Incoming::Datagram(b) => write!(f, "Datagram({} bytes)", b.len()),
+            Incoming::Closed(r) => write!(f, "Closed({r})"),
+        }
+    }
+}
+
+impl std::fmt::Debug for Outgoing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Outgoing::Frame(b) => write!(f, "Frame({} bytes)", b.len()),
+            Outgoing::Close(r) => write!(f, "Close({r})"),
+        }
+    }
+}
+
+impl Connection {
+    /// Connects, opens the control stream and sends `Hello`. The `Welcome`
+    /// arrives later, as [`ClientEvent::Welcome`] from [`Connection::next_event`].
+    pub async fn connect(options: ConnectOptions) -> Result<Self, NetError> {
+        let addr = options.addr;
+        let local_ip = match addr.ip() {
+            ip if ip.is_loopback() => ip,
+            IpAddr::V4(_) => IpAddr::V4(Ipv4Addr::UNSPECIFIED),
+            IpAddr::V6(_) => IpAddr::V6(Ipv6Addr::UNSPECIFIED),
+        };
+        let endpoint =
+            quinn::Endpoint::client(SocketAddr::new(local_ip, 0)).map_err(NetError::Socket)?;
+        let tls = verify::client_tls(options.pin.clone(), &options.alpn)?;
+        let quic = QuicClientConfig::try_from(tls).map_err(|e| NetError::Quic(e.to_string()))?;
+        let mut config = quinn::ClientConfig::new(Arc::new(quic));
+        let mut transport = quinn::TransportConfig::default();
+        transport.keep_alive_interval(Some(options.keep_alive));
+        transport.max_idle_timeout(Some(
+            quinn::IdleTimeout::try_from(options.idle_timeout)
+                .map_err(|e| NetError::Quic(e.to_string()))?,
+        ));
+        config.transport_config(Arc::new(transport));
+        let fail = |reason: String| NetError::Connect { addr, reason };
+        let connecting = endpoint
+            .connect_with(config, addr, &options.server_name)
+            .map_err(|e| fail(e.to_string()))?;
+        let quic = tokio::time::timeout(options.handshake_timeout, connecting)
+            .await
+            .map_err(|_| fail("the handshake timed out".into()))?
+            .map_err(|e| fail(e.to_string()))?;
+        if quic.max_datagram_size().is_none() {
+            quic.close(0u32.into(), b"datagrams needed");
+            return Err(NetError::NoDatagrams);
+        }
+        let (send, recv) = quic.open_bi().await?;
+        let (incoming_tx, incoming) = mpsc::channel(QUEUE);
+        tokio::spawn(read_connection(quic.clone(), recv, incoming_tx));
+        let (control, control_rx) = mpsc::unbounded_channel();
+        let writer = tokio::spawn(write_control(quic.clone(), send, control_rx));
+        let start = Instant::now();
+        let mut connection = Self {
+            core: ClientCore::new(Duration::ZERO, &options.name, options.token),
+            start,
+            endpoint,
+            quic,
+            incoming,
+            control,
+            writer,
+            transport_gone: false,
+        };
+        connection.flush();
+        Ok(connection)
+    }
+
+    /// Time since the connection was made (the core's clock).
+    pub fn now(&self) -> Duration {
+        self.start.elapsed()
+    }
+
+    pub fn core(&self) -> &ClientCore {
+        &self.core
+    }
+
+    /// The QUIC connection (round-trip time, datagram size, statistics).
+    pub fn quic(&self) -> &quinn::Connection {
+        &self.quic
+    }
+
+    /// The next event; `None` once the connection is closed and every event
+    /// was handed out. Cancel-safe: wrap it in `tokio::time::timeout`.
+    pub async fn next_event(&mut self) -> Option<ClientEvent> {
+        loop {
+            self.flush();
+            if let Some(event) = self.core.poll_event() {
+                return Some(event);
+            }
+            if self.transport_gone {
+                return None;
+            }
+            let item = self.incoming.recv().await;
+            let now = self.now();
+            match item {
+                Some(Incoming::Stream(bytes)) => self.core.handle_stream_bytes(now, &bytes),
+                Some(Incoming::Datagram(bytes)) => self.core.handle_datagram(now, &bytes),
+                Some(Incoming::Closed(reason)) => {
+                    self.transport_gone = true;
+                    self.core.transport_closed(&reason);
+                }
+                None => {
+                    self.transport_gone = true;
+                    self.core.transport_closed("reader stopped");
+                }
+            }
+        }
+    }
+
+    /// Sends this tick's input; returns its sequence number.
+    pub fn send_input(
+        &mut self,
+        tick: u64,
+        movement: [f32; 3],
+        jump: bool,
+        grab: bool,
+    ) -> Result<u32, NetError> {
+        let sequence = self.core.send_input(tick, movement, jump, grab)?;
+        self.flush();
+        Ok(sequence)
+    }
+
+    /// Sends an admin command (honoured only with the server's admin token).
+    pub fn admin(&mut self, command: AdminCommand) {
+        self.core.admin(command);
+        self.flush();
+    }
+
+    /// Says `Bye`, waits (bounded) for it to be delivered, and closes.
+    pub async fn leave(mut self) {
+        self.core.leave();
+        self.flush();
+        let writer = std::mem::replace(&mut self.writer, tokio::spawn(async {}));
+        let _ = tokio::time::timeout(FLUSH_TIMEOUT + Duration::from_secs(1), writer).await;
+        let _ = tokio::time::timeout(Duration::from_secs(1), self.endpoint.wait_idle()).await;
+    }
+
+    /// Hands what the core wants sent to the connection.
+    fn flush(&mut self) {
+        while let Some(transmit) = self.core.poll_transmit() {
+            match transmit {
+                ClientTransmit::Control(frame) => {
+                    let _ = self.control.send(Outgoing::Frame(frame));
+                }
+                ClientTransmit::Datagram(bytes) => {
+                    if let Err(e) = self.quic.send_datagram(Bytes::from(bytes)) {
+                        tracing::debug!("datagram not sent: {e}");
+                    }
+                }
+                ClientTransmit::Close(reason) => {
+                    let _ = self.control.send(Outgoing::Close(reason));
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Connection {
+    /// Dropping a connection closes it at once (use [`Connection::leave`] to
+    /// say `Bye` first).
+    fn drop(&mut self) {
+        self.quic.close(0u32.into(), b"client dropped");
+    }
+}
+
+/// Forwards stream chunks and datagrams until the connection ends.
+async fn read_connection(
+    quic: quinn::Connection,
+    mut recv: quinn::RecvStream,
+    out: mpsc::Sender<Incoming>,
+) {
+    let mut stream_open = true;
+    loop {
+        let item = tokio::select! {
+            chunk = recv.read_chunk(CHUNK, true), if stream_open => match chunk {
+                Ok(Some(chunk)) => Incoming::Stream(chunk.bytes),
+                Ok(None) => {
+                    stream_open = false;
+                    continue;
+                }
+                Err(e) => Incoming::Closed(e.to_string()),
+            },
+            datagram = quic.read_datagram() => match datagram {
+                Ok(bytes) => Incoming::Datagram(bytes),
+                Err(e) => Incoming::Closed(e.to_string()),
+            },
+        };
+        let last = matches!(item, Incoming::Closed(_));
+        if out.send(item).await.is_err() || last {
+            return;
+        }
+    }
+}
+
+/// Writes control frames in order; on `Close`, finishes the stream, waits
+/// (bounded) for the server to acknowledge it, then closes the connection.
+async fn write_control(
+    quic: quinn::Connection,
+    mut send: quinn::SendStream,
+    mut frames: mpsc::UnboundedReceiver<Outgoing>,
+) {
+    while let Some(item) = frames.recv().await {
+        match item {
+            Outgoing::Frame(frame) => {
+                if let Err(e) = send.write_all(&frame).await {
+                    tracing::debug!("control stream closed: {e}");
+                    return;
+                }
+            }
+            Outgoing::Close(reason) => {
+                let _ = send.finish();
+                let _ = tokio::time::timeout(FLUSH_TIMEOUT, send.stopped()).await;
+                quic.close(0u32.into(), reason.as_bytes());
+                return;
+            }
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! `quiver-server --config server.toml`: the serve settings from a file, with
+//! the flags' names as keys (`tick-hz = 60`). Unknown keys and bad values are
+//! errors naming the file, the key and why. Flags override the file.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// A bad config file.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("{}: {}{reason}", file.display(), key.as_ref().map(|k| format!("`{k}`: ")).unwrap_or_default())]
+pub struct ConfigFileError {
+    pub file: PathBuf,
+    pub key: Option<String>,
+    pub reason: String,
+}
+
+/// The settings a file may give; every one optional.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct FileSettings {
+    pub bind: Option<SocketAddr>,
+    pub scene: Option<String>,
+    pub tick_hz: Option<u32>,
+    pub snapshot_hz: Option<u32>,
+    pub max_clients: Option<usize>,
+    pub data_dir: Option<PathBuf>,
+}
+
+impl FileSettings {
+    /// Reads and checks `path`.
+    pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigFileError {
+            file: path.to_path_buf(),
+            key: None,
+            reason: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses `text` (from `path`, for messages) and checks every value.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigFileError> {
+        let fail = |key: Option<String>, reason: String| ConfigFileError {
+            file: path.to_path_buf(),
+            key,
+            reason,
+        };
+        let deserializer = toml::de::Deserializer::parse(text)
+            .map_err(|e| fail(None, format!("TOML syntax error: {}", e.message())))?;
+        let settings: Self = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let key = (e.path().iter().next().is_some()).then(|| e.path().to_string());
+            fail(key, e.inner().message().to_string())
+        })?;
+        settings
+            .check()
+            .map_err(|(key, reason)| fail(Some(key.to_string()), reason))?;
+        Ok(settings)
+    }
+
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        let in_range = |key, value: Option<u64>, max: u64| match value {
+            Some(v) if !(1..=max).contains(&v) => Err((key, format!("{v} is not in 1..={max}"))),
+            _ => Ok(()),
+        };
+        in_range("tick-hz", self.tick_hz.map(u64::from), 1000)?;
+        in_range("snapshot-hz", self.snapshot_hz.map(u64::from), 1000)?;
+        in_range("max-clients", self.max_clients.map(|v| v as u64), 100_000)?;
+        if let (Some(tick), Some(snapshot)) = (self.tick_hz, self.snapshot_hz)
+            && snapshot > tick
+        {
+            return Err((
+                "snapshot-hz",
+                format!("{snapshot} is above tick-hz ({tick}): at most one snapshot per tick"),
+            ));
+        }
+        if self.scene.as_deref().is_some_and(|s| s.trim().is_empty()) {
+            return Err(("scene", "must name a built-in scene or a file".into()));
+        }
+        if self
+            .data_dir
+            .as_deref()
+            .is_some_and(|d| d.as_os_str().is_empty())
+        {
+            return Err(("data-dir", "must not be empty".into()));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<FileSettings, ConfigFileError> {
+        FileSettings::parse(text, Path::new("server.toml"))
+    }
+
+    #[test]
+    fn every_key_is_read() {
+        let s = parse(
+            r#"
+bind = "127.0.0.1:5000"
+scene = "rope-bridge"
+tick-hz = 120
+snapshot-hz = 20
+max-clients = 8
+data-dir = "/tmp/q"
+"#,
+        )
+        .expect("valid");
+        assert_eq!(s.bind, Some(SocketAddr::from(([127, 0, 0, 1], 5000))));
+        assert_eq!(s.scene.as_deref(), Some("rope-bridge"));
+        assert_eq!(
+            (s.tick_hz, s.snapshot_hz, s.max_clients),
+            (Some(120), Some(20), Some(8))
+        );
+        assert_eq!(s.data_dir, Some(PathBuf::from("/tmp/q")));
+        assert_eq!(parse("").expect("empty is fine"), FileSettings::default());
+    }
+
+    #[test]
+    fn errors_name_the_file_the_key_and_why() {
+        let message = |text: &str| parse(text).expect_err(text).to_string();
+        let m = message("tick_rate = 5");
+        assert!(m.starts_with("server.toml: "), "{m}");
+        assert!(m.contains("unknown field `tick_rate`"), "{m}");
+        let m = message("tick-hz = 0");
+        assert!(m.contains("`tick-hz`: 0 is not in 1..=1000"), "{m}");
+        let m = message("tick-hz = \"fast\"");
+        assert!(m.contains("`tick-hz`"), "{m}");
+        let m = message("bind = \"localhost\"");
+        assert!(m.contains("`bind`"), "{m}");
+        let m = message("tick-hz = 30\nsnapshot-hz = 60");
+        assert!(m.contains("`snapshot-hz`: 60 is above tick-hz (30)"), "{m}");
+        let m = message("max-clients = -1");
+        assert!(m.contains("`max-clients`"), "{m}");
+        let m = message("tick-hz = ");
+        assert!(m.contains("TOML syntax error"), "{m}");
+    }
+}

@@ -1,0 +1,368 @@
+//! [`Server`]: the task that owns the [`ServerCore`]. One `select!` takes, in
+//! order of priority, the shutdown signal, the tick timer (`next_deadline`),
+//! operator commands and connection events; after each, everything the core
+//! queued is routed to its connection. Time is `Instant::now() - start`.
+
+use std::collections::HashMap;
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use bytes::Bytes;
+use quinn::SendDatagramError;
+use quiver_shared::protocol::fingerprint::Fingerprint;
+use tokio::sync::{Semaphore, mpsc};
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+
+use super::NetError;
+use super::commands::{OperatorCommand, OperatorRequest, USAGE};
+use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
+use super::tls::{self, Identity};
+use crate::core::{ClientId, ServerCore, Transmit};
+
+/// Connection events waiting for the driver; connection tasks wait when full.
+const EVENT_QUEUE: usize = 4096;
+/// Connections beyond `max_clients` allowed to be mid-handshake or refused in
+/// `Hello` (so a full server can still say "server full").
+const EXTRA_CONNECTIONS: usize = 64;
+
+/// What a run did, for the log at exit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunSummary {
+    pub ticks: u64,
+    pub joins: u64,
+    pub snapshot_datagrams: u64,
+    pub tick_ms_p50: f64,
+    pub tick_ms_p99: f64,
+}
+
+struct Peer {
+    conn: ConnId,
+    handle: ConnHandle,
+    max_datagram: usize,
+}
+
+/// A bound server, ready to [`run`](Server::run).
+#[derive(Debug)]
+pub struct Server {
+    endpoint: quinn::Endpoint,
+    core: ServerCore,
+    fingerprint: Fingerprint,
+    max_connections: usize,
+}
+
+impl Server {
+    /// Listens on `addr` (port 0: any free port). Must be called inside a
+    /// tokio runtime.
+    pub fn bind(addr: SocketAddr, core: ServerCore, identity: &Identity) -> Result<Self, NetError> {
+        let mut transport = quinn::TransportConfig::default();
+        transport.max_concurrent_bidi_streams(1u32.into());
+        transport.max_concurrent_uni_streams(0u32.into());
+        transport.max_idle_timeout(Some(quinn::IdleTimeout::from(quinn::VarInt::from_u32(
+            15_000,
+        ))));
+        let config = tls::server_config(identity, transport)?;
+        let endpoint = quinn::Endpoint::server(config, addr)
+            .map_err(|source| NetError::Bind { addr, source })?;
+        let max_connections = core.max_clients() + EXTRA_CONNECTIONS;
+        Ok(Self {
+            endpoint,
+            core,
+            fingerprint: identity.fingerprint(),
+            max_connections,
+        })
+    }
+
+    /// The address actually bound.
+    pub fn local_addr(&self) -> Result<SocketAddr, NetError> {
+        let addr = self.endpoint.local_addr();
+        addr.map_err(|source| NetError::Bind {
+            addr: SocketAddr::from(([0, 0, 0, 0], 0)),
+            source,
+        })
+    }
+
+    pub fn fingerprint(&self) -> Fingerprint {
+        self.fingerprint
+    }
+
+    /// Serves until `shutdown` completes or a `quit` command: then every
+    /// client is told `Bye`, the streams are flushed (bounded in time) and
+    /// the endpoint closed.
+    pub async fn run(
+        self,
+        mut commands: mpsc::Receiver<OperatorRequest>,
+        shutdown: impl Future<Output = ()>,
+    ) -> RunSummary {
+        let (events_tx, mut events) = mpsc::channel(EVENT_QUEUE);
+        let accept = tokio::spawn(accept_loop(
+            self.endpoint.clone(),
+            events_tx,
+            self.max_connections,
+        ));
+        let mut driver = Driver {
+            core: self.core,
+            start: Instant::now(),
+            peers: HashMap::new(),
+            by_conn: HashMap::new(),
+            closing: Vec::new(),
+        };
+        tokio::pin!(shutdown);
+        let mut commands_open = true;
+        let reason = loop {
+            let deadline = driver.deadline();
+            tokio::select! {
+                biased;
+                () = &mut shutdown => break "server shutting down",
+                () = tokio::time::sleep_until(deadline) => driver.tick(),
+                request = commands.recv(), if commands_open => match request {
+                    Some(request) => {
+                        if driver.command(request) {
+                            break "server stopped by the operator";
+                        }
+                    }
+                    None => commands_open = false,
+                },
+                Some(event) = events.recv() => driver.event(event),
+            }
+            driver.route();
+        };
+        tracing::info!("{reason}: saying bye to {} clients", driver.peers.len());
+        driver.core.shutdown(reason);
+        driver.route();
+        let flushed = Instant::now() + FLUSH_TIMEOUT + Duration::from_millis(500);
+        for writer in driver.closing.drain(..) {
+            let _ = tokio::time::timeout_at(flushed, writer).await;
+        }
+        accept.abort();
+        self.endpoint.close(0u32.into(), reason.as_bytes());
+        let _ = tokio::time::timeout(Duration::from_secs(1), self.endpoint.wait_idle()).await;
+        driver.summary()
+    }
+}
+
+/// Accepts connections, refusing those beyond the limit before the handshake.
+async fn accept_loop(
+    endpoint: quinn::Endpoint,
+    events: mpsc::Sender<ConnEvent>,
+    max_connections: usize,
+) {
+    let permits = Arc::new(Semaphore::new(max_connections));
+    let mut next: ConnId = 0;
+    while let Some(incoming) = endpoint.accept().await {
+        match permits.clone().try_acquire_owned() {
+            Ok(permit) => {
+                next += 1;
+                tokio::spawn(connection::serve(next, incoming, events.clone(), permit));
+            }
+            Err(_) => {
+                tracing::warn!(
+                    remote = %incoming.remote_address(),
+                    "refused: {max_connections} connections open"
+                );
+                incoming.refuse();
+            }
+        }
+    }
+}
+
+/// The core and the connections it talks to.
+struct Driver {
+    core: ServerCore,
+    start: Instant,
+    peers: HashMap<ClientId, Peer>,
+    by_conn: HashMap<ConnId, ClientId>,
+    /// Writers of closed connections still flushing (awaited at shutdown).
+    closing: Vec<JoinHandle<()>>,
+}
+
+impl Driver {
+    fn now(&self) -> Duration {
+        self.start.elapsed()
+    }
+
+    fn deadline(&self) -> Instant {
+        match self.core.next_deadline() {
+            Some(due) => self.start + due,
+            None => Instant::now(),
+        }
+    }
+
+    fn tick(&mut self) {
+        let began = std::time::Instant::now();
+        let steps = self.core.tick(self.now());
+        self.core.record_tick_time(began.elapsed(), steps);
+        if steps > 0 {
+            // Path MTU discovery can grow (or a path change shrink) the limit.
+            for (&client, peer) in &mut self.peers {
+                if let Some(size) = peer.handle.quic.max_datagram_size()
+                    && size != peer.max_datagram
+                {
+                    peer.max_datagram = size;
+                    self.core.set_max_datagram(client, size);
+                }
+            }
+        }
+    }
+
+    fn event(&mut self, event: ConnEvent) {
+        let now = self.now();
+        match event {
+            ConnEvent::Opened { conn, handle } => {
+                let max_datagram = handle.quic.max_datagram_size().unwrap_or(0);
+                let remote = handle.quic.remote_address();
+                let client = self.core.connect(now, max_datagram);
+                tracing::info!(client, %remote, max_datagram, "connected");
+                self.by_conn.insert(conn, client);
+                self.peers.insert(
+                    client,
+                    Peer {
+                        conn,
+                        handle,
+                        max_datagram,
+                    },
+                );
+            }
+            ConnEvent::Stream { conn, bytes } => {
+                if let Some(&client) = self.by_conn.get(&conn) {
+                    self.core.handle_stream_bytes(now, client, &bytes);
+                }
+            }
+            ConnEvent::Datagram { conn, bytes } => {
+                if let Some(&client) = self.by_conn.get(&conn) {
+                    self.core.handle_datagram(now, client, &bytes);
+                }
+            }
+            ConnEvent::Closed { conn, reason } => {
+                if let Some(client) = self.by_conn.remove(&conn) {
+                    tracing::info!(client, "disconnected: {reason}");
+                    self.peers.remove(&client);
+                    self.core.disconnect(client);
+                }
+            }
+        }
+    }
+
+    /// Runs an operator command; true for `quit`.
+    fn command(&mut self, request: OperatorRequest) -> bool {
+        let answer = match &request.command {
+            OperatorCommand::TickRate(hz) => self.core.set_tick_rate(*hz).map(|()| {
+                tracing::info!(tick_hz = hz, "tick rate set by the operator");
+                format!("ok: tick rate {hz} Hz")
+            }),
+            OperatorCommand::Kick { client, reason } => {
+                if self.core.session(*client).is_some() {
+                    self.core.kick(*client, reason);
+                    tracing::info!(client, "kicked by the operator: {reason}");
+                    Ok(format!("ok: kicked {client}"))
+                } else {
+                    Err(format!("kick: no client {client}"))
+                }
+            }
+            OperatorCommand::Status => Ok(self.status()),
+            OperatorCommand::Help => Ok(USAGE.to_string()),
+            OperatorCommand::Quit => Ok("ok: shutting down".to_string()),
+        };
+        let quit = request.command == OperatorCommand::Quit;
+        let _ = request.reply.send(answer);
+        quit
+    }
+
+    fn status(&self) -> String {
+        let c = self.core.counters();
+        let ms = self.core.tick_ms_total();
+        format!(
+            "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms, \
+             {} joins, {} snapshot datagrams",
+            self.core.tick_count(),
+            self.core.tick_hz(),
+            self.core.players(),
+            self.peers.len(),
+            ms.quantile(0.5),
+            ms.quantile(0.99),
+            c.joins,
+            c.snapshot_datagrams,
+        )
+    }
+
+    /// Hands everything the core queued to the connections.
+    fn route(&mut self) {
+        while let Some(transmit) = self.core.poll_transmit() {
+            match transmit {
+                Transmit::Datagram { client, bytes } => self.send_datagram(client, bytes),
+                Transmit::Control { client, frame } => {
+                    let Some(peer) = self.peers.get(&client) else {
+                        continue;
+                    };
+                    if peer
+                        .handle
+                        .control
+                        .try_send(Outgoing::Frame(frame))
+                        .is_err()
+                        && let Some(peer) = self.forget(client)
+                    {
+                        tracing::warn!(client, "control stream backed up: closing");
+                        let quic = &peer.handle.quic;
+                        quic.close(1u32.into(), b"control stream backed up");
+                        self.core.disconnect(client);
+                    }
+                }
+                Transmit::Close { client, reason } => {
+                    if let Some(peer) = self.forget(client) {
+                        let quic = peer.handle.quic.clone();
+                        if peer
+                            .handle
+                            .control
+                            .try_send(Outgoing::Close(reason))
+                            .is_err()
+                        {
+                            quic.close(1u32.into(), b"closed");
+                        }
+                        // A writer stuck on a client that reads nothing must not
+                        // keep the connection open.
+                        tokio::spawn(async move {
+                            tokio::time::sleep(FLUSH_TIMEOUT * 2).await;
+                            quic.close(1u32.into(), b"closed");
+                        });
+                        self.closing.retain(|w| !w.is_finished());
+                        self.closing.push(peer.handle.writer);
+                    }
+                }
+            }
+        }
+    }
+
+    fn send_datagram(&mut self, client: ClientId, bytes: Vec<u8>) {
+        let Some(peer) = self.peers.get_mut(&client) else {
+            return;
+        };
+        match peer.handle.quic.send_datagram(Bytes::from(bytes)) {
+            Ok(()) => {}
+            Err(SendDatagramError::TooLarge) => {
+                let size = peer.handle.quic.max_datagram_size().unwrap_or(0);
+                peer.max_datagram = size;
+                self.core.set_max_datagram(client, size);
+            }
+            Err(e) => tracing::debug!(client, "datagram not sent: {e}"),
+        }
+    }
+
+    fn forget(&mut self, client: ClientId) -> Option<Peer> {
+        let peer = self.peers.remove(&client)?;
+        self.by_conn.remove(&peer.conn);
+        Some(peer)
+    }
+
+    fn summary(&self) -> RunSummary {
+        let c = self.core.counters();
+        RunSummary {
+            ticks: c.ticks,
+            joins: c.joins,
+            snapshot_datagrams: c.snapshot_datagrams,
+            tick_ms_p50: self.core.tick_ms_total().quantile(0.5),
+            tick_ms_p99: self.core.tick_ms_total().quantile(0.99),
+        }
+    }
+}
