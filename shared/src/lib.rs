@@ -9,6 +9,7 @@
 //! in (position, previous position), and every constraint is enforced by the
 //! mass-weighted minimal displacement of its particles.
 
+pub mod avatar;
 pub mod bodies;
 pub mod builders;
 pub mod collision;
@@ -16,9 +17,11 @@ pub mod constraints;
 mod error;
 pub mod math;
 mod particles;
+pub mod protocol;
 pub mod scene;
 mod settings;
 mod springs;
+pub mod stats;
 pub mod step;
 mod world;
 
