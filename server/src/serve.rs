@@ -4,7 +4,7 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-use quiver_shared::scene::{Scene, SceneError, library};
+use quiver_shared::scene::{AvatarShape, Scene, SceneError, library};
 
 use crate::config::{ConfigFileError, FileSettings};
 use crate::core::{ServerConfig, ServerCore, ServerError};
@@ -137,9 +137,20 @@ fn scene_text(name_or_path: &str) -> Result<String, ServeError> {
 
 /// The server core running the configured scene.
 pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
-    let config = settings.server_config()?;
+    let mut config = settings.server_config()?;
     let text = scene_text(&settings.scene)?;
-    let world = Scene::from_str(&text, &settings.scene)?.build()?;
+    let scene = Scene::from_str(&text, &settings.scene)?;
+    if let Some(template) = scene.avatar() {
+        // The scene's avatar: its size, mass and spawn points. (A capsule
+        // template is approximated by a sphere of its radius.)
+        config.avatar.spec.radius = match template.shape {
+            AvatarShape::Sphere { radius } | AvatarShape::Capsule { radius, .. } => radius,
+        };
+        config.avatar.spec.mass = template.mass;
+        config.avatar.spawn = template.spawn.clone();
+        config.validate().map_err(ServerError::from)?;
+    }
+    let world = scene.build()?;
     Ok(ServerCore::new(config, text, world)?)
 }
 

@@ -2,22 +2,23 @@
 
 use quiver_shared::scene::library;
 
-/// Runs the pile for 300 steps; returns the deepest overlap of two spheres (m),
-/// having checked that every sphere is still in the box.
+/// Runs the pile for 15 s (900 steps: it falls, stands in columns for a while,
+/// collapses and comes to rest); returns the deepest overlap of two spheres
+/// (m), having checked that every sphere is still in the box and the pile is
+/// at rest.
 fn settle() -> f64 {
     let scene = library::load_scene("sphere-pile").expect("loads");
     let solver = scene.settings().solver;
-    assert_eq!(
-        solver.iterations * solver.substeps,
-        4,
-        "four projections per contact per step"
-    );
+    assert_eq!((solver.substeps, solver.iterations), (8, 1));
     let mut world = scene.build().expect("builds");
     assert_eq!(world.particle_count(), 4096);
     let started = std::time::Instant::now();
-    for _ in 0..300 {
+    for _ in 0..900 {
         world.step();
     }
+    let kinetic = world.energy().kinetic;
+    // 409.6 kg of spheres: 0.5 J is an r.m.s. speed of 5 cm/s.
+    assert!(kinetic < 0.5, "the pile is not at rest: {kinetic} J");
     let elapsed = started.elapsed();
     let radius = 0.05;
     let half_width = 1.0;
@@ -41,23 +42,14 @@ fn settle() -> f64 {
         );
     }
     println!(
-        "sphere pile: 300 steps in {elapsed:?}, deepest overlap {:.2}% of the radius",
+        "sphere pile: 900 steps in {elapsed:?}, deepest overlap {:.2}% of the radius",
         100.0 * worst / radius
     );
     worst
 }
 
 #[test]
-fn four_thousand_spheres_stay_in_their_box() {
-    let worst = settle();
-    assert!(worst.is_finite());
-}
-
-/// With 1 substep × 4 iterations and no mass scaling the thirteen layers crush
-/// the bottom ones (measured: deepest overlap 112% of the radius); the scene's
-/// 2 × 2 with stack mass scaling keeps it under 5%.
-#[test]
-fn four_thousand_spheres_settle_without_deep_penetration() {
+fn four_thousand_spheres_settle_in_their_box_without_deep_penetration() {
     let radius = 0.05;
     let worst = settle();
     assert!(

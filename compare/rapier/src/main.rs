@@ -78,17 +78,23 @@ fn half_width(balls: usize) -> f64 {
 }
 
 /// The Quiver world of the scene (the reference for the rapier one), with its
-/// 4 solver passes per step as `substeps` substeps of `4 / substeps` iterations.
-fn quiver_world(balls: usize, substeps: u32) -> World {
+/// 4 solver passes per step as `substeps` substeps of `4 / substeps` iterations
+/// (at least one: 8 substeps make 8 passes).
+fn quiver_world(balls: usize, substeps: u32, stack_mass_scaling: f64) -> World {
     let settings = WorldSettings {
         solver: SolverSettings {
-            iterations: ITERATIONS / substeps,
+            iterations: (ITERATIONS / substeps).max(1),
             substeps,
             ..SolverSettings::default()
         },
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, DT).expect("valid settings");
+    let mut collision = *world.collision_settings();
+    collision.stack_mass_scaling = stack_mass_scaling;
+    world
+        .set_collision_settings(collision)
+        .expect("valid collision settings");
     let material = Material {
         static_friction: FRICTION,
         kinetic_friction: 0.4,
@@ -107,7 +113,7 @@ fn vector(v: DVec3) -> Vector {
 /// The same scene in rapier: the balls where Quiver's builder put them, the
 /// floor as a half-space, the walls as the same cuboids as `open_box`.
 fn rapier_world(balls: usize, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
-    let reference = quiver_world(balls, 1);
+    let reference = quiver_world(balls, 1, 0.0);
     let mut world = PhysicsWorld::new();
     world.gravity = vector(reference.settings().gravity);
     world.integration_parameters.dt = DT as Real;
@@ -207,6 +213,9 @@ impl Engine for Rapier {
 enum Which {
     Quiver1x4,
     Quiver4x1,
+    /// The `sphere-pile` library scene's setting: 8 substeps × 1 iteration
+    /// with stack mass scaling ln(4) / diameter.
+    Quiver8x1Scaled,
     Rapier,
 }
 
@@ -215,6 +224,7 @@ impl Which {
         match self {
             Which::Quiver1x4 => "quiver 1x4",
             Which::Quiver4x1 => "quiver 4x1",
+            Which::Quiver8x1Scaled => "quiver 8x1 scaled",
             Which::Rapier => "rapier3d",
         }
     }
@@ -222,8 +232,13 @@ impl Which {
 
 fn build(engine: Which, options: &Options) -> Box<dyn Engine> {
     match engine {
-        Which::Quiver1x4 => Box::new(Quiver(quiver_world(options.balls, 1))),
-        Which::Quiver4x1 => Box::new(Quiver(quiver_world(options.balls, 4))),
+        Which::Quiver1x4 => Box::new(Quiver(quiver_world(options.balls, 1, 0.0))),
+        Which::Quiver4x1 => Box::new(Quiver(quiver_world(options.balls, 4, 0.0))),
+        Which::Quiver8x1Scaled => Box::new(Quiver(quiver_world(
+            options.balls,
+            8,
+            (4.0f64).ln() / (2.0 * RADIUS),
+        ))),
         Which::Rapier => {
             let (world, handles) = rapier_world(options.balls, options.rapier_sleep);
             Box::new(Rapier(world, handles))
@@ -358,9 +373,14 @@ fn main() {
         options.repeats,
         if options.rapier_sleep { "on" } else { "off" }
     );
-    let engines = [Which::Quiver1x4, Which::Quiver4x1, Which::Rapier];
+    let engines = [
+        Which::Quiver1x4,
+        Which::Quiver4x1,
+        Which::Quiver8x1Scaled,
+        Which::Rapier,
+    ];
     let qualities: Vec<Quality> = engines.iter().map(|&e| quality(e, &options)).collect();
-    let mut times = [Vec::new(), Vec::new(), Vec::new()];
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); engines.len()];
     for repeat in 0..options.repeats {
         for (k, &engine) in engines.iter().enumerate() {
             let ms = timed_run(engine, &options);
@@ -383,7 +403,16 @@ fn main() {
     );
     println!(
         "{:<10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>12} {:>12} {:>9} {:>7}",
-        "", "ms/step", "ms/step", "ms/step", "worst (mm)", "end (mm)", "worst (mm)", "end (mm)", "end (m)", ""
+        "",
+        "ms/step",
+        "ms/step",
+        "ms/step",
+        "worst (mm)",
+        "end (mm)",
+        "worst (mm)",
+        "end (mm)",
+        "end (m)",
+        ""
     );
     for (k, engine) in engines.iter().enumerate() {
         let q = &qualities[k];
@@ -402,8 +431,9 @@ fn main() {
             q.escaped
         );
     }
-    for (k, quiver) in engines.iter().enumerate().take(2) {
-        let pairwise: Vec<f64> = times[2]
+    let rapier = engines.len() - 1;
+    for (k, quiver) in engines.iter().enumerate().take(rapier) {
+        let pairwise: Vec<f64> = times[rapier]
             .iter()
             .zip(&times[k])
             .map(|(rapier, quiver)| rapier / quiver)
@@ -411,7 +441,7 @@ fn main() {
         println!(
             "ratio rapier3d / {}: {:.2} (medians), {:.2} (median of the side-by-side repeats)",
             quiver.name(),
-            median(times[2].clone()) / median(times[k].clone()),
+            median(times[rapier].clone()) / median(times[k].clone()),
             median(pairwise)
         );
     }

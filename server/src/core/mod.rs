@@ -30,6 +30,7 @@ pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
 pub use session::{ClientId, Phase, Session};
 use snapshot::SnapshotLayout;
+pub use snapshot::capture as capture_snapshot;
 
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]

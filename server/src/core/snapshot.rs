@@ -63,3 +63,9 @@ impl SnapshotLayout {
         body
     }
 }
+
+/// The snapshot state of `world` (computes the layout on the spot; the server
+/// keeps its layout between ticks instead).
+pub fn capture(world: &World) -> SnapshotBody {
+    SnapshotLayout::of(world).capture(world)
+}

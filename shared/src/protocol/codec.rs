@@ -46,6 +46,20 @@ pub fn encode_into<T: Serialize>(
     Ok(())
 }
 
+/// Encodes `value` into `buffer` without allocating; returns the bytes written.
+pub fn encode_into_slice<T: Serialize>(
+    value: &T,
+    buffer: &mut [u8],
+    what: &'static str,
+) -> Result<usize, ProtocolError> {
+    bincode::serde::encode_into_slice(value, buffer, config()).map_err(|e| {
+        ProtocolError::Malformed {
+            what,
+            reason: e.to_string(),
+        }
+    })
+}
+
 /// Decodes one `T` that must fill `bytes` exactly, refusing input over `limit`.
 pub fn decode<T: DeserializeOwned>(
     bytes: &[u8],

@@ -133,13 +133,21 @@ pub fn decode_server(bytes: &[u8]) -> Result<ServerDatagram, ProtocolError> {
     codec::decode(bytes, super::MAX_DATAGRAM, "server datagram")
 }
 
-/// A snapshot's state, split once per snapshot tick into encoded part bodies
-/// that all clients share; [`EncodedSnapshot::datagram`] adds a client's header.
+/// A snapshot's state, split once per snapshot tick into encoded parts that
+/// all clients share; [`EncodedSnapshot::datagram`] adds a client's ack.
+///
+/// bincode encodes an enum as its variant index then the fields in order, so a
+/// snapshot datagram is `[tag, tick, time]` (the same for everyone), then the
+/// client's `ack_input`, then `[part, parts, body]` (the same for everyone):
+/// both shared pieces are encoded once, and a client's datagram costs one
+/// allocation and two copies.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EncodedSnapshot {
     pub tick: u64,
     pub time: f64,
-    /// Each part's encoded `SnapshotBody`.
+    /// The encoded variant tag, tick and time.
+    prefix: Vec<u8>,
+    /// Each part's encoded `part`, `parts` and `SnapshotBody`.
     pub parts: Vec<Vec<u8>>,
 }
 
@@ -193,23 +201,35 @@ impl EncodedSnapshot {
                 limit: usize::from(u16::MAX),
             });
         }
-        Ok(Self { tick, time, parts })
+        let count = parts.len() as u16;
+        let mut suffixed = Vec::with_capacity(parts.len());
+        for (index, body) in parts.into_iter().enumerate() {
+            let mut part = codec::encode(&(index as u16, count), "snapshot part index")?;
+            part.extend_from_slice(&body);
+            suffixed.push(part);
+        }
+        let mut prefix = codec::encode(&0u32, "datagram tag")?;
+        codec::encode_into(&(tick, time), &mut prefix, "snapshot tick and time")?;
+        Ok(Self {
+            tick,
+            time,
+            prefix,
+            parts: suffixed,
+        })
     }
 
     /// The datagram of part `part` for a client whose newest applied input is `ack_input`.
     pub fn datagram(&self, part: usize, ack_input: u32) -> Result<Vec<u8>, ProtocolError> {
-        let header = SnapshotHeader {
-            tick: self.tick,
-            time: self.time,
-            ack_input,
-            part: part as u16,
-            parts: self.parts.len() as u16,
-        };
-        // bincode encodes an enum as its variant index then its fields in order,
-        // so tag + header + pre-encoded body is exactly `ServerDatagram::Snapshot`.
-        let mut out = codec::encode(&0u32, "datagram tag")?;
-        codec::encode_into(&header, &mut out, "snapshot header")?;
-        out.extend_from_slice(&self.parts[part]);
+        let shared = self.parts.get(part).ok_or(ProtocolError::Invalid {
+            what: "snapshot part",
+            reason: format!("part {part} of {}", self.parts.len()),
+        })?;
+        let mut ack = [0u8; 8];
+        let ack_len = codec::encode_into_slice(&ack_input, &mut ack, "snapshot ack")?;
+        let mut out = Vec::with_capacity(self.prefix.len() + ack_len + shared.len());
+        out.extend_from_slice(&self.prefix);
+        out.extend_from_slice(&ack[..ack_len]);
+        out.extend_from_slice(shared);
         Ok(out)
     }
 }

@@ -1,0 +1,125 @@
+//! One server tick with 100 and 1,000 connected (in-memory) players on the
+//! `playground` scene: every player's input decoded and applied, the world
+//! stepped, and, every second tick (30 snapshots/s at 60 Hz), a snapshot
+//! captured, split into datagrams and queued for every player. One criterion
+//! iteration is two ticks, so the figure per tick is half the time shown.
+//! Also the snapshot capture + encoding alone.
+//!
+//! `cargo bench -p quiver-server --bench tick`
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use quiver_server::core::{ServerConfig, ServerCore, Transmit};
+use quiver_shared::protocol::PROTOCOL_VERSION;
+use quiver_shared::protocol::control::ClientControl;
+use quiver_shared::protocol::datagram::{self, ClientDatagram, EncodedSnapshot, Input};
+use quiver_shared::scene::library;
+
+const MAX_DATAGRAM: usize = 1160;
+
+/// A playground server with `players` joined; returns it and one input
+/// datagram per player (pushing in a direction of its own).
+fn server_with(players: usize) -> (ServerCore, Vec<(u32, Vec<u8>)>) {
+    let scene = library::load_scene("playground").expect("built-in scene");
+    let source = library::builtin("playground")
+        .expect("built-in scene")
+        .to_string();
+    let world = scene.build().expect("playground builds");
+    let config = ServerConfig {
+        max_clients: players,
+        adaptive_tick_rate: false,
+        ..ServerConfig::default()
+    };
+    let mut server = ServerCore::new(config, source, world).expect("valid server");
+    let mut inputs = Vec::with_capacity(players);
+    for i in 0..players {
+        let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
+        server.handle_control(
+            Duration::ZERO,
+            client,
+            ClientControl::Hello {
+                version: PROTOCOL_VERSION,
+                name: format!("bot{i}"),
+                token: None,
+            },
+        );
+        let angle = i as f32 * 0.618;
+        let input = Input {
+            sequence: 1,
+            tick: 1,
+            movement: [angle.cos(), 0.0, angle.sin()],
+            jump: false,
+            grab: false,
+        };
+        let bytes = datagram::encode_client(&ClientDatagram::Input {
+            inputs: vec![input],
+            ack_snapshot_tick: 0,
+        })
+        .expect("input encodes");
+        inputs.push((client, bytes));
+    }
+    assert_eq!(server.players(), players);
+    while server.poll_transmit().is_some() {}
+    // Let the players spread out from their spawn points first.
+    for _ in 0..120 {
+        for (client, bytes) in &inputs {
+            server.handle_datagram(Duration::ZERO, *client, bytes);
+        }
+        server.step_once();
+        while server.poll_transmit().is_some() {}
+    }
+    (server, inputs)
+}
+
+fn bench_tick(c: &mut Criterion) {
+    let mut group = c.benchmark_group("server-tick-playground");
+    group.sample_size(20);
+    for players in [100usize, 1000] {
+        let (mut server, inputs) = server_with(players);
+        group.bench_function(format!("{players}-players-2-ticks-1-snapshot"), |b| {
+            b.iter(|| {
+                let mut bytes = 0usize;
+                for _ in 0..2 {
+                    for (client, input) in &inputs {
+                        server.handle_datagram(Duration::ZERO, *client, input);
+                    }
+                    server.step_once();
+                    while let Some(t) = server.poll_transmit() {
+                        if let Transmit::Datagram { bytes: b, .. } = t {
+                            bytes += b.len();
+                        }
+                    }
+                }
+                black_box(bytes)
+            })
+        });
+    }
+    group.finish();
+}
+
+fn bench_snapshot(c: &mut Criterion) {
+    let (server, _) = server_with(1000);
+    let world = server.world();
+    let mut group = c.benchmark_group("snapshot-encoding-playground-1000-players");
+    let body = quiver_server::core::capture_snapshot(world);
+    group.bench_function("capture", |b| {
+        b.iter(|| black_box(quiver_server::core::capture_snapshot(world)))
+    });
+    group.bench_function("split-into-datagrams", |b| {
+        b.iter(|| black_box(EncodedSnapshot::split(1, 0.0, &body, MAX_DATAGRAM).expect("fits")))
+    });
+    let encoded = EncodedSnapshot::split(1, 0.0, &body, MAX_DATAGRAM).expect("fits");
+    group.bench_function("one-client-headers", |b| {
+        b.iter(|| {
+            for part in 0..encoded.parts.len() {
+                black_box(encoded.datagram(part, 7).expect("encodes"));
+            }
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_tick, bench_snapshot);
+criterion_main!(benches);
