@@ -9,14 +9,41 @@ pub mod link;
 
 use std::path::{Path, PathBuf};
 
-/// A fresh, empty directory under the system temp dir, unique to this process and `tag`.
-pub fn scratch_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("quiver-tests-{}-{tag}", std::process::id()));
-    if dir.exists() {
-        std::fs::remove_dir_all(&dir).expect("remove an old scratch directory");
+/// A fresh, empty directory under the system temp dir, unique to this process
+/// and `tag`, removed again when dropped (so test runs leave nothing behind).
+pub fn scratch_dir(tag: &str) -> ScratchDir {
+    let path = std::env::temp_dir().join(format!("quiver-tests-{}-{tag}", std::process::id()));
+    if path.exists() {
+        std::fs::remove_dir_all(&path).expect("remove an old scratch directory");
     }
-    std::fs::create_dir_all(&dir).expect("create a scratch directory");
-    dir
+    std::fs::create_dir_all(&path).expect("create a scratch directory");
+    ScratchDir { path }
+}
+
+/// A directory that is deleted with its contents on drop.
+#[derive(Debug)]
+pub struct ScratchDir {
+    path: PathBuf,
+}
+
+impl std::ops::Deref for ScratchDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for ScratchDir {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        // Best effort: a failure to clean up must not fail the test.
+        let _ = std::fs::remove_dir_all(&self.path);
+    }
 }
 
 /// One data row of a `simulate` CSV.

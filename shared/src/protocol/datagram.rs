@@ -220,7 +220,7 @@ impl EncodedSnapshot {
 
     /// The datagram of part `part` for a client whose newest applied input is `ack_input`.
     pub fn datagram(&self, part: usize, ack_input: u32) -> Result<Vec<u8>, ProtocolError> {
-        let shared = self.parts.get(part).ok_or(ProtocolError::Invalid {
+        let shared = self.parts.get(part).ok_or_else(|| ProtocolError::Invalid {
             what: "snapshot part",
             reason: format!("part {part} of {}", self.parts.len()),
         })?;
