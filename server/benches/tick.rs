@@ -2,7 +2,8 @@
 //! `playground` scene: every player's input decoded and applied, the world
 //! stepped, and, every second tick (30 snapshots/s at 60 Hz), a snapshot
 //! captured, split into datagrams and queued for every player. One criterion
-//! iteration is two ticks, so the figure per tick is half the time shown.
+//! iteration is two ticks, so the figure per tick is half the time shown;
+//! `1000-players-snapshot-tick-alone` times only the tick that snapshots.
 //! Also the snapshot capture + encoding alone.
 //!
 //! `cargo bench -p quiver-server --bench tick`
@@ -96,6 +97,30 @@ fn bench_tick(c: &mut Criterion) {
             })
         });
     }
+    // The heavier of the two ticks alone: the one that sends the snapshot.
+    let (mut server, inputs) = server_with(1000);
+    group.bench_function("1000-players-snapshot-tick-alone", |b| {
+        b.iter_custom(|iterations| {
+            let mut timed = Duration::ZERO;
+            for _ in 0..iterations {
+                for _ in 0..2 {
+                    let start = std::time::Instant::now();
+                    for (client, input) in &inputs {
+                        server.handle_datagram(Duration::ZERO, *client, input);
+                    }
+                    server.step_once();
+                    let mut datagrams = 0usize;
+                    while server.poll_transmit().is_some() {
+                        datagrams += 1;
+                    }
+                    if datagrams > 0 {
+                        timed += start.elapsed();
+                    }
+                }
+            }
+            timed
+        })
+    });
     group.finish();
 }
 

@@ -98,7 +98,7 @@ impl Harness {
         self.server.tick(now);
         while let Some(t) = self.server.poll_transmit() {
             let (client, action) = match t {
-                Transmit::Datagram { client, bytes } => (client, Some((false, bytes))),
+                Transmit::Datagram { client, bytes } => (client, Some((false, bytes.to_vec()))),
                 Transmit::Control { client, frame } => (client, Some((true, frame))),
                 Transmit::Close { client, reason } => {
                     if let Some(peer) = self.peers.iter_mut().find(|p| p.id == client) {

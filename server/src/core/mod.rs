@@ -35,8 +35,12 @@ pub use snapshot::capture as capture_snapshot;
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Transmit {
-    /// An unreliable datagram.
-    Datagram { client: ClientId, bytes: Vec<u8> },
+    /// An unreliable datagram (snapshot parts after the first are shared by
+    /// every client: clones of one `Bytes`).
+    Datagram {
+        client: ClientId,
+        bytes: bytes::Bytes,
+    },
     /// A framed control message for the client's reliable stream.
     Control { client: ClientId, frame: Vec<u8> },
     /// Close the connection after flushing its stream; `reason` is human-readable.

@@ -4,6 +4,8 @@
 
 use std::time::Duration;
 
+use bytes::Bytes;
+
 use quiver_shared::protocol::control::ServerControl;
 use quiver_shared::protocol::datagram::EncodedSnapshot;
 
@@ -75,10 +77,12 @@ impl ServerCore {
     }
 
     /// Encodes the world once per datagram size and queues every part for
-    /// every playing client.
+    /// every playing client. The client's ack travels in part 0 only, so parts
+    /// 1.. are byte-identical for every client: encoded once, sent as views of
+    /// one buffer (quinn takes `Bytes` without copying).
     fn send_snapshot(&mut self) {
         let body = self.layout.capture(&self.world);
-        let mut encoded: Vec<(usize, EncodedSnapshot)> = Vec::new();
+        let mut encoded: Vec<(usize, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
         let playing: Vec<(ClientId, usize, u32)> = self
             .sessions
             .values()
@@ -86,22 +90,34 @@ impl ServerCore {
             .map(|s| (s.id, s.max_datagram, s.last_applied))
             .collect();
         for (client, size, ack) in playing {
-            let index = match encoded.iter().position(|(s, _)| *s == size) {
+            let index = match encoded.iter().position(|(s, _, _)| *s == size) {
                 Some(i) => i,
                 None => match EncodedSnapshot::split(self.tick, self.world.time(), &body, size) {
                     Ok(snapshot) => {
-                        encoded.push((size, snapshot));
+                        let common = (1..snapshot.parts.len())
+                            .filter_map(|part| snapshot.datagram(part, 0).ok())
+                            .map(Bytes::from)
+                            .collect();
+                        encoded.push((size, snapshot, common));
                         encoded.len() - 1
                     }
                     Err(_) => continue,
                 },
             };
-            let snapshot = &encoded[index].1;
-            for part in 0..snapshot.parts.len() {
-                if let Ok(bytes) = snapshot.datagram(part, ack) {
-                    self.outbox.push_back(Transmit::Datagram { client, bytes });
-                    self.counters.snapshot_datagrams += 1;
-                }
+            let (_, snapshot, common) = &encoded[index];
+            if let Ok(first) = snapshot.datagram(0, ack) {
+                self.outbox.push_back(Transmit::Datagram {
+                    client,
+                    bytes: Bytes::from(first),
+                });
+                self.counters.snapshot_datagrams += 1;
+            }
+            for bytes in common {
+                self.outbox.push_back(Transmit::Datagram {
+                    client,
+                    bytes: bytes.clone(),
+                });
+                self.counters.snapshot_datagrams += 1;
             }
         }
     }

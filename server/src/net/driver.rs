@@ -334,11 +334,11 @@ impl Driver {
         }
     }
 
-    fn send_datagram(&mut self, client: ClientId, bytes: Vec<u8>) {
+    fn send_datagram(&mut self, client: ClientId, bytes: Bytes) {
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
-        match peer.handle.quic.send_datagram(Bytes::from(bytes)) {
+        match peer.handle.quic.send_datagram(bytes) {
             Ok(()) => {}
             Err(SendDatagramError::TooLarge) => {
                 let size = peer.handle.quic.max_datagram_size().unwrap_or(0);

@@ -61,7 +61,9 @@ pub struct SnapshotHeader {
     pub tick: u64,
     /// Simulated server time at that tick (s).
     pub time: f64,
-    /// The newest input sequence of this client the server has applied (0: none).
+    /// The newest input sequence of this client the server has applied (0:
+    /// none). The server sends it in part 0 and 0 in the other parts, so that
+    /// parts 1.. are the same bytes for every client.
     pub ack_input: u32,
     pub part: u16,
     pub parts: u16,
@@ -220,17 +222,42 @@ impl EncodedSnapshot {
 
     /// The datagram of part `part` for a client whose newest applied input is `ack_input`.
     pub fn datagram(&self, part: usize, ack_input: u32) -> Result<Vec<u8>, ProtocolError> {
+        let mut out = Vec::with_capacity(self.max_datagram_len());
+        self.append_datagram(part, ack_input, &mut out)?;
+        Ok(out)
+    }
+
+    /// Appends the datagram of part `part` to `out` (a client's datagrams can
+    /// then share one allocation).
+    pub fn append_datagram(
+        &self,
+        part: usize,
+        ack_input: u32,
+        out: &mut Vec<u8>,
+    ) -> Result<(), ProtocolError> {
         let shared = self.parts.get(part).ok_or_else(|| ProtocolError::Invalid {
             what: "snapshot part",
             reason: format!("part {part} of {}", self.parts.len()),
         })?;
         let mut ack = [0u8; 8];
         let ack_len = codec::encode_into_slice(&ack_input, &mut ack, "snapshot ack")?;
-        let mut out = Vec::with_capacity(self.prefix.len() + ack_len + shared.len());
         out.extend_from_slice(&self.prefix);
         out.extend_from_slice(&ack[..ack_len]);
         out.extend_from_slice(shared);
-        Ok(out)
+        Ok(())
+    }
+
+    /// An upper bound of one part's datagram length.
+    pub fn max_datagram_len(&self) -> usize {
+        self.prefix.len() + 5 + self.parts.iter().map(Vec::len).max().unwrap_or(0)
+    }
+
+    /// An upper bound of all parts' datagrams together.
+    pub fn total_len(&self) -> usize {
+        self.parts
+            .iter()
+            .map(|p| self.prefix.len() + 5 + p.len())
+            .sum()
     }
 }
 
