@@ -259,3 +259,39 @@ fn a_tick_rate_change_is_announced_and_keeps_every_velocity() {
         "after the change the server ticks at 30 Hz ({ticks} ticks)"
     );
 }
+
+#[test]
+fn an_overloaded_server_lowers_its_tick_rate_and_raises_it_back_when_load_falls() {
+    let mut h = Harness::new(server(ServerConfig::default()), 6);
+    h.add_client("watcher", LinkConfig::PERFECT);
+    h.run(Duration::from_millis(300), STEP, |_| {});
+    let avatar = ParticleId(h.peers[0].core.welcome().expect("welcomed").avatar);
+    // A minute of 20 ms ticks against a 16.7 ms budget: the rate must fall.
+    let before = h.server.world().velocity(avatar).expect("avatar");
+    for _ in 0..60 {
+        h.server.record_tick_time(Duration::from_millis(20), 1);
+    }
+    assert_eq!(h.server.tick_hz(), 45, "60 Hz lowered by a quarter");
+    let after = h.server.world().velocity(avatar).expect("avatar");
+    assert!(
+        (after - before).length() <= 1e-9 * before.length().max(1.0),
+        "{before} -> {after}"
+    );
+    assert!(
+        (h.server.world().dt() - 1.0 / 45.0).abs() < 1e-15,
+        "through World::set_dt"
+    );
+    h.run(Duration::from_millis(200), STEP, |_| {});
+    assert_eq!(h.peers[0].core.tick_hz(), 45, "the client was told");
+    // Still overloaded at 45 Hz (22 ms budget): lower again, not below the floor.
+    for _ in 0..600 {
+        h.server.record_tick_time(Duration::from_millis(200), 1);
+    }
+    assert_eq!(h.server.tick_hz(), ServerConfig::default().min_tick_hz);
+    // Calm again: back up to the configured rate, window by window.
+    for _ in 0..6000 {
+        h.server.record_tick_time(Duration::from_micros(500), 1);
+    }
+    assert_eq!(h.server.tick_hz(), 60, "raised back to the configured rate");
+    assert!(h.server.counters().tick_rate_changes >= 4);
+}
