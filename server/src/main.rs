@@ -69,6 +69,7 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         .build()
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
+        let shutdown = shutdown_signal()?;
         let (server, identity) = serve::start(&settings)?;
         let addr = server.local_addr()?;
         let hex = fingerprint::to_hex(&server.fingerprint());
@@ -90,7 +91,7 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         drop(stdout);
         let (requests, commands_rx) = mpsc::channel(16);
         commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
-        let summary = server.run(commands_rx, shutdown_signal()).await;
+        let summary = server.run(commands_rx, shutdown).await;
         tracing::info!(
             ticks = summary.ticks,
             joins = summary.joins,
@@ -103,28 +104,29 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
     })
 }
 
-/// Ctrl-C, or SIGTERM on Unix.
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        if tokio::signal::ctrl_c().await.is_err() {
-            std::future::pending::<()>().await;
-        }
-    };
+/// Ctrl-C, or SIGTERM on Unix. The handlers are installed when this is
+/// called, not when the future is first polled: a signal that arrives right
+/// after the server says it is listening must still shut it down cleanly.
+fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
     #[cfg(unix)]
-    let terminate = async {
+    {
         use tokio::signal::unix::{SignalKind, signal};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                term.recv().await;
+        let mut interrupt = signal(SignalKind::interrupt()).context("cannot handle SIGINT")?;
+        let mut terminate = signal(SignalKind::terminate()).context("cannot handle SIGTERM")?;
+        Ok(async move {
+            tokio::select! {
+                _ = interrupt.recv() => {}
+                _ = terminate.recv() => {}
             }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
+        })
+    }
     #[cfg(not(unix))]
-    let terminate = std::future::pending::<()>();
-    tokio::select! {
-        () = ctrl_c => {}
-        () = terminate => {}
+    {
+        Ok(async {
+            if tokio::signal::ctrl_c().await.is_err() {
+                std::future::pending::<()>().await;
+            }
+        })
     }
 }
 

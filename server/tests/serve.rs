@@ -134,6 +134,15 @@ impl ServerProcess {
         Ok(())
     }
 
+    /// Ctrl-C: SIGINT, as a terminal sends it.
+    fn interrupt(&self) -> anyhow::Result<()> {
+        let status = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status()?;
+        anyhow::ensure!(status.success(), "kill -INT failed");
+        Ok(())
+    }
+
     fn wait_exit(&mut self, timeout: Duration) -> anyhow::Result<ExitStatus> {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
@@ -373,8 +382,13 @@ fn the_identity_is_made_once_and_reused() -> anyhow::Result<()> {
     let dir = scratch_dir("serve-identity");
     let data = dir.join("data");
     let first = ServerProcess::start(&data, &[])?.fingerprint.clone();
-    let second = ServerProcess::start(&data, &[])?.fingerprint.clone();
+    let mut again = ServerProcess::start(&data, &[])?;
+    let second = again.fingerprint.clone();
     assert_eq!(first, second, "the same certificate on the second start");
+    // Ctrl-C ends it cleanly.
+    again.interrupt()?;
+    let status = again.wait_exit(Duration::from_secs(10))?;
+    assert!(status.success(), "exit status after Ctrl-C: {status}");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
