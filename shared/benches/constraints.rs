@@ -8,44 +8,15 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use glam::DVec3;
 use quiver_shared::constraints::ConstraintSet;
 use quiver_shared::{
     ConstraintOrder, DVec3 as Vec3, SolverKind, SolverSettings, World, WorldSettings, builders,
 };
 
-const CLOTH: usize = 100;
-const ITERATIONS: u32 = 10;
+#[path = "support/cloth.rs"]
+mod support;
 
-fn cloth_world(solver: SolverKind, order: ConstraintOrder) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: ITERATIONS,
-            solver,
-            order,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
-    let ids = builders::cloth(
-        &mut world,
-        Vec3::new(0.0, 5.0, 0.0),
-        CLOTH,
-        CLOTH,
-        0.02,
-        0.01,
-        true,
-    )
-    .expect("cloth builds");
-    // Hang it by two corners, like a flag, so the constraints keep working.
-    world.add_pin(ids[0], None).expect("pin");
-    world.add_pin(ids[CLOTH - 1], None).expect("pin");
-    for _ in 0..30 {
-        world.step();
-    }
-    world
-}
+use support::{ITERATIONS, bare_sweep, cloth_world};
 
 fn distance_count(world: &World) -> u64 {
     world
@@ -135,23 +106,6 @@ fn bench_rope(c: &mut Criterion) {
         group.bench_function(name, |b| b.iter(|| black_box(world.step())));
     }
     group.finish();
-}
-
-/// The bare loop: the same mass-weighted distance projection with no engine
-/// around it, over `(a, b, length)` triples.
-fn bare_sweep(pos: &mut [DVec3], inv_mass: &[f64], constraints: &[(u32, u32, f64)]) {
-    for &(a, b, length) in constraints {
-        let (a, b) = (a as usize, b as usize);
-        let (wa, wb) = (inv_mass[a], inv_mass[b]);
-        let delta = pos[a] - pos[b];
-        let current = delta.length();
-        let w = wa + wb;
-        if current > 1e-12 && w > 0.0 {
-            let correction = delta * ((current - length) / (current * w));
-            pos[a] -= correction * wa;
-            pos[b] += correction * wb;
-        }
-    }
 }
 
 fn bench_bare(c: &mut Criterion) {

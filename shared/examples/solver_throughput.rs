@@ -10,56 +10,12 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use quiver_shared::constraints::ConstraintSet;
-use quiver_shared::{
-    ConstraintOrder, DVec3, SolverKind, SolverSettings, World, WorldSettings, builders,
-};
+use quiver_shared::{ConstraintOrder, SolverKind};
 
-const SIDE: usize = 100;
-const ITERATIONS: u32 = 10;
+#[path = "../benches/support/cloth.rs"]
+mod support;
 
-fn cloth(order: ConstraintOrder) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: ITERATIONS,
-            solver: SolverKind::GaussSeidel,
-            order,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
-    let ids = builders::cloth(
-        &mut world,
-        DVec3::new(0.0, 5.0, 0.0),
-        SIDE,
-        SIDE,
-        0.02,
-        0.01,
-        true,
-    )
-    .expect("cloth");
-    world.add_pin(ids[0], None).expect("pin");
-    world.add_pin(ids[SIDE - 1], None).expect("pin");
-    for _ in 0..30 {
-        world.step();
-    }
-    world
-}
-
-fn bare_sweep(pos: &mut [DVec3], inv_mass: &[f64], constraints: &[(u32, u32, f64)]) {
-    for &(a, b, length) in constraints {
-        let (a, b) = (a as usize, b as usize);
-        let (wa, wb) = (inv_mass[a], inv_mass[b]);
-        let delta = pos[a] - pos[b];
-        let current = delta.length();
-        let w = wa + wb;
-        if current > 1e-12 && w > 0.0 {
-            let correction = delta * ((current - length) / (current * w));
-            pos[a] -= correction * wa;
-            pos[b] += correction * wb;
-        }
-    }
-}
+use support::{ITERATIONS, SIDE, bare_sweep, cloth_world};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -71,7 +27,7 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(40);
-    let mut engine = cloth(ConstraintOrder::Batched);
+    let mut engine = cloth_world(SolverKind::GaussSeidel, ConstraintOrder::Batched);
     let distances = engine
         .constraints()
         .distance

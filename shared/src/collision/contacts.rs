@@ -46,23 +46,6 @@ pub struct StaticContact {
     pub depth: f64,
 }
 
-/// Apply positional friction to a contact whose normal correction this
-/// iteration was `step_depth` (total so far `depth`); `relative` is the
-/// relative displacement of the substep; returns the tangential part to cancel.
-#[inline]
-fn friction(relative: DVec3, n: DVec3, depth: f64, step_depth: f64, m: &Material) -> DVec3 {
-    let tangential = relative - n * relative.dot(n);
-    let length = tangential.length();
-    if length <= 0.0 || depth <= 0.0 {
-        return DVec3::ZERO;
-    }
-    if length < m.static_friction * depth {
-        tangential
-    } else {
-        tangential * (m.kinetic_friction * step_depth / length).min(1.0)
-    }
-}
-
 /// The sphere–sphere contacts of one substep.
 #[derive(Debug, Default)]
 pub struct ContactSet {
@@ -95,7 +78,7 @@ impl ContactSet {
         c.depth -= error;
         let relative = (particles.position[a] - particles.previous[a])
             - (particles.position[b] - particles.previous[b]);
-        let cancel = friction(relative, n, c.depth, -error, &c.material) / w;
+        let cancel = c.material.friction_correction(relative, n, c.depth, -error) / w;
         particles.position[a] -= cancel * wa;
         particles.position[b] += cancel * wb;
         -error
@@ -234,7 +217,7 @@ impl StaticContactSet {
         particles.position[i] -= n * error;
         let depth = c.depth - error;
         let relative = particles.position[i] - particles.previous[i];
-        particles.position[i] -= friction(relative, n, depth, -error, &c.material);
+        particles.position[i] -= c.material.friction_correction(relative, n, depth, -error);
         (-error, depth)
     }
 

@@ -185,15 +185,8 @@ impl FaceContactSet {
             let q = face.0[k] as usize;
             relative -= (particles.position[q] - particles.previous[q]) * beta[k];
         }
-        let tangential = relative - n * relative.dot(n);
-        let length = tangential.length();
-        if length > 0.0 {
-            let m = &c.material;
-            let cancel = if length < m.static_friction * c.depth {
-                tangential
-            } else {
-                tangential * (m.kinetic_friction * -error / length).min(1.0)
-            } / denominator;
+        let cancel = c.material.friction_correction(relative, n, c.depth, -error) / denominator;
+        if cancel != DVec3::ZERO {
             particles.position[i] -= cancel * wp;
             for k in 0..count {
                 let q = face.0[k] as usize;

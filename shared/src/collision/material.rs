@@ -9,6 +9,7 @@
 //! world's `damping`) does the rest. Two materials combine as Box2D does:
 //! friction `√(μ_a μ_b)`, restitution `max(e_a, e_b)`.
 
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PhysicsError, in_range};
@@ -54,6 +55,33 @@ impl Material {
         Ok(())
     }
 
+    /// The positional friction of one contact projection: `relative` is the
+    /// relative displacement of the two sides over the substep, `n` the contact
+    /// normal, `depth` the normal correction accumulated over the substep and
+    /// `step_depth` this projection's share of it. Static friction cancels the
+    /// whole tangential motion while it is below `μs · depth`; otherwise kinetic
+    /// friction removes `μk · step_depth` of it (so `μk · depth` per substep).
+    /// Returns the tangential displacement to cancel.
+    #[inline]
+    pub fn friction_correction(
+        &self,
+        relative: DVec3,
+        n: DVec3,
+        depth: f64,
+        step_depth: f64,
+    ) -> DVec3 {
+        let tangential = relative - n * relative.dot(n);
+        let length = tangential.length();
+        if length <= 0.0 || depth <= 0.0 {
+            return DVec3::ZERO;
+        }
+        if length < self.static_friction * depth {
+            tangential
+        } else {
+            tangential * (self.kinetic_friction * step_depth / length).min(1.0)
+        }
+    }
+
     /// The material of a contact between `self` and `other`.
     pub fn combine(&self, other: &Material) -> Material {
         Material {
@@ -61,26 +89,5 @@ impl Material {
             kinetic_friction: (self.kinetic_friction * other.kinetic_friction).sqrt(),
             restitution: self.restitution.max(other.restitution),
         }
-    }
-}
-
-/// The tangential correction of a contact: `tangential` is the relative
-/// tangential displacement of the substep, `depth` the normal correction just
-/// applied. Returns the part of `tangential` to cancel.
-#[inline]
-pub fn friction_correction(
-    tangential: glam::DVec3,
-    depth: f64,
-    static_friction: f64,
-    kinetic_friction: f64,
-) -> glam::DVec3 {
-    let length = tangential.length();
-    if length <= 0.0 || depth <= 0.0 {
-        return glam::DVec3::ZERO;
-    }
-    if length < static_friction * depth {
-        tangential
-    } else {
-        tangential * (kinetic_friction * depth / length).min(1.0)
     }
 }
