@@ -3,5 +3,6 @@
 //! and a thin tokio + quinn driver for it ([`net::Connection`]).
 //! Interpolation, prediction, bots and the load test build on it.
 
+pub mod bot;
 pub mod core;
 pub mod net;

@@ -18,6 +18,7 @@ mod error;
 pub mod math;
 mod particles;
 pub mod protocol;
+pub mod rng;
 pub mod scene;
 mod settings;
 mod springs;
@@ -26,7 +27,7 @@ pub mod step;
 mod world;
 
 pub use error::PhysicsError;
-pub use glam::DVec3;
+pub use glam::{DQuat, DVec3};
 pub use particles::{ParticleDesc, ParticleId, Particles};
 pub use settings::{ConstraintOrder, SolverKind, SolverSettings, WorldSettings};
 pub use springs::{SpringDesc, SpringId};

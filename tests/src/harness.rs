@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use quiver_client::core::{ClientCore, ClientTransmit};
+use quiver_client::core::{ClientCore, ClientOptions, ClientTransmit};
 use quiver_server::core::{ClientId, ServerCore, Transmit};
 
 use crate::link::{Link, LinkConfig, StreamLink};
@@ -48,6 +48,16 @@ impl Harness {
 
     /// Connects a client whose links behave as `link` both ways.
     pub fn add_client(&mut self, name: &str, link: LinkConfig) -> usize {
+        self.add_client_with(name, link, ClientOptions::default())
+    }
+
+    /// Connects a client with `options` whose links behave as `link` both ways.
+    pub fn add_client_with(
+        &mut self,
+        name: &str,
+        link: LinkConfig,
+        options: ClientOptions,
+    ) -> usize {
         let id = self.server.connect(self.now, MAX_DATAGRAM);
         let index = self.peers.len();
         let seed = self
@@ -56,7 +66,7 @@ impl Harness {
             .wrapping_add(index as u64 * 2);
         self.peers.push(Peer {
             id,
-            core: ClientCore::new(self.now, name, None),
+            core: ClientCore::with_options(self.now, name, None, options),
             up: Link::new(link, seed),
             down: Link::new(link, seed + 1),
             up_stream: StreamLink::new(link.latency),

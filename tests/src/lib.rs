@@ -6,6 +6,7 @@
 
 pub mod harness;
 pub mod link;
+pub mod netcode;
 
 use std::path::{Path, PathBuf};
 

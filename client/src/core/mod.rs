@@ -1,7 +1,21 @@
 //! The client's protocol state machine: `Hello`, `Welcome`, inputs out,
-//! snapshots in. No sockets, no clock.
+//! snapshots in; on top, time sync, interpolation and prediction, so that
+//! [`ClientCore::view`] is what a renderer draws. No sockets, no clock: the
+//! driver hands in bytes and `now`.
+//!
+//! - [`timesync`]: the server's clock, tick and the round-trip time;
+//! - [`interpolation`]: the jitter buffer and remote bodies at `server time - delay`;
+//! - [`prediction`]: the own avatar ahead of the server, rewind and replay;
+//! - [`correction`]: the visible correction, smoothed;
+//! - [`metrics`]: what a bot or load test reports.
 
+pub mod correction;
+pub mod interpolation;
+pub mod metrics;
+pub mod prediction;
 mod snapshots;
+pub mod timesync;
+mod update;
 
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -13,7 +27,13 @@ use quiver_shared::protocol::datagram::{
 use quiver_shared::protocol::framing::FrameDecoder;
 use quiver_shared::protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
 
+pub use correction::{Correction, SmoothingConfig};
+pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};
+pub use metrics::ClientMetrics;
+pub use prediction::{PredictionScope, Predictor, Reconciled};
 pub use snapshots::{ReceivedSnapshot, SnapshotBuffer};
+pub use timesync::TimeSync;
+pub use update::{Controls, View};
 
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]
@@ -68,6 +88,29 @@ pub struct ClientCounters {
     pub tick_rate_changes: u64,
 }
 
+/// How a client behaves beyond the protocol.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClientOptions {
+    /// Predict the own avatar (`None`: show it interpolated like the rest).
+    pub prediction: Option<PredictionScope>,
+    pub smoothing: SmoothingConfig,
+    /// How often the round-trip time is probed.
+    pub ping_interval: Duration,
+    /// Extra lead of inputs beyond half the round trip and the jitter (s).
+    pub input_margin: f64,
+}
+
+impl Default for ClientOptions {
+    fn default() -> Self {
+        Self {
+            prediction: Some(PredictionScope::Scene),
+            smoothing: SmoothingConfig::default(),
+            ping_interval: Duration::from_millis(500),
+            input_margin: 0.005,
+        }
+    }
+}
+
 /// The client state machine.
 #[derive(Debug)]
 pub struct ClientCore {
@@ -85,11 +128,38 @@ pub struct ClientCore {
     pub server_tick_ms: Option<(f64, f64)>,
     last_heard: Duration,
     events: VecDeque<ClientEvent>,
+    options: ClientOptions,
+    sync: Option<TimeSync>,
+    interpolator: Option<Interpolator>,
+    predictor: Option<Predictor>,
+    pings: VecDeque<(u64, Duration)>,
+    next_ping: Duration,
+    next_nonce: u64,
+    last_update: Option<Duration>,
+    metrics: ClientMetrics,
+    /// The newest tick an input was sent for.
+    input_tick: u64,
+    /// Inputs sent, oldest first, for replay and late-input checks.
+    sent: VecDeque<Input>,
+    /// Input lead added after late inputs (s).
+    late_extra: f64,
+    /// Particles of the scene itself; the server's avatars come after them.
+    scene_particles: Option<u32>,
 }
 
 impl ClientCore {
-    /// A client that says `Hello` as `name` (with `token` if the server wants one).
+    /// A client that says `Hello` as `name` (with `token` if the server wants
+    /// one), with the default options (prediction of the whole scene on).
     pub fn new(now: Duration, name: &str, token: Option<String>) -> Self {
+        Self::with_options(now, name, token, ClientOptions::default())
+    }
+
+    pub fn with_options(
+        now: Duration,
+        name: &str,
+        token: Option<String>,
+        options: ClientOptions,
+    ) -> Self {
         let mut client = Self {
             phase: ClientPhase::Joining,
             welcome: None,
@@ -104,6 +174,19 @@ impl ClientCore {
             server_tick_ms: None,
             last_heard: now,
             events: VecDeque::new(),
+            options,
+            sync: None,
+            interpolator: None,
+            predictor: None,
+            pings: VecDeque::new(),
+            next_ping: now,
+            next_nonce: 1,
+            last_update: None,
+            metrics: ClientMetrics::default(),
+            input_tick: 0,
+            sent: VecDeque::new(),
+            late_extra: 0.0,
+            scene_particles: None,
         };
         client.send_control(&ClientControl::Hello {
             version: PROTOCOL_VERSION,
@@ -133,6 +216,14 @@ impl ClientCore {
         self.counters
     }
 
+    pub fn metrics(&self) -> &ClientMetrics {
+        &self.metrics
+    }
+
+    pub fn options(&self) -> &ClientOptions {
+        &self.options
+    }
+
     pub fn snapshots(&self) -> &SnapshotBuffer {
         &self.snapshots
     }
@@ -144,11 +235,12 @@ impl ClientCore {
     /// Bytes received on the control stream.
     pub fn handle_stream_bytes(&mut self, now: Duration, bytes: &[u8]) {
         self.last_heard = now;
+        self.metrics.bytes_down += bytes.len() as u64;
         self.decoder.push(bytes);
         loop {
             match self.decoder.next_frame() {
                 Ok(Some(frame)) => match control::decode_server(&frame) {
-                    Ok(message) => self.handle_control(message),
+                    Ok(message) => self.handle_control(now, message),
                     Err(e) => {
                         return self.fail(&format!("bad control message from the server: {e}"));
                     }
@@ -159,11 +251,12 @@ impl ClientCore {
         }
     }
 
-    fn handle_control(&mut self, message: ServerControl) {
+    fn handle_control(&mut self, now: Duration, message: ServerControl) {
         match message {
             ServerControl::Welcome(welcome) => {
                 self.tick_hz = welcome.tick_hz;
                 self.dt = welcome.dt;
+                self.start_playing(&welcome);
                 self.push_event(ClientEvent::Welcome {
                     client_id: welcome.client_id,
                     avatar: welcome.avatar,
@@ -175,6 +268,12 @@ impl ClientCore {
                 self.tick_hz = tick_hz;
                 self.dt = dt;
                 self.counters.tick_rate_changes += 1;
+                if let Some(sync) = &mut self.sync {
+                    sync.on_tick_rate(tick, dt);
+                }
+                if let Some(predictor) = &mut self.predictor {
+                    predictor.set_dt(dt);
+                }
                 self.push_event(ClientEvent::TickRate { tick_hz, dt, tick });
             }
             ServerControl::Stats {
@@ -189,6 +288,7 @@ impl ClientCore {
                     clients,
                 });
             }
+            ServerControl::Pong { nonce } => self.pong(now, nonce),
             ServerControl::Kick { reason } => self.close(format!("kicked: {reason}")),
             ServerControl::Bye { reason } => self.close(format!("server closed: {reason}")),
         }
@@ -197,14 +297,25 @@ impl ClientCore {
     /// One datagram from the server.
     pub fn handle_datagram(&mut self, now: Duration, bytes: &[u8]) {
         self.last_heard = now;
+        self.metrics.bytes_down += bytes.len() as u64;
         match datagram::decode_server(bytes) {
             Ok(ServerDatagram::Snapshot { header, body }) => {
                 self.counters.snapshot_datagrams += 1;
                 let tick = header.tick;
+                let time = header.time;
+                let first_part = (header.part == 0).then_some(header.ack_input);
+                let first_of_tick = self.snapshots.get(tick).is_none();
                 let complete = self.snapshots.insert(now, header, body);
                 if complete {
                     self.counters.snapshots_complete += 1;
                 }
+                if first_of_tick && self.snapshots.get(tick).is_some() {
+                    self.on_new_snapshot(now, tick, time);
+                }
+                if let Some(ack) = first_part {
+                    self.check_ack(tick, ack);
+                }
+                self.reconcile(now, tick);
                 self.push_event(ClientEvent::Snapshot { tick, complete });
             }
             Err(_) => self.counters.datagrams_malformed += 1,
@@ -222,18 +333,21 @@ impl ClientCore {
     ) -> Result<u32, ProtocolError> {
         let sequence = self.next_sequence;
         self.next_sequence = self.next_sequence.wrapping_add(1).max(1);
-        self.history.push_front(Input {
+        let input = Input {
             sequence,
             tick,
             movement,
             jump,
             grab,
-        });
+        };
+        self.history.push_front(input);
+        self.remember_sent(input);
         self.history.truncate(INPUT_HISTORY);
         let bytes = datagram::encode_client(&ClientDatagram::Input {
             inputs: self.history.iter().copied().collect(),
             ack_snapshot_tick: self.snapshots.newest_tick().unwrap_or(0),
         })?;
+        self.metrics.bytes_up += bytes.len() as u64;
         self.outbox.push_back(ClientTransmit::Datagram(bytes));
         self.counters.inputs_sent += 1;
         Ok(sequence)
@@ -284,7 +398,10 @@ impl ClientCore {
 
     fn send_control(&mut self, message: &ClientControl) {
         match control::encode_frame(message) {
-            Ok(frame) => self.outbox.push_back(ClientTransmit::Control(frame)),
+            Ok(frame) => {
+                self.metrics.bytes_up += frame.len() as u64;
+                self.outbox.push_back(ClientTransmit::Control(frame));
+            }
             Err(e) => self.fail(&format!("could not encode a control message: {e}")),
         }
     }

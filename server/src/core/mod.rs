@@ -315,6 +315,9 @@ impl ServerCore {
                     } => self.kick(target, &reason),
                 }
             }
+            ClientControl::Ping { nonce } => {
+                self.send_control(client, &ServerControl::Pong { nonce });
+            }
             ClientControl::Bye => {
                 self.outbox.push_back(Transmit::Close {
                     client,

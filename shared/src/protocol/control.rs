@@ -25,6 +25,8 @@ pub enum ClientControl {
     Admin(AdminCommand),
     /// Leaving.
     Bye,
+    /// Round-trip probe: the server answers `Pong` with the same nonce at once.
+    Ping { nonce: u64 },
 }
 
 /// What an admin may ask.
@@ -57,6 +59,10 @@ pub enum ServerControl {
     /// The server is shutting down.
     Bye {
         reason: String,
+    },
+    /// The answer to `Ping`.
+    Pong {
+        nonce: u64,
     },
 }
 

@@ -173,4 +173,18 @@ impl Scene {
     pub fn particle_name(&self, id: ParticleId) -> Option<&str> {
         self.particles.get(id.index())?.name.as_deref()
     }
+
+    /// The scene's static part only: settings, colliders, collision settings
+    /// and the avatar template, without particles, constraints, springs or
+    /// bodies. A client predicting only its own avatar builds this.
+    pub fn static_only(&self) -> Scene {
+        Scene {
+            particles: Vec::new(),
+            names: BTreeMap::new(),
+            constraints: Vec::new(),
+            springs: Vec::new(),
+            bodies: Vec::new(),
+            ..self.clone()
+        }
+    }
 }

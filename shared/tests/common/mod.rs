@@ -93,51 +93,9 @@ pub fn bits(points: &[DVec3]) -> Vec<[u64; 3]> {
         .collect()
 }
 
-/// SplitMix64: a tiny seeded generator, so tests need no extra dependency.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    pub fn vec(&mut self, half: f64) -> DVec3 {
-        DVec3::new(
-            self.range(-half, half),
-            self.range(-half, half),
-            self.range(-half, half),
-        )
-    }
-
-    /// A uniformly random unit vector.
-    pub fn direction(&mut self) -> DVec3 {
-        loop {
-            let v = self.vec(1.0);
-            let l = v.length();
-            if l > 0.1 && l <= 1.0 {
-                return v / l;
-            }
-        }
-    }
-}
+/// The seeded generator the bots and links use too.
+#[allow(unused_imports)]
+pub use quiver_shared::rng::SplitMix64 as Rng;
 
 /// A scalar constraint function of all positions.
 pub type Scalar<'a> = &'a dyn Fn(&[DVec3]) -> f64;

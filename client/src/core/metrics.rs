@@ -1,0 +1,131 @@
+//! What a client measures about its session, for bots, load tests and the
+//! netcode quality figures: traffic, snapshot delivery and spacing, round
+//! trips, prediction errors and corrections.
+
+use std::time::Duration;
+
+use quiver_shared::stats::Histogram;
+
+/// A reconciliation error above this is a *correction* a player could see (m).
+pub const VISIBLE_CORRECTION: f64 = 0.01;
+/// Errors are judged against this bound once the session warmed up (m).
+pub const PREDICTION_ERROR_LIMIT: f64 = 0.1;
+/// How long after joining errors start to count for the bound above.
+pub const WARM_UP: Duration = Duration::from_secs(2);
+
+/// Counters and distributions of one client.
+#[derive(Clone, Debug, Default)]
+pub struct ClientMetrics {
+    /// Bytes of datagrams and stream data received and sent.
+    pub bytes_down: u64,
+    pub bytes_up: u64,
+    /// When the `Welcome` arrived.
+    pub playing_since: Option<Duration>,
+    /// Snapshot ticks of which at least one part arrived.
+    pub snapshots_received: u64,
+    first_snapshot_time: Option<f64>,
+    newest_snapshot_time: Option<f64>,
+    newest_arrival: Option<Duration>,
+    /// Time between arrivals of successive new snapshots (ms).
+    pub snapshot_interval_ms: Histogram,
+    /// Round-trip samples (ms).
+    pub rtt_ms: Histogram,
+    /// |predicted - server| at each reconciled snapshot (m).
+    pub prediction_error_m: Histogram,
+    /// Reconciliations whose error exceeded [`VISIBLE_CORRECTION`].
+    pub corrections: u64,
+    /// The largest reconciliation error after [`WARM_UP`] (m).
+    pub largest_error_after_warm_up: f64,
+    /// The longest time the error stayed above [`PREDICTION_ERROR_LIMIT`]
+    /// after warm-up (s).
+    pub longest_error_run: f64,
+    error_run_start: Option<Duration>,
+    /// Inputs the server applied after their tick (it used an older one).
+    pub inputs_late: u64,
+    /// Why prediction is off, when it was asked for and could not start.
+    pub prediction_unavailable: Option<String>,
+}
+
+impl ClientMetrics {
+    pub(crate) fn on_new_snapshot(&mut self, now: Duration, server_time: f64) {
+        self.snapshots_received += 1;
+        if self.first_snapshot_time.is_none_or(|t| server_time < t) {
+            self.first_snapshot_time = Some(server_time);
+        }
+        if self.newest_snapshot_time.is_none_or(|t| server_time > t) {
+            if let Some(last) = self.newest_arrival {
+                let gap = now.saturating_sub(last).as_secs_f64() * 1e3;
+                self.snapshot_interval_ms.record(gap);
+            }
+            self.newest_arrival = Some(now);
+            self.newest_snapshot_time = Some(server_time);
+        }
+    }
+
+    /// Snapshots the server sent between the first and newest received, at one
+    /// every `spacing` seconds of server time.
+    pub fn snapshots_expected(&self, spacing: f64) -> u64 {
+        match (self.first_snapshot_time, self.newest_snapshot_time) {
+            (Some(first), Some(newest)) if spacing > 0.0 => {
+                ((newest - first) / spacing).round() as u64 + 1
+            }
+            _ => 0,
+        }
+    }
+
+    pub(crate) fn on_reconciled(&mut self, now: Duration, error: f64) {
+        self.prediction_error_m.record(error);
+        if error > VISIBLE_CORRECTION {
+            self.corrections += 1;
+        }
+        let warm = self
+            .playing_since
+            .is_some_and(|since| now.saturating_sub(since) >= WARM_UP);
+        if !warm {
+            return;
+        }
+        self.largest_error_after_warm_up = self.largest_error_after_warm_up.max(error);
+        if error > PREDICTION_ERROR_LIMIT {
+            let start = *self.error_run_start.get_or_insert(now);
+            self.longest_error_run = self
+                .longest_error_run
+                .max(now.saturating_sub(start).as_secs_f64());
+        } else {
+            self.error_run_start = None;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expected_snapshots_count_the_gaps() {
+        let mut m = ClientMetrics::default();
+        m.on_new_snapshot(Duration::ZERO, 1.0);
+        m.on_new_snapshot(Duration::from_millis(100), 1.1);
+        // 1.2 .. 1.4 lost
+        m.on_new_snapshot(Duration::from_millis(500), 1.5);
+        assert_eq!(m.snapshots_received, 3);
+        assert_eq!(m.snapshots_expected(0.1), 6);
+        assert_eq!(m.snapshot_interval_ms.count(), 2);
+    }
+
+    #[test]
+    fn an_error_run_is_timed_after_warm_up_only() {
+        let mut m = ClientMetrics {
+            playing_since: Some(Duration::ZERO),
+            ..ClientMetrics::default()
+        };
+        m.on_reconciled(Duration::from_millis(500), 1.0);
+        assert_eq!(m.largest_error_after_warm_up, 0.0);
+        assert_eq!(m.corrections, 1);
+        m.on_reconciled(Duration::from_millis(3000), 0.2);
+        m.on_reconciled(Duration::from_millis(3300), 0.3);
+        m.on_reconciled(Duration::from_millis(3400), 0.0);
+        m.on_reconciled(Duration::from_millis(3500), 0.2);
+        assert!((m.longest_error_run - 0.3).abs() < 1e-9);
+        assert!((m.largest_error_after_warm_up - 0.3).abs() < 1e-9);
+    }
+}

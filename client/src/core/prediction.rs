@@ -1,0 +1,361 @@
+//! Client-side prediction of the player's own avatar.
+//!
+//! The client builds the server's scene from the `Welcome` (the same `shared`
+//! physics), adds its own avatar, and steps it ahead of the server: every input
+//! is applied at once, for the server tick at which it will arrive. When a
+//! snapshot of tick `T` arrives, the world is rewound to the server's state at
+//! `T` (both sides use the quantised numbers) and the inputs of ticks after `T`
+//! are replayed. The difference between what was shown and the new prediction
+//! goes into a [`Correction`] that is bled off over a few frames.
+//!
+//! What is predicted is the avatar and what it touches in the prediction
+//! world: with [`PredictionScope::Scene`] the scene's own bodies and
+//! stand-ins for the other players within [`TOUCH_RADIUS`] (reset from every
+//! snapshot, then coasting: their inputs are unknown), with
+//! [`PredictionScope::AvatarOnly`] only the static geometry (cheap: for
+//! thousands of simulated players). Only the own avatar is *shown* predicted;
+//! everything else is shown interpolated.
+
+use std::collections::VecDeque;
+
+use quiver_shared::avatar::{self, AvatarControl, AvatarSpec};
+use quiver_shared::bodies::{BodyId, Pose};
+use quiver_shared::protocol::datagram::Input;
+use quiver_shared::protocol::quantize;
+use quiver_shared::scene::Scene;
+use quiver_shared::{DVec3, ParticleDesc, ParticleId, World};
+
+use super::correction::{Correction, SmoothingConfig};
+use super::snapshots::ReceivedSnapshot;
+
+/// Ticks of inputs kept for replay.
+pub const MAX_HISTORY: usize = 256;
+/// Other players this close to the avatar (centre to centre, m) are put into
+/// the prediction world (as they were at the snapshot, coasting): what the
+/// avatar may touch before the next snapshot.
+pub const TOUCH_RADIUS: f64 = 4.0;
+/// Where unused stand-ins for other players wait.
+const PARKING: DVec3 = DVec3::new(0.0, -100_000.0, 0.0);
+
+/// What the prediction world holds besides the avatar.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PredictionScope {
+    /// The scene's static geometry and its bodies.
+    #[default]
+    Scene,
+    /// The static geometry only.
+    AvatarOnly,
+}
+
+/// Why prediction could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictionError {
+    #[error("the server's scene does not load here: {0}")]
+    Scene(#[from] quiver_shared::scene::SceneError),
+    #[error("the prediction world refused a value: {0}")]
+    Physics(#[from] quiver_shared::PhysicsError),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Record {
+    tick: u64,
+    input: Input,
+    /// The control state before this input.
+    control: AvatarControl,
+    /// The avatar's predicted position after this tick's step.
+    position: DVec3,
+}
+
+/// One reconciliation: how far the prediction was from the server.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reconciled {
+    pub tick: u64,
+    /// |predicted - server| at the snapshot's tick (m).
+    pub error: f64,
+    /// Ticks replayed after the rewind.
+    pub replayed: usize,
+}
+
+/// The prediction world and its input history.
+#[derive(Debug)]
+pub struct Predictor {
+    world: World,
+    scope: PredictionScope,
+    avatar: ParticleId,
+    server_avatar: u32,
+    spec: AvatarSpec,
+    control: AvatarControl,
+    /// The tick the world is at (its last step was this tick's).
+    tick: u64,
+    started: bool,
+    history: VecDeque<Record>,
+    correction: Correction,
+    last_reconciled: u64,
+    /// Stand-ins for nearby other players: server index → local particle.
+    proxies: std::collections::BTreeMap<u32, ParticleId>,
+    spare_proxies: Vec<ParticleId>,
+}
+
+impl Predictor {
+    /// The prediction world for `scene_source` at step `dt`, with the avatar
+    /// that is particle `server_avatar` in the server's snapshots.
+    pub fn new(
+        scene_source: &str,
+        dt: f64,
+        server_avatar: u32,
+        spec: AvatarSpec,
+        scope: PredictionScope,
+    ) -> Result<Self, PredictionError> {
+        let scene = Scene::from_str(scene_source, "the server's scene")?;
+        let scene = match scope {
+            PredictionScope::Scene => scene,
+            PredictionScope::AvatarOnly => scene.static_only(),
+        };
+        let mut world = scene.build()?;
+        world.set_dt(dt)?;
+        let avatar = world
+            .add_particle(ParticleDesc::new(DVec3::ZERO, spec.mass).with_radius(spec.radius))?;
+        Ok(Self {
+            world,
+            scope,
+            avatar,
+            server_avatar,
+            spec,
+            control: AvatarControl::default(),
+            tick: 0,
+            started: false,
+            history: VecDeque::new(),
+            correction: Correction::default(),
+            last_reconciled: 0,
+            proxies: std::collections::BTreeMap::new(),
+            spare_proxies: Vec::new(),
+        })
+    }
+
+    pub fn is_started(&self) -> bool {
+        self.started
+    }
+
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn scope(&self) -> PredictionScope {
+        self.scope
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The server's particle index of the avatar.
+    pub fn server_avatar(&self) -> u32 {
+        self.server_avatar
+    }
+
+    /// The predicted avatar position (no smoothing).
+    pub fn position(&self) -> DVec3 {
+        self.world.particles().positions()[self.avatar.index()]
+    }
+
+    pub fn velocity(&self) -> DVec3 {
+        self.world.velocity(self.avatar).unwrap_or(DVec3::ZERO)
+    }
+
+    /// What a renderer shows: the prediction plus the fading correction.
+    pub fn visible_position(&self) -> DVec3 {
+        self.position() + self.correction.offset()
+    }
+
+    pub fn correction(&self) -> &Correction {
+        &self.correction
+    }
+
+    pub fn set_smoothing(&mut self, config: SmoothingConfig) {
+        self.correction = Correction::new(config);
+    }
+
+    /// Bleeds the visible correction off over `elapsed` seconds.
+    pub fn advance_correction(&mut self, elapsed: f64) {
+        self.correction.advance(elapsed);
+    }
+
+    /// The server changed its step.
+    pub fn set_dt(&mut self, dt: f64) {
+        // A refused dt (not positive) leaves the old one: the server checks it.
+        let _ = self.world.set_dt(dt);
+    }
+
+    /// Applies `input` (for tick `self.tick() + 1`) and steps.
+    pub fn step(&mut self, input: Input) {
+        let record_control = self.control;
+        self.apply(&input);
+        self.tick = input.tick;
+        self.history.push_back(Record {
+            tick: input.tick,
+            input,
+            control: record_control,
+            position: self.position(),
+        });
+        while self.history.len() > MAX_HISTORY {
+            self.history.pop_front();
+        }
+    }
+
+    /// Jumps to `tick` without stepping (after a stall or at the start).
+    pub fn skip_to(&mut self, tick: u64) {
+        self.tick = tick;
+        self.history.clear();
+    }
+
+    fn apply(&mut self, input: &Input) {
+        let own = self.avatar;
+        let spec = self.spec;
+        let grab = |world: &World, id| avatar::nearest_grabbable(world, id, &spec, &|p| p != own);
+        // Refusals cannot happen for a valid particle; they would only skip the input.
+        let _ = avatar::apply_input(
+            &mut self.world,
+            self.avatar,
+            input,
+            &mut self.control,
+            &self.spec,
+            &grab,
+        );
+        self.world.step();
+    }
+
+    /// Rewinds to `snapshot` (the server's state at its tick) and replays the
+    /// inputs after it. `None` when the snapshot lacks the avatar or is not
+    /// newer than the last one reconciled.
+    pub fn reconcile(&mut self, snapshot: &ReceivedSnapshot) -> Option<Reconciled> {
+        let state = snapshot.particles.get(&self.server_avatar)?;
+        if self.started && snapshot.tick <= self.last_reconciled {
+            return None;
+        }
+        let server_position = quantize::position_from(state.position);
+        let server_velocity = quantize::velocity_from(state.velocity);
+        let shown_before = self.visible_position();
+        let predicted_then = self
+            .history
+            .iter()
+            .find(|r| r.tick == snapshot.tick)
+            .map(|r| r.position);
+        // Drop what the server has already decided.
+        while self
+            .history
+            .front()
+            .is_some_and(|r| r.tick <= snapshot.tick)
+        {
+            self.history.pop_front();
+        }
+        self.set_state(snapshot, server_position, server_velocity);
+        self.last_reconciled = snapshot.tick;
+        if !self.started || snapshot.tick >= self.tick {
+            // Nothing predicted past this snapshot: start (or restart) from it.
+            self.started = true;
+            self.tick = snapshot.tick;
+            self.history.clear();
+            self.correction.clear();
+            return Some(Reconciled {
+                tick: snapshot.tick,
+                error: 0.0,
+                replayed: 0,
+            });
+        }
+        let replay: Vec<Record> = self.history.drain(..).collect();
+        if let Some(first) = replay.first() {
+            self.control = first.control;
+        }
+        for record in &replay {
+            self.step(record.input);
+        }
+        self.correction
+            .absorb(shown_before - self.visible_position());
+        Some(Reconciled {
+            tick: snapshot.tick,
+            error: predicted_then.map_or(0.0, |p| (p - server_position).length()),
+            replayed: replay.len(),
+        })
+    }
+
+    /// Puts the server's state of `snapshot` into the prediction world.
+    fn set_state(&mut self, snapshot: &ReceivedSnapshot, position: DVec3, velocity: DVec3) {
+        let _ = self.world.teleport(self.avatar, position);
+        let _ = self.world.set_velocity(self.avatar, velocity);
+        if self.scope == PredictionScope::AvatarOnly {
+            return;
+        }
+        for body in snapshot.bodies.values() {
+            let id = BodyId(body.id);
+            let pose = Pose {
+                position: quantize::position_from(body.position),
+                orientation: quantize::orientation_from(body.orientation),
+            };
+            if self.world.set_body_pose(id, pose).is_ok() {
+                let v = quantize::velocity_from(body.velocity);
+                if let Some(b) = self.world.bodies().get(id) {
+                    let members = b.particles.clone();
+                    for p in members {
+                        let _ = self.world.set_velocity(ParticleId(p), v);
+                    }
+                }
+            }
+        }
+        let scene_particles = self.avatar.0;
+        let mut near = Vec::new();
+        for particle in snapshot.particles.values() {
+            let at = quantize::position_from(particle.position);
+            let v = quantize::velocity_from(particle.velocity);
+            if particle.index < scene_particles {
+                // Scene particles have the server's indices.
+                let id = ParticleId(particle.index);
+                let _ = self.world.teleport(id, at);
+                let _ = self.world.set_velocity(id, v);
+            } else if particle.index != self.server_avatar
+                && (at - position).length() <= TOUCH_RADIUS
+            {
+                near.push((particle.index, at, v));
+            }
+        }
+        self.place_proxies(&near);
+    }
+
+    /// Puts stand-ins for the other players in `near` (server index,
+    /// position, velocity) and parks the rest.
+    fn place_proxies(&mut self, near: &[(u32, DVec3, DVec3)]) {
+        let gone: Vec<u32> = self
+            .proxies
+            .keys()
+            .copied()
+            .filter(|k| !near.iter().any(|(index, _, _)| index == k))
+            .collect();
+        for index in gone {
+            if let Some(id) = self.proxies.remove(&index) {
+                let _ = self.world.set_mass(id, 0.0);
+                let _ = self.world.teleport(id, PARKING);
+                self.spare_proxies.push(id);
+            }
+        }
+        for &(index, at, v) in near {
+            let id = match self.proxies.get(&index) {
+                Some(&id) => id,
+                None => {
+                    let id = match self.spare_proxies.pop() {
+                        Some(id) => id,
+                        None => match self.world.add_particle(
+                            ParticleDesc::new(PARKING, 0.0).with_radius(self.spec.radius),
+                        ) {
+                            Ok(id) => id,
+                            Err(_) => continue,
+                        },
+                    };
+                    let _ = self.world.set_mass(id, self.spec.mass);
+                    self.proxies.insert(index, id);
+                    id
+                }
+            };
+            let _ = self.world.teleport(id, at);
+            let _ = self.world.set_velocity(id, v);
+        }
+    }
+}
