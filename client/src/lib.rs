@@ -6,3 +6,4 @@
 pub mod bot;
 pub mod core;
 pub mod net;
+pub mod swarm;

@@ -1,1 +1,273 @@
-fn main() {}
+//! `quiver-client`: bots and load tests against a Quiver server.
+//!
+//! - `quiver-client bot --server ADDR --cert-sha256 HEX --count N --duration SECS`
+//! - `quiver-client load --server ADDR --cert-sha256 HEX --bots N --ramp PER_SEC --duration SECS`
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use quiver_client::bot::Behaviour;
+use quiver_client::core::{ClientOptions, PredictionScope};
+use quiver_client::net::CertPin;
+use quiver_client::swarm::{self, Live, Report, SwarmConfig, Thresholds};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "quiver-client",
+    version,
+    about = "Bots and load tests for a Quiver server"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run N bots, each a full client (interpolation and prediction on).
+    Bot(BotArgs),
+    /// Ramp up simulated players, show live counts, report, gate on limits.
+    Load(LoadArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct ConnectArgs {
+    /// The server's address (e.g. 127.0.0.1:4433).
+    #[arg(long)]
+    server: SocketAddr,
+    /// The server's certificate (DER), as printed at its start.
+    #[arg(
+        long,
+        conflicts_with = "cert_sha256",
+        required_unless_present = "cert_sha256"
+    )]
+    cert: Option<PathBuf>,
+    /// The SHA-256 of the server's certificate (hex), as printed at its start.
+    #[arg(long)]
+    cert_sha256: Option<String>,
+    /// A connect token, when the server asks for one.
+    #[arg(long)]
+    token: Option<String>,
+    /// What the bots do.
+    #[arg(long, default_value = "wander")]
+    behaviour: Behaviour,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// What each bot predicts besides its avatar: `players` (the static world
+    /// and nearby players; cheap) or `scene` (also the scene's bodies, as a
+    /// game client does; about ten times the CPU per bot).
+    #[arg(long, default_value = "players", value_parser = parse_scope)]
+    predict: PredictionScope,
+    /// Write the JSON report here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct BotArgs {
+    #[command(flatten)]
+    connect: ConnectArgs,
+    #[arg(long, default_value_t = 1)]
+    count: usize,
+    /// Seconds each bot plays.
+    #[arg(long, default_value_t = 30.0)]
+    duration: f64,
+}
+
+#[derive(Args, Debug)]
+struct LoadArgs {
+    #[command(flatten)]
+    connect: ConnectArgs,
+    #[arg(long, default_value_t = 100)]
+    bots: usize,
+    /// Bots started per second (0: all at once).
+    #[arg(long, default_value_t = 50.0)]
+    ramp: f64,
+    /// Seconds each bot plays once connected.
+    #[arg(long, default_value_t = 30.0)]
+    duration: f64,
+    /// Fail when more snapshots than this are lost (e.g. 1%).
+    #[arg(long, value_parser = swarm::parse_percent)]
+    max_loss: Option<f64>,
+    /// Fail when the RTT's p99 is over this (e.g. 50ms).
+    #[arg(long, value_parser = swarm::parse_duration_ms)]
+    max_rtt_p99: Option<f64>,
+    /// Fail when the server's tick p99 (its worst one-second window) is over this.
+    #[arg(long, value_parser = swarm::parse_duration_ms)]
+    max_tick_p99: Option<f64>,
+    /// No progress bar (logs and CI).
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_scope(text: &str) -> Result<PredictionScope, String> {
+    match text {
+        "scene" => Ok(PredictionScope::Scene),
+        "players" => Ok(PredictionScope::Players),
+        other => Err(format!(
+            "unknown prediction scope `{other}` (expected players or scene)"
+        )),
+    }
+}
+
+fn check_count(what: &str, n: usize) -> Result<()> {
+    if n == 0 || n > 20_000 {
+        bail!("--{what} {n} is not in 1..=20000");
+    }
+    Ok(())
+}
+
+fn check_seconds(what: &str, s: f64) -> Result<Duration> {
+    if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
+        bail!("--{what} {s} must be a number of seconds in (0, 86400]");
+    }
+    Ok(Duration::from_secs_f64(s))
+}
+
+fn swarm_config(
+    connect: &ConnectArgs,
+    bots: usize,
+    ramp: f64,
+    duration: Duration,
+) -> Result<SwarmConfig> {
+    let pin = match (&connect.cert, &connect.cert_sha256) {
+        (Some(path), _) => {
+            CertPin::from_der_file(path).with_context(|| format!("--cert {}", path.display()))?
+        }
+        (None, Some(hex)) => CertPin::from_hex(hex).context("--cert-sha256")?,
+        (None, None) => bail!("give --cert FILE or --cert-sha256 HEX"),
+    };
+    if !(ramp.is_finite() && ramp >= 0.0) {
+        bail!("--ramp {ramp} must be a non-negative number of bots per second");
+    }
+    Ok(SwarmConfig {
+        server: connect.server,
+        pin,
+        bots,
+        ramp_per_s: ramp,
+        duration,
+        behaviour: connect.behaviour,
+        seed: connect.seed,
+        client: ClientOptions {
+            prediction: Some(connect.predict),
+            ..ClientOptions::default()
+        },
+        token: connect.token.clone(),
+    })
+}
+
+fn write_report(path: &Option<PathBuf>, report: &Report) -> Result<()> {
+    if let Some(path) = path {
+        let json = serde_json::to_string_pretty(report)?;
+        std::fs::write(path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+        println!("report: {}", path.display());
+    }
+    Ok(())
+}
+
+/// Shows live counts until every bot finished.
+fn progress(live: Arc<Live>, bots: usize, quiet: bool) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(bots as u64)
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} finished  {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        let mut last = (Instant::now(), 0u64);
+        loop {
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            let snapshots = live.snapshots.load(Ordering::Relaxed);
+            let rate = (snapshots - last.1) as f64 / last.0.elapsed().as_secs_f64().max(1e-3);
+            last = (Instant::now(), snapshots);
+            let finished = live.finished.load(Ordering::Relaxed);
+            bar.set_position(finished);
+            bar.set_message(format!(
+                "connected {}  dropped {}  snapshots/s {:.0}  RTT {:.2} ms",
+                live.connected.load(Ordering::Relaxed),
+                live.dropped.load(Ordering::Relaxed),
+                rate,
+                live.rtt_us.load(Ordering::Relaxed) as f64 / 1e3,
+            ));
+            if finished as usize >= bots {
+                bar.finish();
+                return;
+            }
+        }
+    })
+}
+
+async fn run(config: SwarmConfig, quiet: bool) -> Result<Report> {
+    let live = Arc::new(Live::default());
+    let bar = progress(live.clone(), config.bots, quiet);
+    let started = Instant::now();
+    let outcomes = swarm::run(config, live).await?;
+    let _ = bar.await;
+    Ok(Report::from_outcomes(
+        &outcomes,
+        started.elapsed().as_secs_f64(),
+    ))
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    match cli.command {
+        Command::Bot(args) => {
+            check_count("count", args.count)?;
+            let duration = check_seconds("duration", args.duration)?;
+            let config = swarm_config(&args.connect, args.count, 0.0, duration)?;
+            let report = runtime.block_on(run(config, true))?;
+            print!("{}", report.table());
+            write_report(&args.connect.report, &report)?;
+            if report.connected < report.bots {
+                bail!(
+                    "{} of {} bots did not connect",
+                    report.bots - report.connected,
+                    report.bots
+                );
+            }
+        }
+        Command::Load(args) => {
+            check_count("bots", args.bots)?;
+            let duration = check_seconds("duration", args.duration)?;
+            let config = swarm_config(&args.connect, args.bots, args.ramp, duration)?;
+            let report = runtime.block_on(run(config, args.quiet))?;
+            print!("{}", report.table());
+            write_report(&args.connect.report, &report)?;
+            let gates = Thresholds {
+                max_loss: args.max_loss,
+                max_rtt_p99_ms: args.max_rtt_p99,
+                max_server_tick_p99_ms: args.max_tick_p99,
+            };
+            let broken = gates.violations(&report);
+            if !broken.is_empty() {
+                for b in &broken {
+                    eprintln!("FAIL: {b}");
+                }
+                std::process::exit(1);
+            }
+            println!("PASS");
+        }
+    }
+    Ok(())
+}

@@ -7,6 +7,7 @@
 pub mod harness;
 pub mod link;
 pub mod netcode;
+pub mod relay;
 
 use std::path::{Path, PathBuf};
 

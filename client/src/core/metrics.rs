@@ -42,6 +42,10 @@ pub struct ClientMetrics {
     error_run_start: Option<Duration>,
     /// Inputs the server applied after their tick (it used an older one).
     pub inputs_late: u64,
+    /// The server's own tick time from its stats messages: each message's
+    /// median, and the largest p99 any message gave (ms).
+    pub server_tick_ms_p50: Histogram,
+    pub server_tick_ms_p99_max: f64,
     /// Why prediction is off, when it was asked for and could not start.
     pub prediction_unavailable: Option<String>,
 }

@@ -33,7 +33,7 @@ pub use metrics::ClientMetrics;
 pub use prediction::{PredictionScope, Predictor, Reconciled};
 pub use snapshots::{ReceivedSnapshot, SnapshotBuffer};
 pub use timesync::TimeSync;
-pub use update::{Controls, View};
+pub use update::{Controls, View, snapshot_spacing};
 
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]
@@ -145,6 +145,10 @@ pub struct ClientCore {
     late_extra: f64,
     /// Particles of the scene itself; the server's avatars come after them.
     scene_particles: Option<u32>,
+    /// How far past its last predicted tick the avatar is shown (s).
+    predicted_ahead: f64,
+    /// The input lead in use (s).
+    lead: Option<f64>,
 }
 
 impl ClientCore {
@@ -187,6 +191,8 @@ impl ClientCore {
             sent: VecDeque::new(),
             late_extra: 0.0,
             scene_particles: None,
+            predicted_ahead: 0.0,
+            lead: None,
         };
         client.send_control(&ClientControl::Hello {
             version: PROTOCOL_VERSION,
@@ -282,6 +288,11 @@ impl ClientCore {
                 clients,
             } => {
                 self.server_tick_ms = Some((tick_ms_p50, tick_ms_p99));
+                if tick_ms_p50.is_finite() && tick_ms_p99.is_finite() {
+                    self.metrics.server_tick_ms_p50.record(tick_ms_p50);
+                    self.metrics.server_tick_ms_p99_max =
+                        self.metrics.server_tick_ms_p99_max.max(tick_ms_p99);
+                }
                 self.push_event(ClientEvent::Stats {
                     tick_ms_p50,
                     tick_ms_p99,

@@ -9,12 +9,11 @@
 //! goes into a [`Correction`] that is bled off over a few frames.
 //!
 //! What is predicted is the avatar and what it touches in the prediction
-//! world: with [`PredictionScope::Scene`] the scene's own bodies and
-//! stand-ins for the other players within [`TOUCH_RADIUS`] (reset from every
-//! snapshot, then coasting: their inputs are unknown), with
-//! [`PredictionScope::AvatarOnly`] only the static geometry (cheap: for
-//! thousands of simulated players). Only the own avatar is *shown* predicted;
-//! everything else is shown interpolated.
+//! world: the static geometry and stand-ins for the other players within
+//! [`TOUCH_RADIUS`] (reset from every snapshot, then coasting: their inputs
+//! are unknown), and with [`PredictionScope::Scene`] also the scene's own
+//! bodies (reset from every snapshot). Only the own avatar is *shown*
+//! predicted; everything else is shown interpolated.
 
 use std::collections::VecDeque;
 
@@ -40,11 +39,14 @@ const PARKING: DVec3 = DVec3::new(0.0, -100_000.0, 0.0);
 /// What the prediction world holds besides the avatar.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PredictionScope {
-    /// The scene's static geometry and its bodies.
+    /// The static geometry, the other players near the avatar, and the
+    /// scene's own bodies (boxes, ropes, balls): what a game client with one
+    /// player predicts.
     #[default]
     Scene,
-    /// The static geometry only.
-    AvatarOnly,
+    /// The static geometry and the other players near the avatar only: an
+    /// order of magnitude cheaper, for many simulated players in one process.
+    Players,
 }
 
 /// Why prediction could not start.
@@ -91,6 +93,8 @@ pub struct Predictor {
     history: VecDeque<Record>,
     correction: Correction,
     last_reconciled: u64,
+    /// Server particles from this index on are players (the scene's come first).
+    first_player: u32,
     /// Stand-ins for nearby other players: server index → local particle.
     proxies: std::collections::BTreeMap<u32, ParticleId>,
     spare_proxies: Vec<ParticleId>,
@@ -98,18 +102,20 @@ pub struct Predictor {
 
 impl Predictor {
     /// The prediction world for `scene_source` at step `dt`, with the avatar
-    /// that is particle `server_avatar` in the server's snapshots.
+    /// that is particle `server_avatar` in the server's snapshots, where the
+    /// particles from `first_player` on are players.
     pub fn new(
         scene_source: &str,
         dt: f64,
         server_avatar: u32,
         spec: AvatarSpec,
         scope: PredictionScope,
+        first_player: u32,
     ) -> Result<Self, PredictionError> {
         let scene = Scene::from_str(scene_source, "the server's scene")?;
         let scene = match scope {
             PredictionScope::Scene => scene,
-            PredictionScope::AvatarOnly => scene.static_only(),
+            PredictionScope::Players => scene.static_only(),
         };
         let mut world = scene.build()?;
         world.set_dt(dt)?;
@@ -127,6 +133,7 @@ impl Predictor {
             history: VecDeque::new(),
             correction: Correction::default(),
             last_reconciled: 0,
+            first_player,
             proxies: std::collections::BTreeMap::new(),
             spare_proxies: Vec::new(),
         })
@@ -173,6 +180,12 @@ impl Predictor {
 
     pub fn set_smoothing(&mut self, config: SmoothingConfig) {
         self.correction = Correction::new(config);
+    }
+
+    /// Keeps showing the avatar `delta` away from the prediction, fading (the
+    /// prediction jumped ahead in time, not through space).
+    pub fn absorb_jump(&mut self, delta: DVec3) {
+        self.correction.absorb(delta);
     }
 
     /// Bleeds the visible correction off over `elapsed` seconds.
@@ -251,11 +264,17 @@ impl Predictor {
         self.set_state(snapshot, server_position, server_velocity);
         self.last_reconciled = snapshot.tick;
         if !self.started || snapshot.tick >= self.tick {
-            // Nothing predicted past this snapshot: start (or restart) from it.
+            // Nothing predicted past this snapshot: start (or restart) from
+            // it; a restart is a correction like any other.
+            if self.started {
+                self.correction
+                    .absorb(shown_before - self.visible_position());
+            } else {
+                self.correction.clear();
+            }
             self.started = true;
             self.tick = snapshot.tick;
             self.history.clear();
-            self.correction.clear();
             return Some(Reconciled {
                 tick: snapshot.tick,
                 error: 0.0,
@@ -282,10 +301,8 @@ impl Predictor {
     fn set_state(&mut self, snapshot: &ReceivedSnapshot, position: DVec3, velocity: DVec3) {
         let _ = self.world.teleport(self.avatar, position);
         let _ = self.world.set_velocity(self.avatar, velocity);
-        if self.scope == PredictionScope::AvatarOnly {
-            return;
-        }
-        for body in snapshot.bodies.values() {
+        let scene = self.scope == PredictionScope::Scene;
+        for body in snapshot.bodies.values().filter(|_| scene) {
             let id = BodyId(body.id);
             let pose = Pose {
                 position: quantize::position_from(body.position),
@@ -301,12 +318,14 @@ impl Predictor {
                 }
             }
         }
-        let scene_particles = self.avatar.0;
         let mut near = Vec::new();
         for particle in snapshot.particles.values() {
             let at = quantize::position_from(particle.position);
             let v = quantize::velocity_from(particle.velocity);
-            if particle.index < scene_particles {
+            if particle.index < self.first_player {
+                if !scene || particle.index >= self.avatar.0 {
+                    continue;
+                }
                 // Scene particles have the server's indices.
                 let id = ParticleId(particle.index);
                 let _ = self.world.teleport(id, at);

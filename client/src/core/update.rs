@@ -20,6 +20,12 @@ pub const MAX_CATCH_UP: u64 = 16;
 const MAX_PINGS: usize = 16;
 /// Sent inputs kept for replay.
 const MAX_SENT: usize = 256;
+/// The most inputs run ahead of the newest snapshot (s): past it a stalled or
+/// overloaded client would replay ever more ticks per snapshot.
+pub const MAX_LEAD: f64 = 0.4;
+/// How fast the input lead may grow (seconds per second); it shrinks at
+/// [`interpolation::MAX_WARP`].
+const LEAD_GROWTH: f64 = 0.1;
 /// Extra input lead added per late input, and its ceiling (s).
 const LATE_STEP: f64 = 0.004;
 const MAX_LATE_EXTRA: f64 = 0.1;
@@ -67,6 +73,7 @@ impl ClientCore {
                 welcome.avatar,
                 welcome.avatar_spec,
                 scope,
+                self.scene_particles.unwrap_or(u32::MAX),
             ) {
                 Ok(mut predictor) => {
                     predictor.set_smoothing(self.options.smoothing);
@@ -164,17 +171,37 @@ impl ClientCore {
         if let Some(interpolator) = &mut self.interpolator {
             interpolator.adapt(now, jitter);
         }
-        let Some(server_now) = sync.server_time(now) else {
+        // Inputs must reach the server before their tick runs: the newest
+        // snapshot's time plus a whole round trip (down to here, back up),
+        // plus the jitter and a margin.
+        let Some(arrival) = sync.arrival_time(now) else {
             return;
         };
-        let lead =
-            sync.rtt() / 2.0 + jitter.max(sync.dt()) + self.options.input_margin + self.late_extra;
-        let target = sync.tick_at(server_now + lead).floor().max(0.0) as u64;
-        self.run_ticks(target, controls);
+        let wanted =
+            (sync.rtt() + jitter.max(sync.dt()) + self.options.input_margin + self.late_extra)
+                .min(MAX_LEAD);
+        // The lead changes slowly (the predicted clock runs a little faster or
+        // slower), so a new RTT or jitter figure never moves the avatar in time.
+        let lead = match self.lead {
+            None => wanted,
+            Some(lead) => {
+                let grow = elapsed * LEAD_GROWTH;
+                let shrink = elapsed * interpolation::MAX_WARP;
+                lead + (wanted - lead).clamp(-shrink, grow)
+            }
+        };
+        self.lead = Some(lead);
+        let exact = sync.tick_at(arrival + lead).max(0.0);
+        let target = exact.floor() as u64;
+        // Ticks are whole; frames are not. The avatar is shown this far past
+        // its last predicted tick (extrapolated with its velocity), so its
+        // motion is smooth at any frame rate.
+        self.predicted_ahead = (exact - exact.floor()) * sync.dt();
+        self.run_ticks(target, controls, elapsed);
     }
 
     /// Sends inputs up to tick `target` and steps the prediction to it.
-    fn run_ticks(&mut self, target: u64, controls: Controls) {
+    fn run_ticks(&mut self, target: u64, controls: Controls, elapsed: f64) {
         if target > self.input_tick + MAX_CATCH_UP {
             self.input_tick = target - 1;
         }
@@ -197,6 +224,12 @@ impl ClientCore {
         if target > predictor.tick() + MAX_CATCH_UP {
             predictor.skip_to(target - 1);
         }
+        // Steps beyond what this frame's time calls for (the lead grew, or
+        // the prediction just started) move the avatar ahead in time: the
+        // renderer keeps seeing the regular motion and the rest fades in.
+        let regular = (elapsed / predictor.world().dt()).ceil() as u64 + 1;
+        let mut stepped = 0u64;
+        let mut regular_position = None;
         while predictor.tick() < target {
             let tick = predictor.tick() + 1;
             let input = self
@@ -212,6 +245,13 @@ impl ClientCore {
                     grab: controls.grab,
                 });
             predictor.step(input);
+            stepped += 1;
+            if stepped == regular {
+                regular_position = Some(predictor.position());
+            }
+        }
+        if let Some(at) = regular_position.filter(|_| stepped > regular) {
+            predictor.absorb_jump(at - predictor.position());
         }
     }
 
@@ -221,6 +261,12 @@ impl ClientCore {
         while self.sent.len() > MAX_SENT {
             self.sent.pop_front();
         }
+    }
+
+    /// How far ahead of the newest snapshot inputs are sent and the avatar
+    /// predicted (s): a round trip, the jitter and a margin.
+    pub fn input_lead(&self) -> Option<f64> {
+        self.lead
     }
 
     /// The server time remote state is shown at, for local time `now`.
@@ -252,9 +298,14 @@ impl ClientCore {
     pub fn avatar_view(&self, now: Duration) -> Option<RenderedParticle> {
         let index = self.avatar_index()?;
         if let Some(p) = self.predictor.as_ref().filter(|p| p.is_started()) {
+            let ahead = if p.tick() >= self.input_tick {
+                self.predicted_ahead
+            } else {
+                0.0
+            };
             return Some(RenderedParticle {
                 index,
-                position: p.visible_position(),
+                position: p.visible_position() + p.velocity() * ahead,
                 velocity: p.velocity(),
                 sampled: Sampled::Predicted,
             });
@@ -315,7 +366,7 @@ impl ClientCore {
 }
 
 /// Server time between snapshots: the snapshot period, rounded up to whole ticks.
-fn snapshot_spacing(snapshot_hz: u32, dt: f64) -> f64 {
+pub fn snapshot_spacing(snapshot_hz: u32, dt: f64) -> f64 {
     if snapshot_hz == 0 || dt <= 0.0 {
         return 1.0 / 30.0;
     }

@@ -18,7 +18,7 @@ use tokio::task::JoinHandle;
 
 use super::NetError;
 use super::verify::{self, CertPin};
-use crate::core::{ClientCore, ClientEvent, ClientTransmit};
+use crate::core::{ClientCore, ClientEvent, ClientOptions, ClientTransmit, Controls};
 
 /// How long a close waits for the control stream to be acknowledged.
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
@@ -76,7 +76,8 @@ enum Outgoing {
 pub struct Connection {
     core: ClientCore,
     start: Instant,
-    endpoint: quinn::Endpoint,
+    /// Held so the UDP endpoint lives as long as the connection (it may be shared).
+    _endpoint: quinn::Endpoint,
     quic: quinn::Connection,
     incoming: mpsc::Receiver<Incoming>,
     control: mpsc::UnboundedSender<Outgoing>,
@@ -107,14 +108,18 @@ impl Connection {
     /// Connects, opens the control stream and sends `Hello`. The `Welcome`
     /// arrives later, as [`ClientEvent::Welcome`] from [`Connection::next_event`].
     pub async fn connect(options: ConnectOptions) -> Result<Self, NetError> {
+        let endpoint = client_endpoint(options.addr)?;
+        Self::connect_on(endpoint, options, ClientOptions::default()).await
+    }
+
+    /// Connects over an existing `endpoint` (many clients can share one UDP
+    /// socket), with `client` options for the core.
+    pub async fn connect_on(
+        endpoint: quinn::Endpoint,
+        options: ConnectOptions,
+        client: ClientOptions,
+    ) -> Result<Self, NetError> {
         let addr = options.addr;
-        let local_ip = match addr.ip() {
-            ip if ip.is_loopback() => ip,
-            IpAddr::V4(_) => IpAddr::V4(Ipv4Addr::UNSPECIFIED),
-            IpAddr::V6(_) => IpAddr::V6(Ipv6Addr::UNSPECIFIED),
-        };
-        let endpoint =
-            quinn::Endpoint::client(SocketAddr::new(local_ip, 0)).map_err(NetError::Socket)?;
         let tls = verify::client_tls(options.pin.clone(), &options.alpn)?;
         let quic = QuicClientConfig::try_from(tls).map_err(|e| NetError::Quic(e.to_string()))?;
         let mut config = quinn::ClientConfig::new(Arc::new(quic));
@@ -144,9 +149,9 @@ impl Connection {
         let writer = tokio::spawn(write_control(quic.clone(), send, control_rx));
         let start = Instant::now();
         let mut connection = Self {
-            core: ClientCore::new(Duration::ZERO, &options.name, options.token),
+            core: ClientCore::with_options(Duration::ZERO, &options.name, options.token, client),
             start,
-            endpoint,
+            _endpoint: endpoint,
             quic,
             incoming,
             control,
@@ -199,6 +204,14 @@ impl Connection {
         }
     }
 
+    /// The frame's work (see [`ClientCore::update`]): inputs for the ticks
+    /// that became due, prediction, probes; then sends what it produced.
+    pub fn update(&mut self, controls: Controls) {
+        let now = self.now();
+        self.core.update(now, controls);
+        self.flush();
+    }
+
     /// Sends this tick's input; returns its sequence number.
     pub fn send_input(
         &mut self,
@@ -224,7 +237,8 @@ impl Connection {
         self.flush();
         let writer = std::mem::replace(&mut self.writer, tokio::spawn(async {}));
         let _ = tokio::time::timeout(FLUSH_TIMEOUT + Duration::from_secs(1), writer).await;
-        let _ = tokio::time::timeout(Duration::from_secs(1), self.endpoint.wait_idle()).await;
+        // The endpoint may be shared with other clients: wait for this connection only.
+        let _ = tokio::time::timeout(Duration::from_secs(1), self.quic.closed()).await;
     }
 
     /// Hands what the core wants sent to the connection.
@@ -253,6 +267,17 @@ impl Drop for Connection {
     fn drop(&mut self) {
         self.quic.close(0u32.into(), b"client dropped");
     }
+}
+
+/// A client UDP endpoint for connections to `server`: on loopback when the
+/// server is, else on the unspecified address of its family.
+pub fn client_endpoint(server: SocketAddr) -> Result<quinn::Endpoint, NetError> {
+    let local_ip = match server.ip() {
+        ip if ip.is_loopback() => ip,
+        IpAddr::V4(_) => IpAddr::V4(Ipv4Addr::UNSPECIFIED),
+        IpAddr::V6(_) => IpAddr::V6(Ipv6Addr::UNSPECIFIED),
+    };
+    quinn::Endpoint::client(SocketAddr::new(local_ip, 0)).map_err(NetError::Socket)
 }
 
 /// Forwards stream chunks and datagrams until the connection ends.

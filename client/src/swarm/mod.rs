@@ -1,0 +1,224 @@
+//! Many bots in one process on one quinn endpoint: what `quiver-client bot`
+//! and `quiver-client load` run. Each bot is a full client (interpolation and
+//! prediction on) in its own task, updating at the server's tick rate; the
+//! swarm ramps them up, shows live counts, and gathers each bot's metrics for
+//! the [`report`].
+
+pub mod report;
+mod thresholds;
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::bot::{Behaviour, Brain};
+use crate::core::{
+    ClientCounters, ClientEvent, ClientMetrics, ClientOptions, ClientPhase, snapshot_spacing,
+};
+use crate::net::{CertPin, ConnectOptions, Connection, NetError, connection::client_endpoint};
+
+pub use report::Report;
+pub use thresholds::{Thresholds, parse_duration_ms, parse_percent};
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct SwarmConfig {
+    pub server: SocketAddr,
+    pub pin: CertPin,
+    pub bots: usize,
+    /// Bots started per second (0: all at once).
+    pub ramp_per_s: f64,
+    /// How long each bot plays once connected.
+    pub duration: Duration,
+    pub behaviour: Behaviour,
+    pub seed: u64,
+    pub client: ClientOptions,
+    pub token: Option<String>,
+}
+
+/// Live counts for a progress display.
+#[derive(Debug, Default)]
+pub struct Live {
+    pub attempted: AtomicU64,
+    pub connected: AtomicU64,
+    pub dropped: AtomicU64,
+    pub finished: AtomicU64,
+    pub snapshots: AtomicU64,
+    /// The newest RTT sample of any bot (µs).
+    pub rtt_us: AtomicU64,
+}
+
+/// How one bot's session went.
+#[derive(Clone, Debug)]
+pub struct BotOutcome {
+    pub name: String,
+    /// The connection and `Welcome` succeeded.
+    pub connected: bool,
+    /// It ended before its time (the reason).
+    pub dropped: Option<String>,
+    pub connect_error: Option<String>,
+    pub played: Duration,
+    pub metrics: ClientMetrics,
+    pub counters: ClientCounters,
+    /// Server time between snapshots, from the `Welcome`.
+    pub snapshot_spacing: f64,
+}
+
+/// Runs the swarm until every bot finished (its duration, or a failure).
+pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>, NetError> {
+    let endpoint = client_endpoint(config.server)?;
+    let started = Instant::now();
+    let mut tasks = Vec::with_capacity(config.bots);
+    for i in 0..config.bots {
+        if config.ramp_per_s > 0.0 {
+            let due = started + Duration::from_secs_f64(i as f64 / config.ramp_per_s);
+            tokio::time::sleep_until(due.into()).await;
+        }
+        let name = format!("bot{i}");
+        let mut options = ConnectOptions::new(config.server, config.pin.clone(), &name);
+        options.token = config.token.clone();
+        let brain = Brain::new(
+            config.behaviour,
+            config.seed.wrapping_mul(0x9E37).wrapping_add(i as u64),
+        );
+        tasks.push(tokio::spawn(run_bot(
+            endpoint.clone(),
+            options,
+            config.client,
+            brain,
+            config.duration,
+            live.clone(),
+        )));
+    }
+    let mut outcomes = Vec::with_capacity(tasks.len());
+    for (i, task) in tasks.into_iter().enumerate() {
+        match task.await {
+            Ok(outcome) => outcomes.push(outcome),
+            Err(e) => outcomes.push(BotOutcome::failed(
+                format!("bot{i}"),
+                format!("bot task failed: {e}"),
+            )),
+        }
+    }
+    endpoint.close(0u32.into(), b"swarm done");
+    Ok(outcomes)
+}
+
+impl BotOutcome {
+    fn failed(name: String, error: String) -> Self {
+        Self {
+            name,
+            connected: false,
+            dropped: None,
+            connect_error: Some(error),
+            played: Duration::ZERO,
+            metrics: ClientMetrics::default(),
+            counters: ClientCounters::default(),
+            snapshot_spacing: 0.0,
+        }
+    }
+}
+
+/// One bot: connect, wait for `Welcome`, play for `duration`, leave.
+async fn run_bot(
+    endpoint: quinn::Endpoint,
+    options: ConnectOptions,
+    client: ClientOptions,
+    mut brain: Brain,
+    duration: Duration,
+    live: Arc<Live>,
+) -> BotOutcome {
+    let name = options.name.clone();
+    live.attempted.fetch_add(1, Ordering::Relaxed);
+    let mut connection = match Connection::connect_on(endpoint, options, client).await {
+        Ok(c) => c,
+        Err(e) => {
+            live.dropped.fetch_add(1, Ordering::Relaxed);
+            tracing::debug!("{name}: {e}");
+            return BotOutcome::failed(name, e.to_string());
+        }
+    };
+    let mut welcomed_at: Option<Instant> = None;
+    let mut dropped = None;
+    let mut frame = tokio::time::interval(Duration::from_secs_f64(1.0 / 60.0));
+    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let join_deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        if welcomed_at.is_some_and(|t| t.elapsed() >= duration) {
+            break;
+        }
+        if welcomed_at.is_none() && Instant::now() >= join_deadline {
+            dropped = Some("no Welcome within 10 s".to_string());
+            break;
+        }
+        tokio::select! {
+            event = connection.next_event() => match event {
+                Some(ClientEvent::Welcome { client_id, avatar }) => {
+                    tracing::debug!("{name}: joined as client {client_id}, avatar {avatar}");
+                    welcomed_at = Some(Instant::now());
+                    live.connected.fetch_add(1, Ordering::Relaxed);
+                    let hz = connection.core().tick_hz().max(1);
+                    frame = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(hz)));
+                    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+                }
+                Some(ClientEvent::Snapshot { complete: true, .. }) => {
+                    live.snapshots.fetch_add(1, Ordering::Relaxed);
+                }
+                Some(ClientEvent::TickRate { tick_hz, .. }) => {
+                    tracing::debug!("{name}: tick rate now {tick_hz} Hz");
+                    frame = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(tick_hz.max(1))));
+                    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+                }
+                Some(ClientEvent::Closed { reason }) => {
+                    tracing::debug!("{name}: closed: {reason}");
+                    dropped = Some(reason);
+                    break;
+                }
+                Some(_) => {}
+                None => {
+                    dropped = Some("connection ended".into());
+                    break;
+                }
+            },
+            _ = frame.tick() => {
+                let now = connection.now();
+                let controls = brain.controls(now, connection.core());
+                connection.update(controls);
+                if let Some(rtt) = connection.core().time_sync().map(|s| s.rtt()) {
+                    live.rtt_us.store((rtt * 1e6) as u64, Ordering::Relaxed);
+                }
+            }
+        }
+    }
+    let connected = welcomed_at.is_some();
+    if dropped.is_some() && connected {
+        live.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+    live.finished.fetch_add(1, Ordering::Relaxed);
+    let core = connection.core();
+    let spacing = core
+        .welcome()
+        .map(|w| snapshot_spacing(w.snapshot_hz, w.dt))
+        .unwrap_or(0.0);
+    let outcome = BotOutcome {
+        name: name.clone(),
+        connected,
+        dropped: if connected { dropped.clone() } else { None },
+        connect_error: if connected { None } else { dropped },
+        played: welcomed_at.map_or(Duration::ZERO, |t| t.elapsed()),
+        metrics: core.metrics().clone(),
+        counters: core.counters(),
+        snapshot_spacing: spacing,
+    };
+    tracing::debug!(
+        "{name}: {} snapshots, {} corrections, phase {:?}",
+        outcome.metrics.snapshots_received,
+        outcome.metrics.corrections,
+        core.phase()
+    );
+    if !matches!(core.phase(), ClientPhase::Closed(_)) {
+        connection.leave().await;
+    }
+    outcome
+}

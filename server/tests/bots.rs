@@ -1,0 +1,295 @@
+//! Bots and the load test's machinery over real QUIC on loopback, against the
+//! real `quiver-server` binary: 50 bots for 10 s, and one client through a
+//! lossy relay (smooth view, a 3 s blackout survived, a longer one reported).
+//! Every wait is bounded; the server is killed when the test ends.
+
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use quiver_client::bot::Behaviour;
+use quiver_client::core::{ClientEvent, ClientOptions, Controls, PredictionScope, Sampled};
+use quiver_client::net::{CertPin, ConnectOptions, Connection};
+use quiver_client::swarm::{self, Live, Report, SwarmConfig};
+use quiver_tests::relay::{Impairment, Relay};
+use quiver_tests::scratch_dir;
+
+/// The real server on the default scene, killed on drop.
+struct Server {
+    child: Child,
+    addr: SocketAddr,
+    pin: CertPin,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_server(data_dir: &std::path::Path, max_clients: usize) -> anyhow::Result<Server> {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quiver-server"))
+        .args(["--bind", "127.0.0.1:0", "--max-clients"])
+        .arg(max_clients.to_string())
+        .arg("--data-dir")
+        .arg(data_dir)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .context("start quiver-server")?;
+    let stdout = child.stdout.take().context("stdout")?;
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                return;
+            }
+        }
+    });
+    let mut addr = None;
+    let mut fingerprint = None;
+    let end = Instant::now() + Duration::from_secs(30);
+    while addr.is_none() || fingerprint.is_none() {
+        let line = rx
+            .recv_timeout(end.saturating_duration_since(Instant::now()))
+            .context("the server did not announce itself in 30 s")?;
+        if let Some(a) = line.strip_prefix("listening:") {
+            addr = Some(a.trim().parse::<SocketAddr>()?);
+        } else if let Some(f) = line.strip_prefix("cert-sha256:") {
+            fingerprint = Some(f.trim().to_string());
+        }
+    }
+    let (Some(addr), Some(fingerprint)) = (addr, fingerprint) else {
+        anyhow::bail!("no address or fingerprint");
+    };
+    Ok(Server {
+        child,
+        addr,
+        pin: CertPin::from_hex(&fingerprint)?,
+    })
+}
+
+fn check_report_consistency(report: &Report) {
+    let json = serde_json_value(report);
+    for key in [
+        "bots",
+        "connected",
+        "dropped",
+        "snapshots_expected",
+        "snapshots_received",
+        "snapshot_interval_ms",
+        "rtt_ms",
+        "bytes_down_per_s",
+        "bytes_up_per_s",
+        "corrections",
+        "server_tick_ms",
+    ] {
+        assert!(
+            json.contains(&format!("\"{key}\"")),
+            "report lacks `{key}`: {json}"
+        );
+    }
+    assert!(
+        report.snapshots_received <= report.snapshots_expected,
+        "{report:?}"
+    );
+    for spread in [report.snapshot_interval_ms, report.rtt_ms] {
+        assert!(
+            spread.p50 <= spread.p99 && spread.p99 <= spread.max,
+            "{spread:?}"
+        );
+    }
+    assert!(
+        report.server_tick_ms.p50 <= report.server_tick_ms.p99 + 1e-9,
+        "{report:?}"
+    );
+    assert!(report.connected <= report.bots && report.dropped <= report.connected);
+}
+
+fn serde_json_value(report: &Report) -> String {
+    // The CLI writes exactly this (serde_json, pretty).
+    serde_json::to_string_pretty(report).expect("the report serialises")
+}
+
+#[test]
+fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
+    let data = scratch_dir("bots-50");
+    let server = start_server(&data, 64)?;
+    let runtime = tokio::runtime::Runtime::new()?;
+    let config = SwarmConfig {
+        server: server.addr,
+        pin: server.pin.clone(),
+        bots: 50,
+        ramp_per_s: 100.0,
+        duration: Duration::from_secs(10),
+        behaviour: Behaviour::Wander,
+        seed: 3,
+        // What `quiver-client bot` runs by default.
+        client: ClientOptions {
+            prediction: Some(PredictionScope::Players),
+            ..ClientOptions::default()
+        },
+        token: None,
+    };
+    let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
+    let report = Report::from_outcomes(&outcomes, 10.0);
+    println!("{}", report.table());
+    assert_eq!(report.connected, 50, "{:?}", report.first_errors);
+    assert_eq!(report.dropped, 0, "{:?}", report.first_errors);
+    assert!(report.worst_client_delivery >= 0.95, "{report:?}");
+    // The link is clean: no prediction error stays above 10 cm (a push by
+    // another player may show one briefly until the next snapshots).
+    assert!(report.longest_error_run_s < 0.5, "{report:?}");
+    assert!(
+        report.server_tick_ms.p50 > 0.0,
+        "the server's stats arrived"
+    );
+    check_report_consistency(&report);
+    Ok(())
+}
+
+/// Plays one client until `until`, returning the jumps of the shown avatar
+/// in each frame beyond its own motion (`|Δshown - v Δt|`) once it is
+/// predicted, and how the shown samples were made.
+async fn play(
+    connection: &mut Connection,
+    until: Instant,
+) -> (Vec<f64>, Vec<Sampled>, Option<String>) {
+    let mut frame = tokio::time::interval(Duration::from_millis(16));
+    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut last: Option<(Duration, quiver_shared::DVec3, quiver_shared::DVec3)> = None;
+    let mut jumps = Vec::new();
+    let mut samples = Vec::new();
+    let controls = Controls {
+        movement: [1.0, 0.0, 0.0],
+        ..Controls::default()
+    };
+    loop {
+        if Instant::now() >= until {
+            return (jumps, samples, None);
+        }
+        tokio::select! {
+            event = connection.next_event() => match event {
+                Some(ClientEvent::Closed { reason }) => return (jumps, samples, Some(reason)),
+                None => return (jumps, samples, Some("ended".into())),
+                Some(_) => {}
+            },
+            _ = frame.tick() => {
+                connection.update(controls);
+                let now = connection.now();
+                let shown = connection.core().avatar_view(now);
+                if let Some(view) = shown.filter(|v| v.sampled == Sampled::Predicted) {
+                    if let Some((then, position, velocity)) = last {
+                        let dt = now.saturating_sub(then).as_secs_f64();
+                        let moved = view.position - position;
+                        let expected = (velocity + view.velocity) * 0.5 * dt;
+                        jumps.push((moved - expected).length());
+                    }
+                    last = Some((now, view.position, view.velocity));
+                }
+                if let Some(view) = shown {
+                    samples.push(view.sampled);
+                }
+                // The other bodies as a renderer reads them, too.
+                let remote = connection.core().view(now);
+                samples.extend(remote.particles.iter().map(|p| p.sampled));
+            }
+        }
+    }
+}
+
+#[test]
+fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_reported()
+-> anyhow::Result<()> {
+    let data = scratch_dir("bots-relay");
+    let server = start_server(&data, 8)?;
+    let runtime = tokio::runtime::Runtime::new()?;
+    runtime.block_on(async {
+        let impairment = Impairment {
+            loss: 0.05,
+            delay: Duration::from_millis(30),
+            jitter: Duration::from_millis(10),
+        };
+        let relay = Relay::start(server.addr, impairment, 11).await?;
+        let mut options = ConnectOptions::new(relay.addr, server.pin.clone(), "through-relay");
+        options.keep_alive = Duration::from_millis(500);
+        let mut connection = Connection::connect(options).await?;
+        let (mut jumps, _, closed) =
+            play(&mut connection, Instant::now() + Duration::from_secs(4)).await;
+        assert_eq!(closed, None);
+        // Corrections are blended and ticks are shown at frame times: the
+        // shown avatar moves with its velocity. On this shared machine frames
+        // stall now and then (a stalled frame's catch-up fades in), so the
+        // bound is on the 95th percentile and on the worst frame.
+        jumps.sort_by(f64::total_cmp);
+        let p95 = jumps.get(jumps.len() * 95 / 100).copied().unwrap_or(0.0);
+        let worst = jumps.last().copied().unwrap_or(0.0);
+        println!(
+            "frames {}: correction jump p95 {p95:.4} m, worst {worst:.4} m",
+            jumps.len()
+        );
+        assert!(jumps.len() > 100, "{} predicted frames", jumps.len());
+        assert!(p95 < 0.03, "p95 jump {p95} m");
+        assert!(worst < 0.5, "worst jump {worst} m");
+        let before = connection.core().metrics().snapshots_received;
+
+        // A 3 s blackout: QUIC keeps the connection, the view holds, then resumes.
+        relay.set_blackout(true);
+        let (_, samples, closed) =
+            play(&mut connection, Instant::now() + Duration::from_secs(3)).await;
+        assert_eq!(closed, None, "a 3 s blackout must not end the session");
+        assert!(
+            samples.contains(&Sampled::Held),
+            "remote bodies are held when snapshots stop"
+        );
+        relay.set_blackout(false);
+        // QUIC's probe timer backed off during the blackout: recovery can take
+        // a few seconds. Wait for it, bounded.
+        let restored = Instant::now();
+        while connection.core().metrics().snapshots_received < before + 30 {
+            assert!(
+                restored.elapsed() < Duration::from_secs(12),
+                "snapshots did not resume within 12 s"
+            );
+            let (_, _, closed) =
+                play(&mut connection, Instant::now() + Duration::from_millis(250)).await;
+            assert_eq!(closed, None);
+        }
+        println!(
+            "snapshots flowing again {:?} after the blackout",
+            restored.elapsed()
+        );
+        let (_, samples, closed) =
+            play(&mut connection, Instant::now() + Duration::from_secs(1)).await;
+        assert_eq!(closed, None);
+        assert!(
+            samples.iter().rev().take(20).all(|s| *s != Sampled::Held),
+            "the view is live again"
+        );
+
+        // A blackout past the client's idle timeout: a clear disconnect.
+        let mut options = ConnectOptions::new(relay.addr, server.pin.clone(), "short-timeout");
+        options.idle_timeout = Duration::from_secs(2);
+        drop(connection);
+        let relay = Relay::start(server.addr, impairment, 12).await?;
+        let mut options2 = options.clone();
+        options2.addr = relay.addr;
+        let mut connection = Connection::connect(options2).await?;
+        let (_, _, closed) = play(&mut connection, Instant::now() + Duration::from_secs(2)).await;
+        assert_eq!(closed, None);
+        relay.set_blackout(true);
+        let (_, _, closed) = play(&mut connection, Instant::now() + Duration::from_secs(8)).await;
+        let reason = closed.context("a long blackout must end in a reported disconnect")?;
+        assert!(
+            reason.contains("timed out") || reason.contains("closed"),
+            "{reason}"
+        );
+        anyhow::Ok(())
+    })
+}
