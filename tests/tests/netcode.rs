@@ -37,3 +37,64 @@ fn a_clean_link_is_nearly_exact() {
     assert!(q.predicted_rms_m < 0.01, "{q:?}");
     assert!(q.largest_visible_correction_m < 0.02, "{q:?}");
 }
+
+#[test]
+fn a_tick_rate_change_is_followed_at_once_by_the_prediction() {
+    use std::time::Duration;
+
+    use quiver_client::bot::{Behaviour, Brain};
+    use quiver_server::core::{ServerConfig, ServerCore};
+    use quiver_shared::scene::{Scene, library};
+    use quiver_tests::harness::Harness;
+    use quiver_tests::link::LinkConfig;
+
+    let source = library::builtin(library::DEFAULT).expect("the default scene");
+    let world = Scene::from_str(source, "playground")
+        .and_then(|s| s.build())
+        .expect("builds");
+    let config = ServerConfig {
+        max_clients: 8,
+        adaptive_tick_rate: false,
+        ..ServerConfig::default()
+    };
+    let server = ServerCore::new(config, source.to_string(), world).expect("server");
+    let mut h = Harness::new(server, 5);
+    h.add_client("mover", LinkConfig::with_rtt(Duration::from_millis(60)));
+    let mut brain = Brain::new(Behaviour::Wander, 1);
+    let step = Duration::from_millis(4);
+    let mut frame = 0u32;
+    let mut play = |h: &mut Harness, seconds: f64| {
+        let end = h.now + Duration::from_secs_f64(seconds);
+        while h.now < end {
+            if frame.is_multiple_of(4) {
+                let now = h.now;
+                let peer = &mut h.peers[0];
+                let controls = brain.controls(now, &peer.core);
+                peer.core.update(now, controls);
+            }
+            frame += 1;
+            h.step(step);
+        }
+    };
+    play(&mut h, 3.0);
+    let before = h.peers[0].core.metrics().prediction_error_m.count();
+    h.server.set_tick_rate(30).expect("30 Hz is allowed");
+    play(&mut h, 0.5);
+    let core = &h.peers[0].core;
+    assert_eq!(core.tick_hz(), 30);
+    let predictor = core.predictor().expect("prediction runs");
+    assert!((predictor.world().dt() - 1.0 / 30.0).abs() < 1e-12);
+    play(&mut h, 3.0);
+    let metrics = h.peers[0].core.metrics();
+    assert!(metrics.prediction_error_m.count() > before + 50);
+    // After the change the prediction keeps matching the server.
+    assert!(
+        metrics.longest_error_run < 0.2,
+        "error above 10 cm for {} s",
+        metrics.longest_error_run
+    );
+    assert!(
+        h.peers[0].core.metrics().largest_error_after_warm_up < 0.1,
+        "{metrics:?}"
+    );
+}

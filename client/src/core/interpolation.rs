@@ -135,44 +135,46 @@ impl Interpolator {
     }
 }
 
-/// The two snapshots around `time`: the newest at or before it, the oldest after.
-fn bracket(
-    buffer: &SnapshotBuffer,
-    time: f64,
-) -> (Option<&ReceivedSnapshot>, Option<&ReceivedSnapshot>) {
-    let mut before = None;
-    let mut after = None;
-    for snapshot in buffer.iter() {
-        if snapshot.server_time <= time {
-            before = Some(snapshot);
-        } else {
-            after = Some(snapshot);
-            break;
-        }
+/// The received snapshots in time order, split at `time`: those at or before
+/// it, then those after.
+struct Timeline<'a> {
+    snapshots: Vec<&'a ReceivedSnapshot>,
+    split: usize,
+}
+
+impl<'a> Timeline<'a> {
+    fn new(buffer: &'a SnapshotBuffer, time: f64) -> Self {
+        let snapshots: Vec<&ReceivedSnapshot> = buffer.iter().collect();
+        let split = snapshots.partition_point(|s| s.server_time <= time);
+        Self { snapshots, split }
     }
-    (before, after)
+
+    /// The snapshots right before and after `time`.
+    fn around(&self) -> impl Iterator<Item = &'a ReceivedSnapshot> + '_ {
+        let from = self.split.saturating_sub(1);
+        self.snapshots[from..(self.split + 1).min(self.snapshots.len())]
+            .iter()
+            .copied()
+    }
+
+    /// Where `find` has an entry, nearest to `time` on each side.
+    fn item<T>(
+        &self,
+        find: impl Fn(&'a ReceivedSnapshot) -> Option<&'a T>,
+    ) -> (Timed<'a, T>, Timed<'a, T>) {
+        let before = self.snapshots[..self.split]
+            .iter()
+            .rev()
+            .find_map(|s| find(s).map(|item| (s.server_time, item)));
+        let after = self.snapshots[self.split..]
+            .iter()
+            .find_map(|s| find(s).map(|item| (s.server_time, item)));
+        (before, after)
+    }
 }
 
 /// An item of a snapshot and that snapshot's server time.
 type Timed<'a, T> = Option<(f64, &'a T)>;
-
-/// Where `find` has an entry, nearest to `time` on each side.
-fn bracket_item<'a, T>(
-    buffer: &'a SnapshotBuffer,
-    time: f64,
-    find: impl Fn(&'a ReceivedSnapshot) -> Option<&'a T>,
-) -> (Timed<'a, T>, Timed<'a, T>) {
-    let before = buffer
-        .iter()
-        .rev()
-        .filter(|s| s.server_time <= time)
-        .find_map(|s| find(s).map(|item| (s.server_time, item)));
-    let after = buffer
-        .iter()
-        .filter(|s| s.server_time > time)
-        .find_map(|s| find(s).map(|item| (s.server_time, item)));
-    (before, after)
-}
 
 struct Kinematic {
     position: DVec3,
@@ -237,28 +239,25 @@ fn sample(
 
 /// Every rigid body of the snapshots at server time `time`.
 pub fn bodies_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedBody> {
-    let (s0, s1) = bracket(buffer, time);
-    let mut ids: Vec<u32> = s0
-        .into_iter()
-        .chain(s1)
+    let timeline = Timeline::new(buffer, time);
+    let mut ids: Vec<u32> = timeline
+        .around()
         .flat_map(|s| s.bodies.keys().copied())
         .collect();
-    if ids.is_empty() {
-        ids = buffer
-            .newest()
-            .map(|s| s.bodies.keys().copied().collect())
-            .unwrap_or_default();
-    }
     ids.sort_unstable();
     ids.dedup();
     ids.into_iter()
-        .filter_map(|id| body_at(buffer, time, id))
+        .filter_map(|id| body_on(&timeline, time, id))
         .collect()
 }
 
 /// Rigid body `id` at server time `time`.
 pub fn body_at(buffer: &SnapshotBuffer, time: f64, id: u32) -> Option<RenderedBody> {
-    let (before, after) = bracket_item(buffer, time, |s| s.bodies.get(&id));
+    body_on(&Timeline::new(buffer, time), time, id)
+}
+
+fn body_on(timeline: &Timeline<'_>, time: f64, id: u32) -> Option<RenderedBody> {
+    let (before, after) = timeline.item(|s| s.bodies.get(&id));
     let (k, sampled) = sample(
         time,
         before.map(|(t, b)| (t, body_kinematic(b))),
@@ -275,28 +274,25 @@ pub fn body_at(buffer: &SnapshotBuffer, time: f64, id: u32) -> Option<RenderedBo
 
 /// Every free particle of the snapshots at server time `time`.
 pub fn particles_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedParticle> {
-    let (s0, s1) = bracket(buffer, time);
-    let mut ids: Vec<u32> = s0
-        .into_iter()
-        .chain(s1)
+    let timeline = Timeline::new(buffer, time);
+    let mut ids: Vec<u32> = timeline
+        .around()
         .flat_map(|s| s.particles.keys().copied())
         .collect();
-    if ids.is_empty() {
-        ids = buffer
-            .newest()
-            .map(|s| s.particles.keys().copied().collect())
-            .unwrap_or_default();
-    }
     ids.sort_unstable();
     ids.dedup();
     ids.into_iter()
-        .filter_map(|index| particle_at(buffer, time, index))
+        .filter_map(|index| particle_on(&timeline, time, index))
         .collect()
 }
 
 /// Free particle `index` at server time `time`.
 pub fn particle_at(buffer: &SnapshotBuffer, time: f64, index: u32) -> Option<RenderedParticle> {
-    let (before, after) = bracket_item(buffer, time, |s| s.particles.get(&index));
+    particle_on(&Timeline::new(buffer, time), time, index)
+}
+
+fn particle_on(timeline: &Timeline<'_>, time: f64, index: u32) -> Option<RenderedParticle> {
+    let (before, after) = timeline.item(|s| s.particles.get(&index));
     let (k, sampled) = sample(
         time,
         before.map(|(t, p)| (t, particle_kinematic(p))),
