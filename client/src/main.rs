@@ -16,6 +16,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use quiver_client::bot::Behaviour;
 use quiver_client::core::{ClientOptions, PredictionScope};
 use quiver_client::net::CertPin;
+use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
 use quiver_client::swarm::{self, Live, Report, SwarmConfig, Thresholds};
 
 #[derive(Parser, Debug)]
@@ -105,6 +106,16 @@ struct LoadArgs {
     /// No progress bar (logs and CI).
     #[arg(long)]
     quiet: bool,
+    /// Under load, this many random UDP datagrams at the server's port and
+    /// as many garbage datagrams inside a QUIC connection (loopback only).
+    #[arg(long, default_value_t = 0)]
+    attack_garbage: usize,
+    /// Under load, this many connection attempts with a forged token.
+    #[arg(long, default_value_t = 0)]
+    attack_bad_tokens: usize,
+    /// Seconds after the start when the attack begins.
+    #[arg(long, default_value_t = 5.0)]
+    attack_after: f64,
 }
 
 fn parse_scope(text: &str) -> Result<PredictionScope, String> {
@@ -209,16 +220,28 @@ fn progress(live: Arc<Live>, bots: usize, quiet: bool) -> tokio::task::JoinHandl
     })
 }
 
-async fn run(config: SwarmConfig, quiet: bool) -> Result<Report> {
+async fn run(
+    config: SwarmConfig,
+    quiet: bool,
+    attack: Option<(Duration, AttackConfig)>,
+) -> Result<(Report, Option<AttackOutcome>)> {
     let live = Arc::new(Live::default());
     let bar = progress(live.clone(), config.bots, quiet);
     let started = Instant::now();
-    let outcomes = swarm::run(config, live).await?;
+    let attack = async move {
+        match attack {
+            Some((after, config)) => {
+                tokio::time::sleep(after).await;
+                Some(attack::run(config).await)
+            }
+            None => None,
+        }
+    };
+    let (outcomes, attacked) = tokio::join!(swarm::run(config, live), attack);
     let _ = bar.await;
-    Ok(Report::from_outcomes(
-        &outcomes,
-        started.elapsed().as_secs_f64(),
-    ))
+    let report = Report::from_outcomes(&outcomes?, started.elapsed().as_secs_f64());
+    let attacked = attacked.transpose().context("the attack")?;
+    Ok((report, attacked))
 }
 
 fn main() -> Result<()> {
@@ -236,7 +259,7 @@ fn main() -> Result<()> {
             check_count("count", args.count)?;
             let duration = check_seconds("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.count, 0.0, duration)?;
-            let report = runtime.block_on(run(config, true))?;
+            let (report, _) = runtime.block_on(run(config, true, None))?;
             print!("{}", report.table());
             write_report(&args.connect.report, &report)?;
             if report.connected < report.bots {
@@ -251,7 +274,33 @@ fn main() -> Result<()> {
             check_count("bots", args.bots)?;
             let duration = check_seconds("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.bots, args.ramp, duration)?;
-            let report = runtime.block_on(run(config, args.quiet))?;
+            let attack = (args.attack_garbage > 0 || args.attack_bad_tokens > 0).then(|| {
+                (
+                    Duration::from_secs_f64(args.attack_after.clamp(0.0, 3600.0)),
+                    AttackConfig {
+                        server: config.server,
+                        pin: config.pin.clone(),
+                        udp_garbage: args.attack_garbage,
+                        quic_garbage: args.attack_garbage,
+                        bad_token_attempts: args.attack_bad_tokens,
+                        bad_token: "forged-token".into(),
+                        seed: args.connect.seed ^ 0xBAD,
+                    },
+                )
+            });
+            let (mut report, attacked) = runtime.block_on(run(config, args.quiet, attack))?;
+            if let Some(a) = &attacked {
+                println!(
+                    "attack: {} UDP garbage, {} QUIC garbage datagrams, {} bad-token attempts: {} refused, {} admitted ({})",
+                    a.udp_sent,
+                    a.quic_garbage_sent,
+                    a.bad_token_attempts,
+                    a.bad_token_refused,
+                    a.bad_token_admitted,
+                    a.reasons.join("; ")
+                );
+                report.attack = Some(swarm::report::AttackSummary::from(a));
+            }
             print!("{}", report.table());
             write_report(&args.connect.report, &report)?;
             let gates = Thresholds {

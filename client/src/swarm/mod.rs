@@ -4,6 +4,7 @@
 //! swarm ramps them up, shows live counts, and gathers each bot's metrics for
 //! the [`report`].
 
+pub mod attack;
 pub mod report;
 mod thresholds;
 

@@ -72,6 +72,31 @@ pub struct Report {
     pub inputs_late: u64,
     pub duration_s: f64,
     pub first_errors: Vec<String>,
+    /// The hostile traffic sent during the run, when there was any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attack: Option<AttackSummary>,
+}
+
+/// The attack of a load-under-attack run, in the report.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct AttackSummary {
+    pub udp_garbage: usize,
+    pub quic_garbage: usize,
+    pub bad_token_attempts: usize,
+    pub bad_token_refused: usize,
+    pub bad_token_admitted: usize,
+}
+
+impl From<&super::attack::AttackOutcome> for AttackSummary {
+    fn from(a: &super::attack::AttackOutcome) -> Self {
+        Self {
+            udp_garbage: a.udp_sent,
+            quic_garbage: a.quic_garbage_sent,
+            bad_token_attempts: a.bad_token_attempts,
+            bad_token_refused: a.bad_token_refused,
+            bad_token_admitted: a.bad_token_admitted,
+        }
+    }
 }
 
 impl Report {
