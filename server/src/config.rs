@@ -26,6 +26,13 @@ pub struct FileSettings {
     pub snapshot_hz: Option<u32>,
     pub max_clients: Option<usize>,
     pub data_dir: Option<PathBuf>,
+    pub auth_secret_file: Option<PathBuf>,
+    pub admin_token_file: Option<PathBuf>,
+    pub insecure_open: Option<bool>,
+    pub max_inputs_per_sec: Option<u32>,
+    pub max_bytes_per_sec: Option<u32>,
+    pub state_file: Option<PathBuf>,
+    pub save_every: Option<u64>,
 }
 
 impl FileSettings {
@@ -66,6 +73,18 @@ impl FileSettings {
         in_range("tick-hz", self.tick_hz.map(u64::from), 1000)?;
         in_range("snapshot-hz", self.snapshot_hz.map(u64::from), 1000)?;
         in_range("max-clients", self.max_clients.map(|v| v as u64), 100_000)?;
+        let rate = |v: Option<u32>| v.map(u64::from);
+        in_range(
+            "max-inputs-per-sec",
+            rate(self.max_inputs_per_sec),
+            1_000_000,
+        )?;
+        in_range(
+            "max-bytes-per-sec",
+            rate(self.max_bytes_per_sec),
+            u64::from(u32::MAX),
+        )?;
+        in_range("save-every", self.save_every, 86_400)?;
         if let (Some(tick), Some(snapshot)) = (self.tick_hz, self.snapshot_hz)
             && snapshot > tick
         {

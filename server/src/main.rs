@@ -7,9 +7,11 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use quiver_server::auth::{self, TokenArgs};
 use quiver_server::net::commands;
 use quiver_server::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::simulate::{self, SimulateArgs};
+use quiver_server::state_file;
 use quiver_shared::protocol::fingerprint;
 use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
@@ -36,6 +38,13 @@ enum Command {
     Serve(ServeArgs),
     /// Run a scene headless for N steps and write every particle's position as CSV.
     Simulate(SimulateArgs),
+    /// Print a connect token for a server run with `--auth-secret-file`.
+    Token(TokenArgs),
+    /// Print a --state-file: tick, tick rate, digest, every particle's motion.
+    StateDump {
+        /// The state file
+        file: std::path::PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -50,6 +59,8 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Some(Command::Simulate(args)) => run_simulate(args),
         Some(Command::Serve(args)) => run_serve(args),
+        Some(Command::Token(args)) => run_token(args),
+        Some(Command::StateDump { file }) => run_state_dump(file),
         None => run_serve(&cli.serve),
     };
     match result {
@@ -70,7 +81,11 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let shutdown = shutdown_signal()?;
-        let (server, identity) = serve::start(&settings)?;
+        let serve::Started {
+            server,
+            identity,
+            resumed,
+        } = serve::start(&settings)?;
         let addr = server.local_addr()?;
         let hex = fingerprint::to_hex(&server.fingerprint());
         let cert = identity.cert_path.display();
@@ -85,9 +100,23 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             "serving on {addr}"
         );
         let mut stdout = std::io::stdout().lock();
+        if settings.is_open_to_the_network() {
+            tracing::warn!("--insecure-open: anyone who reaches {addr} may join");
+            writeln!(
+                stdout,
+                "warning: open server: anyone who reaches {addr} may join (no --auth-secret-file)"
+            )?;
+        }
         writeln!(stdout, "listening: {addr}")?;
         writeln!(stdout, "certificate: {cert}")?;
         writeln!(stdout, "cert-sha256: {hex}")?;
+        if let Some(r) = &resumed {
+            writeln!(
+                stdout,
+                "resumed: tick {} state-sha256 {}",
+                r.tick, r.state_sha256
+            )?;
+        }
         drop(stdout);
         let (requests, commands_rx) = mpsc::channel(16);
         commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
@@ -128,6 +157,28 @@ fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
             }
         })
     }
+}
+
+fn run_token(args: &TokenArgs) -> anyhow::Result<()> {
+    let secret = auth::load_secret(&args.secret_file)?;
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .context("the system clock is before 1970")?
+        .as_secs();
+    let mut nonce = [0u8; 16];
+    getrandom::fill(&mut nonce).map_err(|e| anyhow::anyhow!("no random bytes: {e}"))?;
+    let token = auth::issue_token(args, &secret, now, nonce)?;
+    println!("{token}");
+    Ok(())
+}
+
+fn run_state_dump(path: &std::path::Path) -> anyhow::Result<()> {
+    let state =
+        state_file::load(path)?.with_context(|| format!("{} does not exist", path.display()))?;
+    let mut stdout = BufWriter::new(std::io::stdout().lock());
+    state_file::dump(&state, &mut stdout)?;
+    stdout.flush()?;
+    Ok(())
 }
 
 fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {

@@ -3,12 +3,15 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use quiver_shared::scene::{AvatarShape, Scene, SceneError, library};
 
+use crate::auth::{self, Authenticator, SecretFileError};
 use crate::config::{ConfigFileError, FileSettings};
-use crate::core::{ServerConfig, ServerCore, ServerError};
+use crate::core::{RateLimits, ResumeError, ServerConfig, ServerCore, ServerError};
 use crate::net::{Identity, NetError, Server};
+use crate::state_file::{self, StateFileError};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -37,6 +40,29 @@ pub struct ServeArgs {
     /// A TOML file with these settings (keys as the flags: `tick-hz = 60`)
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Admit only players with a connect token signed with this secret (see
+    /// `quiver-server token`)
+    #[arg(long, value_name = "FILE")]
+    pub auth_secret_file: Option<PathBuf>,
+    /// Sessions presenting the token in this file may send admin commands
+    #[arg(long, value_name = "FILE")]
+    pub admin_token_file: Option<PathBuf>,
+    /// Accept anyone on a non-loopback address (no `--auth-secret-file`)
+    #[arg(long)]
+    pub insecure_open: bool,
+    /// Input datagrams per second a connection may send before it is closed [default: 240]
+    #[arg(long, value_name = "N")]
+    pub max_inputs_per_sec: Option<u32>,
+    /// Bytes per second a connection may send before it is closed [default: 65536]
+    #[arg(long, value_name = "N")]
+    pub max_bytes_per_sec: Option<u32>,
+    /// Save the world here on shutdown and every --save-every seconds, and
+    /// resume from it on start
+    #[arg(long, value_name = "FILE")]
+    pub state_file: Option<PathBuf>,
+    /// Seconds between saves of --state-file [default: 30]
+    #[arg(long, value_name = "SECS")]
+    pub save_every: Option<u64>,
 }
 
 /// The settings in force.
@@ -48,6 +74,22 @@ pub struct ServeSettings {
     pub snapshot_hz: u32,
     pub max_clients: usize,
     pub data_dir: PathBuf,
+    pub auth_secret_file: Option<PathBuf>,
+    pub admin_token_file: Option<PathBuf>,
+    pub insecure_open: bool,
+    pub limits: RateLimits,
+    pub state_file: Option<PathBuf>,
+    pub save_every: Duration,
+}
+
+/// Seconds between saves of the state file unless set.
+pub const DEFAULT_SAVE_EVERY_SECS: u64 = 30;
+
+impl ServeSettings {
+    /// Anyone may join a server reachable from elsewhere.
+    pub fn is_open_to_the_network(&self) -> bool {
+        self.auth_secret_file.is_none() && !self.bind.ip().is_loopback()
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -66,6 +108,23 @@ pub enum ServeError {
     Server(#[from] ServerError),
     #[error(transparent)]
     Net(#[from] NetError),
+    #[error(transparent)]
+    Secret(#[from] SecretFileError),
+    #[error(
+        "{0} is not a loopback address: without --auth-secret-file anyone could join; \
+         give a secret, or --insecure-open to accept that"
+    )]
+    OpenBind(SocketAddr),
+    #[error(transparent)]
+    StateFile(#[from] StateFileError),
+    #[error("cannot resume from {}: {source}", path.display())]
+    Resume {
+        path: PathBuf,
+        #[source]
+        source: ResumeError,
+    },
+    #[error("--save-every must be at least 1 second")]
+    SaveEvery,
 }
 
 impl ServeSettings {
@@ -76,6 +135,17 @@ impl ServeSettings {
             None => FileSettings::default(),
         };
         let defaults = ServerConfig::default();
+        let limits = RateLimits {
+            inputs_per_sec: args
+                .max_inputs_per_sec
+                .or(file.max_inputs_per_sec)
+                .unwrap_or(defaults.limits.inputs_per_sec),
+            bytes_per_sec: args
+                .max_bytes_per_sec
+                .or(file.max_bytes_per_sec)
+                .unwrap_or(defaults.limits.bytes_per_sec),
+            ..defaults.limits
+        };
         let default_bind = SocketAddr::from(([127, 0, 0, 1], 4433));
         Ok(Self {
             bind: args.bind.or(file.bind).unwrap_or(default_bind),
@@ -98,6 +168,16 @@ impl ServeSettings {
                 .clone()
                 .or(file.data_dir)
                 .unwrap_or_else(|| PathBuf::from(DEFAULT_DATA_DIR)),
+            auth_secret_file: args.auth_secret_file.clone().or(file.auth_secret_file),
+            admin_token_file: args.admin_token_file.clone().or(file.admin_token_file),
+            insecure_open: args.insecure_open || file.insecure_open.unwrap_or(false),
+            limits,
+            state_file: args.state_file.clone().or(file.state_file),
+            save_every: Duration::from_secs(
+                args.save_every
+                    .or(file.save_every)
+                    .unwrap_or(DEFAULT_SAVE_EVERY_SECS),
+            ),
         })
     }
 
@@ -107,6 +187,7 @@ impl ServeSettings {
             tick_hz: self.tick_hz,
             snapshot_hz: self.snapshot_hz,
             max_clients: self.max_clients,
+            limits: self.limits,
             ..ServerConfig::default()
         };
         config.validate()?;
@@ -151,14 +232,65 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
         config.validate().map_err(ServerError::from)?;
     }
     let world = scene.build()?;
-    Ok(ServerCore::new(config, text, world)?)
+    let mut core = ServerCore::new(config, text, world)?;
+    if let Some(path) = &settings.auth_secret_file {
+        core.set_authenticator(Some(Authenticator::new(auth::load_secret(path)?)));
+    }
+    if let Some(path) = &settings.admin_token_file {
+        core.set_admin_token(Some(auth::load_admin_token(path)?));
+    }
+    Ok(core)
+}
+
+/// Where a server went on from its state file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Resumed {
+    pub tick: u64,
+    /// [`SavedState::digest`](crate::core::SavedState::digest) of the live
+    /// world right after resuming: equal to the file's when it matches exactly.
+    pub state_sha256: String,
+}
+
+/// A server ready to run, and what it was made from.
+#[derive(Debug)]
+pub struct Started {
+    pub server: Server,
+    pub identity: Identity,
+    pub resumed: Option<Resumed>,
 }
 
 /// Everything up to listening: settings checked, identity loaded or made,
-/// core built, socket bound. Must be called inside a tokio runtime.
-pub fn start(settings: &ServeSettings) -> Result<(Server, Identity), ServeError> {
-    let core = build_core(settings)?;
+/// core built (and resumed from the state file if there is one), socket
+/// bound. Must be called inside a tokio runtime.
+pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
+    if settings.is_open_to_the_network() && !settings.insecure_open {
+        return Err(ServeError::OpenBind(settings.bind));
+    }
+    if settings.save_every.is_zero() {
+        return Err(ServeError::SaveEvery);
+    }
+    let mut core = build_core(settings)?;
+    let mut resumed = None;
+    if let Some(path) = &settings.state_file
+        && let Some(saved) = state_file::load(path)?
+    {
+        core.resume(&saved).map_err(|source| ServeError::Resume {
+            path: path.clone(),
+            source,
+        })?;
+        resumed = Some(Resumed {
+            tick: core.tick_count(),
+            state_sha256: core.save_state().digest(),
+        });
+    }
     let identity = Identity::load_or_create(&settings.data_dir)?;
-    let server = Server::bind(settings.bind, core, &identity)?;
-    Ok((server, identity))
+    let mut server = Server::bind(settings.bind, core, &identity)?;
+    if let Some(path) = &settings.state_file {
+        server.save_state_to(path.clone(), settings.save_every);
+    }
+    Ok(Started {
+        server,
+        identity,
+        resumed,
+    })
 }

@@ -206,7 +206,17 @@ fn inputs_move_only_the_senders_avatar() {
 
 #[test]
 fn garbage_datagrams_are_counted_and_dropped_while_others_are_served() {
-    let mut h = Harness::new(server(ServerConfig::default()), 4);
+    // Room for all 200 (by default so much garbage closes the connection:
+    // server/tests/core_hardening.rs).
+    let limits = quiver_server::core::RateLimits {
+        malformed_per_sec: 1000,
+        ..Default::default()
+    };
+    let config = ServerConfig {
+        limits,
+        ..ServerConfig::default()
+    };
+    let mut h = Harness::new(server(config), 4);
     h.add_client("honest", LinkConfig::PERFECT);
     h.add_client("noisy", LinkConfig::PERFECT);
     h.run(Duration::from_millis(300), STEP, |_| {});

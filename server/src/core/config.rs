@@ -5,6 +5,8 @@ use std::time::Duration;
 use quiver_shared::DVec3;
 use quiver_shared::avatar::AvatarSpec;
 
+use super::limits::RateLimits;
+
 /// The player avatar: a sphere that inputs push around, and where it appears.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AvatarConfig {
@@ -40,6 +42,8 @@ pub struct ServerConfig {
     /// How often the server sends its tick-time statistics to clients.
     pub stats_interval: Duration,
     pub avatar: AvatarConfig,
+    /// Per-connection traffic budgets.
+    pub limits: RateLimits,
 }
 
 impl Default for ServerConfig {
@@ -54,6 +58,7 @@ impl Default for ServerConfig {
             min_tick_hz: 15,
             stats_interval: Duration::from_secs(1),
             avatar: AvatarConfig::default(),
+            limits: RateLimits::default(),
         }
     }
 }
@@ -95,6 +100,16 @@ impl ServerConfig {
         }
         if self.max_catch_up == 0 {
             return fail("max_catch_up", "must be at least 1".into());
+        }
+        let l = &self.limits;
+        for (field, value) in [
+            ("limits.inputs_per_sec", l.inputs_per_sec),
+            ("limits.bytes_per_sec", l.bytes_per_sec),
+            ("limits.malformed_per_sec", l.malformed_per_sec),
+        ] {
+            if value == 0 {
+                return fail(field, "must be at least 1".into());
+            }
         }
         let a = &self.avatar.spec;
         for (field, value) in [

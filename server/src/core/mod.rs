@@ -11,6 +11,9 @@
 mod avatars;
 pub mod clock;
 pub mod config;
+mod hello;
+pub mod limits;
+mod persist;
 mod session;
 mod snapshot;
 mod stepping;
@@ -19,15 +22,19 @@ use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
 use quiver_shared::World;
-use quiver_shared::protocol::control::{self, AdminCommand, ClientControl, ServerControl, Welcome};
+use quiver_shared::protocol::ProtocolError;
+use quiver_shared::protocol::control::{self, AdminCommand, ClientControl, ServerControl};
 use quiver_shared::protocol::datagram::{self, ClientDatagram};
 use quiver_shared::protocol::describe::SceneDescription;
-use quiver_shared::protocol::{PROTOCOL_VERSION, ProtocolError};
 use quiver_shared::stats::Histogram;
+
+use crate::auth::Authenticator;
 
 pub use avatars::AvatarPool;
 pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
+pub use limits::RateLimits;
+pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
 use snapshot::SnapshotLayout;
 pub use snapshot::capture as capture_snapshot;
@@ -62,6 +69,49 @@ pub struct Counters {
     pub snapshot_datagrams: u64,
     pub ticks: u64,
     pub tick_rate_changes: u64,
+    /// `Hello` refusals by the connect-token check.
+    pub tokens_missing: u64,
+    pub tokens_invalid: u64,
+    pub tokens_expired: u64,
+    pub tokens_reused: u64,
+    pub client_id_in_use: u64,
+    /// Admin commands from sessions without the admin token.
+    pub admin_refused: u64,
+    /// Inputs dropped for a movement that is not finite or absurd.
+    pub inputs_invalid: u64,
+    /// Connections closed for flooding past a rate limit.
+    pub flood_kicks: u64,
+    /// Connections closed for sending too many malformed datagrams.
+    pub garbage_kicks: u64,
+}
+
+impl Counters {
+    /// Every counter by name, for the operator's `status`.
+    pub fn named(&self) -> [(&'static str, u64); 21] {
+        [
+            ("joins", self.joins),
+            ("leaves", self.leaves),
+            ("refused", self.refused),
+            ("timeouts", self.timeouts),
+            ("datagrams_received", self.datagrams_received),
+            ("datagrams_malformed", self.datagrams_malformed),
+            ("datagrams_unexpected", self.datagrams_unexpected),
+            ("control_malformed", self.control_malformed),
+            ("inputs_applied", self.inputs_applied),
+            ("snapshot_datagrams", self.snapshot_datagrams),
+            ("ticks", self.ticks),
+            ("tick_rate_changes", self.tick_rate_changes),
+            ("tokens_missing", self.tokens_missing),
+            ("tokens_invalid", self.tokens_invalid),
+            ("tokens_expired", self.tokens_expired),
+            ("tokens_reused", self.tokens_reused),
+            ("client_id_in_use", self.client_id_in_use),
+            ("admin_refused", self.admin_refused),
+            ("inputs_invalid", self.inputs_invalid),
+            ("flood_kicks", self.flood_kicks),
+            ("garbage_kicks", self.garbage_kicks),
+        ]
+    }
 }
 
 /// Errors building a server.
@@ -82,6 +132,8 @@ pub struct ServerCore {
     world: World,
     scene_source: String,
     description: SceneDescription,
+    /// The scene's particles come first; the avatars follow.
+    scene_particles: usize,
     avatars: AvatarPool,
     sessions: BTreeMap<ClientId, Session>,
     next_client: ClientId,
@@ -99,6 +151,10 @@ pub struct ServerCore {
     last_stats: Duration,
     calm_windows: u32,
     admin_token: Option<String>,
+    /// Connect tokens required when set (see [`crate::auth`]).
+    auth: Option<Authenticator>,
+    /// Wall-clock time (unix seconds) as the driver last told it.
+    unix_time: Option<u64>,
 }
 
 impl ServerCore {
@@ -111,6 +167,7 @@ impl ServerCore {
     ) -> Result<Self, ServerError> {
         config.validate()?;
         world.set_dt(1.0 / f64::from(config.tick_hz))?;
+        let scene_particles = world.particle_count();
         let avatars = AvatarPool::new(&mut world, config.max_clients, &config.avatar)?;
         let description = SceneDescription::of(&world);
         let layout = SnapshotLayout::of(&world);
@@ -121,6 +178,7 @@ impl ServerCore {
             world,
             scene_source,
             description,
+            scene_particles,
             avatars,
             sessions: BTreeMap::new(),
             next_client: 1,
@@ -135,12 +193,30 @@ impl ServerCore {
             last_stats: Duration::ZERO,
             calm_windows: 0,
             admin_token: None,
+            auth: None,
+            unix_time: None,
         })
     }
 
-    /// Sessions presenting this token in `Hello` may send admin commands.
+    /// Sessions presenting this token in `Hello` may send admin commands (and
+    /// need no connect token).
     pub fn set_admin_token(&mut self, token: Option<String>) {
         self.admin_token = token;
+    }
+
+    /// With an authenticator, `Hello` needs a valid connect token.
+    pub fn set_authenticator(&mut self, auth: Option<Authenticator>) {
+        self.auth = auth;
+    }
+
+    pub fn requires_token(&self) -> bool {
+        self.auth.is_some()
+    }
+
+    /// The wall-clock time (unix seconds) that tokens' expiry is judged by;
+    /// the driver sets it before handing in stream bytes.
+    pub fn set_unix_time(&mut self, unix_secs: u64) {
+        self.unix_time = Some(unix_secs);
     }
 
     pub fn world(&self) -> &World {
@@ -189,7 +265,7 @@ impl ServerCore {
         let id = self.next_client;
         self.next_client = self.next_client.wrapping_add(1).max(1);
         self.sessions
-            .insert(id, Session::new(id, now, max_datagram));
+            .insert(id, Session::new(id, now, max_datagram, self.config.limits));
         id
     }
 
@@ -203,6 +279,9 @@ impl ServerCore {
     /// The transport connection is gone (closed by either side, or lost).
     pub fn disconnect(&mut self, client: ClientId) {
         if let Some(session) = self.sessions.remove(&client) {
+            if let (Some(auth), Some(id)) = (&mut self.auth, session.token_client_id) {
+                auth.release(id, client);
+            }
             if let Some(avatar) = session.avatar {
                 // Parking cannot fail for a particle the pool made.
                 let _ = self.avatars.release(&mut self.world, avatar);
@@ -257,6 +336,11 @@ impl ServerCore {
             None => return,
             Some(session) => {
                 session.last_heard = now;
+                if let Err(overrun) = session.limits.stream(now, bytes.len()) {
+                    self.counters.flood_kicks += 1;
+                    self.kick(client, &overrun.to_string());
+                    return;
+                }
                 session.decoder.push(bytes);
                 loop {
                     match session.decoder.next_frame() {
@@ -300,6 +384,7 @@ impl ServerCore {
             } => self.hello(client, version, name, token),
             ClientControl::Admin(command) => {
                 if !self.sessions.get(&client).is_some_and(|s| s.admin) {
+                    self.counters.admin_refused += 1;
                     self.kick(client, "admin commands need an admin token");
                     return;
                 }
@@ -325,67 +410,8 @@ impl ServerCore {
         }
     }
 
-    fn hello(&mut self, client: ClientId, version: u32, name: String, token: Option<String>) {
-        let phase = self.sessions.get(&client).map(|s| s.phase);
-        if phase != Some(Phase::Connecting) {
-            self.kick(client, "Hello sent twice");
-            return;
-        }
-        if version != PROTOCOL_VERSION {
-            self.counters.refused += 1;
-            self.kick(
-                client,
-                &format!("protocol version {version} is not supported: this server speaks {PROTOCOL_VERSION}"),
-            );
-            return;
-        }
-        if self.players() >= self.config.max_clients {
-            self.counters.refused += 1;
-            let full = format!(
-                "server full: {}/{} players",
-                self.players(),
-                self.config.max_clients
-            );
-            self.kick(client, &full);
-            return;
-        }
-        let avatar = match self.avatars.claim(&mut self.world, &self.config.avatar) {
-            Ok(Some(avatar)) => avatar,
-            Ok(None) | Err(_) => {
-                self.counters.refused += 1;
-                self.kick(client, "no avatar free");
-                return;
-            }
-        };
-        let admin = match (&self.admin_token, &token) {
-            (Some(expected), Some(given)) => {
-                constant_time_eq(expected.as_bytes(), given.as_bytes())
-            }
-            _ => false,
-        };
-        if let Some(session) = self.sessions.get_mut(&client) {
-            session.phase = Phase::Playing;
-            session.name = name;
-            session.avatar = Some(avatar);
-            session.admin = admin;
-        }
-        self.counters.joins += 1;
-        let welcome = Welcome {
-            version: PROTOCOL_VERSION,
-            client_id: client,
-            avatar: avatar.0,
-            avatar_spec: self.config.avatar.spec,
-            tick_hz: self.tick_hz,
-            dt: self.world.dt(),
-            snapshot_hz: self.config.snapshot_hz,
-            tick: self.tick,
-            scene_source: self.scene_source.clone(),
-            scene: self.description.clone(),
-        };
-        self.send_control(client, &ServerControl::Welcome(welcome));
-    }
-
-    /// One datagram from a client.
+    /// One datagram from a client: counted, checked against the
+    /// connection's budgets, decoded (or counted malformed and dropped).
     pub fn handle_datagram(&mut self, now: Duration, client: ClientId, bytes: &[u8]) {
         self.counters.datagrams_received += 1;
         let tick = self.tick;
@@ -393,6 +419,11 @@ impl ServerCore {
             return;
         };
         session.last_heard = now;
+        if let Err(overrun) = session.limits.datagram(now, bytes.len()) {
+            self.counters.flood_kicks += 1;
+            self.kick(client, &overrun.to_string());
+            return;
+        }
         if session.phase != Phase::Playing {
             self.counters.datagrams_unexpected += 1;
             return;
@@ -404,9 +435,15 @@ impl ServerCore {
             }) => {
                 session.ack_snapshot_tick =
                     session.ack_snapshot_tick.max(ack_snapshot_tick.min(tick));
-                session.receive_inputs(&inputs, tick);
+                self.counters.inputs_invalid += session.receive_inputs(&inputs, tick);
             }
-            Err(_) => self.counters.datagrams_malformed += 1,
+            Err(_) => {
+                self.counters.datagrams_malformed += 1;
+                if let Err(overrun) = session.limits.malformed(now) {
+                    self.counters.garbage_kicks += 1;
+                    self.kick(client, &overrun.to_string());
+                }
+            }
         }
     }
 
@@ -468,12 +505,4 @@ impl ServerCore {
             }),
         }
     }
-}
-
-/// Compares without an early exit, so timing does not reveal a prefix.
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }

@@ -4,14 +4,28 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use quiver_shared::ParticleId;
-use quiver_shared::protocol::MAX_CONTROL_FRAME;
+use quiver_shared::protocol::control::MAX_CLIENT_CONTROL_FRAME;
 use quiver_shared::protocol::datagram::Input;
 use quiver_shared::protocol::framing::FrameDecoder;
 
 use quiver_shared::avatar::AvatarControl;
 
+use super::limits::{RateLimits, SessionLimits};
+
 /// Inputs further ahead of the server than this many ticks are ignored.
 pub const INPUT_WINDOW: u64 = 128;
+
+/// Largest movement component accepted from a client: a movement is a
+/// direction of length at most 1, so anything beyond this is not an input.
+pub const MAX_MOVEMENT: f32 = 1e3;
+
+/// An input whose movement the world may see (after clamping to length 1).
+fn is_plausible(input: &Input) -> bool {
+    input
+        .movement
+        .iter()
+        .all(|m| m.is_finite() && m.abs() <= MAX_MOVEMENT)
+}
 
 /// The server's handle for a connection.
 pub type ClientId = u32;
@@ -30,6 +44,8 @@ pub struct Session {
     pub phase: Phase,
     pub name: String,
     pub admin: bool,
+    /// The client id its connect token admitted (servers with a secret).
+    pub token_client_id: Option<u64>,
     pub avatar: Option<ParticleId>,
     pub control: AvatarControl,
     /// Inputs waiting for the tick they name.
@@ -42,15 +58,17 @@ pub struct Session {
     pub ack_snapshot_tick: u64,
     pub max_datagram: usize,
     pub decoder: FrameDecoder,
+    pub limits: SessionLimits,
 }
 
 impl Session {
-    pub fn new(id: ClientId, now: Duration, max_datagram: usize) -> Self {
+    pub fn new(id: ClientId, now: Duration, max_datagram: usize, limits: RateLimits) -> Self {
         Self {
             id,
             phase: Phase::Connecting,
             name: String::new(),
             admin: false,
+            token_client_id: None,
             avatar: None,
             control: AvatarControl::default(),
             pending: BTreeMap::new(),
@@ -59,14 +77,21 @@ impl Session {
             last_heard: now,
             ack_snapshot_tick: 0,
             max_datagram,
-            decoder: FrameDecoder::new(MAX_CONTROL_FRAME),
+            decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
+            limits: SessionLimits::new(limits, now),
         }
     }
 
     /// Files received inputs (newest first, repeated across datagrams):
-    /// duplicates and inputs already applied are dropped.
-    pub fn receive_inputs(&mut self, inputs: &[Input], server_tick: u64) {
+    /// duplicates and inputs already applied are dropped, and so are inputs
+    /// with a movement that is not finite or absurdly long (returns how many).
+    pub fn receive_inputs(&mut self, inputs: &[Input], server_tick: u64) -> u64 {
+        let mut invalid = 0;
         for input in inputs {
+            if !is_plausible(input) {
+                invalid += 1;
+                continue;
+            }
             if input.sequence == 0 || input.sequence <= self.last_applied {
                 continue;
             }
@@ -77,6 +102,7 @@ impl Session {
                 self.pending.entry(input.tick).or_insert(*input);
             }
         }
+        invalid
     }
 
     /// The input for `tick`: the one that names it if it arrived in time,

@@ -6,6 +6,7 @@
 use std::collections::HashMap;
 use std::future::Future;
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -51,6 +52,8 @@ pub struct Server {
     core: ServerCore,
     fingerprint: Fingerprint,
     max_connections: usize,
+    /// `--state-file` and how often to save it.
+    state_file: Option<(PathBuf, Duration)>,
 }
 
 impl Server {
@@ -72,7 +75,13 @@ impl Server {
             core,
             fingerprint: identity.fingerprint(),
             max_connections,
+            state_file: None,
         })
+    }
+
+    /// Saves the world to `path` every `every` and when stopping.
+    pub fn save_state_to(&mut self, path: PathBuf, every: Duration) {
+        self.state_file = Some((path, every));
     }
 
     /// The address actually bound.
@@ -110,6 +119,12 @@ impl Server {
             closing: Vec::new(),
         };
         tokio::pin!(shutdown);
+        let save_every = self.state_file.as_ref().map(|(_, every)| *every);
+        let mut save_timer = tokio::time::interval(save_every.unwrap_or(Duration::from_secs(3600)));
+        save_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        // The first tick is immediate: a fresh start has nothing new to save.
+        save_timer.reset();
+        let mut saving: Option<JoinHandle<()>> = None;
         let mut commands_open = true;
         let reason = loop {
             let deadline = driver.deadline();
@@ -126,9 +141,23 @@ impl Server {
                     None => commands_open = false,
                 },
                 Some(event) = events.recv() => driver.event(event),
+                _ = save_timer.tick(), if save_every.is_some() => {
+                    // One save at a time; a slow disk skips a save, never stalls the tick.
+                    if saving.as_ref().is_none_or(JoinHandle::is_finished)
+                        && let Some((path, _)) = &self.state_file
+                    {
+                        saving = Some(save_in_background(path.clone(), &driver.core));
+                    }
+                }
             }
             driver.route();
         };
+        if let Some((path, _)) = &self.state_file {
+            if let Some(previous) = saving.take() {
+                let _ = previous.await;
+            }
+            let _ = save_in_background(path.clone(), &driver.core).await;
+        }
         tracing::info!("{reason}: saying bye to {} clients", driver.peers.len());
         driver.core.shutdown(reason);
         driver.route();
@@ -141,6 +170,21 @@ impl Server {
         let _ = tokio::time::timeout(Duration::from_secs(1), self.endpoint.wait_idle()).await;
         driver.summary()
     }
+}
+
+/// Captures the world now and writes it on a blocking thread (write, fsync,
+/// rename), logging the outcome.
+fn save_in_background(path: PathBuf, core: &ServerCore) -> JoinHandle<()> {
+    let state = core.save_state();
+    tokio::task::spawn_blocking(move || match crate::state_file::save(&path, &state) {
+        Ok(()) => tracing::info!(
+            tick = state.tick,
+            state_sha256 = state.digest(),
+            "state saved to {}",
+            path.display()
+        ),
+        Err(e) => tracing::error!("{e}"),
+    })
 }
 
 /// Accepts connections, refusing those beyond the limit before the handshake.
@@ -227,6 +271,11 @@ impl Driver {
             }
             ConnEvent::Stream { conn, bytes } => {
                 if let Some(&client) = self.by_conn.get(&conn) {
+                    // Connect tokens expire by the wall clock.
+                    let unix = std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_secs());
+                    self.core.set_unix_time(unix);
                     self.core.handle_stream_bytes(now, client, &bytes);
                 }
             }
@@ -271,19 +320,24 @@ impl Driver {
     }
 
     fn status(&self) -> String {
-        let c = self.core.counters();
         let ms = self.core.tick_ms_total();
+        let counters: Vec<String> = self
+            .core
+            .counters()
+            .named()
+            .iter()
+            .map(|(name, value)| format!("{name}={value}"))
+            .collect();
         format!(
-            "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms, \
-             {} joins, {} snapshot datagrams",
+            "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms; \
+             counters: {}",
             self.core.tick_count(),
             self.core.tick_hz(),
             self.core.players(),
             self.peers.len(),
             ms.quantile(0.5),
             ms.quantile(0.99),
-            c.joins,
-            c.snapshot_datagrams,
+            counters.join(" "),
         )
     }
 

@@ -10,6 +10,10 @@ use super::framing;
 pub const MAX_NAME: usize = 32;
 /// Longest token accepted (bytes).
 pub const MAX_TOKEN: usize = 1024;
+/// Largest control frame a client may send: a `Hello` with the longest name
+/// and token fits with room to spare (the server's `Welcome` is larger and
+/// limited by [`super::MAX_CONTROL_FRAME`]).
+pub const MAX_CLIENT_CONTROL_FRAME: usize = 4096;
 
 /// Client → server.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,7 +93,7 @@ pub fn encode_frame<T: Serialize>(message: &T) -> Result<Vec<u8>, ProtocolError>
 /// Decodes a client's control frame and checks its fields.
 pub fn decode_client(frame: &[u8]) -> Result<ClientControl, ProtocolError> {
     let message: ClientControl =
-        codec::decode(frame, super::MAX_CONTROL_FRAME, "client control message")?;
+        codec::decode(frame, MAX_CLIENT_CONTROL_FRAME, "client control message")?;
     if let ClientControl::Hello { name, token, .. } = &message {
         if name.len() > MAX_NAME {
             return Err(ProtocolError::Invalid {

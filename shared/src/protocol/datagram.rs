@@ -119,8 +119,12 @@ pub fn encode_client(datagram: &ClientDatagram) -> Result<Vec<u8>, ProtocolError
     codec::encode(datagram, "client datagram")
 }
 
+/// Largest client datagram accepted (bytes): [`INPUT_HISTORY`] inputs take
+/// at most about 250.
+pub const MAX_CLIENT_DATAGRAM: usize = 1024;
+
 pub fn decode_client(bytes: &[u8]) -> Result<ClientDatagram, ProtocolError> {
-    let datagram: ClientDatagram = codec::decode(bytes, super::MAX_DATAGRAM, "client datagram")?;
+    let datagram: ClientDatagram = codec::decode(bytes, MAX_CLIENT_DATAGRAM, "client datagram")?;
     let ClientDatagram::Input { inputs, .. } = &datagram;
     if inputs.len() > INPUT_HISTORY {
         return Err(ProtocolError::Invalid {
@@ -338,6 +342,22 @@ mod tests {
             decode_client(&bytes),
             Err(ProtocolError::Invalid { .. })
         ));
+    }
+
+    /// Found by the `datagram` fuzz target: an input with a NaN movement
+    /// decodes (the server drops it on arrival) and re-encodes byte for byte,
+    /// though it is not equal to itself.
+    #[test]
+    fn a_nan_movement_decodes_sanitises_and_re_encodes_the_same() {
+        let bytes = [
+            0x00, 0x01, 0x3a, 0x2d, 0xfc, 0xff, 0x00, 0x00, 0xfd, 0xfd, 0xfd, 0xbf, 0x00, 0x00,
+            0xfd, 0xff, 0x00, 0x00, 0x00,
+        ];
+        let message = decode_client(&bytes).expect("decodes");
+        let ClientDatagram::Input { inputs, .. } = &message;
+        assert!(inputs[0].movement[2].is_nan());
+        assert_eq!(inputs[0].sanitized_movement(), DVec3::ZERO);
+        assert_eq!(encode_client(&message).expect("encodes"), bytes);
     }
 
     #[test]

@@ -19,6 +19,7 @@ pub mod describe;
 pub mod fingerprint;
 pub mod framing;
 pub mod quantize;
+pub mod token;
 
 pub use codec::ProtocolError;
 

@@ -39,8 +39,8 @@ pub struct World {
     pub(crate) collision: CollisionState,
     pub(crate) bodies: BodySet,
     dt: f64,
-    time: f64,
-    steps: u64,
+    pub(crate) time: f64,
+    pub(crate) steps: u64,
     /// Solve orders, Jacobi layout and spring clamps are valid.
     prepared: bool,
     accel: Vec<DVec3>,

@@ -45,6 +45,49 @@ impl World {
             .collect()
     }
 
+    /// Puts back saved motion (a server resuming from its state file): the
+    /// first `positions.len()` particles get these positions and previous
+    /// positions exactly, and the clock its time and step count. Refuses
+    /// mismatched lengths, more particles than the world has, and values that
+    /// are not finite or beyond 1e9 m.
+    pub fn restore_motion(
+        &mut self,
+        positions: &[DVec3],
+        previous: &[DVec3],
+        time: f64,
+        steps: u64,
+    ) -> Result<(), PhysicsError> {
+        if positions.len() != previous.len() || positions.len() > self.particles.len() {
+            return Err(PhysicsError::OutOfRange {
+                what: "restored particle count",
+                value: positions.len() as f64,
+                expected: "as many previous positions, at most the world's particles",
+            });
+        }
+        for &p in positions.iter().chain(previous) {
+            finite_vec("restored position", p)?;
+            if p.abs().max_element() > MAX_COORDINATE {
+                return Err(PhysicsError::OutOfRange {
+                    what: "restored position",
+                    value: p.abs().max_element(),
+                    expected: "|coordinate| <= 1e9 m",
+                });
+            }
+        }
+        if !(time.is_finite() && time >= 0.0) {
+            return Err(PhysicsError::OutOfRange {
+                what: "restored time",
+                value: time,
+                expected: "a finite time >= 0 s",
+            });
+        }
+        self.particles.position[..positions.len()].copy_from_slice(positions);
+        self.particles.previous[..previous.len()].copy_from_slice(previous);
+        self.time = time;
+        self.steps = steps;
+        Ok(())
+    }
+
     /// Sets a movable particle's velocity (shifts its previous position).
     pub fn set_velocity(&mut self, id: ParticleId, velocity: DVec3) -> Result<(), PhysicsError> {
         let i = self.particles.check(id)?;
