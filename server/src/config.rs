@@ -125,9 +125,30 @@ tick-hz = 120
 snapshot-hz = 20
 max-clients = 8
 data-dir = "/tmp/q"
+auth-secret-file = "/etc/quiver/secret"
+admin-token-file = "/etc/quiver/admin"
+insecure-open = false
+max-inputs-per-sec = 120
+max-bytes-per-sec = 32768
+state-file = "/var/lib/quiver/world.state"
+save-every = 10
 "#,
         )
         .expect("valid");
+        assert_eq!(
+            s.auth_secret_file,
+            Some(PathBuf::from("/etc/quiver/secret"))
+        );
+        assert_eq!(s.admin_token_file, Some(PathBuf::from("/etc/quiver/admin")));
+        assert_eq!(s.insecure_open, Some(false));
+        assert_eq!(
+            (s.max_inputs_per_sec, s.max_bytes_per_sec, s.save_every),
+            (Some(120), Some(32768), Some(10))
+        );
+        assert_eq!(
+            s.state_file,
+            Some(PathBuf::from("/var/lib/quiver/world.state"))
+        );
         assert_eq!(s.bind, Some(SocketAddr::from(([127, 0, 0, 1], 5000))));
         assert_eq!(s.scene.as_deref(), Some("rope-bridge"));
         assert_eq!(
@@ -154,6 +175,10 @@ data-dir = "/tmp/q"
         assert!(m.contains("`snapshot-hz`: 60 is above tick-hz (30)"), "{m}");
         let m = message("max-clients = -1");
         assert!(m.contains("`max-clients`"), "{m}");
+        let m = message("save-every = 0");
+        assert!(m.contains("`save-every`: 0 is not in 1..=86400"), "{m}");
+        let m = message("max-inputs-per-sec = 0");
+        assert!(m.contains("`max-inputs-per-sec`"), "{m}");
         let m = message("tick-hz = ");
         assert!(m.contains("TOML syntax error"), "{m}");
     }

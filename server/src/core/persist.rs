@@ -99,6 +99,9 @@ impl ServerCore {
 
     /// Goes on from `saved` (before any client joined): the tick rate, the
     /// tick, the world's clock and every scene particle's motion, exactly.
+    /// The configured rate stays this start's: when the saved rate is lower
+    /// (an operator's or the adaptive rate's choice), the adaptive tick rate
+    /// raises it back once ticks are calm, through `World::set_dt`.
     pub fn resume(&mut self, saved: &SavedState) -> Result<(), ResumeError> {
         if saved.format != STATE_FORMAT {
             return Err(ResumeError::Format {
