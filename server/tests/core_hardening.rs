@@ -411,3 +411,27 @@ fn a_wrong_protocol_version_or_an_oversized_hello_is_refused() {
     assert!(closed.expect("closed").contains("exceeds the limit"));
     assert_eq!(core.counters().control_malformed, 1);
 }
+
+#[test]
+fn a_hello_trickled_byte_by_byte_is_cut_off_after_the_hello_timeout() {
+    let mut core = server(ServerConfig::default());
+    let slow = core.connect(Duration::ZERO, 1200);
+    let frame = control::encode_frame(&ClientControl::Hello {
+        version: PROTOCOL_VERSION,
+        name: "slowloris".into(),
+        token: None,
+    })
+    .expect("encode");
+    // One byte a second: never idle, never done.
+    for (second, byte) in frame[..frame.len() - 1].iter().enumerate().take(7) {
+        let now = Duration::from_secs(second as u64);
+        core.handle_stream_bytes(now, slow, &[*byte]);
+        core.tick(now);
+    }
+    let (_, closed) = outcome(&mut core, slow);
+    assert_eq!(closed.as_deref(), Some("no Hello within 5 s"));
+    assert_eq!(core.counters().hello_timeouts, 1);
+    // A prompt Hello is not affected.
+    let (_, joined) = join(&mut core, "prompt", None);
+    assert!(joined.is_ok());
+}

@@ -32,6 +32,9 @@ pub struct ServerConfig {
     pub max_clients: usize,
     /// A session with no traffic for this long is dropped.
     pub idle_timeout: Duration,
+    /// A connection that has not been welcomed this long after opening is
+    /// closed, so that trickled or never-finished `Hello`s cannot hold slots.
+    pub hello_timeout: Duration,
     /// Most steps one `tick` call runs to catch up; the rest of the backlog is
     /// dropped, so an overloaded server slows down instead of spiralling.
     pub max_catch_up: u32,
@@ -53,6 +56,7 @@ impl Default for ServerConfig {
             snapshot_hz: 30,
             max_clients: 1024,
             idle_timeout: Duration::from_secs(10),
+            hello_timeout: Duration::from_secs(5),
             max_catch_up: 4,
             adaptive_tick_rate: true,
             min_tick_hz: 15,

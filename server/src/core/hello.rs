@@ -1,6 +1,8 @@
 //! `Hello`: who may join. The protocol version, room, the admin token or a
 //! connect token (when the server has a secret), then an avatar and `Welcome`.
 
+use std::time::Duration;
+
 use quiver_shared::protocol::PROTOCOL_VERSION;
 use quiver_shared::protocol::control::{ServerControl, Welcome};
 use quiver_shared::protocol::token::TokenError;
@@ -97,6 +99,24 @@ impl ServerCore {
             scene: self.description.clone(),
         };
         self.send_control(client, &ServerControl::Welcome(welcome));
+    }
+
+    /// Closes connections still without a `Welcome` `hello_timeout` after
+    /// they opened.
+    pub(super) fn expire_unwelcomed(&mut self, now: Duration) {
+        let timeout = self.config.hello_timeout;
+        let late: Vec<ClientId> = self
+            .sessions
+            .values()
+            .filter(|s| s.phase == Phase::Connecting)
+            .filter(|s| now.saturating_sub(s.connected_at) > timeout)
+            .map(|s| s.id)
+            .collect();
+        for client in late {
+            self.counters.hello_timeouts += 1;
+            let reason = format!("no Hello within {} s", timeout.as_secs_f64());
+            self.kick(client, &reason);
+        }
     }
 
     fn count_auth_refusal(&mut self, error: &AuthError) {

@@ -83,11 +83,13 @@ pub struct Counters {
     pub flood_kicks: u64,
     /// Connections closed for sending too many malformed datagrams.
     pub garbage_kicks: u64,
+    /// Connections closed for not completing `Hello` in time.
+    pub hello_timeouts: u64,
 }
 
 impl Counters {
     /// Every counter by name, for the operator's `status`.
-    pub fn named(&self) -> [(&'static str, u64); 21] {
+    pub fn named(&self) -> [(&'static str, u64); 22] {
         [
             ("joins", self.joins),
             ("leaves", self.leaves),
@@ -110,6 +112,7 @@ impl Counters {
             ("inputs_invalid", self.inputs_invalid),
             ("flood_kicks", self.flood_kicks),
             ("garbage_kicks", self.garbage_kicks),
+            ("hello_timeouts", self.hello_timeouts),
         ]
     }
 }

@@ -55,6 +55,8 @@ pub struct Session {
     /// The newest input sequence applied to the world.
     pub last_applied: u32,
     pub last_heard: Duration,
+    /// When the transport connection opened (a `Hello` is due soon after).
+    pub connected_at: Duration,
     pub ack_snapshot_tick: u64,
     pub max_datagram: usize,
     pub decoder: FrameDecoder,
@@ -75,6 +77,7 @@ impl Session {
             newest: None,
             last_applied: 0,
             last_heard: now,
+            connected_at: now,
             ack_snapshot_tick: 0,
             max_datagram,
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),

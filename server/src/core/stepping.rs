@@ -24,6 +24,7 @@ impl ServerCore {
     /// [`ServerCore::record_tick_time`]).
     pub fn tick(&mut self, now: Duration) -> u32 {
         self.expire_idle(now);
+        self.expire_unwelcomed(now);
         let steps = self.clock.due(now, self.config.max_catch_up);
         for _ in 0..steps {
             self.step_once();
