@@ -5,6 +5,8 @@ use std::time::Duration;
 use quiver_shared::DVec3;
 use quiver_shared::avatar::AvatarSpec;
 
+use super::limits::RateLimits;
+
 /// The player avatar: a sphere that inputs push around, and where it appears.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AvatarConfig {
@@ -30,6 +32,9 @@ pub struct ServerConfig {
     pub max_clients: usize,
     /// A session with no traffic for this long is dropped.
     pub idle_timeout: Duration,
+    /// A connection that has not been welcomed this long after opening is
+    /// closed, so that trickled or never-finished `Hello`s cannot hold slots.
+    pub hello_timeout: Duration,
     /// Most steps one `tick` call runs to catch up; the rest of the backlog is
     /// dropped, so an overloaded server slows down instead of spiralling.
     pub max_catch_up: u32,
@@ -40,6 +45,8 @@ pub struct ServerConfig {
     /// How often the server sends its tick-time statistics to clients.
     pub stats_interval: Duration,
     pub avatar: AvatarConfig,
+    /// Per-connection traffic budgets.
+    pub limits: RateLimits,
 }
 
 impl Default for ServerConfig {
@@ -49,11 +56,13 @@ impl Default for ServerConfig {
             snapshot_hz: 30,
             max_clients: 1024,
             idle_timeout: Duration::from_secs(10),
+            hello_timeout: Duration::from_secs(5),
             max_catch_up: 4,
             adaptive_tick_rate: true,
             min_tick_hz: 15,
             stats_interval: Duration::from_secs(1),
             avatar: AvatarConfig::default(),
+            limits: RateLimits::default(),
         }
     }
 }
@@ -95,6 +104,16 @@ impl ServerConfig {
         }
         if self.max_catch_up == 0 {
             return fail("max_catch_up", "must be at least 1".into());
+        }
+        let l = &self.limits;
+        for (field, value) in [
+            ("limits.inputs_per_sec", l.inputs_per_sec),
+            ("limits.bytes_per_sec", l.bytes_per_sec),
+            ("limits.malformed_per_sec", l.malformed_per_sec),
+        ] {
+            if value == 0 {
+                return fail(field, "must be at least 1".into());
+            }
         }
         let a = &self.avatar.spec;
         for (field, value) in [
