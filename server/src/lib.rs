@@ -4,7 +4,8 @@
 //! - [`core`]: the authoritative server as a sans-IO state machine;
 //! - [`net`]: the thin tokio + quinn driver around it;
 //! - [`serve`] and [`config`]: the `serve` command's settings (flags, file);
-//! - [`simulate`]: run a scene headless and write the trajectory as CSV.
+//! - [`simulate`]: run a scene headless and write the trajectory as CSV;
+//! - [`tradeoff`]: sweep the solver knobs and measure cost against accuracy.
 
 pub mod config;
 pub mod core;
@@ -12,3 +13,4 @@ pub mod net;
 pub mod schedule;
 pub mod serve;
 pub mod simulate;
+pub mod tradeoff;

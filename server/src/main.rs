@@ -1,5 +1,5 @@
 //! `quiver-server`: the authoritative server (`serve`, the default) and its
-//! offline tools (`simulate`).
+//! offline tools (`simulate`, `tradeoff`).
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use quiver_server::net::commands;
 use quiver_server::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::simulate::{self, SimulateArgs};
+use quiver_server::tradeoff::{self, TradeoffArgs};
 use quiver_shared::protocol::fingerprint;
 use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
@@ -36,6 +37,8 @@ enum Command {
     Serve(ServeArgs),
     /// Run a scene headless for N steps and write every particle's position as CSV.
     Simulate(SimulateArgs),
+    /// Sweep dt, substeps, iterations, solver and tolerance on a scene: cost against accuracy.
+    Tradeoff(TradeoffArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Some(Command::Simulate(args)) => run_simulate(args),
         Some(Command::Serve(args)) => run_serve(args),
+        Some(Command::Tradeoff(args)) => run_tradeoff(args),
         None => run_serve(&cli.serve),
     };
     match result {
@@ -141,5 +145,26 @@ fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let mut stdout = std::io::stdout().lock();
     write!(stdout, "{summary}")?;
     writeln!(stdout, "csv: {}", out.display())?;
+    Ok(())
+}
+
+fn run_tradeoff(args: &TradeoffArgs) -> anyhow::Result<()> {
+    let report = tradeoff::run(args)?;
+    let mut stdout = std::io::stdout().lock();
+    report.write_text(&mut stdout)?;
+    if let Some(path) = &args.csv {
+        let file =
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut csv = BufWriter::new(file);
+        tradeoff::table::write_csv(&mut csv, &report.rows)
+            .and_then(|()| csv.flush())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        writeln!(stdout, "csv: {}", path.display())?;
+    }
+    if let Some(path) = &args.svg {
+        std::fs::write(path, report.svg()?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        writeln!(stdout, "svg: {}", path.display())?;
+    }
     Ok(())
 }

@@ -7,8 +7,9 @@ use glam::DVec3;
 
 use super::model_bodies::{AvatarTemplate, SceneBody, SceneCollider};
 use crate::collision::CollisionSettings;
+use crate::error::PhysicsError;
 use crate::particles::{ParticleDesc, ParticleId};
-use crate::settings::WorldSettings;
+use crate::settings::{SolverSettings, WorldSettings, validate_dt};
 use crate::springs::SpringDesc;
 
 /// A particle of a scene and its optional name.
@@ -121,6 +122,20 @@ impl Scene {
     /// The step the scene asks for, in seconds.
     pub fn dt(&self) -> f64 {
         self.dt
+    }
+
+    /// The same scene stepped with `solver` at `dt`, refused like
+    /// [`crate::World::set_solver`] and [`crate::World::set_dt`]. For tools that
+    /// compare steps (`quiver-server tradeoff`): building at the step, rather
+    /// than building and then calling `set_dt`, gives every particle the history
+    /// made for its own `h` (exact free fall from the first step), where the
+    /// dt-change correction keeps the start velocity only to `O(g Δh)`.
+    pub fn with_stepping(&self, solver: SolverSettings, dt: f64) -> Result<Scene, PhysicsError> {
+        solver.validate()?;
+        let mut scene = self.clone();
+        scene.dt = validate_dt(dt)?;
+        scene.settings.solver = solver;
+        Ok(scene)
     }
 
     pub fn particles(&self) -> &[SceneParticle] {

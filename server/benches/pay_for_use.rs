@@ -1,0 +1,62 @@
+//! "Model only what a scene requires": the step time of `rope-bridge` in the
+//! engine, where every other feature (collision, springs, forces, rigid bodies,
+//! Jacobi, stage timing) is compiled in but unused, against the same rope
+//! stripped to exactly what it needs (`support/bare_rope.rs`, bit-identical
+//! results), in one run. Beside them, what the dt-change correction
+//! (`World::set_dt`) costs on the same world.
+//!
+//! `cargo bench -p quiver-server --bench pay_for_use`
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use quiver_shared::World;
+use quiver_shared::scene::library;
+
+#[path = "support/bare_rope.rs"]
+mod support;
+
+use support::BareRope;
+
+fn rope_bridge() -> World {
+    let scene = library::load_scene("rope-bridge").expect("built-in scene");
+    let mut world = scene.build().expect("scene builds");
+    // Into the swing, so the ropes are taut and the solver works.
+    for _ in 0..60 {
+        world.step();
+    }
+    world
+}
+
+fn bench_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rope-bridge-step");
+    let mut engine = rope_bridge();
+    let mut bare = BareRope::from_world(&engine);
+    group.bench_function("engine (World::step)", |b| {
+        b.iter(|| black_box(engine.step()))
+    });
+    group.bench_function("stripped (bare rope loop)", |b| {
+        b.iter(|| {
+            bare.step();
+            black_box(bare.positions());
+        })
+    });
+    group.finish();
+}
+
+fn bench_dt_change(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rope-bridge-dt-change");
+    let mut world = rope_bridge();
+    let (a, b) = (1.0 / 60.0, 1.0 / 30.0);
+    let mut flip = false;
+    group.bench_function("World::set_dt (the correction)", |bench| {
+        bench.iter(|| {
+            flip = !flip;
+            world.set_dt(if flip { b } else { a }).expect("valid step");
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_step, bench_dt_change);
+criterion_main!(benches);

@@ -1,0 +1,175 @@
+//! The Pareto front of cost against error, and the cheapest setting that meets
+//! the user's targets.
+
+use super::sweep::Row;
+
+/// Which error the front and the picture use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ErrorMetric {
+    /// RMS distance from the reference's end positions.
+    Position,
+    /// Largest relative stretch of rods and ropes.
+    Stretch,
+    /// Deepest contact penetration.
+    Penetration,
+}
+
+impl ErrorMetric {
+    /// The row's value of this error; `None` when the scene has no such
+    /// quantity or the run was unstable.
+    pub fn of(self, row: &Row) -> Option<f64> {
+        if !row.is_stable() {
+            return None;
+        }
+        let value = match self {
+            ErrorMetric::Position => Some(row.rms_error),
+            ErrorMetric::Stretch => row.max_stretch,
+            ErrorMetric::Penetration => row.max_penetration,
+        };
+        value.filter(|v| v.is_finite())
+    }
+
+    pub fn axis_label(self) -> &'static str {
+        match self {
+            ErrorMetric::Position => "RMS position error at the end (m)",
+            ErrorMetric::Stretch => "largest relative stretch",
+            ErrorMetric::Penetration => "deepest penetration (m)",
+        }
+    }
+}
+
+/// Marks the stable rows no other stable row beats on both cost and error
+/// (one strictly). Returns how many were marked.
+pub fn mark_front(rows: &mut [Row], metric: ErrorMetric) -> usize {
+    let mut order: Vec<usize> = (0..rows.len())
+        .filter(|&i| metric.of(&rows[i]).is_some() && rows[i].cost.is_finite())
+        .collect();
+    order.sort_by(|&a, &b| {
+        rows[a]
+            .cost
+            .total_cmp(&rows[b].cost)
+            .then(error(&rows[a], metric).total_cmp(&error(&rows[b], metric)))
+    });
+    let mut best = f64::INFINITY;
+    let mut marked = 0;
+    for row in rows.iter_mut() {
+        row.pareto = false;
+    }
+    for i in order {
+        let e = error(&rows[i], metric);
+        if e < best {
+            best = e;
+            rows[i].pareto = true;
+            marked += 1;
+        }
+    }
+    marked
+}
+
+fn error(row: &Row, metric: ErrorMetric) -> f64 {
+    metric.of(row).unwrap_or(f64::INFINITY)
+}
+
+/// What a setting must reach to be chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Targets {
+    /// Largest RMS position error (m).
+    pub position: Option<f64>,
+    /// Largest relative stretch.
+    pub stretch: Option<f64>,
+}
+
+impl Targets {
+    pub fn any(&self) -> bool {
+        self.position.is_some() || self.stretch.is_some()
+    }
+
+    /// Whether a stable row meets every target given. A stretch target on a
+    /// scene without rods or ropes is met trivially.
+    pub fn met_by(&self, row: &Row) -> bool {
+        row.is_stable()
+            && self.position.is_none_or(|t| row.rms_error <= t)
+            && self
+                .stretch
+                .is_none_or(|t| row.max_stretch.is_none_or(|s| s <= t))
+    }
+}
+
+/// The index of the cheapest row that meets the targets.
+pub fn cheapest_meeting(rows: &[Row], targets: &Targets) -> Option<usize> {
+    (0..rows.len())
+        .filter(|&i| targets.met_by(&rows[i]))
+        .min_by(|&a, &b| rows[a].cost.total_cmp(&rows[b].cost))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tradeoff::grid::Setting;
+    use crate::tradeoff::measure::Instability;
+    use quiver_shared::SolverKind;
+
+    fn row(cost: f64, error: f64, unstable: bool) -> Row {
+        Row {
+            setting: Setting {
+                dt: 1.0 / 60.0,
+                substeps: 1,
+                iterations: 1,
+                solver: SolverKind::GaussSeidel,
+                tolerance: 0.0,
+            },
+            steps: 60,
+            time: 1.0,
+            step_seconds: cost / 60.0,
+            cost,
+            rms_error: error,
+            max_error: error,
+            max_stretch: Some(error / 10.0),
+            max_penetration: None,
+            energy_drift: 0.0,
+            energy_drift_vs_reference: 0.0,
+            unstable: unstable.then_some((Instability::BlowUp, 0.5)),
+            pareto: false,
+        }
+    }
+
+    #[test]
+    fn front_skips_dominated_and_unstable() {
+        let mut rows = vec![
+            row(1.0, 0.5, false),
+            row(2.0, 0.6, false), // dominated by the first
+            row(3.0, 0.1, false),
+            row(0.5, 0.01, true), // unstable: never on the front
+            row(4.0, 0.1, false), // ties the third at a higher cost
+        ];
+        assert_eq!(mark_front(&mut rows, ErrorMetric::Position), 2);
+        let marked: Vec<bool> = rows.iter().map(|r| r.pareto).collect();
+        assert_eq!(marked, vec![true, false, true, false, false]);
+        assert_eq!(mark_front(&mut rows, ErrorMetric::Penetration), 0);
+    }
+
+    #[test]
+    fn cheapest_meeting_the_targets() {
+        let rows = vec![
+            row(1.0, 0.5, false),
+            row(3.0, 0.005, false),
+            row(0.5, 0.001, true),
+            row(5.0, 0.001, false),
+        ];
+        let targets = Targets {
+            position: Some(0.01),
+            stretch: None,
+        };
+        assert_eq!(cheapest_meeting(&rows, &targets), Some(1));
+        let strict = Targets {
+            position: Some(0.01),
+            stretch: Some(0.0002),
+        };
+        assert_eq!(cheapest_meeting(&rows, &strict), Some(3));
+        let impossible = Targets {
+            position: Some(1e-9),
+            stretch: None,
+        };
+        assert_eq!(cheapest_meeting(&rows, &impossible), None);
+    }
+}
