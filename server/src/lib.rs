@@ -6,7 +6,8 @@
 //! - [`net`]: the thin tokio + quinn driver around it;
 //! - [`serve`] and [`config`]: the `serve` command's settings (flags, file);
 //! - [`simulate`]: run a scene headless and write the trajectory as CSV;
-//! - [`state_file`]: `--state-file`, the world saved for a restart.
+//! - [`state_file`]: `--state-file`, the world saved for a restart;
+//! - [`tradeoff`]: sweep the solver knobs and measure cost against accuracy.
 
 pub mod auth;
 pub mod config;
@@ -16,3 +17,4 @@ pub mod schedule;
 pub mod serve;
 pub mod simulate;
 pub mod state_file;
+pub mod tradeoff;
