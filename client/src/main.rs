@@ -18,6 +18,7 @@ use quiver_client::core::{ClientOptions, PredictionScope};
 use quiver_client::net::CertPin;
 use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
 use quiver_client::swarm::{self, Live, Report, SwarmConfig, Thresholds};
+use quiver_shared::protocol::token::TokenSecret;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -54,8 +55,12 @@ struct ConnectArgs {
     #[arg(long)]
     cert_sha256: Option<String>,
     /// A connect token, when the server asks for one.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "mint_tokens")]
     token: Option<String>,
+    /// Mint each bot its own token with this secret (the server's
+    /// `--auth-secret-file`): client ids 1..=N, names bot0.., ten minutes.
+    #[arg(long)]
+    mint_tokens: Option<PathBuf>,
     /// What the bots do.
     #[arg(long, default_value = "wander")]
     behaviour: Behaviour,
@@ -171,6 +176,20 @@ fn swarm_config(
             ..ClientOptions::default()
         },
         token: connect.token.clone(),
+        mint: match &connect.mint_tokens {
+            Some(path) => {
+                let bytes = std::fs::read(path)
+                    .with_context(|| format!("--mint-tokens {}", path.display()))?;
+                let secret = TokenSecret::new(bytes)
+                    .with_context(|| format!("--mint-tokens {}", path.display()))?;
+                let now = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .context("the system clock is before 1970")?
+                    .as_secs();
+                Some((secret, now))
+            }
+            None => None,
+        },
     })
 }
 

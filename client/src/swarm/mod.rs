@@ -13,6 +13,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use quiver_shared::protocol::token::{self, TokenClaims, TokenSecret};
+use quiver_shared::rng::SplitMix64;
+
 use crate::bot::{Behaviour, Brain};
 use crate::core::{
     ClientCounters, ClientEvent, ClientMetrics, ClientOptions, ClientPhase, snapshot_spacing,
@@ -35,7 +38,12 @@ pub struct SwarmConfig {
     pub behaviour: Behaviour,
     pub seed: u64,
     pub client: ClientOptions,
+    /// One token for every bot (a server that checks tokens admits it once).
     pub token: Option<String>,
+    /// Mint each bot its own token (client id `i + 1`, name `bot{i}`) with
+    /// this secret, valid from this unix time: for load tests of servers run
+    /// with `--auth-secret-file`.
+    pub mint: Option<(TokenSecret, u64)>,
 }
 
 /// Live counts for a progress display.
@@ -78,7 +86,10 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
         }
         let name = format!("bot{i}");
         let mut options = ConnectOptions::new(config.server, config.pin.clone(), &name);
-        options.token = config.token.clone();
+        options.token = match &config.mint {
+            Some((secret, now)) => Some(mint_token(secret, *now, i, &name, config.seed)?),
+            None => config.token.clone(),
+        };
         let brain = Brain::new(
             config.behaviour,
             config.seed.wrapping_mul(0x9E37).wrapping_add(i as u64),
@@ -104,6 +115,28 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
     }
     endpoint.close(0u32.into(), b"swarm done");
     Ok(outcomes)
+}
+
+/// Bot `index`'s token: client id `index + 1`, its name, ten minutes.
+fn mint_token(
+    secret: &TokenSecret,
+    now: u64,
+    index: usize,
+    name: &str,
+    seed: u64,
+) -> Result<String, NetError> {
+    let mut rng = SplitMix64::new(seed ^ now ^ (index as u64).wrapping_mul(0x9E37_79B9));
+    let mut nonce = [0u8; 16];
+    for chunk in nonce.chunks_mut(8) {
+        chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
+    }
+    let claims = TokenClaims {
+        client_id: index as u64 + 1,
+        name: name.to_string(),
+        expires: now + 600,
+        nonce,
+    };
+    token::issue(&claims, secret).map_err(|e| NetError::Quic(format!("cannot mint a token: {e}")))
 }
 
 impl BotOutcome {
