@@ -257,6 +257,8 @@ async fn run(
         }
     };
     let (outcomes, attacked) = tokio::join!(swarm::run(config, live), attack);
+    // Every bot is done (the counts may miss one that failed oddly): stop the bar.
+    bar.abort();
     let _ = bar.await;
     let report = Report::from_outcomes(&outcomes?, started.elapsed().as_secs_f64());
     let attacked = attacked.transpose().context("the attack")?;

@@ -142,7 +142,9 @@ impl Connection {
             quic.close(0u32.into(), b"datagrams needed");
             return Err(NetError::NoDatagrams);
         }
-        let (send, recv) = quic.open_bi().await?;
+        let (send, recv) = tokio::time::timeout(options.handshake_timeout, quic.open_bi())
+            .await
+            .map_err(|_| fail("opening the control stream timed out".into()))??;
         let (incoming_tx, incoming) = mpsc::channel(QUEUE);
         tokio::spawn(read_connection(quic.clone(), recv, incoming_tx));
         let (control, control_rx) = mpsc::unbounded_channel();

@@ -169,6 +169,7 @@ async fn run_bot(
         Ok(c) => c,
         Err(e) => {
             live.dropped.fetch_add(1, Ordering::Relaxed);
+            live.finished.fetch_add(1, Ordering::Relaxed);
             tracing::debug!("{name}: {e}");
             return BotOutcome::failed(name, e.to_string());
         }
