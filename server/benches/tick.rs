@@ -31,6 +31,8 @@ fn server_with(players: usize) -> (ServerCore, Vec<(u32, Vec<u8>)>) {
     let config = ServerConfig {
         max_clients: players,
         adaptive_tick_rate: false,
+        // No bandwidth budget: every player gets every snapshot, the most work.
+        client_kbps: 0,
         ..ServerConfig::default()
     };
     let mut server = ServerCore::new(config, source, world).expect("valid server");
@@ -132,10 +134,12 @@ fn bench_snapshot(c: &mut Criterion) {
     group.bench_function("capture", |b| {
         b.iter(|| black_box(quiver_server::core::capture_snapshot(world)))
     });
-    group.bench_function("split-into-datagrams", |b| {
-        b.iter(|| black_box(EncodedSnapshot::split(1, 0.0, &body, MAX_DATAGRAM).expect("fits")))
+    group.bench_function("encode-full-into-datagrams", |b| {
+        b.iter(|| {
+            black_box(EncodedSnapshot::encode(1, 0.0, &body, None, MAX_DATAGRAM).expect("fits"))
+        })
     });
-    let encoded = EncodedSnapshot::split(1, 0.0, &body, MAX_DATAGRAM).expect("fits");
+    let encoded = EncodedSnapshot::encode(1, 0.0, &body, None, MAX_DATAGRAM).expect("fits");
     group.bench_function("one-client-headers", |b| {
         b.iter(|| {
             for part in 0..encoded.parts.len() {

@@ -25,6 +25,8 @@ pub struct FileSettings {
     pub tick_hz: Option<u32>,
     pub snapshot_hz: Option<u32>,
     pub max_clients: Option<usize>,
+    /// kbit/s per client; 0: no limit.
+    pub client_kbps: Option<u32>,
     pub data_dir: Option<PathBuf>,
 }
 

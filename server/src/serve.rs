@@ -31,6 +31,9 @@ pub struct ServeArgs {
     /// Players at once [default: 1024]
     #[arg(long, value_name = "N")]
     pub max_clients: Option<usize>,
+    /// Each client's snapshot bandwidth in kbit/s, 0 for no limit [default: 256]
+    #[arg(long, value_name = "KBPS")]
+    pub client_kbps: Option<u32>,
     /// Where the certificate (cert.der) and its key (key.der) live [default: ./quiver-data]
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
@@ -47,6 +50,7 @@ pub struct ServeSettings {
     pub tick_hz: u32,
     pub snapshot_hz: u32,
     pub max_clients: usize,
+    pub client_kbps: u32,
     pub data_dir: PathBuf,
 }
 
@@ -93,6 +97,10 @@ impl ServeSettings {
                 .max_clients
                 .or(file.max_clients)
                 .unwrap_or(defaults.max_clients),
+            client_kbps: args
+                .client_kbps
+                .or(file.client_kbps)
+                .unwrap_or(defaults.client_kbps),
             data_dir: args
                 .data_dir
                 .clone()
@@ -107,6 +115,7 @@ impl ServeSettings {
             tick_hz: self.tick_hz,
             snapshot_hz: self.snapshot_hz,
             max_clients: self.max_clients,
+            client_kbps: self.client_kbps,
             ..ServerConfig::default()
         };
         config.validate()?;

@@ -13,7 +13,7 @@ use quiver_shared::protocol::datagram::{
 use quiver_shared::protocol::framing::FrameDecoder;
 use quiver_shared::protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
 
-pub use snapshots::{ReceivedSnapshot, SnapshotBuffer};
+pub use snapshots::{ReceivedSnapshot, SnapshotBuffer, SnapshotRefused};
 
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]
@@ -198,10 +198,10 @@ impl ClientCore {
     pub fn handle_datagram(&mut self, now: Duration, bytes: &[u8]) {
         self.last_heard = now;
         match datagram::decode_server(bytes) {
-            Ok(ServerDatagram::Snapshot { header, body }) => {
+            Ok(ServerDatagram::Snapshot { header, payload }) => {
                 self.counters.snapshot_datagrams += 1;
                 let tick = header.tick;
-                let complete = self.snapshots.insert(now, header, body);
+                let complete = self.snapshots.insert(now, header, &payload);
                 if complete {
                     self.counters.snapshots_complete += 1;
                 }
@@ -232,7 +232,7 @@ impl ClientCore {
         self.history.truncate(INPUT_HISTORY);
         let bytes = datagram::encode_client(&ClientDatagram::Input {
             inputs: self.history.iter().copied().collect(),
-            ack_snapshot_tick: self.snapshots.newest_tick().unwrap_or(0),
+            ack_snapshot_tick: self.snapshots.ack_tick(),
         })?;
         self.outbox.push_back(ClientTransmit::Datagram(bytes));
         self.counters.inputs_sent += 1;

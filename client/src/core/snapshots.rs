@@ -1,13 +1,20 @@
-//! Received snapshots, reassembled from their parts. Each part decodes alone,
-//! so a snapshot with a lost part still updates the bodies it did carry; it is
-//! *complete* once every part arrived.
+//! Received snapshots, reassembled from their parts. Each part decodes alone
+//! against the snapshot's baseline, so a snapshot with a lost part still
+//! updates the bodies it did carry; it is *complete* once every part arrived,
+//! and only a complete snapshot is acknowledged and used as a baseline.
+//!
+//! A delta names its baseline's tick; a part is refused unless this buffer
+//! holds exactly that snapshot, complete (a stale or unknown baseline can
+//! never be applied to the wrong state).
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use quiver_shared::protocol::ProtocolError;
 use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody, SnapshotHeader};
+use quiver_shared::protocol::snapshot_codec;
 
-/// How many snapshot ticks are kept.
+/// How many snapshot ticks are kept (at least the server's baseline ring).
 const KEEP: usize = 64;
 
 /// One server tick's state as received so far.
@@ -22,7 +29,11 @@ pub struct ReceivedSnapshot {
     pub parts_received: u16,
     pub bodies: BTreeMap<u32, BodyState>,
     pub particles: BTreeMap<u32, ParticleState>,
+    /// The tick this snapshot's parts are deltas against (0: full).
+    pub baseline: u64,
     seen: Vec<bool>,
+    /// The whole state in key order, once complete: a baseline for later deltas.
+    state: Option<SnapshotBody>,
 }
 
 impl ReceivedSnapshot {
@@ -31,22 +42,76 @@ impl ReceivedSnapshot {
     }
 }
 
+/// Why a snapshot part was not used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SnapshotRefused {
+    #[error("part {part} of {parts} is out of range")]
+    BadPart { part: u16, parts: u16 },
+    #[error("tick {0} is older than every snapshot kept")]
+    TooOld(u64),
+    #[error("part disagrees with earlier parts of tick {0}, or repeats one")]
+    Inconsistent(u64),
+    #[error("baseline tick {0} is not held complete")]
+    MissingBaseline(u64),
+    #[error(transparent)]
+    Malformed(#[from] ProtocolError),
+}
+
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SnapshotBuffer {
     by_tick: BTreeMap<u64, ReceivedSnapshot>,
+    refused: u64,
 }
 
 impl SnapshotBuffer {
-    /// Files a part; returns true when it completed its snapshot.
-    pub fn insert(&mut self, now: Duration, header: SnapshotHeader, body: SnapshotBody) -> bool {
+    /// Files a part; returns true when it completed its snapshot, false for a
+    /// refused part (counted in [`SnapshotBuffer::refused`]).
+    pub fn insert(&mut self, now: Duration, header: SnapshotHeader, payload: &[u8]) -> bool {
+        match self.try_insert(now, header, payload) {
+            Ok(complete) => complete,
+            Err(_) => {
+                self.refused += 1;
+                false
+            }
+        }
+    }
+
+    /// Files a part, saying why if it is refused.
+    pub fn try_insert(
+        &mut self,
+        now: Duration,
+        header: SnapshotHeader,
+        payload: &[u8],
+    ) -> Result<bool, SnapshotRefused> {
         if header.parts == 0 || header.part >= header.parts {
-            return false;
+            return Err(SnapshotRefused::BadPart {
+                part: header.part,
+                parts: header.parts,
+            });
         }
         if let Some((&oldest, _)) = self.by_tick.first_key_value()
             && self.by_tick.len() >= KEEP
             && header.tick < oldest
         {
-            return false; // older than anything kept
+            return Err(SnapshotRefused::TooOld(header.tick));
+        }
+        if let Some(entry) = self.by_tick.get(&header.tick)
+            && (entry.parts_expected != header.parts
+                || entry.baseline != header.baseline
+                || entry.seen[usize::from(header.part)])
+        {
+            return Err(SnapshotRefused::Inconsistent(header.tick));
+        }
+        let mut decoded = SnapshotBody::default();
+        if header.baseline == 0 {
+            snapshot_codec::decode_part(payload, None, &mut decoded)?;
+        } else {
+            let baseline = self
+                .by_tick
+                .get(&header.baseline)
+                .and_then(|s| s.state.as_ref())
+                .ok_or(SnapshotRefused::MissingBaseline(header.baseline))?;
+            snapshot_codec::decode_part(payload, Some(baseline), &mut decoded)?;
         }
         let entry = self
             .by_tick
@@ -60,25 +125,45 @@ impl SnapshotBuffer {
                 parts_received: 0,
                 bodies: BTreeMap::new(),
                 particles: BTreeMap::new(),
+                baseline: header.baseline,
                 seen: vec![false; usize::from(header.parts)],
+                state: None,
             });
-        if header.parts != entry.parts_expected || entry.seen[usize::from(header.part)] {
-            return false; // inconsistent or a duplicate
-        }
         entry.seen[usize::from(header.part)] = true;
         entry.parts_received += 1;
         entry.ack_input = entry.ack_input.max(header.ack_input);
-        for b in body.bodies {
+        for b in decoded.bodies {
             entry.bodies.insert(b.id, b);
         }
-        for p in body.particles {
+        for p in decoded.particles {
             entry.particles.insert(p.index, p);
         }
         let complete = entry.is_complete();
+        if complete {
+            entry.state = Some(SnapshotBody {
+                bodies: entry.bodies.values().copied().collect(),
+                particles: entry.particles.values().copied().collect(),
+            });
+        }
         while self.by_tick.len() > KEEP {
             self.by_tick.pop_first();
         }
-        complete
+        Ok(complete)
+    }
+
+    /// Parts refused so far (bad, inconsistent, or without their baseline).
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// The newest complete snapshot's tick: what the client acknowledges
+    /// (0: none), so the server deltas only against a state held whole.
+    pub fn ack_tick(&self) -> u64 {
+        self.by_tick
+            .values()
+            .rev()
+            .find(|s| s.is_complete())
+            .map_or(0, |s| s.tick)
     }
 
     pub fn newest_tick(&self) -> Option<u64> {

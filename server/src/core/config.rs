@@ -40,6 +40,8 @@ pub struct ServerConfig {
     /// How often the server sends its tick-time statistics to clients.
     pub stats_interval: Duration,
     pub avatar: AvatarConfig,
+    /// Each client's snapshot bandwidth (kbit/s of datagram bytes); 0: no limit.
+    pub client_kbps: u32,
 }
 
 impl Default for ServerConfig {
@@ -54,6 +56,7 @@ impl Default for ServerConfig {
             min_tick_hz: 15,
             stats_interval: Duration::from_secs(1),
             avatar: AvatarConfig::default(),
+            client_kbps: 256,
         }
     }
 }
@@ -67,6 +70,12 @@ pub struct ConfigError {
 }
 
 impl ServerConfig {
+    /// Bits a client may be sent per snapshot under `client_kbps` (`None`: no limit).
+    pub fn snapshot_budget_bits(&self) -> Option<f64> {
+        (self.client_kbps > 0)
+            .then(|| f64::from(self.client_kbps) * 1000.0 / f64::from(self.snapshot_hz.max(1)))
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let fail = |field, reason: String| Err(ConfigError { field, reason });
         if !(1..=1000).contains(&self.tick_hz) {

@@ -29,8 +29,8 @@ pub use avatars::AvatarPool;
 pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
 pub use session::{ClientId, Phase, Session};
-use snapshot::SnapshotLayout;
 pub use snapshot::capture as capture_snapshot;
+use snapshot::{SnapshotLayout, SnapshotRing};
 
 /// Something for the driver to send.
 #[derive(Clone, Debug, PartialEq)]
@@ -90,6 +90,8 @@ pub struct ServerCore {
     clock: TickClock,
     next_snapshot_time: f64,
     layout: SnapshotLayout,
+    /// Recent snapshots, the baselines of clients' deltas.
+    ring: SnapshotRing,
     outbox: VecDeque<Transmit>,
     counters: Counters,
     /// Tick cost (ms) since the last stats message, and over the whole run.
@@ -127,6 +129,7 @@ impl ServerCore {
             tick: 0,
             next_snapshot_time: 0.0,
             layout,
+            ring: SnapshotRing::default(),
             outbox: VecDeque::new(),
             counters: Counters::default(),
             tick_ms: Histogram::default(),

@@ -40,6 +40,9 @@ pub struct Session {
     pub last_applied: u32,
     pub last_heard: Duration,
     pub ack_snapshot_tick: u64,
+    /// Bits this client may still be sent under `client_kbps` (negative: in
+    /// debt after a large snapshot; it waits until the debt is paid).
+    pub budget_bits: f64,
     pub max_datagram: usize,
     pub decoder: FrameDecoder,
 }
@@ -58,6 +61,7 @@ impl Session {
             last_applied: 0,
             last_heard: now,
             ack_snapshot_tick: 0,
+            budget_bits: 0.0,
             max_datagram,
             decoder: FrameDecoder::new(MAX_CONTROL_FRAME),
         }

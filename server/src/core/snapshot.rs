@@ -2,6 +2,9 @@
 //! particles) and every other movable particle as a quantised position, both
 //! with velocities. Immovable particles are in the `Welcome` instead.
 
+use std::collections::VecDeque;
+use std::sync::Arc;
+
 use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody};
 use quiver_shared::protocol::quantize;
 use quiver_shared::{DVec3, World};
@@ -60,7 +63,41 @@ impl SnapshotLayout {
                 ));
             }
         }
+        // The codec wants keys in increasing order; rigid ids come that way.
+        body.bodies.sort_unstable_by_key(|b| b.id);
         body
+    }
+}
+
+/// Snapshots kept as baselines: a client's ack older than this many
+/// snapshots gets a full snapshot. The client keeps at least as many
+/// (`SnapshotBuffer` keeps 64), so a delta's baseline is still there.
+pub const BASELINE_RING: usize = 32;
+
+/// The recent snapshots sent, newest last, each shared by every encoding
+/// that uses it as a baseline.
+#[derive(Debug, Default)]
+pub struct SnapshotRing {
+    snapshots: VecDeque<(u64, Arc<SnapshotBody>)>,
+}
+
+impl SnapshotRing {
+    pub fn push(&mut self, tick: u64, state: Arc<SnapshotBody>) {
+        self.snapshots.push_back((tick, state));
+        while self.snapshots.len() > BASELINE_RING {
+            self.snapshots.pop_front();
+        }
+    }
+
+    /// The snapshot of `tick`, if it is still kept (0 is never a snapshot).
+    pub fn get(&self, tick: u64) -> Option<&Arc<SnapshotBody>> {
+        if tick == 0 {
+            return None;
+        }
+        self.snapshots
+            .binary_search_by_key(&tick, |(t, _)| *t)
+            .ok()
+            .map(|i| &self.snapshots[i].1)
     }
 }
 

@@ -2,6 +2,7 @@
 //! snapshots at the snapshot rate, idle sessions dropped, the tick rate adapted
 //! to load.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use bytes::Bytes;
@@ -76,50 +77,80 @@ impl ServerCore {
         }
     }
 
-    /// Encodes the world once per datagram size and queues every part for
-    /// every playing client. The client's ack travels in part 0 only, so parts
-    /// 1.. are byte-identical for every client: encoded once, sent as views of
-    /// one buffer (quinn takes `Bytes` without copying).
+    /// Captures the world and queues a snapshot for every playing client,
+    /// as a delta against the newest snapshot it acknowledged (if still in
+    /// the ring) or in full. Clients with the same baseline and datagram size
+    /// share one encoding; its parts after the first are byte-identical for
+    /// all of them (the ack travels in part 0), sent as views of one buffer.
+    /// A client over its bandwidth budget skips this snapshot.
     fn send_snapshot(&mut self) {
-        let body = self.layout.capture(&self.world);
-        let mut encoded: Vec<(usize, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
-        let playing: Vec<(ClientId, usize, u32)> = self
+        let state = Arc::new(self.layout.capture(&self.world));
+        let tick = self.tick;
+        let time = self.world.time();
+        let allowance = self.config.snapshot_budget_bits();
+        let mut encoded: Vec<(usize, u64, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
+        for session in self
             .sessions
-            .values()
+            .values_mut()
             .filter(|s| s.phase == Phase::Playing)
-            .map(|s| (s.id, s.max_datagram, s.last_applied))
-            .collect();
-        for (client, size, ack) in playing {
-            let index = match encoded.iter().position(|(s, _, _)| *s == size) {
+        {
+            if let Some(bits) = allowance {
+                // Debt is allowed, so a snapshot larger than one period's
+                // allowance still goes; the next ones wait until it is paid.
+                session.budget_bits = (session.budget_bits + bits).min(bits);
+                if session.budget_bits < 0.0 {
+                    continue;
+                }
+            }
+            let size = session.max_datagram;
+            let baseline = self
+                .ring
+                .get(session.ack_snapshot_tick)
+                .map(|b| (session.ack_snapshot_tick, b));
+            let baseline_tick = baseline.map_or(0, |(t, _)| t);
+            let index = match encoded
+                .iter()
+                .position(|(s, b, _, _)| *s == size && *b == baseline_tick)
+            {
                 Some(i) => i,
-                None => match EncodedSnapshot::split(self.tick, self.world.time(), &body, size) {
-                    Ok(snapshot) => {
-                        let common = (1..snapshot.parts.len())
-                            .filter_map(|part| snapshot.datagram(part, 0).ok())
-                            .map(Bytes::from)
-                            .collect();
-                        encoded.push((size, snapshot, common));
-                        encoded.len() - 1
-                    }
-                    Err(_) => continue,
-                },
+                None => {
+                    let Ok(snapshot) = EncodedSnapshot::encode(
+                        tick,
+                        time,
+                        &state,
+                        baseline.map(|(t, b)| (t, &**b)),
+                        size,
+                    ) else {
+                        continue;
+                    };
+                    let common = (1..snapshot.parts.len())
+                        .filter_map(|part| snapshot.datagram(part, 0).ok())
+                        .map(Bytes::from)
+                        .collect();
+                    encoded.push((size, baseline_tick, snapshot, common));
+                    encoded.len() - 1
+                }
             };
-            let (_, snapshot, common) = &encoded[index];
-            if let Ok(first) = snapshot.datagram(0, ack) {
+            let (_, _, snapshot, common) = &encoded[index];
+            if allowance.is_some() {
+                session.budget_bits -= (snapshot.total_len() * 8) as f64;
+            }
+            if let Ok(first) = snapshot.datagram(0, session.last_applied) {
                 self.outbox.push_back(Transmit::Datagram {
-                    client,
+                    client: session.id,
                     bytes: Bytes::from(first),
                 });
                 self.counters.snapshot_datagrams += 1;
             }
             for bytes in common {
                 self.outbox.push_back(Transmit::Datagram {
-                    client,
+                    client: session.id,
                     bytes: bytes.clone(),
                 });
                 self.counters.snapshot_datagrams += 1;
             }
         }
+        self.ring.push(tick, state);
     }
 
     fn expire_idle(&mut self, now: Duration) {

@@ -1,15 +1,18 @@
 //! Per-tick traffic in unreliable datagrams: client inputs, server snapshots.
 //!
 //! A snapshot of a large world is split into parts, each one datagram and each
-//! decodable alone (a lost part loses only its bodies, for one snapshot).
+//! decodable alone given the snapshot's baseline (a lost part loses only its
+//! bodies, for one snapshot, and keeps that snapshot from being a baseline).
 //! Rigid bodies travel as quantised poses, other movable particles as quantised
-//! positions; both with velocities, for extrapolation and prediction.
+//! positions; both with velocities, for extrapolation and prediction. The
+//! state is bit-packed by [`snapshot_codec`]; bincode frames the datagram.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::codec::{self, ProtocolError};
 use super::quantize;
+use super::snapshot_codec;
 
 /// Inputs repeated in every input datagram, newest first, so a lost datagram
 /// costs nothing while the next one arrives.
@@ -61,9 +64,13 @@ pub struct SnapshotHeader {
     pub tick: u64,
     /// Simulated server time at that tick (s).
     pub time: f64,
+    /// The snapshot tick this one is a delta against (0: none, a full
+    /// snapshot). The client decodes it only if it holds exactly that
+    /// snapshot, complete.
+    pub baseline: u64,
     /// The newest input sequence of this client the server has applied (0:
     /// none). The server sends it in part 0 and 0 in the other parts, so that
-    /// parts 1.. are the same bytes for every client.
+    /// parts 1.. are the same bytes for every client sharing the baseline.
     pub ack_input: u32,
     pub part: u16,
     pub parts: u16,
@@ -96,7 +103,7 @@ impl ParticleState {
     }
 }
 
-/// The world state in one part.
+/// A snapshot's world state: bodies sorted by id, particles by index.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SnapshotBody {
     pub bodies: Vec<BodyState>,
@@ -108,7 +115,9 @@ pub struct SnapshotBody {
 pub enum ServerDatagram {
     Snapshot {
         header: SnapshotHeader,
-        body: SnapshotBody,
+        /// One part of the bit-packed state ([`snapshot_codec`]), decoded
+        /// against the header's baseline.
+        payload: Vec<u8>,
     },
 }
 
@@ -135,88 +144,61 @@ pub fn decode_server(bytes: &[u8]) -> Result<ServerDatagram, ProtocolError> {
     codec::decode(bytes, super::MAX_DATAGRAM, "server datagram")
 }
 
-/// A snapshot's state, split once per snapshot tick into encoded parts that
-/// all clients share; [`EncodedSnapshot::datagram`] adds a client's ack.
+/// A snapshot encoded once for every client that shares its baseline, split
+/// into parts; [`EncodedSnapshot::datagram`] adds a client's ack.
 ///
 /// bincode encodes an enum as its variant index then the fields in order, so a
-/// snapshot datagram is `[tag, tick, time]` (the same for everyone), then the
-/// client's `ack_input`, then `[part, parts, body]` (the same for everyone):
-/// both shared pieces are encoded once, and a client's datagram costs one
-/// allocation and two copies.
+/// snapshot datagram is `[tag, tick, time, baseline]` (the same for everyone
+/// sharing the baseline), then the client's `ack_input`, then `[part, parts,
+/// payload]` (the same again): both shared pieces are encoded once, and a
+/// client's datagram costs one allocation and two copies.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EncodedSnapshot {
     pub tick: u64,
     pub time: f64,
-    /// The encoded variant tag, tick and time.
+    pub baseline: u64,
+    /// The encoded variant tag, tick, time and baseline.
     prefix: Vec<u8>,
-    /// Each part's encoded `part`, `parts` and `SnapshotBody`.
+    /// Each part's encoded `part`, `parts` and payload.
     pub parts: Vec<Vec<u8>>,
 }
 
 impl EncodedSnapshot {
-    /// Splits `body` into parts whose datagrams fit in `max_datagram` bytes.
-    pub fn split(
+    /// Encodes `state` at `tick` against `baseline` (its tick and state; `None`:
+    /// a full snapshot) in parts whose datagrams fit in `max_datagram` bytes.
+    pub fn encode(
         tick: u64,
         time: f64,
-        body: &SnapshotBody,
+        state: &SnapshotBody,
+        baseline: Option<(u64, &SnapshotBody)>,
         max_datagram: usize,
     ) -> Result<Self, ProtocolError> {
-        let budget = max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET);
-        // Varint lengths of the two vectors take at most 5 bytes each.
-        let item_budget = budget.saturating_sub(10);
-        let mut parts = Vec::new();
-        let mut current = SnapshotBody::default();
-        let mut used = 0usize;
-        let flush =
-            |current: &mut SnapshotBody, parts: &mut Vec<Vec<u8>>| -> Result<(), ProtocolError> {
-                if !current.bodies.is_empty() || !current.particles.is_empty() {
-                    parts.push(codec::encode(current, "snapshot body")?);
-                    *current = SnapshotBody::default();
-                }
-                Ok(())
-            };
-        for b in &body.bodies {
-            let size = codec::encode(b, "body state")?.len();
-            if used + size > item_budget {
-                flush(&mut current, &mut parts)?;
-                used = 0;
-            }
-            current.bodies.push(*b);
-            used += size;
-        }
-        for p in &body.particles {
-            let size = codec::encode(p, "particle state")?.len();
-            if used + size > item_budget {
-                flush(&mut current, &mut parts)?;
-                used = 0;
-            }
-            current.particles.push(*p);
-            used += size;
-        }
-        flush(&mut current, &mut parts)?;
-        if parts.is_empty() {
-            parts.push(codec::encode(&SnapshotBody::default(), "snapshot body")?);
-        }
-        if parts.len() > usize::from(u16::MAX) {
+        // The payload's length prefix takes at most 3 bytes below 64 KiB.
+        let budget = max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET + 3);
+        let baseline = baseline.filter(|(t, _)| *t != 0);
+        let payloads = snapshot_codec::encode(state, baseline.map(|(_, b)| b), budget)?;
+        if payloads.len() > usize::from(u16::MAX) {
             return Err(ProtocolError::TooLarge {
-                size: parts.len(),
+                size: payloads.len(),
                 limit: usize::from(u16::MAX),
             });
         }
-        let count = parts.len() as u16;
-        let mut suffixed = Vec::with_capacity(parts.len());
-        for (index, body) in parts.into_iter().enumerate() {
+        let count = payloads.len() as u16;
+        let mut parts = Vec::with_capacity(payloads.len());
+        for (index, payload) in payloads.iter().enumerate() {
             let mut part = codec::encode(&(index as u16, count), "snapshot part index")?;
-            part.extend_from_slice(&body);
-            suffixed.push(part);
+            codec::encode_into(payload, &mut part, "snapshot payload")?;
+            parts.push(part);
         }
+        let baseline_tick = baseline.map_or(0, |(t, _)| t);
         let mut prefix = codec::encode(&0u32, "datagram tag")?;
-        codec::encode_into(&(tick, time), &mut prefix, "snapshot tick and time")?;
+        codec::encode_into(&(tick, time, baseline_tick), &mut prefix, "snapshot header")?;
         Ok(Self {
             tick,
             time,
+            baseline: baseline_tick,
             prefix,
-            parts: suffixed,
+            parts,
         })
     }
 
@@ -271,7 +253,9 @@ mod tests {
                 .map(|i| BodyState {
                     id: i,
                     position: [i as i32 * 1000, -5000, 123_456],
-                    orientation: [100, -2000, 30000, 5],
+                    orientation: quantize::orientation(glam::DQuat::from_rotation_y(
+                        i as f64 * 0.01,
+                    )),
                     velocity: [1, 2, -3],
                 })
                 .collect(),
@@ -288,24 +272,27 @@ mod tests {
     #[test]
     fn parts_fit_the_datagram_and_reassemble_the_state() {
         let body = sample(901, 300);
-        let snapshot = EncodedSnapshot::split(42, 0.7, &body, 1160).expect("split");
-        assert!(snapshot.parts.len() > 10, "{} parts", snapshot.parts.len());
-        let mut bodies = Vec::new();
-        let mut particles = Vec::new();
+        let snapshot = EncodedSnapshot::encode(42, 0.7, &body, None, 1160).expect("encode");
+        assert!(snapshot.parts.len() > 5, "{} parts", snapshot.parts.len());
+        let mut decoded = SnapshotBody::default();
         for part in 0..snapshot.parts.len() {
             let bytes = snapshot.datagram(part, 7).expect("encode");
             assert!(bytes.len() <= 1160, "part {part} is {} bytes", bytes.len());
-            let ServerDatagram::Snapshot { header, body } = decode_server(&bytes).expect("decode");
+            let ServerDatagram::Snapshot { header, payload } =
+                decode_server(&bytes).expect("decode");
             assert_eq!(
-                (header.tick, header.ack_input, header.part as usize),
-                (42, 7, part)
+                (
+                    header.tick,
+                    header.baseline,
+                    header.ack_input,
+                    header.part as usize
+                ),
+                (42, 0, 7, part)
             );
             assert_eq!(header.parts as usize, snapshot.parts.len());
-            bodies.extend(body.bodies);
-            particles.extend(body.particles);
+            snapshot_codec::decode_part(&payload, None, &mut decoded).expect("a full part");
         }
-        assert_eq!(bodies, body.bodies);
-        assert_eq!(particles, body.particles);
+        assert_eq!(decoded, body);
     }
 
     #[test]

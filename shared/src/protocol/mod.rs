@@ -12,13 +12,16 @@
 //! Every decoder has a size limit and returns an error, never panics: a hostile
 //! length prefix cannot make it allocate.
 
+pub mod bits;
 pub mod codec;
 pub mod control;
 pub mod datagram;
 pub mod describe;
+pub mod fields;
 pub mod fingerprint;
 pub mod framing;
 pub mod quantize;
+pub mod snapshot_codec;
 
 pub use codec::ProtocolError;
 
