@@ -71,6 +71,8 @@ pub struct Link {
     queue: BinaryHeap<Reverse<(Duration, u64, Vec<u8>)>>,
     sent: u64,
     pub dropped: u64,
+    /// Bytes handed to `send` (lost ones included): what the sender spent.
+    pub bytes_sent: u64,
 }
 
 impl Link {
@@ -81,6 +83,7 @@ impl Link {
             queue: BinaryHeap::new(),
             sent: 0,
             dropped: 0,
+            bytes_sent: 0,
         }
     }
 
@@ -99,6 +102,7 @@ impl Link {
 
     pub fn send(&mut self, now: Duration, packet: Vec<u8>) {
         self.sent += 1;
+        self.bytes_sent += packet.len() as u64;
         if self.rng.unit() < self.config.loss {
             self.dropped += 1;
             return;

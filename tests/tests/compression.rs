@@ -189,6 +189,7 @@ fn over_a_lossy_100_ms_link_the_client_holds_the_servers_quantised_cubes() {
     // The server's quantised state and true body positions at every tick.
     let mut server_states: BTreeMap<u64, SnapshotBody> = BTreeMap::new();
     let mut worst_quantisation = 0.0f64;
+    let (mut complete, mut deltas, mut checked_up_to) = (0, 0, 0u64);
     let end = Duration::from_secs(5);
     while h.now < end {
         send_idle_inputs(&mut h);
@@ -201,32 +202,41 @@ fn over_a_lossy_100_ms_link_the_client_holds_the_servers_quantised_cubes() {
             worst_quantisation = worst_quantisation.max(error);
         }
         server_states.insert(h.server.tick_count(), state);
+        // Every snapshot completed since the last step is the server's state
+        // at its tick, exactly.
+        let snapshots = h.peers[0].core.snapshots();
+        let since = checked_up_to;
+        for s in snapshots
+            .iter()
+            .filter(|s| s.is_complete() && s.tick > since)
+        {
+            let server = &server_states[&s.tick];
+            assert!(
+                s.bodies.values().copied().eq(server.bodies.iter().copied()),
+                "bodies at tick {}",
+                s.tick
+            );
+            assert!(
+                s.particles
+                    .values()
+                    .copied()
+                    .eq(server.particles.iter().copied()),
+                "particles at tick {}",
+                s.tick
+            );
+            complete += 1;
+            deltas += usize::from(s.baseline != 0);
+            checked_up_to = s.tick;
+        }
     }
     let snapshots = h.peers[0].core.snapshots();
-    let mut complete = 0;
-    let mut deltas = 0;
-    for s in snapshots.iter().filter(|s| s.is_complete()) {
-        let server = &server_states[&s.tick];
-        assert_eq!(
-            s.bodies.values().copied().collect::<Vec<_>>(),
-            server.bodies,
-            "tick {}",
-            s.tick
-        );
-        assert_eq!(
-            s.particles.values().copied().collect::<Vec<_>>(),
-            server.particles
-        );
-        complete += 1;
-        deltas += usize::from(s.baseline != 0);
-    }
     // Quantisation: half a 1/1024 m step per axis.
     let half_step = quantize::POSITION_STEP / 2.0 * 3f64.sqrt();
     assert!(
         worst_quantisation <= half_step + 1e-9,
         "{worst_quantisation}"
     );
-    assert!(complete >= 40, "{complete} complete snapshots kept");
+    assert!(complete >= 100, "{complete} complete snapshots checked");
     assert!(deltas >= complete / 2, "{deltas} of {complete} were deltas");
     // Once the cubes rest, the budget lets the view keep up: the newest
     // complete snapshot is at most a round trip and a few snapshots old.

@@ -45,6 +45,14 @@ impl BitWriter {
         self.bytes.len() * 8 + self.scratch_bits as usize
     }
 
+    /// Appends every bit `other` wrote.
+    pub fn append(&mut self, other: &BitWriter) {
+        for &byte in &other.bytes {
+            self.write(u32::from(byte), 8);
+        }
+        self.write(other.scratch as u32, other.scratch_bits);
+    }
+
     /// The bytes, the last one padded with zero bits.
     pub fn finish(mut self) -> Vec<u8> {
         if self.scratch_bits > 0 {
@@ -177,6 +185,19 @@ mod tests {
                 prop_assert_eq!(r.read(bits).expect("in range"), value & mask);
             }
             prop_assert!(r.finish().is_ok());
+        }
+
+        #[test]
+        fn appended_bits_follow_on(a in (any::<u32>(), 0u32..=32), b in (any::<u32>(), 0u32..=32)) {
+            let mut first = BitWriter::new();
+            first.write(a.0, a.1);
+            let mut second = BitWriter::new();
+            second.write(b.0, b.1);
+            first.append(&second);
+            let mut whole = BitWriter::new();
+            whole.write(a.0, a.1);
+            whole.write(b.0, b.1);
+            prop_assert_eq!(first.finish(), whole.finish());
         }
 
         #[test]

@@ -2,10 +2,12 @@
 //! against a baseline snapshot the client acknowledged, split into parts that
 //! each fit one datagram and decode alone (given the same baseline).
 //!
-//! A part holds a run of bodies or a run of particles:
+//! A part holds one or more sections, each a run of bodies or of particles:
 //!
 //! ```text
-//! has_baseline:1  bounds (3 × [min:32 bits:6])  kind:1  count:16
+//! part:    has_baseline:1  has_bounds:1  [bounds: 3 × (min:32 bits:6)]
+//!          then sections, each  kind:1 section more:1
+//! section: count:16
 //! without a baseline: keys (first:32, then gaps−1 class-coded), every entity in full
 //! with a baseline:    same_keys:1, then start:32 (the run is the baseline's
 //!                     entities start..start+count) or the keys as above;
@@ -53,27 +55,28 @@ pub fn encode(
             .chain(current.particles.iter().map(Entity::position)),
     );
     let budget = part_bytes.saturating_mul(8);
-    let mut parts = encode_section(
+    let section_budget =
+        budget.saturating_sub(PART_HEADER_BITS + SECTION_HEADER_BITS) + SECTION_HEADER_BITS;
+    let mut sections = encode_section(
         KIND_BODIES,
         &current.bodies,
         baseline.map(|b| &b.bodies[..]),
         &bounds,
-        budget,
+        section_budget - SECTION_HEADER_BITS,
     )?;
-    parts.extend(encode_section(
+    sections.extend(encode_section(
         KIND_PARTICLES,
         &current.particles,
         baseline.map(|b| &b.particles[..]),
         &bounds,
-        budget,
+        section_budget - SECTION_HEADER_BITS,
     )?);
-    if parts.is_empty() {
+    if sections.is_empty() {
         // An empty world still sends one (empty) part per snapshot.
-        let mut w = BitWriter::new();
+        let mut bits = BitWriter::new();
         let same_keys = baseline.is_some_and(|b| b.bodies.is_empty());
-        write_part::<BodyState>(
-            &mut w,
-            KIND_BODIES,
+        let needs_bounds = write_section::<BodyState>(
+            &mut bits,
             &[],
             &[],
             0..0,
@@ -81,10 +84,62 @@ pub fn encode(
             same_keys,
             &bounds,
         );
-        parts.push(w.finish());
+        sections.push(Section {
+            kind: KIND_BODIES,
+            bits,
+            needs_bounds,
+        });
     }
-    Ok(parts)
+    // Pack consecutive sections into parts while they fit.
+    let mut groups: Vec<Vec<Section>> = Vec::new();
+    let mut used = 0usize;
+    for section in sections {
+        let size = section.bits.bit_len() + SECTION_HEADER_BITS;
+        match groups.last_mut() {
+            Some(group) if used + size <= section_budget => {
+                used += size;
+                group.push(section);
+            }
+            _ => {
+                used = size;
+                groups.push(vec![section]);
+            }
+        }
+    }
+    Ok(groups
+        .into_iter()
+        .map(|group| {
+            let mut w = BitWriter::new();
+            w.write_bool(baseline.is_some());
+            let needs_bounds = group.iter().any(|s| s.needs_bounds);
+            w.write_bool(needs_bounds);
+            if needs_bounds {
+                bounds.write(&mut w);
+            }
+            let count = group.len();
+            for (i, section) in group.into_iter().enumerate() {
+                w.write(section.kind, 1);
+                w.append(&section.bits);
+                w.write_bool(i + 1 < count);
+            }
+            w.finish()
+        })
+        .collect())
 }
+
+/// A run of bodies or particles, ready to go into a part.
+#[derive(Debug)]
+struct Section {
+    kind: u32,
+    bits: BitWriter,
+    /// Whether it holds an entity in full (whose position needs the bounds).
+    needs_bounds: bool,
+}
+
+/// A part's header at most: baseline and bounds flags, the bounds.
+const PART_HEADER_BITS: usize = 2 + 3 * 38;
+/// Per section: its kind and the "another section follows" bit.
+const SECTION_HEADER_BITS: usize = 2;
 
 /// Decodes one part against `baseline` (which must be the snapshot it was
 /// encoded against: the header's baseline tick says which). The part's
@@ -107,20 +162,29 @@ pub fn decode_part(
             }
         )));
     }
-    let bounds = Bounds::read(&mut r)?;
-    match r.read(1)? {
-        KIND_BODIES => decode_section(
-            &mut r,
-            &bounds,
-            baseline.map(|b| &b.bodies[..]),
-            &mut out.bodies,
-        )?,
-        _ => decode_section(
-            &mut r,
-            &bounds,
-            baseline.map(|b| &b.particles[..]),
-            &mut out.particles,
-        )?,
+    let bounds = if r.read_bool()? {
+        Some(Bounds::read(&mut r)?)
+    } else {
+        None
+    };
+    loop {
+        match r.read(1)? {
+            KIND_BODIES => decode_section(
+                &mut r,
+                bounds.as_ref(),
+                baseline.map(|b| &b.bodies[..]),
+                &mut out.bodies,
+            )?,
+            _ => decode_section(
+                &mut r,
+                bounds.as_ref(),
+                baseline.map(|b| &b.particles[..]),
+                &mut out.particles,
+            )?,
+        }
+        if !r.read_bool()? {
+            break;
+        }
     }
     r.finish()
 }
@@ -158,7 +222,7 @@ fn encode_section<E: Entity>(
     baseline: Option<&[E]>,
     bounds: &Bounds,
     budget_bits: usize,
-) -> Result<Vec<Vec<u8>>, ProtocolError> {
+) -> Result<Vec<Section>, ProtocolError> {
     let same_keys = baseline.is_some_and(|b| {
         b.len() == entities.len() && b.iter().zip(entities).all(|(x, y)| x.key() == y.key())
     });
@@ -186,7 +250,7 @@ fn encode_section<E: Entity>(
             }
         })
         .collect();
-    let mut parts = Vec::new();
+    let mut sections = Vec::new();
     let mut start = 0;
     while start < entities.len() {
         let end = part_end(
@@ -197,10 +261,9 @@ fn encode_section<E: Entity>(
             same_keys,
             budget_bits,
         )?;
-        let mut w = BitWriter::new();
-        write_part(
-            &mut w,
-            kind,
+        let mut bits = BitWriter::new();
+        let needs_bounds = write_section(
+            &mut bits,
             entities,
             &plans,
             start..end,
@@ -208,10 +271,14 @@ fn encode_section<E: Entity>(
             same_keys,
             bounds,
         );
-        parts.push(w.finish());
+        sections.push(Section {
+            kind,
+            bits,
+            needs_bounds,
+        });
         start = end;
     }
-    Ok(parts)
+    Ok(sections)
 }
 
 fn write_state<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds, w: &mut impl BitSink) {
@@ -221,8 +288,8 @@ fn write_state<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds, w: &mut impl
     }
 }
 
-/// Header bits before the entities: baseline flag, bounds, kind, count.
-const FIXED_HEADER_BITS: usize = 1 + 3 * 38 + 1 + 16;
+/// A section's bits before its entities: the count.
+const FIXED_HEADER_BITS: usize = 16;
 
 fn gap_bits(gap: u32) -> usize {
     let mut c = BitCounter::default();
@@ -291,22 +358,19 @@ fn part_end<E: Entity>(
     Ok(end)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn write_part<E: Entity>(
+/// Writes a section's count, keys and entities; returns whether any entity
+/// went in full (and so needs the bounds).
+fn write_section<E: Entity>(
     w: &mut BitWriter,
-    kind: u32,
     entities: &[E],
     plans: &[Plan<E>],
     range: std::ops::Range<usize>,
     has_baseline: bool,
     same_keys: bool,
     bounds: &Bounds,
-) {
+) -> bool {
     let run = &entities[range.clone()];
     let plans = &plans[range.clone()];
-    w.write_bool(has_baseline);
-    bounds.write(w);
-    w.write(kind, 1);
     w.write(run.len() as u32, 16);
     if has_baseline {
         w.write_bool(same_keys);
@@ -320,7 +384,7 @@ fn write_part<E: Entity>(
         for e in run {
             e.write_full(w, bounds);
         }
-        return;
+        return !run.is_empty();
     }
     let changed: Vec<usize> = (0..run.len()).filter(|&i| plans[i].changed).collect();
     let by_bit: usize = plans
@@ -353,6 +417,7 @@ fn write_part<E: Entity>(
             }
         }
     }
+    plans.iter().any(|p| p.changed && p.base.is_none())
 }
 
 fn write_keys<E: Entity>(w: &mut BitWriter, run: &[E]) {
@@ -368,7 +433,7 @@ fn write_keys<E: Entity>(w: &mut BitWriter, run: &[E]) {
 
 fn decode_section<E: Entity>(
     r: &mut BitReader,
-    bounds: &Bounds,
+    bounds: Option<&Bounds>,
     baseline: Option<&[E]>,
     out: &mut Vec<E>,
 ) -> Result<(), ProtocolError> {
@@ -405,15 +470,19 @@ fn decode_section<E: Entity>(
             keyed.push((key, base));
         }
     }
+    let full = |r: &mut BitReader, key: u32| {
+        let bounds = bounds.ok_or_else(|| invalid(format!("entity {key} in full, no bounds")))?;
+        E::read_full(key, r, bounds)
+    };
     if baseline.is_none() {
         for (key, _) in keyed {
-            out.push(E::read_full(key, r, bounds)?);
+            out.push(full(r, key)?);
         }
         return Ok(());
     }
     let read = |r: &mut BitReader, key: u32, base: Option<&E>| match base {
         Some(base) => E::read_delta(base, r),
-        None => E::read_full(key, r, bounds),
+        None => full(r, key),
     };
     if r.read_bool()? {
         let changed = r.read(16)? as usize;
