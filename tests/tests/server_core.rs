@@ -174,7 +174,7 @@ fn a_wrong_protocol_version_is_refused_with_both_versions_named() {
     }
     assert_eq!(reasons.len(), 1);
     assert!(
-        reasons[0].contains("99") && reasons[0].contains("speaks 1"),
+        reasons[0].contains("99") && reasons[0].contains("speaks 2"),
         "{}",
         reasons[0]
     );
