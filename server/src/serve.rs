@@ -34,6 +34,9 @@ pub struct ServeArgs {
     /// Players at once [default: 1024]
     #[arg(long, value_name = "N")]
     pub max_clients: Option<usize>,
+    /// Each client's snapshot bandwidth in kbit/s, 0 for no limit [default: 256]
+    #[arg(long, value_name = "KBPS")]
+    pub client_kbps: Option<u32>,
     /// Where the certificate (cert.der) and its key (key.der) live [default: ./quiver-data]
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
@@ -73,6 +76,7 @@ pub struct ServeSettings {
     pub tick_hz: u32,
     pub snapshot_hz: u32,
     pub max_clients: usize,
+    pub client_kbps: u32,
     pub data_dir: PathBuf,
     pub auth_secret_file: Option<PathBuf>,
     pub admin_token_file: Option<PathBuf>,
@@ -163,6 +167,10 @@ impl ServeSettings {
                 .max_clients
                 .or(file.max_clients)
                 .unwrap_or(defaults.max_clients),
+            client_kbps: args
+                .client_kbps
+                .or(file.client_kbps)
+                .unwrap_or(defaults.client_kbps),
             data_dir: args
                 .data_dir
                 .clone()
@@ -188,6 +196,7 @@ impl ServeSettings {
             snapshot_hz: self.snapshot_hz,
             max_clients: self.max_clients,
             limits: self.limits,
+            client_kbps: self.client_kbps,
             ..ServerConfig::default()
         };
         config.validate()?;

@@ -10,8 +10,7 @@ use quiver_shared::protocol::control::{
     self, AdminCommand, ClientControl, MAX_NAME, ServerControl, Welcome,
 };
 use quiver_shared::protocol::datagram::{
-    self, BodyState, ClientDatagram, INPUT_HISTORY, Input, ParticleState, ServerDatagram,
-    SnapshotBody, SnapshotHeader,
+    self, ClientDatagram, INPUT_HISTORY, Input, ServerDatagram, SnapshotHeader,
 };
 use quiver_shared::protocol::describe::{BodyDescription, SceneDescription};
 use quiver_shared::protocol::framing::FrameDecoder;
@@ -48,6 +47,7 @@ fn client_control() -> impl Strategy<Value = ClientControl> {
             AdminCommand::Kick { client, reason }
         )),
         Just(ClientControl::Bye),
+        any::<u64>().prop_map(|nonce| ClientControl::Ping { nonce }),
     ]
 }
 
@@ -149,6 +149,7 @@ fn server_control() -> impl Strategy<Value = ServerControl> {
         }),
         ".{0,80}".prop_map(|reason| ServerControl::Kick { reason }),
         ".{0,80}".prop_map(|reason| ServerControl::Bye { reason }),
+        any::<u64>().prop_map(|nonce| ServerControl::Pong { nonce }),
     ]
 }
 
@@ -182,42 +183,25 @@ fn server_datagram() -> impl Strategy<Value = ServerDatagram> {
     let header = (
         any::<u64>(),
         finite(),
+        any::<u64>(),
         any::<u32>(),
         any::<u16>(),
         any::<u16>(),
     )
-        .prop_map(|(tick, time, ack_input, part, parts)| SnapshotHeader {
-            tick,
-            time,
-            ack_input,
-            part,
-            parts,
-        });
-    let body_state = (
-        any::<u32>(),
-        any::<[i32; 3]>(),
-        any::<[i16; 4]>(),
-        any::<[i32; 3]>(),
-    )
-        .prop_map(|(id, position, orientation, velocity)| BodyState {
-            id,
-            position,
-            orientation,
-            velocity,
-        });
-    let particle = (any::<u32>(), any::<[i32; 3]>(), any::<[i32; 3]>()).prop_map(
-        |(index, position, velocity)| ParticleState {
-            index,
-            position,
-            velocity,
-        },
-    );
-    (header, vec(body_state, 0..20), vec(particle, 0..20)).prop_map(
-        |(header, bodies, particles)| ServerDatagram::Snapshot {
-            header,
-            body: SnapshotBody { bodies, particles },
-        },
-    )
+        .prop_map(
+            |(tick, time, baseline, ack_input, part, parts)| SnapshotHeader {
+                tick,
+                time,
+                baseline,
+                ack_input,
+                part,
+                parts,
+            },
+        );
+    // The payload is the bit-packed part (its own round trips are in
+    // `snapshot_codec.rs`); here it is opaque bytes.
+    (header, vec(any::<u8>(), 0..300))
+        .prop_map(|(header, payload)| ServerDatagram::Snapshot { header, payload })
 }
 
 /// Every strict prefix of `bytes` fails `decode`.

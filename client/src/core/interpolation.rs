@@ -310,11 +310,13 @@ fn particle_on(timeline: &Timeline<'_>, time: f64, index: u32) -> Option<Rendere
 mod tests {
     use super::*;
     use quiver_shared::protocol::datagram::{SnapshotBody, SnapshotHeader};
+    use quiver_shared::protocol::snapshot_codec;
 
     fn snapshot(buffer: &mut SnapshotBuffer, tick: u64, time: f64, x: f64, angle: f64) {
         let header = SnapshotHeader {
             tick,
             time,
+            baseline: 0,
             ack_input: 0,
             part: 0,
             parts: 1,
@@ -332,7 +334,9 @@ mod tests {
                 DVec3::new(0.0, 2.0, 0.0),
             )],
         };
-        buffer.insert(Duration::ZERO, header, body);
+        let parts = snapshot_codec::encode(&body, None, 1100).expect("encodes");
+        assert_eq!(parts.len(), 1);
+        assert!(buffer.insert(Duration::ZERO, header, &parts[0]));
     }
 
     #[test]

@@ -31,7 +31,7 @@ pub use correction::{Correction, SmoothingConfig};
 pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};
 pub use metrics::ClientMetrics;
 pub use prediction::{PredictionScope, Predictor, Reconciled};
-pub use snapshots::{ReceivedSnapshot, SnapshotBuffer};
+pub use snapshots::{ReceivedSnapshot, SnapshotBuffer, SnapshotRefused};
 pub use timesync::TimeSync;
 pub use update::{Controls, View, snapshot_spacing};
 
@@ -310,13 +310,13 @@ impl ClientCore {
         self.last_heard = now;
         self.metrics.bytes_down += bytes.len() as u64;
         match datagram::decode_server(bytes) {
-            Ok(ServerDatagram::Snapshot { header, body }) => {
+            Ok(ServerDatagram::Snapshot { header, payload }) => {
                 self.counters.snapshot_datagrams += 1;
                 let tick = header.tick;
                 let time = header.time;
                 let first_part = (header.part == 0).then_some(header.ack_input);
                 let first_of_tick = self.snapshots.get(tick).is_none();
-                let complete = self.snapshots.insert(now, header, body);
+                let complete = self.snapshots.insert(now, header, &payload);
                 if complete {
                     self.counters.snapshots_complete += 1;
                 }
@@ -356,7 +356,7 @@ impl ClientCore {
         self.history.truncate(INPUT_HISTORY);
         let bytes = datagram::encode_client(&ClientDatagram::Input {
             inputs: self.history.iter().copied().collect(),
-            ack_snapshot_tick: self.snapshots.newest_tick().unwrap_or(0),
+            ack_snapshot_tick: self.snapshots.ack_tick(),
         })?;
         self.metrics.bytes_up += bytes.len() as u64;
         self.outbox.push_back(ClientTransmit::Datagram(bytes));

@@ -47,6 +47,8 @@ pub struct ServerConfig {
     pub avatar: AvatarConfig,
     /// Per-connection traffic budgets.
     pub limits: RateLimits,
+    /// Each client's snapshot bandwidth (kbit/s of datagram bytes); 0: no limit.
+    pub client_kbps: u32,
 }
 
 impl Default for ServerConfig {
@@ -63,6 +65,7 @@ impl Default for ServerConfig {
             stats_interval: Duration::from_secs(1),
             avatar: AvatarConfig::default(),
             limits: RateLimits::default(),
+            client_kbps: 256,
         }
     }
 }
@@ -76,6 +79,12 @@ pub struct ConfigError {
 }
 
 impl ServerConfig {
+    /// Bits a client may be sent per snapshot under `client_kbps` (`None`: no limit).
+    pub fn snapshot_budget_bits(&self) -> Option<f64> {
+        (self.client_kbps > 0)
+            .then(|| f64::from(self.client_kbps) * 1000.0 / f64::from(self.snapshot_hz.max(1)))
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let fail = |field, reason: String| Err(ConfigError { field, reason });
         if !(1..=1000).contains(&self.tick_hz) {

@@ -58,6 +58,9 @@ pub struct Session {
     /// When the transport connection opened (a `Hello` is due soon after).
     pub connected_at: Duration,
     pub ack_snapshot_tick: u64,
+    /// Bits this client may still be sent under `client_kbps` (negative: in
+    /// debt after a large snapshot; it waits until the debt is paid).
+    pub budget_bits: f64,
     pub max_datagram: usize,
     pub decoder: FrameDecoder,
     pub limits: SessionLimits,
@@ -79,6 +82,7 @@ impl Session {
             last_heard: now,
             connected_at: now,
             ack_snapshot_tick: 0,
+            budget_bits: 0.0,
             max_datagram,
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),

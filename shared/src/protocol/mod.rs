@@ -12,13 +12,16 @@
 //! Every decoder has a size limit and returns an error, never panics: a hostile
 //! length prefix cannot make it allocate.
 
+pub mod bits;
 pub mod codec;
 pub mod control;
 pub mod datagram;
 pub mod describe;
+pub mod fields;
 pub mod fingerprint;
 pub mod framing;
 pub mod quantize;
+pub mod snapshot_codec;
 pub mod token;
 
 pub use codec::ProtocolError;
@@ -27,7 +30,7 @@ pub use codec::ProtocolError;
 pub const ALPN: &[u8] = b"quiver/1";
 
 /// Bumped on every incompatible change of the messages.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Largest control frame accepted (bytes): a `Welcome` carries the scene.
 pub const MAX_CONTROL_FRAME: usize = 16 * 1024 * 1024;
