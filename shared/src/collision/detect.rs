@@ -254,21 +254,25 @@ pub(crate) fn particle_contacts(
         let m = state.material_of(0);
         m.combine(&m)
     });
-    grid.for_each_pair(|a, b| {
-        let (ia, ib) = (a as usize, b as usize);
-        let reach = particles.radius[ia] + particles.radius[ib];
-        let delta = particles.position[ia] - particles.position[ib];
+    // The narrow phase reads the cell-ordered copy the solve will use.
+    let local = &mut contacts.local;
+    local.fill(particles, grid.entries(), grid.entry_positions());
+    let local = &contacts.local;
+    grid.for_each_pair(|[a, b], [ea, eb]| {
+        let (ea, eb) = (ea as usize, eb as usize);
+        let reach = local.radius[ea] + local.radius[eb];
+        let delta = local.position[ea] - local.position[eb];
         if delta.length_squared() >= (reach * margin) * (reach * margin) {
             return;
         }
-        if (particles.inv_mass[ia] == 0.0 && particles.inv_mass[ib] == 0.0)
+        if (local.inv_mass[ea] == 0.0 && local.inv_mass[eb] == 0.0)
             || state.same_group(a, b)
             || state.joined(a, b)
         {
             return;
         }
         let n = crate::math::normalize_or(delta, DVec3::X);
-        let relative = (delta - (particles.previous[ia] - particles.previous[ib])) / h;
+        let relative = (delta - (local.previous[ea] - local.previous[eb])) / h;
         let weight_scale = if state.settings.stack_mass_scaling > 0.0 {
             // Relative to the pair's mid-height, so no factor can overflow.
             let rise = delta.dot(state.up) * 0.5 * state.settings.stack_mass_scaling;
@@ -281,10 +285,14 @@ pub(crate) fn particle_contacts(
             a,
             b,
             reach,
-            material: uniform
-                .unwrap_or_else(|| state.material_of(ia).combine(&state.material_of(ib))),
+            material: uniform.unwrap_or_else(|| {
+                state
+                    .material_of(a as usize)
+                    .combine(&state.material_of(b as usize))
+            }),
             approach: relative.dot(n),
             depth: 0.0,
+            local: [ea as u32, eb as u32],
         });
     });
     state.grid = grid;

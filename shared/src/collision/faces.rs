@@ -400,7 +400,7 @@ pub(crate) fn detect(
             weight_scale,
         });
     };
-    grid.for_each_pair(|a, b| {
+    grid.for_each_pair(|[a, b], _| {
         let (a, b) = (a as usize, b as usize);
         if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + margin) {
             return;

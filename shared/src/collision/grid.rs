@@ -142,10 +142,21 @@ impl SpatialHash {
         }
     }
 
-    /// Calls `f(i, j)` once, with `i < j`, for every pair of indexed particles
-    /// closer than the cell size (candidates: the caller applies its own test,
-    /// which must not reach further than the cell). Pairs come in entry order.
-    pub fn for_each_pair(&self, mut f: impl FnMut(u32, u32)) {
+    /// The indexed particles in entry (cell) order.
+    pub fn entries(&self) -> &[u32] {
+        &self.entries
+    }
+
+    /// The position of each entry, as it was at [`Self::build`].
+    pub fn entry_positions(&self) -> &[DVec3] {
+        &self.entry_positions
+    }
+
+    /// Calls `f([i, j], [ei, ej])` once, with particle `i < j` at entries `ei`
+    /// and `ej`, for every pair of indexed particles closer than the cell size
+    /// (candidates: the caller applies its own test, which must not reach
+    /// further than the cell). Pairs come in entry order.
+    pub fn for_each_pair(&self, mut f: impl FnMut([u32; 2], [u32; 2])) {
         let reach2 = self.cell * self.cell;
         let mut visit = |e: usize, range: std::ops::Range<usize>, cell: Option<[i64; 3]>| {
             let (i, p) = (self.entries[e], self.entry_positions[e]);
@@ -155,7 +166,11 @@ impl SpatialHash {
                 }
                 if self.entry_positions[k].distance_squared(p) < reach2 {
                     let j = self.entries[k];
-                    f(i.min(j), i.max(j));
+                    if i < j {
+                        f([i, j], [e as u32, k as u32]);
+                    } else {
+                        f([j, i], [k as u32, e as u32]);
+                    }
                 }
             }
         };
@@ -228,8 +243,10 @@ mod tests {
         grid.build(positions, &members, reach);
         assert_eq!(grid.dims.is_some(), dense, "dense grid expected: {dense}");
         let mut found = Vec::new();
-        grid.for_each_pair(|i, j| {
+        grid.for_each_pair(|[i, j], [ei, ej]| {
             assert!(i < j);
+            assert_eq!(grid.entries()[ei as usize], i);
+            assert_eq!(grid.entries()[ej as usize], j);
             if positions[i as usize].distance(positions[j as usize]) < reach {
                 found.push((i, j));
             }
