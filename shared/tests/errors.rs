@@ -217,3 +217,38 @@ fn other_non_finite_or_out_of_range_inputs_are_refused() -> TestResult {
     assert!(world.constraints().is_empty());
     Ok(())
 }
+
+#[test]
+fn a_radius_can_be_changed_and_zero_takes_a_particle_out_of_collisions() {
+    use quiver_shared::collision::{Material, Shape};
+    let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("world");
+    world
+        .add_collider(
+            Shape::HalfSpace {
+                point: DVec3::ZERO,
+                normal: DVec3::Y,
+            },
+            Material::default(),
+        )
+        .expect("ground");
+    let ball = world
+        .add_particle(ParticleDesc::new(DVec3::new(0.0, 0.5, 0.0), 1.0).with_radius(0.5))
+        .expect("ball");
+    assert!(world.set_radius(ball, -1.0).is_err());
+    assert!(world.set_radius(ball, f64::NAN).is_err());
+    for _ in 0..30 {
+        world.step();
+    }
+    assert!(
+        world.position(ball).expect("ball").y > 0.45,
+        "it rests on the ground"
+    );
+    world.set_radius(ball, 0.0).expect("zero is allowed");
+    for _ in 0..30 {
+        world.step();
+    }
+    assert!(
+        world.position(ball).expect("ball").y < 0.4,
+        "without a radius it sinks in"
+    );
+}

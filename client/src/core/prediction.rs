@@ -350,7 +350,9 @@ impl Predictor {
             .collect();
         for index in gone {
             if let Some(id) = self.proxies.remove(&index) {
+                // Out of collisions and of the broad phase while unused.
                 let _ = self.world.set_mass(id, 0.0);
+                let _ = self.world.set_radius(id, 0.0);
                 let _ = self.world.teleport(id, PARKING);
                 self.spare_proxies.push(id);
             }
@@ -361,14 +363,13 @@ impl Predictor {
                 None => {
                     let id = match self.spare_proxies.pop() {
                         Some(id) => id,
-                        None => match self.world.add_particle(
-                            ParticleDesc::new(PARKING, 0.0).with_radius(self.spec.radius),
-                        ) {
+                        None => match self.world.add_particle(ParticleDesc::new(PARKING, 0.0)) {
                             Ok(id) => id,
                             Err(_) => continue,
                         },
                     };
                     let _ = self.world.set_mass(id, self.spec.mass);
+                    let _ = self.world.set_radius(id, self.spec.radius);
                     self.proxies.insert(index, id);
                     id
                 }

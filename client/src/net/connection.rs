@@ -271,6 +271,11 @@ impl Drop for Connection {
     }
 }
 
+/// UDP socket buffers asked for (the kernel caps them at `net.core.rmem_max`
+/// / `wmem_max`): a swarm of clients shares one socket, and a short stall of
+/// its driver must not overflow the default ~200 KiB.
+pub const SOCKET_BUFFER: usize = 4 << 20;
+
 /// A client UDP endpoint for connections to `server`: on loopback when the
 /// server is, else on the unspecified address of its family.
 pub fn client_endpoint(server: SocketAddr) -> Result<quinn::Endpoint, NetError> {
@@ -279,7 +284,25 @@ pub fn client_endpoint(server: SocketAddr) -> Result<quinn::Endpoint, NetError> 
         IpAddr::V4(_) => IpAddr::V4(Ipv4Addr::UNSPECIFIED),
         IpAddr::V6(_) => IpAddr::V6(Ipv6Addr::UNSPECIFIED),
     };
-    quinn::Endpoint::client(SocketAddr::new(local_ip, 0)).map_err(NetError::Socket)
+    let socket = udp_socket(SocketAddr::new(local_ip, 0)).map_err(NetError::Socket)?;
+    quinn::Endpoint::new(
+        quinn::EndpointConfig::default(),
+        None,
+        socket,
+        Arc::new(quinn::TokioRuntime),
+    )
+    .map_err(NetError::Socket)
+}
+
+/// A UDP socket bound to `addr` with [`SOCKET_BUFFER`]-sized buffers.
+pub fn udp_socket(addr: SocketAddr) -> std::io::Result<std::net::UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    // Best effort: a smaller buffer still works, only less tolerant of stalls.
+    let _ = socket.set_recv_buffer_size(SOCKET_BUFFER);
+    let _ = socket.set_send_buffer_size(SOCKET_BUFFER);
+    socket.bind(&addr.into())?;
+    Ok(socket.into())
 }
 
 /// Forwards stream chunks and datagrams until the connection ends.

@@ -67,7 +67,15 @@ impl Server {
             15_000,
         ))));
         let config = tls::server_config(identity, transport)?;
-        let endpoint = quinn::Endpoint::server(config, addr)
+        let endpoint = udp_socket(addr)
+            .and_then(|socket| {
+                quinn::Endpoint::new(
+                    quinn::EndpointConfig::default(),
+                    Some(config),
+                    socket,
+                    std::sync::Arc::new(quinn::TokioRuntime),
+                )
+            })
             .map_err(|source| NetError::Bind { addr, source })?;
         let max_connections = core.max_clients() + EXTRA_CONNECTIONS;
         Ok(Self {
@@ -419,4 +427,24 @@ impl Driver {
             tick_ms_p99: self.core.tick_ms_total().quantile(0.99),
         }
     }
+}
+
+/// UDP socket buffers asked for (the kernel caps them at `net.core.rmem_max`
+/// / `wmem_max`): hundreds of clients share the server's one socket, and a
+/// long tick must not overflow the default ~200 KiB.
+pub const SOCKET_BUFFER: usize = 4 << 20;
+
+/// A UDP socket bound to `addr` with [`SOCKET_BUFFER`]-sized buffers.
+fn udp_socket(addr: SocketAddr) -> std::io::Result<std::net::UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    // Best effort: a smaller buffer still works, only less tolerant of stalls.
+    let _ = socket.set_recv_buffer_size(SOCKET_BUFFER);
+    let _ = socket.set_send_buffer_size(SOCKET_BUFFER);
+    if addr.is_ipv6() {
+        // Let `[::]` take IPv4 too, as quinn's own bind does.
+        let _ = socket.set_only_v6(false);
+    }
+    socket.bind(&addr.into())?;
+    Ok(socket.into())
 }

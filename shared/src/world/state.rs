@@ -124,6 +124,19 @@ impl World {
         Ok(())
     }
 
+    /// Changes a particle's collision radius; 0 takes it out of collisions
+    /// (and out of the broad phase) altogether. Collision state is rebuilt
+    /// before the next step.
+    pub fn set_radius(&mut self, id: ParticleId, radius: f64) -> Result<(), PhysicsError> {
+        let i = self.particles.check(id)?;
+        crate::error::in_range("particle radius", radius, 0.0, 1.0e6, "0 to 1e6 m")?;
+        if self.particles.radius[i] != radius {
+            self.particles.radius[i] = radius;
+            self.invalidate();
+        }
+        Ok(())
+    }
+
     /// Moves a particle to `position`, keeping its velocity.
     pub fn teleport(&mut self, id: ParticleId, position: DVec3) -> Result<(), PhysicsError> {
         let i = self.particles.check(id)?;
