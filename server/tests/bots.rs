@@ -3,76 +3,24 @@
 //! lossy relay (smooth view, a 3 s blackout survived, a longer one reported).
 //! Every wait is bounded; the server is killed when the test ends.
 
-use std::io::{BufRead, BufReader};
-use std::net::SocketAddr;
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use quiver_client::bot::Behaviour;
 use quiver_client::core::{ClientEvent, ClientOptions, Controls, PredictionScope, Sampled};
-use quiver_client::net::{CertPin, ConnectOptions, Connection};
+use quiver_client::net::{ConnectOptions, Connection};
 use quiver_client::swarm::{self, Live, Report, SwarmConfig};
 use quiver_tests::relay::{Impairment, Relay};
 use quiver_tests::scratch_dir;
 
-/// The real server on the default scene, killed on drop.
-struct Server {
-    child: Child,
-    addr: SocketAddr,
-    pin: CertPin,
-}
+mod support;
 
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
+use support::ServerProcess;
 
-fn start_server(data_dir: &std::path::Path, max_clients: usize) -> anyhow::Result<Server> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_quiver-server"))
-        .args(["--bind", "127.0.0.1:0", "--max-clients"])
-        .arg(max_clients.to_string())
-        .arg("--data-dir")
-        .arg(data_dir)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .context("start quiver-server")?;
-    let stdout = child.stdout.take().context("stdout")?;
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                return;
-            }
-        }
-    });
-    let mut addr = None;
-    let mut fingerprint = None;
-    let end = Instant::now() + Duration::from_secs(30);
-    while addr.is_none() || fingerprint.is_none() {
-        let line = rx
-            .recv_timeout(end.saturating_duration_since(Instant::now()))
-            .context("the server did not announce itself in 30 s")?;
-        if let Some(a) = line.strip_prefix("listening:") {
-            addr = Some(a.trim().parse::<SocketAddr>()?);
-        } else if let Some(f) = line.strip_prefix("cert-sha256:") {
-            fingerprint = Some(f.trim().to_string());
-        }
-    }
-    let (Some(addr), Some(fingerprint)) = (addr, fingerprint) else {
-        anyhow::bail!("no address or fingerprint");
-    };
-    Ok(Server {
-        child,
-        addr,
-        pin: CertPin::from_hex(&fingerprint)?,
-    })
+/// The real server on the default scene with room for `max_clients`.
+fn start_server(data_dir: &std::path::Path, max_clients: usize) -> anyhow::Result<ServerProcess> {
+    ServerProcess::start(data_dir, &["--max-clients", &max_clients.to_string()])
 }
 
 /// The two tests each load both cores (a server and many clients): one at a time.
@@ -128,7 +76,7 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
     let runtime = tokio::runtime::Runtime::new()?;
     let config = SwarmConfig {
         server: server.addr,
-        pin: server.pin.clone(),
+        pin: server.pin()?,
         bots: 50,
         ramp_per_s: 100.0,
         duration: Duration::from_secs(10),
@@ -223,7 +171,7 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
             jitter: Duration::from_millis(10),
         };
         let relay = Relay::start(server.addr, impairment, 11).await?;
-        let mut options = ConnectOptions::new(relay.addr, server.pin.clone(), "through-relay");
+        let mut options = ConnectOptions::new(relay.addr, server.pin()?, "through-relay");
         options.keep_alive = Duration::from_millis(500);
         let mut connection = Connection::connect(options).await?;
         let (mut jumps, _, closed) =
@@ -284,7 +232,7 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         );
 
         // A blackout past the client's idle timeout: a clear disconnect.
-        let mut options = ConnectOptions::new(relay.addr, server.pin.clone(), "short-timeout");
+        let mut options = ConnectOptions::new(relay.addr, server.pin()?, "short-timeout");
         options.idle_timeout = Duration::from_secs(2);
         drop(connection);
         let relay = Relay::start(server.addr, impairment, 12).await?;

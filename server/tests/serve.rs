@@ -3,12 +3,9 @@
 //! input, SIGTERM, and clients refused for a wrong fingerprint or ALPN.
 //! Every wait is bounded; the server process is killed if a test fails.
 
-use std::io::{BufRead, BufReader, Write};
-use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 
 use anyhow::{Context, bail};
 use quiver_client::core::ClientEvent;
@@ -29,143 +26,18 @@ position = [50.0, 0.0, 50.0]
 mass = 0.0
 "#;
 
-/// A running `quiver-server` with its output read line by line.
-struct ServerProcess {
-    child: Child,
-    stdin: Option<ChildStdin>,
-    stdout: mpsc::Receiver<String>,
-    stderr: mpsc::Receiver<String>,
-    addr: SocketAddr,
-    fingerprint: String,
-    cert_path: String,
-}
+mod support;
 
-fn lines(reader: impl std::io::Read + Send + 'static) -> mpsc::Receiver<String> {
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(reader).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                return;
-            }
-        }
-    });
-    rx
-}
+use support::{ServerProcess, line_containing, line_starting};
 
-/// The first line from `rx` that starts with `prefix`, within `timeout`.
-fn line_starting(
-    rx: &mpsc::Receiver<String>,
-    prefix: &str,
-    timeout: Duration,
-) -> anyhow::Result<String> {
-    let end = Instant::now() + timeout;
-    loop {
-        let left = end.saturating_duration_since(Instant::now());
-        let line = rx
-            .recv_timeout(left)
-            .with_context(|| format!("no line starting with `{prefix}` within {timeout:?}"))?;
-        if let Some(rest) = line.strip_prefix(prefix) {
-            return Ok(rest.trim().to_string());
-        }
-    }
-}
-
-/// The first line from `rx` that contains `needle`, within `timeout`.
-fn line_containing(
-    rx: &mpsc::Receiver<String>,
-    needle: &str,
-    timeout: Duration,
-) -> anyhow::Result<String> {
-    let end = Instant::now() + timeout;
-    loop {
-        let left = end.saturating_duration_since(Instant::now());
-        let line = rx
-            .recv_timeout(left)
-            .with_context(|| format!("no line with `{needle}` within {timeout:?}"))?;
-        if line.contains(needle) {
-            return Ok(line);
-        }
-    }
-}
-
-impl ServerProcess {
-    fn start(data_dir: &Path, extra: &[&str]) -> anyhow::Result<Self> {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_quiver-server"))
-            .args(["--bind", "127.0.0.1:0", "--max-clients", "4", "--data-dir"])
-            .arg(data_dir)
-            .args(extra)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .context("start quiver-server")?;
-        let stdin = child.stdin.take();
-        let stdout = lines(child.stdout.take().context("stdout")?);
-        let stderr = lines(child.stderr.take().context("stderr")?);
-        let mut server = Self {
-            child,
-            stdin,
-            stdout,
-            stderr,
-            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
-            fingerprint: String::new(),
-            cert_path: String::new(),
-        };
-        let wait = Duration::from_secs(20);
-        server.addr = line_starting(&server.stdout, "listening:", wait)?.parse()?;
-        server.cert_path = line_starting(&server.stdout, "certificate:", wait)?;
-        server.fingerprint = line_starting(&server.stdout, "cert-sha256:", wait)?;
-        Ok(server)
-    }
-
-    fn command(&mut self, line: &str) -> anyhow::Result<()> {
-        let stdin = self.stdin.as_mut().context("stdin is open")?;
-        writeln!(stdin, "{line}")?;
-        stdin.flush()?;
-        Ok(())
-    }
-
-    fn terminate(&self) -> anyhow::Result<()> {
-        let status = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()?;
-        anyhow::ensure!(status.success(), "kill -TERM failed");
-        Ok(())
-    }
-
-    /// Ctrl-C: SIGINT, as a terminal sends it.
-    fn interrupt(&self) -> anyhow::Result<()> {
-        let status = Command::new("kill")
-            .args(["-INT", &self.child.id().to_string()])
-            .status()?;
-        anyhow::ensure!(status.success(), "kill -INT failed");
-        Ok(())
-    }
-
-    fn wait_exit(&mut self, timeout: Duration) -> anyhow::Result<ExitStatus> {
-        let end = Instant::now() + timeout;
-        while Instant::now() < end {
-            if let Some(status) = self.child.try_wait()? {
-                return Ok(status);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        bail!("the server did not exit within {timeout:?}")
-    }
-
-    fn pin(&self) -> anyhow::Result<CertPin> {
-        Ok(CertPin::from_hex(&self.fingerprint)?)
-    }
-}
-
-impl Drop for ServerProcess {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
+/// The server these tests run: room for four players, plus `extra`.
+fn start_server(data_dir: &Path, extra: &[&str]) -> anyhow::Result<ServerProcess> {
+    let args: Vec<&str> = ["--max-clients", "4"]
+        .iter()
+        .chain(extra)
+        .copied()
+        .collect();
+    ServerProcess::start(data_dir, &args)
 }
 
 fn write_scene(dir: &Path) -> anyhow::Result<String> {
@@ -232,7 +104,7 @@ async fn a_client_pinning_the_fingerprint_joins_and_snapshots_arrive_at_the_conf
 -> anyhow::Result<()> {
     let dir = scratch_dir("serve-rate");
     let scene = write_scene(&dir)?;
-    let server = ServerProcess::start(
+    let server = start_server(
         &dir.join("data"),
         &["--scene", &scene, "--snapshot-hz", "30"],
     )?;
@@ -260,7 +132,7 @@ async fn a_tick_rate_change_from_stdin_is_announced_velocity_stays_continuous_an
 -> anyhow::Result<()> {
     let dir = scratch_dir("serve-tick-rate");
     let scene = write_scene(&dir)?;
-    let mut server = ServerProcess::start(&dir.join("data"), &["--scene", &scene])?;
+    let mut server = start_server(&dir.join("data"), &["--scene", &scene])?;
     let mut conn = connect(&server, "faller").await?;
     let avatar = welcome(&mut conn).await?;
 
@@ -326,7 +198,7 @@ async fn a_tick_rate_change_from_stdin_is_announced_velocity_stays_continuous_an
     let (_, _, v_next) = fall[before];
     println!("avatar vy across the change: {v_at:.4} -> {v_next:.4} m/s");
 
-    server.terminate()?;
+    server.signal("TERM")?;
     let closed = event_where(&mut conn, Duration::from_secs(5), |e| {
         matches!(e, ClientEvent::Closed { .. })
     })
@@ -347,7 +219,7 @@ async fn a_tick_rate_change_from_stdin_is_announced_velocity_stays_continuous_an
 async fn a_wrong_fingerprint_or_alpn_is_refused_and_others_are_still_served() -> anyhow::Result<()>
 {
     let dir = scratch_dir("serve-refuse");
-    let mut server = ServerProcess::start(&dir.join("data"), &[])?;
+    let mut server = start_server(&dir.join("data"), &[])?;
 
     let mut wrong = [0u8; 32];
     wrong[0] = 1;
@@ -381,12 +253,12 @@ async fn a_wrong_fingerprint_or_alpn_is_refused_and_others_are_still_served() ->
 fn the_identity_is_made_once_and_reused() -> anyhow::Result<()> {
     let dir = scratch_dir("serve-identity");
     let data = dir.join("data");
-    let first = ServerProcess::start(&data, &[])?.fingerprint.clone();
-    let mut again = ServerProcess::start(&data, &[])?;
+    let first = start_server(&data, &[])?.fingerprint.clone();
+    let mut again = start_server(&data, &[])?;
     let second = again.fingerprint.clone();
     assert_eq!(first, second, "the same certificate on the second start");
     // Ctrl-C ends it cleanly.
-    again.interrupt()?;
+    again.signal("INT")?;
     let status = again.wait_exit(Duration::from_secs(10))?;
     assert!(status.success(), "exit status after Ctrl-C: {status}");
     #[cfg(unix)]
@@ -430,7 +302,7 @@ fn a_bad_config_file_names_the_file_the_key_and_why() -> anyhow::Result<()> {
     }
     // The file's settings are used, and a flag overrides the file.
     std::fs::write(&path, "tick-hz = 40\nsnapshot-hz = 10\n")?;
-    let mut server = ServerProcess::start(
+    let mut server = start_server(
         &dir.join("data"),
         &[
             "--config",

@@ -1,4 +1,5 @@
-//! Shared by the process tests (`hostile.rs`, `state_file.rs`): a real
+//! Shared by the process tests (`serve.rs`, `hostile.rs`, `state_file.rs`,
+//! `bots.rs`): a real
 //! `quiver-server` with its output read line by line, and client helpers.
 //! Every wait is bounded; the process is killed when dropped.
 // Each test file uses a different part of this module.
@@ -25,6 +26,8 @@ pub struct ServerProcess {
     pub stderr: mpsc::Receiver<String>,
     pub addr: SocketAddr,
     pub fingerprint: String,
+    /// Where the server wrote its certificate (DER).
+    pub cert_path: String,
 }
 
 fn lines(reader: impl std::io::Read + Send + 'static) -> mpsc::Receiver<String> {
@@ -99,8 +102,10 @@ impl ServerProcess {
             stderr,
             addr: SocketAddr::from(([127, 0, 0, 1], 0)),
             fingerprint: String::new(),
+            cert_path: String::new(),
         };
         server.addr = line_starting(&server.stdout, "listening:", WAIT)?.parse()?;
+        server.cert_path = line_starting(&server.stdout, "certificate:", WAIT)?;
         server.fingerprint = line_starting(&server.stdout, "cert-sha256:", WAIT)?;
         Ok(server)
     }
