@@ -27,6 +27,8 @@ pub struct FileSettings {
     pub max_clients: Option<usize>,
     /// kbit/s per client; 0: no limit.
     pub client_kbps: Option<u32>,
+    /// Metres; 0: no limit.
+    pub interest_radius: Option<f64>,
     pub data_dir: Option<PathBuf>,
     pub auth_secret_file: Option<PathBuf>,
     pub admin_token_file: Option<PathBuf>,

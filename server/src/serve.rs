@@ -37,6 +37,10 @@ pub struct ServeArgs {
     /// Each client's snapshot bandwidth in kbit/s, 0 for no limit [default: 256]
     #[arg(long, value_name = "KBPS")]
     pub client_kbps: Option<u32>,
+    /// Bodies farther than this many metres from a player's avatar are sent
+    /// to that player rarely (about every 50 snapshots); 0 for no limit [default: 0]
+    #[arg(long, value_name = "METRES")]
+    pub interest_radius: Option<f64>,
     /// Where the certificate (cert.der) and its key (key.der) live [default: ./quiver-data]
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
@@ -77,6 +81,7 @@ pub struct ServeSettings {
     pub snapshot_hz: u32,
     pub max_clients: usize,
     pub client_kbps: u32,
+    pub interest_radius: f64,
     pub data_dir: PathBuf,
     pub auth_secret_file: Option<PathBuf>,
     pub admin_token_file: Option<PathBuf>,
@@ -171,6 +176,10 @@ impl ServeSettings {
                 .client_kbps
                 .or(file.client_kbps)
                 .unwrap_or(defaults.client_kbps),
+            interest_radius: args
+                .interest_radius
+                .or(file.interest_radius)
+                .unwrap_or(defaults.interest_radius),
             data_dir: args
                 .data_dir
                 .clone()
@@ -197,6 +206,7 @@ impl ServeSettings {
             max_clients: self.max_clients,
             limits: self.limits,
             client_kbps: self.client_kbps,
+            interest_radius: self.interest_radius,
             ..ServerConfig::default()
         };
         config.validate()?;

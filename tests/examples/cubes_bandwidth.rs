@@ -5,9 +5,11 @@
 //! 256 kbit/s one. Prints, per run, for the ticks while the cubes move (some
 //! body faster than 0.1 m/s) and once they rest: snapshot kbit/s per client
 //! (datagram payload bytes, before QUIC/UDP headers), bits per snapshot, and
-//! the view error (the client's newest complete snapshot against the server's
-//! state at the same moment, m); and how many complete snapshots differed from
-//! the server's quantised state at their tick (always 0: decoding is exact).
+//! the view error (the client's newest state of each body, from whichever
+//! snapshot carried it, against the server's state at the same moment, largest
+//! over the bodies, m; counted once the client holds every body, and when
+//! that was); and how many complete snapshots differed from the server's
+//! quantised state at their tick (always 0: decoding is exact).
 //!
 //! `cargo run --release -p quiver-tests --example cubes_bandwidth`
 
@@ -58,11 +60,15 @@ fn max_speed(state: &SnapshotBody) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Largest distance between the same body in two states (m).
+/// Largest distance between the same body in two states (m); a body the
+/// view lacks counts as infinitely far.
 fn view_error(view: Option<&SnapshotBody>, server: &SnapshotBody) -> f64 {
     let Some(view) = view else {
         return f64::INFINITY;
     };
+    if view.bodies.len() != server.bodies.len() {
+        return f64::INFINITY;
+    }
     view.bodies
         .iter()
         .zip(&server.bodies)
@@ -93,6 +99,7 @@ fn run(loss: f64, client_kbps: u32) -> anyhow::Result<()> {
     let (mut moving, mut resting) = (Phase::default(), Phase::default());
     let mut mismatches = 0u64;
     let mut checked = 0u64;
+    let mut knows_all: Option<Duration> = None;
     let end = Duration::from_secs_f64(SECONDS);
     while h.now < end {
         let tick = h.server.tick_count() + 1;
@@ -104,9 +111,11 @@ fn run(loss: f64, client_kbps: u32) -> anyhow::Result<()> {
         h.step(STEP);
         let state = capture_snapshot(h.server.world());
         let snapshots = h.peers[0].core.snapshots();
-        let view = snapshots.get(snapshots.ack_tick()).map(|s| SnapshotBody {
-            bodies: s.bodies.values().copied().collect(),
-            particles: s.particles.values().copied().collect(),
+        // The client's newest state of every body, whichever snapshot had it
+        // (under a budget a snapshot carries only the bodies chosen for it).
+        let view = (snapshots.ack_tick() > 0).then(|| SnapshotBody {
+            bodies: snapshots.latest_bodies(),
+            particles: Vec::new(),
         });
         let phase = if max_speed(&state) > MOVING_SPEED {
             &mut moving
@@ -116,8 +125,10 @@ fn run(loss: f64, client_kbps: u32) -> anyhow::Result<()> {
         phase.ticks += 1;
         phase.bytes += h.peers[0].down.bytes_sent - before_bytes;
         phase.snapshots += u64::from(h.server.counters().snapshot_datagrams > before_datagrams);
-        if h.now > Duration::from_millis(500) {
-            phase.view_errors.push(view_error(view.as_ref(), &state));
+        let error = view_error(view.as_ref(), &state);
+        if error.is_finite() {
+            phase.view_errors.push(error);
+            knows_all.get_or_insert(h.now);
         }
         states.insert(h.server.tick_count(), state);
     }
@@ -129,9 +140,13 @@ fn run(loss: f64, client_kbps: u32) -> anyhow::Result<()> {
     {
         checked += 1;
         let server = &states[&s.tick];
-        if !s.bodies.values().copied().eq(server.bodies.iter().copied()) {
-            mismatches += 1;
-        }
+        let differs = s.bodies.values().any(|b| {
+            server
+                .bodies
+                .binary_search_by_key(&b.id, |x| x.id)
+                .map_or(true, |i| server.bodies[i] != *b)
+        });
+        mismatches += u64::from(differs);
     }
     let budget = if client_kbps == 0 {
         "none".to_string()
@@ -152,7 +167,8 @@ fn run(loss: f64, client_kbps: u32) -> anyhow::Result<()> {
         );
     }
     println!(
-        "|   |   | complete snapshots checked against the server: {checked}, differing: {mismatches}; parts refused: {} |",
+        "|   |   | the client first held every body at {:.2} s; complete snapshots checked against the server: {checked}, differing: {mismatches}; parts refused: {} |",
+        knows_all.map_or(f64::NAN, |t| t.as_secs_f64()),
         h.peers[0].core.snapshots().refused()
     );
     Ok(())

@@ -150,7 +150,15 @@ fn send_idle_inputs(h: &mut Harness) {
 
 #[test]
 fn a_client_whose_baseline_fell_out_of_the_ring_gets_a_full_snapshot() {
-    let mut h = Harness::new(cubes_server(0), 8);
+    // Without a budget (the whole world, shared encodings) and with one
+    // (each client its own choice, deltas against what it acknowledged).
+    for client_kbps in [0, 256] {
+        baseline_falls_out_of_the_ring(client_kbps);
+    }
+}
+
+fn baseline_falls_out_of_the_ring(client_kbps: u32) {
+    let mut h = Harness::new(cubes_server(client_kbps), 8);
     let link = LinkConfig::with_rtt(Duration::from_millis(40));
     h.add_client("cut-off", link);
     h.run(Duration::from_secs(1), STEP, send_idle_inputs);
@@ -210,20 +218,27 @@ fn over_a_lossy_100_ms_link_the_client_holds_the_servers_quantised_cubes() {
             .iter()
             .filter(|s| s.is_complete() && s.tick > since)
         {
+            // A snapshot carries the bodies the server chose for this client;
+            // each one is the server's quantised state at that tick.
             let server = &server_states[&s.tick];
-            assert!(
-                s.bodies.values().copied().eq(server.bodies.iter().copied()),
-                "bodies at tick {}",
-                s.tick
-            );
-            assert!(
-                s.particles
-                    .values()
-                    .copied()
-                    .eq(server.particles.iter().copied()),
-                "particles at tick {}",
-                s.tick
-            );
+            for b in s.bodies.values() {
+                let i = server
+                    .bodies
+                    .binary_search_by_key(&b.id, |x| x.id)
+                    .expect("a body the server has");
+                assert_eq!(*b, server.bodies[i], "body {} at tick {}", b.id, s.tick);
+            }
+            for p in s.particles.values() {
+                let i = server
+                    .particles
+                    .binary_search_by_key(&p.index, |x| x.index)
+                    .expect("a particle the server has");
+                assert_eq!(
+                    *p, server.particles[i],
+                    "particle {} at tick {}",
+                    p.index, s.tick
+                );
+            }
             complete += 1;
             deltas += usize::from(s.baseline != 0);
             checked_up_to = s.tick;
@@ -239,11 +254,28 @@ fn over_a_lossy_100_ms_link_the_client_holds_the_servers_quantised_cubes() {
     assert!(complete >= 100, "{complete} complete snapshots checked");
     assert!(deltas >= complete / 2, "{deltas} of {complete} were deltas");
     // Once the cubes rest, the budget lets the view keep up: the newest
-    // complete snapshot is at most a round trip and a few snapshots old.
+    // complete snapshot is at most a round trip and a few snapshots old...
     let newest = snapshots.ack_tick();
     assert!(
         h.server.tick_count() - newest <= 12,
         "the view lags {} ticks",
         h.server.tick_count() - newest
     );
+    // ...and every body the client holds is where the server had it then,
+    // within 1 cm (its newest state of each body, whichever snapshot had it).
+    let server = &server_states[&newest];
+    let view = snapshots.latest_bodies();
+    assert_eq!(
+        view.len(),
+        server.bodies.len(),
+        "the client knows every body"
+    );
+    let worst = view
+        .iter()
+        .zip(&server.bodies)
+        .map(|(a, b)| {
+            (quantize::position_from(a.position) - quantize::position_from(b.position)).length()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst <= 0.01, "the view is {worst} m off");
 }

@@ -1,6 +1,8 @@
 //! The jitter buffer: remote state rendered at `server time - delay`, between
-//! the two received snapshots around that time (positions linearly, rigid
-//! orientations by slerp). Past the newest snapshot a body is extrapolated
+//! the two received snapshots around that time that carry the entity
+//! (positions linearly, rigid orientations by slerp; a snapshot need not carry
+//! every entity, and one whose snapshots were all dropped is known from the
+//! buffer's retired states). Past the newest snapshot a body is extrapolated
 //! with its velocity for at most [`MAX_EXTRAPOLATION`], then held.
 //!
 //! The delay adapts: enough snapshot intervals to bridge the longest run of
@@ -17,7 +19,7 @@ use quiver_shared::protocol::datagram::{BodyState, ParticleState};
 use quiver_shared::protocol::quantize;
 use quiver_shared::{DQuat, DVec3};
 
-use super::snapshots::{ReceivedSnapshot, SnapshotBuffer};
+use super::snapshots::{ReceivedSnapshot, Retired, SnapshotBuffer};
 
 /// Longest extrapolation past the newest snapshot (s); then the body is held.
 pub const MAX_EXTRAPOLATION: f64 = 0.25;
@@ -41,6 +43,11 @@ pub enum Sampled {
     Extrapolated,
     /// Too far from any snapshot: the last extrapolated (or first known) state.
     Held,
+    /// Snapshots arrive but have not carried it for a while: the server had
+    /// nothing newer for this client (it was at rest, or is far away and sent
+    /// rarely). Its last known state, extrapolated at most
+    /// [`MAX_EXTRAPOLATION`].
+    Settled,
     /// The client's own prediction.
     Predicted,
 }
@@ -139,6 +146,10 @@ impl Interpolator {
 /// it, then those after.
 struct Timeline<'a> {
     snapshots: Vec<&'a ReceivedSnapshot>,
+    /// Snapshots still arrive: `time` is within extrapolation of the newest.
+    live: bool,
+    retired: &'a Retired,
+    time: f64,
     split: usize,
 }
 
@@ -146,29 +157,62 @@ impl<'a> Timeline<'a> {
     fn new(buffer: &'a SnapshotBuffer, time: f64) -> Self {
         let snapshots: Vec<&ReceivedSnapshot> = buffer.iter().collect();
         let split = snapshots.partition_point(|s| s.server_time <= time);
-        Self { snapshots, split }
+        let newest = snapshots.last().map(|s| s.server_time);
+        let live = newest.is_some_and(|t| time <= t + MAX_EXTRAPOLATION);
+        Self {
+            live,
+            snapshots,
+            retired: buffer.retired(),
+            time,
+            split,
+        }
     }
 
-    /// The snapshots right before and after `time`.
-    fn around(&self) -> impl Iterator<Item = &'a ReceivedSnapshot> + '_ {
-        let from = self.split.saturating_sub(1);
-        self.snapshots[from..(self.split + 1).min(self.snapshots.len())]
-            .iter()
-            .copied()
+    /// Every key `keys` lists in any snapshot held or among the retired.
+    fn keys<I: Iterator<Item = u32>>(
+        &self,
+        keys: impl Fn(&'a ReceivedSnapshot) -> I,
+        retired: impl Iterator<Item = u32>,
+    ) -> Vec<u32> {
+        let mut all: Vec<u32> = self.snapshots.iter().flat_map(|s| keys(s)).collect();
+        all.extend(retired);
+        all.sort_unstable();
+        all.dedup();
+        all
     }
 
-    /// Where `find` has an entry, nearest to `time` on each side.
+    /// A state held past its last snapshot while newer snapshots still
+    /// arrive is settled, not stalled.
+    fn classify(&self, sampled: Sampled, known_before: bool) -> Sampled {
+        if sampled == Sampled::Held && known_before && self.live {
+            Sampled::Settled
+        } else {
+            sampled
+        }
+    }
+
+    /// Where `find` has an entry, nearest to `time` on each side; an entry
+    /// retired from the buffer (older than every snapshot held) stands in
+    /// for a missing side.
     fn item<T>(
         &self,
         find: impl Fn(&'a ReceivedSnapshot) -> Option<&'a T>,
+        retired: Option<&'a (f64, T)>,
     ) -> (Timed<'a, T>, Timed<'a, T>) {
-        let before = self.snapshots[..self.split]
+        let mut before = self.snapshots[..self.split]
             .iter()
             .rev()
             .find_map(|s| find(s).map(|item| (s.server_time, item)));
-        let after = self.snapshots[self.split..]
+        let mut after = self.snapshots[self.split..]
             .iter()
             .find_map(|s| find(s).map(|item| (s.server_time, item)));
+        if let Some((t, item)) = retired {
+            if *t <= self.time {
+                before = before.or(Some((*t, item)));
+            } else if before.is_none() {
+                after = after.or(Some((*t, item)));
+            }
+        }
         (before, after)
     }
 }
@@ -240,12 +284,10 @@ fn sample(
 /// Every rigid body of the snapshots at server time `time`.
 pub fn bodies_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedBody> {
     let timeline = Timeline::new(buffer, time);
-    let mut ids: Vec<u32> = timeline
-        .around()
-        .flat_map(|s| s.bodies.keys().copied())
-        .collect();
-    ids.sort_unstable();
-    ids.dedup();
+    let ids = timeline.keys(
+        |s| s.bodies.keys().copied(),
+        timeline.retired.bodies.keys().copied(),
+    );
     ids.into_iter()
         .filter_map(|id| body_on(&timeline, time, id))
         .collect()
@@ -257,12 +299,13 @@ pub fn body_at(buffer: &SnapshotBuffer, time: f64, id: u32) -> Option<RenderedBo
 }
 
 fn body_on(timeline: &Timeline<'_>, time: f64, id: u32) -> Option<RenderedBody> {
-    let (before, after) = timeline.item(|s| s.bodies.get(&id));
+    let (before, after) = timeline.item(|s| s.bodies.get(&id), timeline.retired.bodies.get(&id));
     let (k, sampled) = sample(
         time,
         before.map(|(t, b)| (t, body_kinematic(b))),
         after.map(|(t, b)| (t, body_kinematic(b))),
     )?;
+    let sampled = timeline.classify(sampled, before.is_some());
     Some(RenderedBody {
         id,
         position: k.position,
@@ -275,12 +318,10 @@ fn body_on(timeline: &Timeline<'_>, time: f64, id: u32) -> Option<RenderedBody> 
 /// Every free particle of the snapshots at server time `time`.
 pub fn particles_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedParticle> {
     let timeline = Timeline::new(buffer, time);
-    let mut ids: Vec<u32> = timeline
-        .around()
-        .flat_map(|s| s.particles.keys().copied())
-        .collect();
-    ids.sort_unstable();
-    ids.dedup();
+    let ids = timeline.keys(
+        |s| s.particles.keys().copied(),
+        timeline.retired.particles.keys().copied(),
+    );
     ids.into_iter()
         .filter_map(|index| particle_on(&timeline, time, index))
         .collect()
@@ -292,12 +333,16 @@ pub fn particle_at(buffer: &SnapshotBuffer, time: f64, index: u32) -> Option<Ren
 }
 
 fn particle_on(timeline: &Timeline<'_>, time: f64, index: u32) -> Option<RenderedParticle> {
-    let (before, after) = timeline.item(|s| s.particles.get(&index));
+    let (before, after) = timeline.item(
+        |s| s.particles.get(&index),
+        timeline.retired.particles.get(&index),
+    );
     let (k, sampled) = sample(
         time,
         before.map(|(t, p)| (t, particle_kinematic(p))),
         after.map(|(t, p)| (t, particle_kinematic(p))),
     )?;
+    let sampled = timeline.classify(sampled, before.is_some());
     Some(RenderedParticle {
         index,
         position: k.position,
@@ -373,6 +418,20 @@ mod tests {
         assert!((near.position.x - 0.2).abs() < 2e-3);
         let far = body_at(&buffer, 3.0, 3).expect("body");
         assert_eq!(far.sampled, Sampled::Held);
+        // Snapshots that go on without the body: it is settled, not stalled.
+        let header = SnapshotHeader {
+            tick: 90,
+            time: 3.0,
+            baseline: 0,
+            ack_input: 0,
+            part: 0,
+            parts: 1,
+        };
+        let empty = snapshot_codec::encode(&SnapshotBody::default(), None, 1100).expect("encodes");
+        assert!(buffer.insert(Duration::ZERO, header, &empty[0]));
+        let settled = body_at(&buffer, 3.0, 3).expect("body");
+        assert_eq!(settled.sampled, Sampled::Settled);
+        assert_eq!(settled.position, far.position);
         assert!((far.position.x - 2.0 * MAX_EXTRAPOLATION).abs() < 2e-3);
         assert_eq!(bodies_at(&buffer, 3.0).len(), 1);
     }

@@ -3,6 +3,11 @@
 //! updates the bodies it did carry; it is *complete* once every part arrived,
 //! and only a complete snapshot is acknowledged and used as a baseline.
 //!
+//! A snapshot may carry only some of the world (the server picks what each
+//! client needs most, and leaves out what it knows the client holds), so an
+//! entity's newest state can be older than the newest snapshot; when its
+//! snapshot is dropped from the buffer the state is kept in [`Retired`].
+//!
 //! A delta names its baseline's tick; a part is refused unless this buffer
 //! holds exactly that snapshot, complete (a stale or unknown baseline can
 //! never be applied to the wrong state).
@@ -60,7 +65,29 @@ pub enum SnapshotRefused {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SnapshotBuffer {
     by_tick: BTreeMap<u64, ReceivedSnapshot>,
+    retired: Retired,
     refused: u64,
+}
+
+/// Each entity's newest state among the snapshots no longer kept, with that
+/// snapshot's server time: what the client still knows of a body at rest or
+/// far away, which the server sends rarely.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Retired {
+    pub bodies: BTreeMap<u32, (f64, BodyState)>,
+    pub particles: BTreeMap<u32, (f64, ParticleState)>,
+}
+
+impl Retired {
+    fn absorb(&mut self, snapshot: ReceivedSnapshot) {
+        let time = snapshot.server_time;
+        for (id, b) in snapshot.bodies {
+            self.bodies.insert(id, (time, b));
+        }
+        for (index, p) in snapshot.particles {
+            self.particles.insert(index, (time, p));
+        }
+    }
 }
 
 impl SnapshotBuffer {
@@ -146,9 +173,30 @@ impl SnapshotBuffer {
             });
         }
         while self.by_tick.len() > KEEP {
-            self.by_tick.pop_first();
+            if let Some((_, oldest)) = self.by_tick.pop_first() {
+                self.retired.absorb(oldest);
+            }
         }
         Ok(complete)
+    }
+
+    /// What is known of entities whose snapshots are no longer kept.
+    pub fn retired(&self) -> &Retired {
+        &self.retired
+    }
+
+    /// The newest state held of every rigid body, in id order.
+    pub fn latest_bodies(&self) -> Vec<BodyState> {
+        let mut latest: BTreeMap<u32, BodyState> = self
+            .retired
+            .bodies
+            .iter()
+            .map(|(&id, (_, b))| (id, *b))
+            .collect();
+        for s in self.by_tick.values() {
+            latest.extend(s.bodies.iter().map(|(&id, b)| (id, *b)));
+        }
+        latest.into_values().collect()
     }
 
     /// Parts refused so far (bad, inconsistent, or without their baseline).

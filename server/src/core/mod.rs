@@ -14,6 +14,8 @@ pub mod config;
 mod hello;
 pub mod limits;
 mod persist;
+mod priority;
+mod selective;
 mod session;
 mod snapshot;
 mod stepping;

@@ -11,6 +11,7 @@ use quiver_shared::protocol::framing::FrameDecoder;
 use quiver_shared::avatar::AvatarControl;
 
 use super::limits::{RateLimits, SessionLimits};
+use super::priority::ClientView;
 
 /// Inputs further ahead of the server than this many ticks are ignored.
 pub const INPUT_WINDOW: u64 = 128;
@@ -62,6 +63,9 @@ pub struct Session {
     /// debt after a large snapshot; it waits until the debt is paid).
     pub budget_bits: f64,
     pub max_datagram: usize,
+    /// What it holds and how urgently it needs the rest (budgeted or
+    /// interest-limited snapshots).
+    pub view: ClientView,
     pub decoder: FrameDecoder,
     pub limits: SessionLimits,
 }
@@ -84,6 +88,7 @@ impl Session {
             ack_snapshot_tick: 0,
             budget_bits: 0.0,
             max_datagram,
+            view: ClientView::default(),
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),
         }

@@ -8,7 +8,7 @@ use std::time::Duration;
 use bytes::Bytes;
 
 use quiver_shared::protocol::control::ServerControl;
-use quiver_shared::protocol::datagram::EncodedSnapshot;
+use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
 
 use quiver_shared::avatar;
 
@@ -78,32 +78,34 @@ impl ServerCore {
         }
     }
 
-    /// Captures the world and queues a snapshot for every playing client,
-    /// as a delta against the newest snapshot it acknowledged (if still in
-    /// the ring) or in full. Clients with the same baseline and datagram size
-    /// share one encoding; its parts after the first are byte-identical for
-    /// all of them (the ack travels in part 0), sent as views of one buffer.
-    /// A client over its bandwidth budget skips this snapshot.
+    /// Captures the world and queues a snapshot for every playing client, as
+    /// a delta against the newest snapshot it acknowledged (if still held) or
+    /// in full; the capture joins the ring of baselines.
     fn send_snapshot(&mut self) {
         let state = Arc::new(self.layout.capture(&self.world));
+        if self.config.selective_snapshots() {
+            self.send_selected(&state);
+        } else {
+            self.send_shared(&state);
+        }
+        self.ring.push(self.tick, state);
+    }
+
+    /// Without a budget or an interest radius: every client gets the whole
+    /// world, and clients with the same baseline share one encoding.
+    fn send_shared(&mut self, state: &SnapshotBody) {
         let tick = self.tick;
         let time = self.world.time();
-        let allowance = self.config.snapshot_budget_bits();
         let mut encoded: Vec<(usize, u64, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
         for session in self
             .sessions
             .values_mut()
             .filter(|s| s.phase == Phase::Playing)
         {
-            if let Some(bits) = allowance {
-                // Debt is allowed, so a snapshot larger than one period's
-                // allowance still goes; the next ones wait until it is paid.
-                session.budget_bits = (session.budget_bits + bits).min(bits);
-                if session.budget_bits < 0.0 {
-                    continue;
-                }
-            }
             let size = session.max_datagram;
+            // Clients with the same baseline and datagram size share one
+            // encoding; its parts after the first are byte-identical for all
+            // of them (the ack travels in part 0), sent as views of one buffer.
             let baseline = self
                 .ring
                 .get(session.ack_snapshot_tick)
@@ -118,7 +120,7 @@ impl ServerCore {
                     let Ok(snapshot) = EncodedSnapshot::encode(
                         tick,
                         time,
-                        &state,
+                        state,
                         baseline.map(|(t, b)| (t, &**b)),
                         size,
                     ) else {
@@ -133,9 +135,6 @@ impl ServerCore {
                 }
             };
             let (_, _, snapshot, common) = &encoded[index];
-            if allowance.is_some() {
-                session.budget_bits -= (snapshot.total_len() * 8) as f64;
-            }
             if let Ok(first) = snapshot.datagram(0, session.last_applied) {
                 self.outbox.push_back(Transmit::Datagram {
                     client: session.id,
@@ -151,7 +150,6 @@ impl ServerCore {
                 self.counters.snapshot_datagrams += 1;
             }
         }
-        self.ring.push(tick, state);
     }
 
     fn expire_idle(&mut self, now: Duration) {

@@ -281,6 +281,15 @@ fn encode_section<E: Entity>(
     Ok(sections)
 }
 
+/// Bits `e` takes in a part, as a delta against `base` or in full within
+/// `bounds` (the encoder's own count, without the key or changed-bit overhead):
+/// what a sender fitting entities into a budget weighs them by.
+pub fn entity_bits<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds) -> usize {
+    let mut counter = BitCounter::default();
+    write_state(e, base, bounds, &mut counter);
+    counter.bits
+}
+
 fn write_state<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds, w: &mut impl BitSink) {
     match base {
         Some(base) => e.write_delta(base, w),

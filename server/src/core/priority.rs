@@ -1,0 +1,435 @@
+//! What each client is sent, most urgent first: a priority accumulator per
+//! body and particle per client (Glenn Fiedler, "State Synchronization").
+//!
+//! Every snapshot, each entity the client does not already hold adds a weight
+//! to its accumulator: a lot for the client's own avatar (always sent), more
+//! for what moves than for what has stopped, more the nearer it is to the
+//! client's avatar, and very little beyond the interest radius. An entity is
+//! due once its accumulator reaches 1; the due ones go in priority order while
+//! they fit the snapshot's bit budget, and a sent entity's accumulator starts
+//! again from zero. So with room to spare every moving entity goes in every
+//! snapshot; under a tight budget the urgent ones go now and the rest catch
+//! up; and far ones are refreshed about every `1 / FAR_WEIGHT` snapshots.
+//!
+//! An entity the client is known to hold (the state it acknowledged, with
+//! nothing newer sent since) is not sent at all: a world at rest costs a
+//! client only its own avatar. Each snapshot is a delta against the exact
+//! subset the client acknowledged, so both sides decode against the same
+//! states.
+
+use std::collections::VecDeque;
+
+use quiver_shared::DVec3;
+use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody};
+use quiver_shared::protocol::fields::{Bounds, Entity};
+use quiver_shared::protocol::quantize;
+use quiver_shared::protocol::snapshot_codec;
+
+/// Accumulator gain beyond the interest radius: refreshed every 50 snapshots.
+pub const FAR_WEIGHT: f32 = 0.02;
+/// Gain of a moving entity far away (inside the radius); nearer is more.
+const MOVING_WEIGHT: f32 = 1.0;
+/// Gain of an entity that changed but has stopped (its final state is due).
+const STOPPED_WEIGHT: f32 = 0.5;
+/// The distance over which nearness matters most (m): an entity at the
+/// avatar gains 5 times a far one's weight, at this distance 3 times.
+const NEAR_SCALE: f64 = 2.0;
+/// An entity is due when its accumulator reaches this.
+const DUE: f32 = 1.0;
+/// Bits a chosen entity costs beyond its state (key gap, changed bit): an
+/// estimate, so the budget is filled to within a few entities.
+const KEY_BITS: usize = 8;
+/// Snapshots sent and not yet acknowledged that are remembered: a newer ack
+/// than the oldest of them finds what it acknowledges. (The client keeps 64.)
+const IN_FLIGHT: usize = 32;
+
+/// What a client holds of one entity, and how urgently it needs it.
+#[derive(Clone, Copy, Debug)]
+struct Slot<E> {
+    priority: f32,
+    /// The newest state the client acknowledged and its snapshot tick.
+    acked: Option<E>,
+    acked_tick: u64,
+    /// The state the newest snapshot that carried it had, and its tick.
+    sent: Option<E>,
+    sent_tick: u64,
+}
+
+impl<E> Default for Slot<E> {
+    fn default() -> Self {
+        Self {
+            priority: 0.0,
+            acked: None,
+            acked_tick: 0,
+            sent: None,
+            sent_tick: 0,
+        }
+    }
+}
+
+/// What a client has of an entity's current state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Holding {
+    /// It acknowledged exactly this state.
+    Holds,
+    /// This state is on its way (sent after the newest acknowledged snapshot).
+    InFlight,
+    /// It needs it: changed since, or sent in a snapshot it did not acknowledge.
+    Needs,
+}
+
+impl<E: Copy + PartialEq> Slot<E> {
+    fn holding(&self, current: &E, newest_ack: u64) -> Holding {
+        if self.sent.as_ref() != Some(current) {
+            return Holding::Needs;
+        }
+        if self.acked.as_ref() == Some(current) {
+            Holding::Holds
+        } else if self.sent_tick > newest_ack {
+            Holding::InFlight
+        } else {
+            Holding::Needs
+        }
+    }
+
+    /// Adds `weight` unless the client has or is getting `current`; whether
+    /// it is now due.
+    fn accumulate(&mut self, current: &E, newest_ack: u64, weight: impl FnOnce() -> f32) -> bool {
+        match self.holding(current, newest_ack) {
+            Holding::Holds | Holding::InFlight => {
+                self.priority = 0.0;
+                false
+            }
+            Holding::Needs => {
+                self.priority += weight();
+                self.priority >= DUE
+            }
+        }
+    }
+
+    fn acknowledge(&mut self, tick: u64, state: E) {
+        if tick > self.acked_tick {
+            self.acked = Some(state);
+            self.acked_tick = tick;
+        }
+    }
+}
+
+fn slot<E: Default + Clone>(slots: &mut Vec<E>, key: u32) -> &mut E {
+    let i = key as usize;
+    if i >= slots.len() {
+        slots.resize(i + 1, E::default());
+    }
+    &mut slots[i]
+}
+
+/// Where a client's interest lies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Focus {
+    /// The client's avatar particle (always sent) and its position.
+    pub avatar: Option<(u32, DVec3)>,
+    /// Entities farther than this from the avatar are sent rarely (0: none).
+    pub interest_radius: f64,
+}
+
+impl Focus {
+    fn weight(&self, moving: bool, position: [i32; 3]) -> f32 {
+        let base = if moving {
+            MOVING_WEIGHT
+        } else {
+            STOPPED_WEIGHT
+        };
+        let Some((_, centre)) = self.avatar else {
+            return base;
+        };
+        let distance = quantize::position_from(position).distance(centre);
+        if self.interest_radius > 0.0 && distance > self.interest_radius {
+            return FAR_WEIGHT;
+        }
+        base * (1.0 + 4.0 / (1.0 + distance / NEAR_SCALE)) as f32
+    }
+}
+
+/// One entity chosen for a snapshot.
+#[derive(Clone, Copy, Debug)]
+enum Pick {
+    Body(usize),
+    Particle(usize),
+}
+
+/// The per-client state of the priority accumulator and of what the client
+/// holds.
+#[derive(Debug, Default)]
+pub struct ClientView {
+    bodies: Vec<Slot<BodyState>>,
+    particles: Vec<Slot<ParticleState>>,
+    /// Snapshots sent, oldest first, each exactly as sent; the first is the
+    /// acknowledged one once an ack arrived (the next delta's baseline).
+    in_flight: VecDeque<(u64, SnapshotBody)>,
+    acked: u64,
+}
+
+impl ClientView {
+    /// Files the client's newest acknowledged snapshot tick.
+    pub fn acknowledge(&mut self, ack: u64) {
+        if ack <= self.acked {
+            return;
+        }
+        self.acked = ack;
+        while self.in_flight.front().is_some_and(|(t, _)| *t < ack) {
+            self.in_flight.pop_front();
+        }
+        let Some((tick, sent)) = self.in_flight.front() else {
+            return;
+        };
+        if *tick != ack {
+            return;
+        }
+        for b in &sent.bodies {
+            slot(&mut self.bodies, b.id).acknowledge(ack, *b);
+        }
+        for p in &sent.particles {
+            slot(&mut self.particles, p.index).acknowledge(ack, *p);
+        }
+    }
+
+    /// The acknowledged snapshot as sent, the baseline of the next delta.
+    pub fn baseline(&self) -> Option<(u64, &SnapshotBody)> {
+        self.in_flight
+            .front()
+            .filter(|(t, _)| *t == self.acked && self.acked != 0)
+            .map(|(t, b)| (*t, b))
+    }
+
+    /// The entities of `current` this client gets now: every due one in
+    /// priority order while their estimated bits fit `budget_bits` (all of
+    /// them without a budget); the own avatar always. Accumulators of the
+    /// ones left out keep growing.
+    pub fn select(
+        &mut self,
+        current: &SnapshotBody,
+        focus: &Focus,
+        budget_bits: Option<f64>,
+    ) -> SnapshotBody {
+        let newest_ack = self.acked;
+        let mut due: Vec<(f32, Pick)> = Vec::new();
+        for (i, b) in current.bodies.iter().enumerate() {
+            let s = slot(&mut self.bodies, b.id);
+            if s.accumulate(b, newest_ack, || {
+                focus.weight(b.velocity != [0; 3], b.position)
+            }) {
+                due.push((s.priority, Pick::Body(i)));
+            }
+        }
+        let own = focus.avatar.map(|(index, _)| index);
+        for (i, p) in current.particles.iter().enumerate() {
+            if Some(p.index) == own {
+                due.push((f32::INFINITY, Pick::Particle(i)));
+                continue;
+            }
+            let s = slot(&mut self.particles, p.index);
+            if s.accumulate(p, newest_ack, || {
+                focus.weight(p.velocity != [0; 3], p.position)
+            }) {
+                due.push((s.priority, Pick::Particle(i)));
+            }
+        }
+        let mut chosen = SnapshotBody::default();
+        match budget_bits {
+            None => {
+                for (_, pick) in due {
+                    push(&mut chosen, current, pick);
+                }
+            }
+            Some(budget) => {
+                due.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let bounds = Bounds::of(
+                    current
+                        .bodies
+                        .iter()
+                        .map(Entity::position)
+                        .chain(current.particles.iter().map(Entity::position)),
+                );
+                let baseline = self.baseline().map(|(_, b)| b);
+                let mut used = 0usize;
+                for (priority, pick) in due {
+                    let bits = KEY_BITS + pick_bits(current, baseline, pick, &bounds);
+                    if priority.is_finite() && (used + bits) as f64 > budget {
+                        continue;
+                    }
+                    used += bits;
+                    push(&mut chosen, current, pick);
+                }
+                chosen.bodies.sort_unstable_by_key(|b| b.id);
+                chosen.particles.sort_unstable_by_key(|p| p.index);
+            }
+        }
+        chosen
+    }
+
+    /// Notes that `sent` went to the client as snapshot `tick`.
+    pub fn record_sent(&mut self, tick: u64, sent: SnapshotBody) {
+        for b in &sent.bodies {
+            let s = slot(&mut self.bodies, b.id);
+            s.priority = 0.0;
+            s.sent = Some(*b);
+            s.sent_tick = tick;
+        }
+        for p in &sent.particles {
+            let s = slot(&mut self.particles, p.index);
+            s.priority = 0.0;
+            s.sent = Some(*p);
+            s.sent_tick = tick;
+        }
+        self.in_flight.push_back((tick, sent));
+        while self.in_flight.len() > IN_FLIGHT {
+            self.in_flight.pop_front();
+        }
+    }
+}
+
+fn push(chosen: &mut SnapshotBody, current: &SnapshotBody, pick: Pick) {
+    match pick {
+        Pick::Body(i) => chosen.bodies.push(current.bodies[i]),
+        Pick::Particle(i) => chosen.particles.push(current.particles[i]),
+    }
+}
+
+fn pick_bits(
+    current: &SnapshotBody,
+    baseline: Option<&SnapshotBody>,
+    pick: Pick,
+    bounds: &Bounds,
+) -> usize {
+    fn find<E: Entity>(entities: &[E], key: u32) -> Option<&E> {
+        entities
+            .binary_search_by_key(&key, Entity::key)
+            .ok()
+            .map(|i| &entities[i])
+    }
+    match pick {
+        Pick::Body(i) => {
+            let e = &current.bodies[i];
+            let base = baseline.and_then(|b| find(&b.bodies, e.id));
+            snapshot_codec::entity_bits(e, base, bounds)
+        }
+        Pick::Particle(i) => {
+            let e = &current.particles[i];
+            let base = baseline.and_then(|b| find(&b.particles, e.index));
+            snapshot_codec::entity_bits(e, base, bounds)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quiver_shared::protocol::quantize;
+
+    fn body(id: u32, x: f64, moving: bool) -> BodyState {
+        BodyState {
+            id,
+            position: quantize::position(DVec3::new(x, 0.5, 0.0)),
+            orientation: quantize::orientation(quiver_shared::DQuat::IDENTITY),
+            velocity: if moving { [256, 0, 0] } else { [0; 3] },
+        }
+    }
+
+    fn world(n: u32, moving: bool) -> SnapshotBody {
+        world_at(n, moving, 0)
+    }
+
+    /// `n` bodies 1 m apart along x, moved 1 cm per tick.
+    fn world_at(n: u32, moving: bool, tick: u64) -> SnapshotBody {
+        let shift = 0.01 * tick as f64;
+        SnapshotBody {
+            bodies: (0..n)
+                .map(|i| body(i, f64::from(i) + shift, moving))
+                .collect(),
+            particles: vec![ParticleState::new(
+                1000,
+                DVec3::new(0.0, 1.0, 0.0),
+                DVec3::ZERO,
+            )],
+        }
+    }
+
+    fn focus(radius: f64) -> Focus {
+        Focus {
+            avatar: Some((1000, DVec3::new(0.0, 1.0, 0.0))),
+            interest_radius: radius,
+        }
+    }
+
+    #[test]
+    fn without_a_budget_everything_moving_goes_and_held_state_does_not() {
+        let mut view = ClientView::default();
+        let state = world(10, true);
+        let sent = view.select(&state, &focus(0.0), None);
+        assert_eq!(sent.bodies.len(), 10);
+        assert_eq!(sent.particles.len(), 1);
+        view.record_sent(2, sent);
+        view.acknowledge(2);
+        // Nothing changed: only the avatar goes.
+        let again = view.select(&state, &focus(0.0), None);
+        assert!(again.bodies.is_empty());
+        assert_eq!(again.particles.len(), 1);
+    }
+
+    #[test]
+    fn unacknowledged_state_is_sent_again_and_acknowledged_state_is_not() {
+        let mut view = ClientView::default();
+        let state = world(3, false);
+        let first = view.select(&state, &focus(0.0), None);
+        assert_eq!(first.bodies.len(), 3);
+        view.record_sent(2, first);
+        // In flight: not sent again while no newer ack says it was lost.
+        let waiting = view.select(&state, &focus(0.0), None);
+        assert!(waiting.bodies.is_empty());
+        view.record_sent(3, waiting);
+        // The client acknowledges 3, not 2: snapshot 2 was lost.
+        view.acknowledge(3);
+        let resent = view.select(&state, &focus(0.0), None);
+        assert_eq!(resent.bodies.len(), 3);
+        view.record_sent(4, resent);
+        view.acknowledge(4);
+        assert!(view.select(&state, &focus(0.0), None).bodies.is_empty());
+    }
+
+    #[test]
+    fn a_tight_budget_sends_the_nearest_first_and_the_rest_catch_up() {
+        let mut view = ClientView::default();
+        let state = world(200, true);
+        let mut first_seen = vec![0u64; 200];
+        for tick in 1..=40u64 {
+            let sent = view.select(&state, &focus(0.0), Some(1500.0));
+            assert!(sent.bodies.len() < 200);
+            for b in &sent.bodies {
+                if first_seen[b.id as usize] == 0 {
+                    first_seen[b.id as usize] = tick;
+                }
+            }
+            view.record_sent(tick, sent);
+            view.acknowledge(tick);
+        }
+        assert!(first_seen.iter().all(|&t| t > 0), "{first_seen:?}");
+        assert_eq!(first_seen[0], 1);
+        assert!(first_seen[199] > first_seen[0]);
+    }
+
+    #[test]
+    fn beyond_the_interest_radius_is_sent_rarely() {
+        let mut view = ClientView::default();
+        let mut far_sends = 0;
+        let mut near_sends = 0;
+        for tick in 1..=100u64 {
+            let state = world_at(100, true, tick);
+            let sent = view.select(&state, &focus(10.0), None);
+            far_sends += sent.bodies.iter().filter(|b| b.id == 90).count();
+            near_sends += sent.bodies.iter().filter(|b| b.id == 5).count();
+            view.record_sent(tick, sent);
+        }
+        assert_eq!(near_sends, 100);
+        assert!((1..=2).contains(&far_sends), "{far_sends}");
+    }
+}

@@ -1,0 +1,86 @@
+//! Snapshots chosen per client (under `client_kbps` or `interest_radius`):
+//! each client gets the entities its priority accumulator picks
+//! ([`super::priority`]), as a delta against the subset it acknowledged.
+
+use bytes::Bytes;
+
+use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
+
+use super::priority::Focus;
+use super::session::Phase;
+use super::{ServerCore, Transmit};
+
+/// Bits of a snapshot datagram besides its entities (bincode header, the
+/// part's bounds and section headers), kept out of the entities' budget.
+const OVERHEAD_BITS: f64 = 320.0;
+
+impl ServerCore {
+    /// Queues each playing client its own choice of `state`. A client over its
+    /// bandwidth budget skips this snapshot: debt is allowed, so a snapshot
+    /// larger than one period's allowance (the own avatar always goes) still
+    /// goes, and the next ones wait until it is paid.
+    pub(super) fn send_selected(&mut self, state: &SnapshotBody) {
+        let tick = self.tick;
+        let time = self.world.time();
+        let allowance = self.config.snapshot_budget_bits();
+        let interest_radius = self.config.interest_radius;
+        for session in self
+            .sessions
+            .values_mut()
+            .filter(|s| s.phase == Phase::Playing)
+        {
+            let budget = match allowance {
+                Some(bits) => {
+                    session.budget_bits = (session.budget_bits + bits).min(bits);
+                    if session.budget_bits < 0.0 {
+                        continue;
+                    }
+                    Some((session.budget_bits - OVERHEAD_BITS).max(0.0))
+                }
+                None => None,
+            };
+            session.view.acknowledge(session.ack_snapshot_tick);
+            let avatar = session.avatar.and_then(|id| {
+                let index = id.0;
+                state
+                    .particles
+                    .binary_search_by_key(&index, |p| p.index)
+                    .ok()
+                    .map(|i| {
+                        let p = &state.particles[i];
+                        (
+                            index,
+                            quiver_shared::protocol::quantize::position_from(p.position),
+                        )
+                    })
+            });
+            let focus = Focus {
+                avatar,
+                interest_radius,
+            };
+            let chosen = session.view.select(state, &focus, budget);
+            let Ok(snapshot) = EncodedSnapshot::encode(
+                tick,
+                time,
+                &chosen,
+                session.view.baseline(),
+                session.max_datagram,
+            ) else {
+                continue;
+            };
+            if allowance.is_some() {
+                session.budget_bits -= (snapshot.total_len() * 8) as f64;
+            }
+            for part in 0..snapshot.parts.len() {
+                if let Ok(bytes) = snapshot.datagram(part, session.last_applied) {
+                    self.outbox.push_back(Transmit::Datagram {
+                        client: session.id,
+                        bytes: Bytes::from(bytes),
+                    });
+                    self.counters.snapshot_datagrams += 1;
+                }
+            }
+            session.view.record_sent(tick, chosen);
+        }
+    }
+}
