@@ -279,3 +279,113 @@ fn over_a_lossy_100_ms_link_the_client_holds_the_servers_quantised_cubes() {
         .fold(0.0, f64::max);
     assert!(worst <= 0.01, "the view is {worst} m off");
 }
+
+fn budgeted_cubes(client_kbps: u32, interest_radius: f64) -> ServerCore {
+    let source = library::builtin("cubes-901").expect("built in").to_string();
+    let world = library::load_scene("cubes-901")
+        .and_then(|s| s.build())
+        .expect("cubes-901 builds");
+    let config = ServerConfig {
+        snapshot_hz: 60,
+        adaptive_tick_rate: false,
+        client_kbps,
+        interest_radius,
+        ..ServerConfig::default()
+    };
+    ServerCore::new(config, source, world).expect("valid server")
+}
+
+#[test]
+fn under_a_tight_budget_every_snapshot_goes_with_the_own_avatar_and_the_budget_holds() {
+    let kbps = 64;
+    let mut h = Harness::new(budgeted_cubes(kbps, 0.0), 21);
+    h.add_client("tight", LinkConfig::with_rtt(Duration::from_millis(40)));
+    h.run(Duration::from_secs(1), STEP, send_idle_inputs);
+    let bytes_before = h.peers[0].down.bytes_sent;
+    let measured = Duration::from_secs(3);
+    h.run(measured, STEP, send_idle_inputs);
+    let bytes = h.peers[0].down.bytes_sent - bytes_before;
+    // The budget counts the datagrams' bytes (before QUIC and UDP headers).
+    let sent_kbps = bytes as f64 * 8.0 / measured.as_secs_f64() / 1000.0;
+    assert!(
+        sent_kbps <= f64::from(kbps) * 1.05,
+        "{sent_kbps:.1} kbit/s under a {kbps} kbit/s budget"
+    );
+    // 900 falling cubes do not fit: the view is chosen, yet every snapshot
+    // still comes, and each carries this client's avatar.
+    let avatar = h.peers[0].core.welcome().expect("welcomed").avatar;
+    let snapshots = h.peers[0].core.snapshots();
+    let ticks: Vec<u64> = snapshots.iter().map(|s| s.tick).collect();
+    assert_eq!(ticks.len(), 64);
+    assert!(
+        ticks.windows(2).all(|w| w[1] == w[0] + 1),
+        "a snapshot every tick: {ticks:?}"
+    );
+    for s in snapshots.iter() {
+        assert!(
+            s.particles.contains_key(&avatar),
+            "tick {} lacks the avatar",
+            s.tick
+        );
+        assert!(
+            s.bodies.len() < 900,
+            "tick {}: all {} bodies fit",
+            s.tick,
+            s.bodies.len()
+        );
+    }
+    // Priority rotates: over the buffer's 64 snapshots many bodies were sent.
+    let mut seen: Vec<u32> = snapshots
+        .iter()
+        .flat_map(|s| s.bodies.keys().copied())
+        .collect();
+    seen.sort_unstable();
+    seen.dedup();
+    assert!(
+        seen.len() > 100,
+        "only {} bodies were refreshed",
+        seen.len()
+    );
+}
+
+#[test]
+fn beyond_the_interest_radius_bodies_are_sent_rarely() {
+    let radius = 4.0;
+    let mut h = Harness::new(budgeted_cubes(0, radius), 22);
+    h.add_client("nearby", LinkConfig::with_rtt(Duration::from_millis(40)));
+    h.run(Duration::from_millis(1500), STEP, send_idle_inputs);
+    let avatar = h.peers[0].core.welcome().expect("welcomed").avatar;
+    let snapshots = h.peers[0].core.snapshots();
+    let centre = snapshots
+        .newest()
+        .and_then(|s| s.particles.get(&avatar))
+        .map(|p| quantize::position_from(p.position))
+        .expect("the avatar is in the newest snapshot");
+    // Sends per body over the buffer's snapshots (about the last second),
+    // for bodies well inside and well outside the radius.
+    let (mut near, mut far) = ((0usize, 0usize), (0usize, 0usize));
+    for b in capture_snapshot(h.server.world()).bodies {
+        let distance = quantize::position_from(b.position).distance(centre);
+        let sends = snapshots
+            .iter()
+            .filter(|s| s.bodies.contains_key(&b.id))
+            .count();
+        if distance < radius - 1.0 {
+            near = (near.0 + sends, near.1 + 1);
+        } else if distance > radius + 1.0 {
+            far = (far.0 + sends, far.1 + 1);
+        }
+    }
+    assert!(near.1 > 0 && far.1 > 100, "near {near:?}, far {far:?}");
+    let per_near = near.0 as f64 / near.1 as f64;
+    let per_far = far.0 as f64 / far.1 as f64;
+    // About one in fifty snapshots beyond the radius.
+    assert!(
+        per_far <= 3.0,
+        "{per_far:.1} sends per far body in 64 snapshots"
+    );
+    assert!(
+        per_near >= 10.0 * per_far,
+        "near {per_near:.1}, far {per_far:.1}"
+    );
+}

@@ -15,10 +15,11 @@ use super::{ServerCore, Transmit};
 const OVERHEAD_BITS: f64 = 320.0;
 
 impl ServerCore {
-    /// Queues each playing client its own choice of `state`. A client over its
-    /// bandwidth budget skips this snapshot: debt is allowed, so a snapshot
-    /// larger than one period's allowance (the own avatar always goes) still
-    /// goes, and the next ones wait until it is paid.
+    /// Queues each playing client its own choice of `state`, every snapshot:
+    /// what fits the client's budget this period, and always its own avatar
+    /// (so its clock, acks and prediction never wait). A snapshot that came
+    /// out larger than estimated leaves a debt that the next ones repay by
+    /// carrying less.
     pub(super) fn send_selected(&mut self, state: &SnapshotBody) {
         let tick = self.tick;
         let time = self.world.time();
@@ -29,16 +30,10 @@ impl ServerCore {
             .values_mut()
             .filter(|s| s.phase == Phase::Playing)
         {
-            let budget = match allowance {
-                Some(bits) => {
-                    session.budget_bits = (session.budget_bits + bits).min(bits);
-                    if session.budget_bits < 0.0 {
-                        continue;
-                    }
-                    Some((session.budget_bits - OVERHEAD_BITS).max(0.0))
-                }
-                None => None,
-            };
+            let budget = allowance.map(|bits| {
+                session.budget_bits = (session.budget_bits + bits).min(bits);
+                (session.budget_bits - OVERHEAD_BITS).max(0.0)
+            });
             session.view.acknowledge(session.ack_snapshot_tick);
             let avatar = session.avatar.and_then(|id| {
                 let index = id.0;
