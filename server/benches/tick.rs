@@ -19,10 +19,19 @@ use quiver_shared::protocol::datagram::{self, ClientDatagram, EncodedSnapshot, I
 use quiver_shared::scene::library;
 
 const MAX_DATAGRAM: usize = 1160;
+/// One 60 Hz tick: the time the inputs arrive at advances by it, so that the
+/// per-connection rate limits see a player's 60 inputs a second.
+const TICK: Duration = Duration::from_micros(16_667);
 
-/// A playground server with `players` joined; returns it and one input
-/// datagram per player (pushing in a direction of its own).
-fn server_with(players: usize) -> (ServerCore, Vec<(u32, Vec<u8>)>) {
+/// A playground server with `players` joined, each sent at most
+/// `client_kbps` (0: no budget, the whole world to everyone, the most
+/// bytes); returns it and one input datagram per player (pushing in a
+/// direction of its own).
+fn server_with(
+    players: usize,
+    client_kbps: u32,
+    interest_radius: f64,
+) -> (ServerCore, Vec<(u32, Vec<u8>)>, Duration) {
     let scene = library::load_scene("playground").expect("built-in scene");
     let source = library::builtin("playground")
         .expect("built-in scene")
@@ -31,8 +40,8 @@ fn server_with(players: usize) -> (ServerCore, Vec<(u32, Vec<u8>)>) {
     let config = ServerConfig {
         max_clients: players,
         adaptive_tick_rate: false,
-        // No bandwidth budget: every player gets every snapshot, the most work.
-        client_kbps: 0,
+        client_kbps,
+        interest_radius,
         ..ServerConfig::default()
     };
     let mut server = ServerCore::new(config, source, world).expect("valid server");
@@ -66,27 +75,30 @@ fn server_with(players: usize) -> (ServerCore, Vec<(u32, Vec<u8>)>) {
     assert_eq!(server.players(), players);
     while server.poll_transmit().is_some() {}
     // Let the players spread out from their spawn points first.
+    let mut now = Duration::ZERO;
     for _ in 0..120 {
+        now += TICK;
         for (client, bytes) in &inputs {
-            server.handle_datagram(Duration::ZERO, *client, bytes);
+            server.handle_datagram(now, *client, bytes);
         }
         server.step_once();
         while server.poll_transmit().is_some() {}
     }
-    (server, inputs)
+    (server, inputs, now)
 }
 
 fn bench_tick(c: &mut Criterion) {
     let mut group = c.benchmark_group("server-tick-playground");
     group.sample_size(20);
     for players in [100usize, 1000] {
-        let (mut server, inputs) = server_with(players);
+        let (mut server, inputs, mut now) = server_with(players, 0, 0.0);
         group.bench_function(format!("{players}-players-2-ticks-1-snapshot"), |b| {
             b.iter(|| {
                 let mut bytes = 0usize;
                 for _ in 0..2 {
+                    now += TICK;
                     for (client, input) in &inputs {
-                        server.handle_datagram(Duration::ZERO, *client, input);
+                        server.handle_datagram(now, *client, input);
                     }
                     server.step_once();
                     while let Some(t) = server.poll_transmit() {
@@ -99,22 +111,43 @@ fn bench_tick(c: &mut Criterion) {
             })
         });
     }
-    // The heavier of the two ticks alone: the one that sends the snapshot.
-    let (mut server, inputs) = server_with(1000);
-    group.bench_function("1000-players-snapshot-tick-alone", |b| {
+    // The heavier of the two ticks alone: the one that sends the snapshot;
+    // without a budget (shared encodings) and with the default one (each
+    // client its own choice, by the priority accumulator), and with an
+    // interest radius too (each client looks at what is near it).
+    for (name, client_kbps, interest_radius) in [
+        ("1000-players-snapshot-tick-alone", 0, 0.0),
+        ("1000-players-snapshot-tick-alone-256-kbps", 256, 0.0),
+        ("1000-players-snapshot-tick-alone-256-kbps-10-m", 256, 10.0),
+    ] {
+        snapshot_tick_alone(&mut group, name, client_kbps, interest_radius);
+    }
+    group.finish();
+}
+
+fn snapshot_tick_alone(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    client_kbps: u32,
+    interest_radius: f64,
+) {
+    let (mut server, inputs, mut now) = server_with(1000, client_kbps, interest_radius);
+    group.bench_function(name, |b| {
         b.iter_custom(|iterations| {
             let mut timed = Duration::ZERO;
             for _ in 0..iterations {
                 for _ in 0..2 {
+                    now += TICK;
                     let start = std::time::Instant::now();
                     for (client, input) in &inputs {
-                        server.handle_datagram(Duration::ZERO, *client, input);
+                        server.handle_datagram(now, *client, input);
                     }
                     server.step_once();
                     let mut datagrams = 0usize;
                     while server.poll_transmit().is_some() {
                         datagrams += 1;
                     }
+                    assert!(server.players() == 1000, "players were dropped");
                     if datagrams > 0 {
                         timed += start.elapsed();
                     }
@@ -123,11 +156,10 @@ fn bench_tick(c: &mut Criterion) {
             timed
         })
     });
-    group.finish();
 }
 
 fn bench_snapshot(c: &mut Criterion) {
-    let (server, _) = server_with(1000);
+    let (server, _, _) = server_with(1000, 0, 0.0);
     let world = server.world();
     let mut group = c.benchmark_group("snapshot-encoding-playground-1000-players");
     let body = quiver_server::core::capture_snapshot(world);

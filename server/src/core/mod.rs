@@ -12,6 +12,7 @@ mod avatars;
 pub mod clock;
 pub mod config;
 mod hello;
+mod interest;
 pub mod limits;
 mod persist;
 mod priority;

@@ -32,13 +32,19 @@ const MOVING_WEIGHT: f32 = 1.0;
 /// Gain of an entity that changed but has stopped (its final state is due).
 const STOPPED_WEIGHT: f32 = 0.5;
 /// The distance over which nearness matters most (m): an entity at the
-/// avatar gains 5 times a far one's weight, at this distance 3 times.
+/// avatar gains 5 times a far one's weight, at this distance 3 times, at
+/// five times this distance 1.15 times.
 const NEAR_SCALE: f64 = 2.0;
 /// An entity is due when its accumulator reaches this.
 const DUE: f32 = 1.0;
 /// Bits a chosen entity costs beyond its state (key gap, changed bit): an
 /// estimate, so the budget is filled to within a few entities.
 const KEY_BITS: usize = 8;
+/// The fewest bits an entity can take (a delta of a few changed fields, with
+/// its key): bounds how many candidates a budget can hold.
+const MIN_ENTITY_BITS: f64 = 16.0;
+/// Candidates that did not fit, after which the budget counts as full.
+const MAX_MISSES: usize = 8;
 /// Snapshots sent and not yet acknowledged that are remembered: a newer ack
 /// than the oldest of them finds what it acknowledges. (The client keeps 64.)
 const IN_FLIGHT: usize = 32;
@@ -133,6 +139,17 @@ pub struct Focus {
 }
 
 impl Focus {
+    /// Within the interest radius of the avatar (everything, without one).
+    fn is_near(&self, position: [i32; 3]) -> bool {
+        match self.avatar {
+            Some((_, centre)) if self.interest_radius > 0.0 => {
+                quantize::position_from(position).distance_squared(centre)
+                    <= self.interest_radius * self.interest_radius
+            }
+            _ => true,
+        }
+    }
+
     fn weight(&self, moving: bool, position: [i32; 3]) -> f32 {
         let base = if moving {
             MOVING_WEIGHT
@@ -142,19 +159,39 @@ impl Focus {
         let Some((_, centre)) = self.avatar else {
             return base;
         };
-        let distance = quantize::position_from(position).distance(centre);
-        if self.interest_radius > 0.0 && distance > self.interest_radius {
+        let squared = quantize::position_from(position).distance_squared(centre);
+        if self.interest_radius > 0.0 && squared > self.interest_radius * self.interest_radius {
             return FAR_WEIGHT;
         }
-        base * (1.0 + 4.0 / (1.0 + distance / NEAR_SCALE)) as f32
+        base * (1.0 + 4.0 / (1.0 + squared / (NEAR_SCALE * NEAR_SCALE))) as f32
     }
 }
 
-/// One entity chosen for a snapshot.
-#[derive(Clone, Copy, Debug)]
-enum Pick {
+/// One entity of a snapshot: its index among the bodies or the particles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pick {
     Body(usize),
     Particle(usize),
+}
+
+impl Pick {
+    /// Its place counting the bodies first, then the particles.
+    pub fn order(self, bodies: usize) -> usize {
+        match self {
+            Pick::Body(i) => i,
+            Pick::Particle(i) => bodies + i,
+        }
+    }
+}
+
+/// Which entities a client's accumulators look at this snapshot.
+#[derive(Clone, Copy, Debug)]
+pub enum Visit<'a> {
+    /// All of them (no interest radius).
+    All,
+    /// Those near the avatar, and a slice of the rest: one of the slice that
+    /// the client needs is due now (see [`super::interest`]).
+    Near { near: &'a [Pick], slice: &'a [Pick] },
 }
 
 /// The per-client state of the priority accumulator and of what the client
@@ -205,34 +242,40 @@ impl ClientView {
     /// priority order while their estimated bits fit `budget_bits` (all of
     /// them without a budget); the own avatar always. Accumulators of the
     /// ones left out keep growing.
+    /// `bounds` are those of all of `current` (what the estimate of a full
+    /// entity's bits uses; the chosen ones fit within them).
     pub fn select(
         &mut self,
         current: &SnapshotBody,
+        bounds: &Bounds,
         focus: &Focus,
+        visit: Visit<'_>,
         budget_bits: Option<f64>,
     ) -> SnapshotBody {
-        let newest_ack = self.acked;
         let mut due: Vec<(f32, Pick)> = Vec::new();
-        for (i, b) in current.bodies.iter().enumerate() {
-            let s = slot(&mut self.bodies, b.id);
-            if s.accumulate(b, newest_ack, || {
-                focus.weight(b.velocity != [0; 3], b.position)
-            }) {
-                due.push((s.priority, Pick::Body(i)));
+        match visit {
+            Visit::All => {
+                for i in 0..current.bodies.len() {
+                    self.look(current, focus, Pick::Body(i), false, &mut due);
+                }
+                for i in 0..current.particles.len() {
+                    self.look(current, focus, Pick::Particle(i), false, &mut due);
+                }
+            }
+            Visit::Near { near, slice } => {
+                for &pick in near {
+                    self.look(current, focus, pick, false, &mut due);
+                }
+                for &pick in slice {
+                    self.look(current, focus, pick, true, &mut due);
+                }
             }
         }
-        let own = focus.avatar.map(|(index, _)| index);
-        for (i, p) in current.particles.iter().enumerate() {
-            if Some(p.index) == own {
-                due.push((f32::INFINITY, Pick::Particle(i)));
-                continue;
-            }
-            let s = slot(&mut self.particles, p.index);
-            if s.accumulate(p, newest_ack, || {
-                focus.weight(p.velocity != [0; 3], p.position)
-            }) {
-                due.push((s.priority, Pick::Particle(i)));
-            }
+        // The own avatar (which `look` passes over) goes every time.
+        if let Some((own, _)) = focus.avatar
+            && let Ok(i) = current.particles.binary_search_by_key(&own, |p| p.index)
+        {
+            due.push((f32::INFINITY, Pick::Particle(i)));
         }
         let mut chosen = SnapshotBody::default();
         match budget_bits {
@@ -242,19 +285,24 @@ impl ClientView {
                 }
             }
             Some(budget) => {
-                due.sort_by(|a, b| b.0.total_cmp(&a.0));
-                let bounds = Bounds::of(
-                    current
-                        .bodies
-                        .iter()
-                        .map(Entity::position)
-                        .chain(current.particles.iter().map(Entity::position)),
-                );
+                // Only the most urgent can fit: order those, not all.
+                let most = (budget / MIN_ENTITY_BITS) as usize + 1;
+                if due.len() > most {
+                    due.select_nth_unstable_by(most, |a, b| b.0.total_cmp(&a.0));
+                    due.truncate(most);
+                }
+                due.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
                 let baseline = self.baseline().map(|(_, b)| b);
                 let mut used = 0usize;
+                let mut misses = 0;
                 for (priority, pick) in due {
-                    let bits = KEY_BITS + pick_bits(current, baseline, pick, &bounds);
+                    let bits = KEY_BITS + pick_bits(current, baseline, pick, bounds);
                     if priority.is_finite() && (used + bits) as f64 > budget {
+                        // Smaller ones may still fit; stop looking soon.
+                        misses += 1;
+                        if misses > MAX_MISSES {
+                            break;
+                        }
                         continue;
                     }
                     used += bits;
@@ -265,6 +313,60 @@ impl ClientView {
             }
         }
         chosen
+    }
+
+    /// One entity's accumulator this snapshot; a due one joins `due`. A
+    /// `far` look (the rotating slice) makes what the client needs due at
+    /// once, and skips what is inside the radius (looked at as near).
+    fn look(
+        &mut self,
+        current: &SnapshotBody,
+        focus: &Focus,
+        pick: Pick,
+        far: bool,
+        due: &mut Vec<(f32, Pick)>,
+    ) {
+        let newest_ack = self.acked;
+        let own = focus.avatar.map(|(index, _)| index);
+        let (priority, is_due) = match pick {
+            Pick::Body(i) => {
+                let b = &current.bodies[i];
+                if far && focus.is_near(b.position) {
+                    return;
+                }
+                let s = slot(&mut self.bodies, b.id);
+                let is_due = s.accumulate(b, newest_ack, || {
+                    if far {
+                        DUE
+                    } else {
+                        focus.weight(b.velocity != [0; 3], b.position)
+                    }
+                });
+                (s.priority, is_due)
+            }
+            Pick::Particle(i) => {
+                let p = &current.particles[i];
+                if Some(p.index) == own {
+                    // Added once, after every look.
+                    return;
+                }
+                if far && focus.is_near(p.position) {
+                    return;
+                }
+                let s = slot(&mut self.particles, p.index);
+                let is_due = s.accumulate(p, newest_ack, || {
+                    if far {
+                        DUE
+                    } else {
+                        focus.weight(p.velocity != [0; 3], p.position)
+                    }
+                });
+                (s.priority, is_due)
+            }
+        };
+        if is_due {
+            due.push((priority, pick));
+        }
     }
 
     /// Notes that `sent` went to the client as snapshot `tick`.
@@ -354,6 +456,16 @@ mod tests {
         }
     }
 
+    fn bounds_of(state: &SnapshotBody) -> Bounds {
+        Bounds::of(
+            state
+                .bodies
+                .iter()
+                .map(Entity::position)
+                .chain(state.particles.iter().map(Entity::position)),
+        )
+    }
+
     fn focus(radius: f64) -> Focus {
         Focus {
             avatar: Some((1000, DVec3::new(0.0, 1.0, 0.0))),
@@ -365,13 +477,13 @@ mod tests {
     fn without_a_budget_everything_moving_goes_and_held_state_does_not() {
         let mut view = ClientView::default();
         let state = world(10, true);
-        let sent = view.select(&state, &focus(0.0), None);
+        let sent = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
         assert_eq!(sent.bodies.len(), 10);
         assert_eq!(sent.particles.len(), 1);
         view.record_sent(2, sent);
         view.acknowledge(2);
         // Nothing changed: only the avatar goes.
-        let again = view.select(&state, &focus(0.0), None);
+        let again = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
         assert!(again.bodies.is_empty());
         assert_eq!(again.particles.len(), 1);
     }
@@ -380,20 +492,24 @@ mod tests {
     fn unacknowledged_state_is_sent_again_and_acknowledged_state_is_not() {
         let mut view = ClientView::default();
         let state = world(3, false);
-        let first = view.select(&state, &focus(0.0), None);
+        let first = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
         assert_eq!(first.bodies.len(), 3);
         view.record_sent(2, first);
         // In flight: not sent again while no newer ack says it was lost.
-        let waiting = view.select(&state, &focus(0.0), None);
+        let waiting = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
         assert!(waiting.bodies.is_empty());
         view.record_sent(3, waiting);
         // The client acknowledges 3, not 2: snapshot 2 was lost.
         view.acknowledge(3);
-        let resent = view.select(&state, &focus(0.0), None);
+        let resent = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
         assert_eq!(resent.bodies.len(), 3);
         view.record_sent(4, resent);
         view.acknowledge(4);
-        assert!(view.select(&state, &focus(0.0), None).bodies.is_empty());
+        assert!(
+            view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None)
+                .bodies
+                .is_empty()
+        );
     }
 
     #[test]
@@ -402,7 +518,13 @@ mod tests {
         let state = world(200, true);
         let mut first_seen = vec![0u64; 200];
         for tick in 1..=40u64 {
-            let sent = view.select(&state, &focus(0.0), Some(1500.0));
+            let sent = view.select(
+                &state,
+                &bounds_of(&state),
+                &focus(0.0),
+                Visit::All,
+                Some(1500.0),
+            );
             assert!(sent.bodies.len() < 200);
             for b in &sent.bodies {
                 if first_seen[b.id as usize] == 0 {
@@ -424,7 +546,7 @@ mod tests {
         let mut near_sends = 0;
         for tick in 1..=100u64 {
             let state = world_at(100, true, tick);
-            let sent = view.select(&state, &focus(10.0), None);
+            let sent = view.select(&state, &bounds_of(&state), &focus(10.0), Visit::All, None);
             far_sends += sent.bodies.iter().filter(|b| b.id == 90).count();
             near_sends += sent.bodies.iter().filter(|b| b.id == 5).count();
             view.record_sent(tick, sent);

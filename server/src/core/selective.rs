@@ -5,8 +5,10 @@
 use bytes::Bytes;
 
 use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
+use quiver_shared::protocol::fields::{Bounds, Entity};
 
-use super::priority::Focus;
+use super::interest::InterestGrid;
+use super::priority::{Focus, Visit};
 use super::session::Phase;
 use super::{ServerCore, Transmit};
 
@@ -25,6 +27,15 @@ impl ServerCore {
         let time = self.world.time();
         let allowance = self.config.snapshot_budget_bits();
         let interest_radius = self.config.interest_radius;
+        let grid = (interest_radius > 0.0)
+            .then(|| InterestGrid::new(state, interest_radius, self.ring.sequence()));
+        let bounds = Bounds::of(
+            state
+                .bodies
+                .iter()
+                .map(Entity::position)
+                .chain(state.particles.iter().map(Entity::position)),
+        );
         for session in self
             .sessions
             .values_mut()
@@ -53,7 +64,18 @@ impl ServerCore {
                 avatar,
                 interest_radius,
             };
-            let chosen = session.view.select(state, &focus, budget);
+            let near;
+            let visit = match (&grid, avatar) {
+                (Some(grid), Some((_, centre))) => {
+                    near = grid.near(centre, state.bodies.len());
+                    Visit::Near {
+                        near: &near,
+                        slice: grid.slice(),
+                    }
+                }
+                _ => Visit::All,
+            };
+            let chosen = session.view.select(state, &bounds, &focus, visit, budget);
             let Ok(snapshot) = EncodedSnapshot::encode(
                 tick,
                 time,

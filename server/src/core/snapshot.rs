@@ -79,10 +79,17 @@ pub const BASELINE_RING: usize = 32;
 #[derive(Debug, Default)]
 pub struct SnapshotRing {
     snapshots: VecDeque<(u64, Arc<SnapshotBody>)>,
+    pushed: u64,
 }
 
 impl SnapshotRing {
+    /// How many snapshots were ever pushed: the next one's sequence number.
+    pub fn sequence(&self) -> u64 {
+        self.pushed
+    }
+
     pub fn push(&mut self, tick: u64, state: Arc<SnapshotBody>) {
+        self.pushed += 1;
         self.snapshots.push_back((tick, state));
         while self.snapshots.len() > BASELINE_RING {
             self.snapshots.pop_front();
