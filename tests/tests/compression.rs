@@ -305,6 +305,7 @@ fn under_a_tight_budget_every_snapshot_goes_with_the_own_avatar_and_the_budget_h
     let measured = Duration::from_secs(3);
     h.run(measured, STEP, send_idle_inputs);
     let bytes = h.peers[0].down.bytes_sent - bytes_before;
+    assert_eq!(h.server.counters().snapshots_unencodable, 0);
     // The budget counts the datagrams' bytes (before QUIC and UDP headers).
     let sent_kbps = bytes as f64 * 8.0 / measured.as_secs_f64() / 1000.0;
     assert!(
@@ -354,6 +355,7 @@ fn beyond_the_interest_radius_bodies_are_sent_rarely() {
     let mut h = Harness::new(budgeted_cubes(0, radius), 22);
     h.add_client("nearby", LinkConfig::with_rtt(Duration::from_millis(40)));
     h.run(Duration::from_millis(1500), STEP, send_idle_inputs);
+    assert_eq!(h.server.counters().snapshots_unencodable, 0);
     let avatar = h.peers[0].core.welcome().expect("welcomed").avatar;
     let snapshots = h.peers[0].core.snapshots();
     let centre = snapshots

@@ -88,11 +88,13 @@ pub struct Counters {
     pub garbage_kicks: u64,
     /// Connections closed for not completing `Hello` in time.
     pub hello_timeouts: u64,
+    /// Snapshots the codec refused (a bug if ever non-zero): not sent.
+    pub snapshots_unencodable: u64,
 }
 
 impl Counters {
     /// Every counter by name, for the operator's `status`.
-    pub fn named(&self) -> [(&'static str, u64); 22] {
+    pub fn named(&self) -> [(&'static str, u64); 23] {
         [
             ("joins", self.joins),
             ("leaves", self.leaves),
@@ -116,6 +118,7 @@ impl Counters {
             ("flood_kicks", self.flood_kicks),
             ("garbage_kicks", self.garbage_kicks),
             ("hello_timeouts", self.hello_timeouts),
+            ("snapshots_unencodable", self.snapshots_unencodable),
         ]
     }
 }

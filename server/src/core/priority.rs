@@ -308,10 +308,11 @@ impl ClientView {
                     used += bits;
                     push(&mut chosen, current, pick);
                 }
-                chosen.bodies.sort_unstable_by_key(|b| b.id);
-                chosen.particles.sort_unstable_by_key(|p| p.index);
             }
         }
+        // The codec wants keys in increasing order.
+        chosen.bodies.sort_unstable_by_key(|b| b.id);
+        chosen.particles.sort_unstable_by_key(|p| p.index);
         chosen
     }
 

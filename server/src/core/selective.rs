@@ -83,6 +83,7 @@ impl ServerCore {
                 session.view.baseline(),
                 session.max_datagram,
             ) else {
+                self.counters.snapshots_unencodable += 1;
                 continue;
             };
             if allowance.is_some() {

@@ -124,6 +124,7 @@ impl ServerCore {
                         baseline.map(|(t, b)| (t, &**b)),
                         size,
                     ) else {
+                        self.counters.snapshots_unencodable += 1;
                         continue;
                     };
                     let common = (1..snapshot.parts.len())
