@@ -37,6 +37,31 @@ enum Command {
     Bot(BotArgs),
     /// Ramp up simulated players, show live counts, report, gate on limits.
     Load(LoadArgs),
+    /// Hostile traffic from a process of its own, beside a `load` run
+    /// (loopback only): garbage datagrams and forged-token connections.
+    Attack(AttackArgs),
+}
+
+#[derive(Args, Debug)]
+struct AttackArgs {
+    /// The server's address (loopback only).
+    #[arg(long)]
+    server: SocketAddr,
+    /// The SHA-256 of the server's certificate (hex), as printed at its start.
+    #[arg(long)]
+    cert_sha256: String,
+    /// Random UDP datagrams at the server's port, and as many garbage
+    /// datagrams inside a QUIC connection.
+    #[arg(long, default_value_t = 10_000)]
+    garbage: usize,
+    /// Connection attempts with a forged token.
+    #[arg(long, default_value_t = 100)]
+    bad_tokens: usize,
+    /// Seconds to wait before the attack.
+    #[arg(long, default_value_t = 0.0)]
+    after: f64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -265,6 +290,18 @@ async fn run(
     Ok((report, attacked))
 }
 
+fn describe_attack(a: &AttackOutcome) -> String {
+    format!(
+        "attack: {} UDP garbage, {} QUIC garbage datagrams, {} bad-token attempts: {} refused, {} admitted ({})",
+        a.udp_sent,
+        a.quic_garbage_sent,
+        a.bad_token_attempts,
+        a.bad_token_refused,
+        a.bad_token_admitted,
+        a.reasons.join("; ")
+    )
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     tracing_subscriber::fmt()
@@ -311,15 +348,7 @@ fn main() -> Result<()> {
             });
             let (mut report, attacked) = runtime.block_on(run(config, args.quiet, attack))?;
             if let Some(a) = &attacked {
-                println!(
-                    "attack: {} UDP garbage, {} QUIC garbage datagrams, {} bad-token attempts: {} refused, {} admitted ({})",
-                    a.udp_sent,
-                    a.quic_garbage_sent,
-                    a.bad_token_attempts,
-                    a.bad_token_refused,
-                    a.bad_token_admitted,
-                    a.reasons.join("; ")
-                );
+                println!("{}", describe_attack(a));
                 report.attack = Some(swarm::report::AttackSummary::from(a));
             }
             print!("{}", report.table());
@@ -337,6 +366,33 @@ fn main() -> Result<()> {
                 std::process::exit(1);
             }
             println!("PASS");
+        }
+        Command::Attack(args) => {
+            let config = AttackConfig {
+                server: args.server,
+                pin: CertPin::from_hex(&args.cert_sha256).context("--cert-sha256")?,
+                udp_garbage: args.garbage,
+                quic_garbage: args.garbage,
+                bad_token_attempts: args.bad_tokens,
+                bad_token: "forged-token".into(),
+                seed: args.seed,
+            };
+            let after = if args.after == 0.0 {
+                Duration::ZERO
+            } else {
+                check_seconds("after", args.after)?
+            };
+            let outcome = runtime.block_on(async move {
+                tokio::time::sleep(after).await;
+                attack::run(config).await
+            })?;
+            println!("{}", describe_attack(&outcome));
+            if outcome.bad_token_admitted > 0 {
+                bail!(
+                    "{} connections with a forged token were admitted",
+                    outcome.bad_token_admitted
+                );
+            }
         }
     }
     Ok(())
