@@ -27,6 +27,11 @@ use quiver_shared::protocol::token::TokenSecret;
     about = "Bots and load tests for a Quiver server"
 )]
 struct Cli {
+    /// Threads the bots run on [default: one per core]; 1 runs them all on
+    /// this thread (no cross-thread wake-ups: the cheapest per bot when the
+    /// server shares the machine)
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
 }
@@ -311,7 +316,18 @@ fn main() -> Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
-    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    let runtime = match cli.threads {
+        Some(0) => bail!("--threads 0: give at least 1"),
+        Some(1) => tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build(),
+        Some(n) => tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(n)
+            .enable_all()
+            .build(),
+        None => tokio::runtime::Runtime::new(),
+    }
+    .context("starting the async runtime")?;
     match cli.command {
         Command::Bot(args) => {
             check_count("count", args.count)?;
