@@ -28,7 +28,24 @@ fn rope_bridge() -> World {
     world
 }
 
+/// The two paths compute the same bits (as `server/tests/tradeoff.rs` tests):
+/// checked here too, so the bench never compares different work.
+fn assert_bit_identical() {
+    let mut engine = rope_bridge();
+    let mut bare = BareRope::from_world(&engine);
+    for _ in 0..120 {
+        engine.step();
+        bare.step();
+    }
+    assert_eq!(
+        engine.particles().positions(),
+        bare.positions(),
+        "the stripped loop no longer computes what the engine does"
+    );
+}
+
 fn bench_step(c: &mut Criterion) {
+    assert_bit_identical();
     let mut group = c.benchmark_group("rope-bridge-step");
     let mut engine = rope_bridge();
     let mut bare = BareRope::from_world(&engine);

@@ -171,6 +171,49 @@ macro_rules! each_set {
     };
 }
 
+/// Calls `$visit` on every kind present, in solve order: one check per kind
+/// and a call on the concrete type (no iterator, no dynamic call).
+macro_rules! visit_sets {
+    ($self:ident, $visit:ident) => {
+        if let Some(set) = &mut $self.distance {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.min_distance {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.max_distance {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.angle {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.coplanar {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.collinear {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.volume {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.contact {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.face_contact {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.static_contact {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.pin {
+            $visit(set);
+        }
+        if let Some(set) = &mut $self.plane {
+            $visit(set);
+        }
+    };
+}
+
 impl ConstraintStore {
     /// The kinds present, in solve order.
     pub fn sets(&self) -> impl Iterator<Item = &dyn ConstraintSet> {
@@ -179,6 +222,24 @@ impl ConstraintStore {
 
     pub fn sets_mut(&mut self) -> impl Iterator<Item = &mut dyn ConstraintSet> {
         each_set!(self, as_mut, &mut dyn ConstraintSet)
+    }
+
+    /// One Gauss-Seidel sweep over every kind present, in solve order; returns
+    /// the largest violation met. The solver's inner loop: each kind is one
+    /// check and a direct call, so a scene pays per iteration only for the
+    /// kinds it has.
+    #[inline]
+    pub fn project_all(&mut self, particles: &mut Particles) -> f64 {
+        let mut largest = 0.0f64;
+        let mut sweep = |set: &mut dyn ConstraintSet| {
+            let violation = set.project_all(particles);
+            // A NaN violation is skipped, as `f64::max` would.
+            if violation > largest {
+                largest = violation;
+            }
+        };
+        visit_sets!(self, sweep);
+        largest
     }
 
     /// Total number of constraints of every kind.

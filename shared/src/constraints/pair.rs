@@ -35,6 +35,10 @@ pub trait PairRule: std::fmt::Debug + Send + Sync + 'static {
     const KIND: ConstraintKind;
     /// Whether a constraint whose `|a-b| - L` is `error` must be projected.
     fn active(error: f64) -> bool;
+    /// The violation in metres: `|error|` when active, at most 0 when not, so
+    /// the largest violation of a sweep can be taken over every constraint
+    /// without asking which were active.
+    fn violation(error: f64) -> f64;
 }
 
 /// `|a - b| = L`: a rigid rod.
@@ -53,6 +57,10 @@ impl PairRule for Rod {
     fn active(_error: f64) -> bool {
         true
     }
+    #[inline(always)]
+    fn violation(error: f64) -> f64 {
+        error.abs()
+    }
 }
 impl PairRule for AtLeast {
     const KIND: ConstraintKind = ConstraintKind::MinDistance;
@@ -60,12 +68,20 @@ impl PairRule for AtLeast {
     fn active(error: f64) -> bool {
         error < 0.0
     }
+    #[inline(always)]
+    fn violation(error: f64) -> f64 {
+        -error
+    }
 }
 impl PairRule for AtMost {
     const KIND: ConstraintKind = ConstraintKind::MaxDistance;
     #[inline(always)]
     fn active(error: f64) -> bool {
         error > 0.0
+    }
+    #[inline(always)]
+    fn violation(error: f64) -> f64 {
+        error
     }
 }
 
@@ -83,6 +99,9 @@ pub struct PairSet<R> {
     added: Vec<PairConstraint>,
     solve: Vec<PairConstraint>,
     batches: Batches,
+    /// Whether some independent batch is large enough for lanes (set by
+    /// `prepare`); when none is, a sweep is one loop over the solve order.
+    lanes: bool,
     rule: PhantomData<R>,
 }
 
@@ -92,6 +111,7 @@ impl<R: PairRule> PairSet<R> {
             added: Vec::new(),
             solve: Vec::new(),
             batches: Batches::default(),
+            lanes: false,
             rule: PhantomData,
         }
     }
@@ -142,18 +162,58 @@ fn pair_correction<R: PairRule>(
     Some((error, correction))
 }
 
+/// Projects `c` in place; returns its violation before, at most 0 when it is
+/// satisfied (then nothing moved). Both ends immovable: nothing moves, 0.
 #[inline(always)]
 fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[f64]) -> f64 {
     let (a, b) = (c.a as usize, c.b as usize);
     let (wa, wb) = (inv_mass[a], inv_mass[b]);
-    match pair_correction::<R>(c, pos[a], pos[b], wa + wb) {
-        Some((error, correction)) => {
-            pos[a] -= correction * wa;
-            pos[b] += correction * wb;
-            error.abs()
-        }
-        None => 0.0,
+    let w = wa + wb;
+    if w == 0.0 {
+        return w; // the violation, 0 (`w` saves loading a constant)
     }
+    let delta = pos[a] - pos[b];
+    let length = delta.length();
+    let error = length - c.length;
+    if !R::active(error) {
+        return R::violation(error);
+    }
+    let correction = if length > DIRECTION_EPSILON {
+        delta * (error / (length * w))
+    } else {
+        coincident_correction(error, w)
+    };
+    pos[a] -= correction * wa;
+    pos[b] += correction * wb;
+    R::violation(error)
+}
+
+/// The correction of coincident particles, which have no direction: along +x.
+/// Rare, so out of line: the common path stays free of it.
+#[cold]
+#[inline(never)]
+fn coincident_correction(error: f64, w_sum: f64) -> DVec3 {
+    DVec3::X * (error / w_sum)
+}
+
+/// One by one, in order; returns the largest violation met. The loop a small
+/// set runs: the same work per constraint as a hand-written projection loop,
+/// plus one comparison for the violation.
+#[inline(always)]
+fn project_in_order<R: PairRule>(
+    constraints: &[PairConstraint],
+    pos: &mut [DVec3],
+    inv_mass: &[f64],
+) -> f64 {
+    let mut largest = 0.0f64;
+    for c in constraints {
+        let violation = project_pair::<R>(c, pos, inv_mass);
+        // A NaN violation is skipped, as `f64::max` would.
+        if violation > largest {
+            largest = violation;
+        }
+    }
+    largest
 }
 
 /// Constraints processed side by side: a batch has no two constraints on one
@@ -161,6 +221,10 @@ fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[
 /// (the compiler turns the lane loops into SIMD: four square roots and
 /// divisions at once) and scattered back, with the same result as one by one.
 const LANES: usize = 4;
+
+/// Batches smaller than this are solved one by one: gathering them into lanes
+/// costs more than it saves.
+const LANES_FROM: usize = 64;
 
 fn project_independent<R: PairRule>(
     constraints: &[PairConstraint],
@@ -198,7 +262,7 @@ fn project_independent<R: PairRule>(
             } else {
                 0.0
             };
-            let magnitude = if active { error.abs() } else { 0.0 };
+            let magnitude = if active { R::violation(error) } else { 0.0 };
             largest[k] = if magnitude > largest[k] {
                 magnitude
             } else {
@@ -219,11 +283,32 @@ fn project_independent<R: PairRule>(
             pos[c.b as usize] += correction * wb[k];
         }
     }
-    let mut tail = 0.0f64;
-    for c in rest {
-        tail = tail.max(project_pair::<R>(c, pos, inv_mass));
-    }
+    let tail = project_in_order::<R>(rest, pos, inv_mass);
     largest.into_iter().fold(tail, f64::max)
+}
+
+/// One sweep batch by batch: large independent batches in lanes, the others
+/// one by one. Kept out of line, so the one-by-one loop of a small set is not
+/// compiled around the lanes' registers.
+#[inline(never)]
+fn project_batches<R: PairRule>(
+    solve: &[PairConstraint],
+    batches: &Batches,
+    pos: &mut [DVec3],
+    inv_mass: &[f64],
+) -> f64 {
+    let mut largest = 0.0f64;
+    for batch in 0..batches.count() {
+        let range = batches.starts[batch] as usize..batches.starts[batch + 1] as usize;
+        let constraints = &solve[range];
+        let violation = if batches.independent(batch) && constraints.len() >= LANES_FROM {
+            project_independent::<R>(constraints, pos, inv_mass)
+        } else {
+            project_in_order::<R>(constraints, pos, inv_mass)
+        };
+        largest = largest.max(violation);
+    }
+    largest
 }
 
 impl<R: PairRule> ConstraintSet for PairSet<R> {
@@ -257,40 +342,41 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
             .iter()
             .map(|&i| self.added[i as usize])
             .collect();
+        self.lanes = (0..self.batches.count()).any(|b| {
+            self.batches.independent(b)
+                && (self.batches.starts[b + 1] - self.batches.starts[b]) as usize >= LANES_FROM
+        });
     }
 
+    #[inline(always)]
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let pos: &mut [DVec3] = &mut particles.position;
         let inv_mass: &[f64] = &particles.inv_mass;
-        let mut largest = 0.0f64;
-        for batch in 0..self.batches.count() {
-            let range =
-                self.batches.starts[batch] as usize..self.batches.starts[batch + 1] as usize;
-            let constraints = &self.solve[range];
-            if self.batches.independent(batch) {
-                largest = largest.max(project_independent::<R>(constraints, pos, inv_mass));
-            } else {
-                for c in constraints {
-                    largest = largest.max(project_pair::<R>(c, pos, inv_mass));
-                }
-            }
+        if self.lanes {
+            project_batches::<R>(&self.solve, &self.batches, pos, inv_mass)
+        } else {
+            project_in_order::<R>(&self.solve, pos, inv_mass)
         }
-        largest
     }
 
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
-        project_pair::<R>(
+        let violation = project_pair::<R>(
             &self.solve[index],
             &mut particles.position,
             &particles.inv_mass,
-        )
+        );
+        if violation > 0.0 { violation } else { 0.0 }
     }
 
     fn violation(&self, index: usize, particles: &Particles) -> f64 {
         let c = &self.solve[index];
         let pos = &particles.position;
         let error = (pos[c.a as usize] - pos[c.b as usize]).length() - c.length;
-        if R::active(error) { error.abs() } else { 0.0 }
+        if R::active(error) {
+            R::violation(error)
+        } else {
+            0.0
+        }
     }
 
     fn jacobi_slots(&self, out: &mut Vec<u32>) {

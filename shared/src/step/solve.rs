@@ -59,11 +59,9 @@ pub(crate) fn run(
 }
 
 /// One cascade over every kind, each kind in its solve order.
+#[inline]
 pub(crate) fn gauss_seidel(constraints: &mut ConstraintStore, particles: &mut Particles) -> f64 {
-    constraints
-        .sets_mut()
-        .map(|set| set.project_all(particles))
-        .fold(0.0, f64::max)
+    constraints.project_all(particles)
 }
 
 /// One cascade visiting constraints from the most violated to the least, by
