@@ -68,6 +68,9 @@ pub struct Quality {
     pub snapshots_expected: u64,
     /// Inputs the server applied late (it used an older one for their tick).
     pub inputs_late: u64,
+    /// Reconciliations, and the ticks they replayed.
+    pub reconciliations: u64,
+    pub ticks_replayed: u64,
     /// |predicted - server| at reconciled snapshots: p99 and max (m).
     pub reconcile_p99_m: f64,
     pub reconcile_max_m: f64,
@@ -231,6 +234,8 @@ pub fn measure(config: QualityConfig) -> Quality {
         snapshots_received: metrics.snapshots_received,
         snapshots_expected: metrics.snapshots_expected(spacing),
         inputs_late: metrics.inputs_late,
+        reconciliations: metrics.reconciliations,
+        ticks_replayed: metrics.ticks_replayed,
         reconcile_p99_m: metrics.prediction_error_m.quantile(0.99),
         reconcile_max_m: metrics.prediction_error_m.max(),
     }

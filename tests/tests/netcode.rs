@@ -36,6 +36,9 @@ fn a_clean_link_is_nearly_exact() {
     assert!(q.interpolation_rms_m < 0.02, "{q:?}");
     assert!(q.predicted_rms_m < 0.01, "{q:?}");
     assert!(q.largest_visible_correction_m < 0.02, "{q:?}");
+    // A rewind and replay at every snapshot, over the input lead's few ticks.
+    assert_eq!(q.reconciliations, q.snapshots_received, "{q:?}");
+    assert!(q.ticks_replayed >= q.reconciliations, "{q:?}");
 }
 
 #[test]

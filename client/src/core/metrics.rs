@@ -40,6 +40,10 @@ pub struct ClientMetrics {
     /// after warm-up (s).
     pub longest_error_run: f64,
     error_run_start: Option<Duration>,
+    /// Reconciliations with the server's snapshots and the ticks they
+    /// replayed (what prediction costs beyond the ticks themselves).
+    pub reconciliations: u64,
+    pub ticks_replayed: u64,
     /// Inputs the server applied after their tick (it used an older one).
     pub inputs_late: u64,
     /// The server's own tick time from its stats messages: each message's

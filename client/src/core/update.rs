@@ -123,6 +123,8 @@ impl ClientCore {
         };
         if let Some(done) = predictor.reconcile(snapshot) {
             self.metrics.on_reconciled(now, done.error);
+            self.metrics.reconciliations += 1;
+            self.metrics.ticks_replayed += done.replayed as u64;
         }
     }
 

@@ -70,6 +70,10 @@ pub struct Report {
     /// The longest time any client's prediction error stayed above 10 cm (s).
     pub longest_error_run_s: f64,
     pub inputs_late: u64,
+    /// Reconciliations with the server's snapshots, and the ticks they
+    /// replayed (rewinding to each snapshot and replaying the inputs since).
+    pub reconciliations: u64,
+    pub ticks_replayed: u64,
     pub duration_s: f64,
     pub first_errors: Vec<String>,
     /// The hostile traffic sent during the run, when there was any.
@@ -154,6 +158,8 @@ impl Report {
                 .max(m.largest_error_after_warm_up);
             report.longest_error_run_s = report.longest_error_run_s.max(m.longest_error_run);
             report.inputs_late += m.inputs_late;
+            report.reconciliations += m.reconciliations;
+            report.ticks_replayed += m.ticks_replayed;
             down += m.bytes_down;
             up += m.bytes_up;
             played += o.played.as_secs_f64();
