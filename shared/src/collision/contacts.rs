@@ -8,18 +8,24 @@
 //! the substep is below `μs · depth` and then cancels all of it (idempotent from
 //! one iteration to the next); kinetic friction removes `μk` times each
 //! iteration's own normal correction, so over the substep it removes `μk · depth`.
+//!
+//! Sphere–sphere contacts are coloured chunk by chunk as the narrow phase makes
+//! them (`ContactBuilder`) and stored in solve order, what the sweep reads
+//! (48 bytes each) apart from what it writes (the depth) and from what only
+//! the bounce pass reads: a sweep streams through them front to back.
 
 use glam::DVec3;
 
-use super::material::Material;
+use super::local::Local;
+use super::material::{Friction, Material};
 use super::shapes::Shape;
 use crate::constraints::ConstraintSet;
-use crate::constraints::coloring::{self, Batches};
+use crate::constraints::coloring::{self, CHUNK};
 use crate::math::normalize_or;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
-/// A sphere–sphere contact.
+/// A sphere–sphere contact, as [`ContactSet::contacts`] shows it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Contact {
     pub a: u32,
@@ -34,54 +40,24 @@ pub struct Contact {
     /// Factors on the two inverse masses for this contact (stack mass scaling:
     /// the higher particle counts as lighter); `[1, 1]` when off.
     pub weight_scale: [f64; 2],
-    /// `a` and `b` as indices into the set's [`Local`] copy (cell order).
-    pub(crate) local: [u32; 2],
 }
 
-/// The colliding particles copied in broad-phase cell order: the sweep over the
-/// contacts (which come in cell order) then reads and writes a compact, mostly
-/// forward-moving range of memory instead of jumping across the particle arrays
-/// by id, which past the L2 cache costs a memory round trip per contact. The
-/// copy is exact, so results are bit-identical to solving on the particles.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Local {
-    /// `members[k]`: the particle copied into slot `k`.
-    pub(crate) members: Vec<u32>,
-    pub(crate) position: Vec<DVec3>,
-    pub(crate) previous: Vec<DVec3>,
-    pub(crate) inv_mass: Vec<f64>,
-    pub(crate) radius: Vec<f64>,
+/// What a sweep reads of one sphere–sphere contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Pair {
+    /// The two particles as slots of the set's [`Local`] copy (cell order).
+    pub(crate) ends: [u32; 2],
+    pub(crate) reach: f64,
+    pub(crate) weight_scale: [f64; 2],
+    pub(crate) friction: Friction,
 }
 
-impl Local {
-    /// Copies `members` (slot order) with their positions already gathered.
-    pub(crate) fn fill(&mut self, particles: &Particles, members: &[u32], positions: &[DVec3]) {
-        self.members.clear();
-        self.members.extend_from_slice(members);
-        self.position.clear();
-        self.position.extend_from_slice(positions);
-        let gather = |out: &mut Vec<f64>, from: &[f64]| {
-            out.clear();
-            out.extend(members.iter().map(|&m| from[m as usize]));
-        };
-        gather(&mut self.inv_mass, &particles.inv_mass);
-        gather(&mut self.radius, &particles.radius);
-        self.previous.clear();
-        self.previous
-            .extend(members.iter().map(|&m| particles.previous[m as usize]));
-    }
-
-    fn load_positions(&mut self, particles: &Particles) {
-        for (p, &m) in self.position.iter_mut().zip(&self.members) {
-            *p = particles.position[m as usize];
-        }
-    }
-
-    fn store_positions(&self, particles: &mut Particles) {
-        for (p, &m) in self.position.iter().zip(&self.members) {
-            particles.position[m as usize] = *p;
-        }
-    }
+/// A contact as the narrow phase makes it, before it is coloured and stored.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct NewContact {
+    pub(crate) pair: Pair,
+    pub(crate) approach: f64,
+    pub(crate) restitution: f64,
 }
 
 /// The arrays one contact projection reads and writes.
@@ -101,38 +77,175 @@ pub struct StaticContact {
     pub depth: f64,
 }
 
-/// The sphere–sphere contacts of one substep.
+/// The sphere–sphere contacts of one substep, stored in solve order (a sweep
+/// reads them front to back); `slot_of[i]` is where the `i`-th contact made
+/// (insertion order) is stored.
 #[derive(Clone, Debug, Default)]
 pub struct ContactSet {
-    /// Stored in solve order once prepared (so a sweep reads them front to
-    /// back, not hopping within a chunk by colour); `slot_of[i]` is where the
-    /// `i`-th contact made (insertion order) is stored.
-    pub(crate) contacts: Vec<Contact>,
+    pairs: Vec<Pair>,
+    /// Normal correction accumulated this substep, per stored contact (m).
+    depth: Vec<f64>,
+    /// Read by the bounce pass only.
+    approach: Vec<f64>,
+    restitution: Vec<f64>,
     slot_of: Vec<u32>,
     /// Whether any contact has restitution (else the bounce pass is skipped).
     bouncy: bool,
     pub(crate) local: Local,
-    batches: Batches,
-    /// The previous storage, reused for the next reordering.
-    spare: Vec<Contact>,
+    /// The contacts made, in insertion order, before they are stored.
+    made: Vec<NewContact>,
+}
+
+/// A read-only view of a [`ContactSet`]'s contacts, in solve order.
+#[derive(Clone, Copy, Debug)]
+pub struct Contacts<'a> {
+    set: &'a ContactSet,
+}
+
+impl<'a> Contacts<'a> {
+    pub fn len(&self) -> usize {
+        self.set.pairs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.set.pairs.is_empty()
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = Contact> + 'a {
+        let set = self.set;
+        (0..set.pairs.len()).map(move |k| set.contact(k))
+    }
+}
+
+/// Fills a [`ContactSet`] during the narrow phase: contacts are coloured and
+/// stored a chunk ([`CHUNK`]) at a time while the chunk is still in cache,
+/// exactly as colouring them all afterwards in chunks of [`CHUNK`] would.
+pub(crate) struct ContactBuilder<'a> {
+    set: &'a mut ContactSet,
+    batched: bool,
+}
+
+impl ContactBuilder<'_> {
+    pub(crate) fn local(&self) -> &Local {
+        &self.set.local
+    }
+
+    pub(crate) fn push(&mut self, contact: NewContact) {
+        self.set.made.push(contact);
+        if self.set.made.len() == CHUNK {
+            self.store_chunk();
+        }
+    }
+
+    /// Colours the contacts made since the last chunk and stores them in solve order.
+    fn store_chunk(&mut self) {
+        let set = &mut *self.set;
+        let order = if self.batched {
+            // The chunk's slots lie in a window of the copy: colour on that.
+            let (mut lo, mut hi) = (u32::MAX, 0);
+            for c in &set.made {
+                lo = lo.min(c.pair.ends[0]).min(c.pair.ends[1]);
+                hi = hi.max(c.pair.ends[0]).max(c.pair.ends[1]);
+            }
+            let window = (hi + 1).saturating_sub(lo) as usize;
+            let (made, inv_mass) = (&set.made, &set.local.inv_mass);
+            let batches = coloring::color(
+                made.len(),
+                window,
+                |p| inv_mass[(p + lo) as usize] > 0.0,
+                |i, f| {
+                    let [a, b] = made[i].pair.ends;
+                    f(a - lo);
+                    f(b - lo);
+                },
+            );
+            batches.order
+        } else {
+            (0..set.made.len() as u32).collect()
+        };
+        let made = &set.made;
+        let base = set.pairs.len() as u32;
+        let inserted = set.slot_of.len();
+        set.slot_of.resize(inserted + made.len(), 0);
+        for (k, &i) in order.iter().enumerate() {
+            set.slot_of[inserted + i as usize] = base + k as u32;
+        }
+        let made_in = |k: &u32| &made[*k as usize];
+        set.pairs.extend(order.iter().map(|k| made_in(k).pair));
+        set.approach
+            .extend(order.iter().map(|k| made_in(k).approach));
+        set.restitution
+            .extend(order.iter().map(|k| made_in(k).restitution));
+        set.bouncy |= made.iter().any(|c| c.restitution > 0.0);
+        set.made.clear();
+    }
+
+    /// Stores the last chunk: the set is ready to solve.
+    pub(crate) fn finish(mut self) {
+        if !self.set.made.is_empty() {
+            self.store_chunk();
+        }
+        self.set.depth.clear();
+        self.set.depth.resize(self.set.pairs.len(), 0.0);
+    }
 }
 
 impl ContactSet {
-    pub fn contacts(&self) -> &[Contact] {
-        &self.contacts
+    /// A view of the contacts, in solve order.
+    pub fn contacts(&self) -> Contacts<'_> {
+        Contacts { set: self }
     }
 
-    /// Projects `c`, whose particles are `a` and `b` in `bodies`.
-    fn project(c: &mut Contact, [a, b]: [usize; 2], bodies: &mut Bodies<'_>) -> f64 {
+    /// The stored contact `k`.
+    fn contact(&self, k: usize) -> Contact {
+        let (pair, friction) = (&self.pairs[k], self.pairs[k].friction);
+        let [a, b] = self.ends(k);
+        Contact {
+            a,
+            b,
+            reach: pair.reach,
+            material: Material {
+                static_friction: friction.static_friction,
+                kinetic_friction: friction.kinetic_friction,
+                restitution: self.restitution[k],
+            },
+            approach: self.approach[k],
+            depth: self.depth[k],
+            weight_scale: pair.weight_scale,
+        }
+    }
+
+    /// The particle ids of stored contact `k`.
+    fn ends(&self, k: usize) -> [u32; 2] {
+        self.pairs[k].ends.map(|e| self.local.members[e as usize])
+    }
+
+    /// Empties the set for this substep's contacts, made on the copy in `local`
+    /// (filled already) and coloured as they come when `order` is batched.
+    pub(crate) fn build(&mut self, order: ConstraintOrder) -> ContactBuilder<'_> {
+        self.pairs.clear();
+        self.approach.clear();
+        self.restitution.clear();
+        self.slot_of.clear();
+        self.made.clear();
+        self.bouncy = false;
+        ContactBuilder {
+            set: self,
+            batched: order == ConstraintOrder::Batched,
+        }
+    }
+
+    /// Projects a contact whose particles are `a` and `b` in `bodies`.
+    fn project(pair: &Pair, depth: &mut f64, [a, b]: [usize; 2], bodies: &mut Bodies<'_>) -> f64 {
         let (wa, wb) = (
-            bodies.inv_mass[a] * c.weight_scale[0],
-            bodies.inv_mass[b] * c.weight_scale[1],
+            bodies.inv_mass[a] * pair.weight_scale[0],
+            bodies.inv_mass[b] * pair.weight_scale[1],
         );
         let w = wa + wb;
         let position = &mut *bodies.position;
         let delta = position[a] - position[b];
         let length = delta.length();
-        let error = length - c.reach;
+        let error = length - pair.reach;
         if error >= 0.0 || w == 0.0 {
             return 0.0;
         }
@@ -140,23 +253,12 @@ impl ContactSet {
         let push = n * (-error / w);
         position[a] += push * wa;
         position[b] -= push * wb;
-        c.depth -= error;
+        *depth -= error;
         let relative = (position[a] - bodies.previous[a]) - (position[b] - bodies.previous[b]);
-        let cancel = c.material.friction_correction(relative, n, c.depth, -error) / w;
+        let cancel = pair.friction.correction(relative, n, *depth, -error) / w;
         position[a] -= cancel * wa;
         position[b] += cancel * wb;
         -error
-    }
-
-    /// Projects `c` on the particles themselves (by id).
-    fn project_on(c: &mut Contact, particles: &mut Particles) -> f64 {
-        let ends = [c.a as usize, c.b as usize];
-        let mut bodies = Bodies {
-            position: &mut particles.position,
-            previous: &particles.previous,
-            inv_mass: &particles.inv_mass,
-        };
-        Self::project(c, ends, &mut bodies)
     }
 
     /// After the solve: impacts with restitution bounce back at `e` times their
@@ -167,11 +269,12 @@ impl ContactSet {
         }
         // In insertion order: bounces share particles, so the order is part of the result.
         for &slot in &self.slot_of {
-            let c = &self.contacts[slot as usize];
-            if c.material.restitution <= 0.0 || c.approach > -threshold || c.depth <= 0.0 {
+            let k = slot as usize;
+            let (restitution, approach) = (self.restitution[k], self.approach[k]);
+            if restitution <= 0.0 || approach > -threshold || self.depth[k] <= 0.0 {
                 continue;
             }
-            let (a, b) = (c.a as usize, c.b as usize);
+            let [a, b] = self.ends(k).map(|e| e as usize);
             let (wa, wb) = (particles.inv_mass[a], particles.inv_mass[b]);
             let w = wa + wb;
             if w == 0.0 {
@@ -181,41 +284,11 @@ impl ContactSet {
             let va = particles.position[a] - particles.previous[a];
             let vb = particles.position[b] - particles.previous[b];
             let now = (va - vb).dot(n) / h;
-            let wanted = -c.material.restitution * c.approach;
+            let wanted = -restitution * approach;
             let change = n * ((wanted - now) * h / w);
             particles.previous[a] -= change * wa;
             particles.previous[b] += change * wb;
         }
-    }
-
-    /// This substep's contacts, in the order they were made (insertion order).
-    pub(crate) fn set(&mut self, contacts: Vec<Contact>) {
-        self.bouncy = contacts.iter().any(|c| c.material.restitution > 0.0);
-        self.contacts = contacts;
-        self.slot_of.clear();
-        self.slot_of.extend(0..self.contacts.len() as u32);
-    }
-
-    /// Stores the contacts in the solve order `order` (insertion indices, the
-    /// k-th to solve first), so that `batches.order` becomes the identity.
-    fn store_in_order(&mut self, order: &[u32]) {
-        self.spare.clear();
-        self.spare.extend(
-            order
-                .iter()
-                .map(|&i| self.contacts[self.slot_of[i as usize] as usize]),
-        );
-        std::mem::swap(&mut self.contacts, &mut self.spare);
-        for (k, &i) in order.iter().enumerate() {
-            self.slot_of[i as usize] = k as u32;
-        }
-    }
-
-    /// The contact buffer, emptied, for the next substep to refill.
-    pub(crate) fn take(&mut self) -> Vec<Contact> {
-        let mut contacts = std::mem::take(&mut self.contacts);
-        contacts.clear();
-        contacts
     }
 }
 
@@ -224,35 +297,37 @@ impl ConstraintSet for ContactSet {
         "contact"
     }
     fn len(&self) -> usize {
-        self.contacts.len()
+        self.pairs.len()
     }
     fn prepare(&mut self, particles: &Particles, order: ConstraintOrder) {
-        // Masses may have changed since the copy was made.
-        let local = &mut self.local;
-        for (w, &m) in local.inv_mass.iter_mut().zip(&local.members) {
-            *w = particles.inv_mass[m as usize];
+        // Masses may have changed since the copy was made: colour again, from
+        // insertion order, exactly as the narrow phase did.
+        self.local.reload_masses(particles);
+        let made: Vec<NewContact> = self
+            .slot_of
+            .iter()
+            .map(|&k| {
+                let k = k as usize;
+                NewContact {
+                    pair: self.pairs[k],
+                    approach: self.approach[k],
+                    restitution: self.restitution[k],
+                }
+            })
+            .collect();
+        let depth: Vec<f64> = self
+            .slot_of
+            .iter()
+            .map(|&k| self.depth[k as usize])
+            .collect();
+        let mut builder = self.build(order);
+        for c in made {
+            builder.push(c);
         }
-        // Coloured in insertion order on the copy's slots: the same conflicts as
-        // on particle ids (one slot per particle), so the same batches.
-        let (contacts, slot_of) = (&self.contacts, &self.slot_of);
-        let mut batches = match order {
-            ConstraintOrder::Batched => coloring::color(
-                contacts.len(),
-                local.members.len(),
-                |p| local.inv_mass[p as usize] > 0.0,
-                |i, f| {
-                    let c = &contacts[slot_of[i] as usize];
-                    f(c.local[0]);
-                    f(c.local[1]);
-                },
-            ),
-            _ => Batches::sequential(contacts.len()),
-        };
-        self.store_in_order(&batches.order);
-        for (k, slot) in batches.order.iter_mut().enumerate() {
-            *slot = k as u32;
+        builder.finish();
+        for (i, d) in depth.into_iter().enumerate() {
+            self.depth[self.slot_of[i] as usize] = d;
         }
-        self.batches = batches;
     }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let local = &mut self.local;
@@ -263,37 +338,44 @@ impl ConstraintSet for ContactSet {
             inv_mass: &local.inv_mass,
         };
         let mut largest = 0.0f64;
-        for k in 0..self.batches.order.len() {
-            let c = &mut self.contacts[self.batches.order[k] as usize];
-            let ends = [c.local[0] as usize, c.local[1] as usize];
-            largest = largest.max(Self::project(c, ends, &mut bodies));
+        for (pair, depth) in self.pairs.iter().zip(&mut self.depth) {
+            let ends = pair.ends.map(|e| e as usize);
+            largest = largest.max(Self::project(pair, depth, ends, &mut bodies));
         }
         local.store_positions(particles);
         largest
     }
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
-        let i = self.batches.order[index] as usize;
-        Self::project_on(&mut self.contacts[i], particles)
+        let ends = self.ends(index).map(|e| e as usize);
+        let mut bodies = Bodies {
+            position: &mut particles.position,
+            previous: &particles.previous,
+            inv_mass: &particles.inv_mass,
+        };
+        Self::project(
+            &self.pairs[index],
+            &mut self.depth[index],
+            ends,
+            &mut bodies,
+        )
     }
     fn violation(&self, index: usize, particles: &Particles) -> f64 {
-        let c = &self.contacts[self.batches.order[index] as usize];
-        let length = (particles.position[c.a as usize] - particles.position[c.b as usize]).length();
-        (c.reach - length).max(0.0)
+        let [a, b] = self.ends(index);
+        let length = (particles.position[a as usize] - particles.position[b as usize]).length();
+        (self.pairs[index].reach - length).max(0.0)
     }
     fn jacobi_slots(&self, out: &mut Vec<u32>) {
-        for &i in &self.batches.order {
-            let c = &self.contacts[i as usize];
-            out.extend([c.a, c.b]);
+        for k in 0..self.pairs.len() {
+            out.extend(self.ends(k));
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
         let mut largest = 0.0f64;
-        for (&i, slot) in self.batches.order.iter().zip(out.chunks_exact_mut(2)) {
-            let c = &self.contacts[i as usize];
-            let (a, b) = (c.a as usize, c.b as usize);
+        for (k, slot) in out.chunks_exact_mut(2).enumerate().take(self.pairs.len()) {
+            let [a, b] = self.ends(k).map(|e| e as usize);
             let (wa, wb) = (particles.inv_mass[a], particles.inv_mass[b]);
             let delta = particles.position[a] - particles.position[b];
-            let error = delta.length() - c.reach;
+            let error = delta.length() - self.pairs[k].reach;
             if error >= 0.0 || wa + wb == 0.0 {
                 slot[0] = DVec3::ZERO;
                 slot[1] = DVec3::ZERO;
@@ -402,26 +484,47 @@ impl ConstraintSet for StaticContactSet {
 mod tests {
     use crate::collision::Material;
     use crate::constraints::ConstraintSet;
+    use crate::constraints::coloring::{self, CHUNK};
     use crate::settings::ConstraintOrder;
     use crate::{World, WorldSettings, builders};
 
-    /// The sweep over the cell-ordered copy moves every particle exactly as
-    /// projecting the same contacts one by one on the particles themselves, and
-    /// preparing again (re-colouring from insertion order) changes nothing.
+    /// The contacts, coloured chunk by chunk as the narrow phase makes them, are
+    /// stored in the order colouring them all afterwards gives; the sweep over
+    /// the cell-ordered copy moves every particle exactly as projecting the same
+    /// contacts one by one on the particles themselves; and preparing again
+    /// (re-colouring from insertion order) changes nothing.
     #[test]
     fn the_cell_ordered_sweep_matches_projecting_on_the_particles() {
         let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("world");
-        builders::open_box(&mut world, 0.5, 2.0, Material::default()).expect("box");
-        builders::pile(&mut world, 400, 0.05, 0.1, 0.5, 3).expect("pile");
+        builders::open_box(&mut world, 0.6, 2.0, Material::default()).expect("box");
+        builders::pile(&mut world, 2000, 0.05, 0.1, 0.6, 3).expect("pile");
         for _ in 0..40 {
             world.step();
         }
         let mut swept = world.constraints.contact.take().expect("contacts");
-        assert!(swept.len() > 500, "{} contacts", swept.len());
-        let prepared_once = swept.clone();
+        assert!(swept.len() > CHUNK, "{} contacts", swept.len());
+        let made_by_the_narrow_phase: Vec<_> = swept.contacts().iter().collect();
         swept.prepare(&world.particles, ConstraintOrder::Batched);
-        assert_eq!(swept.contacts(), prepared_once.contacts());
-        assert_eq!(swept.batches, prepared_once.batches);
+        let prepared_again: Vec<_> = swept.contacts().iter().collect();
+        assert_eq!(prepared_again, made_by_the_narrow_phase);
+        // Colouring them all afterwards (in chunks, from insertion order) gives
+        // the order the narrow phase stored them in.
+        let inserted: Vec<[u32; 2]> = (swept.slot_of.iter())
+            .map(|&k| swept.pairs[k as usize].ends)
+            .collect();
+        let local = &swept.local;
+        let batches = coloring::color(
+            inserted.len(),
+            local.members.len(),
+            |p| local.inv_mass[p as usize] > 0.0,
+            |i, f| {
+                f(inserted[i][0]);
+                f(inserted[i][1]);
+            },
+        );
+        for (k, &i) in batches.order.iter().enumerate() {
+            assert_eq!(swept.slot_of[i as usize], k as u32);
+        }
 
         let mut one_by_one = swept.clone();
         let mut by_copy = world.particles.clone();
@@ -434,6 +537,7 @@ mod tests {
         }
         assert_eq!(moved, largest);
         assert_eq!(by_copy, by_id);
-        assert_eq!(swept.contacts(), one_by_one.contacts());
+        let (swept, one_by_one) = (swept.contacts(), one_by_one.contacts());
+        assert!(swept.iter().eq(one_by_one.iter()));
     }
 }

@@ -4,11 +4,12 @@
 
 use glam::DVec3;
 
-use super::contacts::{Contact, ContactSet, StaticContact, StaticContactSet};
+use super::contacts::{ContactSet, NewContact, Pair, StaticContact, StaticContactSet};
 use super::grid::SpatialHash;
 use super::material::Material;
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
 use crate::springs::SpringSet;
 
 /// How collisions are found.
@@ -236,30 +237,33 @@ pub(crate) fn static_contacts(
     }
 }
 
-/// Sphere–sphere contacts from the broad phase.
+/// Sphere–sphere contacts from the broad phase, coloured for `order` as they
+/// are made.
 pub(crate) fn particle_contacts(
     particles: &Particles,
     state: &mut CollisionState,
     contacts: &mut ContactSet,
+    order: ConstraintOrder,
     h: f64,
 ) {
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
     let mut grid = std::mem::take(&mut state.grid);
     grid.build(&particles.position, &state.members, cell);
-    // Last substep's buffer, refilled: no allocation once the pile has formed.
-    let mut found = contacts.take();
     let margin = 1.0 + state.settings.margin;
     // Without per-particle materials every contact has the same one.
     let uniform = state.material.is_none().then(|| {
         let m = state.material_of(0);
         m.combine(&m)
     });
+    let any_joined = !state.joined.is_empty();
     // The narrow phase reads the cell-ordered copy the solve will use.
-    let local = &mut contacts.local;
-    local.fill(particles, grid.entries(), grid.entry_positions());
-    let local = &contacts.local;
+    contacts
+        .local
+        .fill(particles, grid.entries(), grid.entry_positions());
+    let mut found = contacts.build(order);
     grid.for_each_pair(|[a, b], [ea, eb]| {
         let (ea, eb) = (ea as usize, eb as usize);
+        let local = found.local();
         let reach = local.radius[ea] + local.radius[eb];
         let delta = local.position[ea] - local.position[eb];
         if delta.length_squared() >= (reach * margin) * (reach * margin) {
@@ -267,7 +271,7 @@ pub(crate) fn particle_contacts(
         }
         if (local.inv_mass[ea] == 0.0 && local.inv_mass[eb] == 0.0)
             || state.same_group(a, b)
-            || state.joined(a, b)
+            || (any_joined && state.joined(a, b))
         {
             return;
         }
@@ -280,23 +284,24 @@ pub(crate) fn particle_contacts(
         } else {
             [1.0, 1.0]
         };
-        found.push(Contact {
-            weight_scale,
-            a,
-            b,
-            reach,
-            material: uniform.unwrap_or_else(|| {
-                state
-                    .material_of(a as usize)
-                    .combine(&state.material_of(b as usize))
-            }),
+        let material = uniform.unwrap_or_else(|| {
+            state
+                .material_of(a as usize)
+                .combine(&state.material_of(b as usize))
+        });
+        found.push(NewContact {
+            pair: Pair {
+                ends: [ea as u32, eb as u32],
+                reach,
+                weight_scale,
+                friction: material.friction(),
+            },
             approach: relative.dot(n),
-            depth: 0.0,
-            local: [ea as u32, eb as u32],
+            restitution: material.restitution,
         });
     });
+    found.finish();
     state.grid = grid;
-    contacts.set(found);
 }
 
 /// Face contacts between rigid hulls and the particles near them.

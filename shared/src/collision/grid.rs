@@ -7,9 +7,14 @@
 //! margin.
 //!
 //! When the particles' bounding box holds few enough cells (a pile, a cloud), the
-//! grid is dense: cells are numbered x-major, z fastest, so the entries are
-//! sorted in space, a half-neighbourhood is five contiguous runs of entries and
-//! nothing needs hashing or telling apart. Otherwise (a few particles spread far)
+//! grid is dense: cells are numbered axis-major, so the entries are sorted in
+//! space, a half-neighbourhood is five contiguous runs of entries and nothing
+//! needs hashing or telling apart. Cells are numbered x-major, z fastest; in a
+//! large grid the axes are taken in the order the particles themselves follow
+//! instead (the one along which consecutive particles change cell least often
+//! first: layers, then rows, for a pile built layer by layer), so that entry
+//! order stays close to particle order and everything gathered by particle in
+//! entry order (the cell-ordered copy, `local.rs`) reads memory forwards. Otherwise (a few particles spread far)
 //! cells are hashed into a table; each entry keeps its cell so two cells that
 //! share a bucket are told apart (no pair twice, none from a far cell). Either
 //! way each entry's position is stored beside it, in entry order, so the
@@ -41,11 +46,17 @@ const FORWARD: [[i64; 3]; 13] = [
 /// A dense grid is used while it has at most this many cells per particle.
 const DENSE_CELLS_PER_PARTICLE: usize = 8;
 
+/// From this many particles a dense grid numbers its axes in the particles'
+/// order. Below it the working set of the contacts fits in L2 whatever the
+/// order, and the x-major order is kept: small scenes keep their results (the
+/// pyramid's rest is sensitive to the order its contacts are solved in).
+const MEMBER_ORDER_FROM: usize = 8192;
+
 /// Reusable broad-phase storage.
 #[derive(Debug, Default)]
 pub struct SpatialHash {
     cell: f64,
-    /// Dense: cells per axis (`None`: hashed, `mask + 1` buckets).
+    /// Dense: cells per axis, in numbering order (`None`: hashed, `mask + 1` buckets).
     dims: Option<[i64; 3]>,
     mask: usize,
     /// Entry range of each cell (dense) or bucket (hashed): `start[k]..start[k + 1]`.
@@ -53,7 +64,8 @@ pub struct SpatialHash {
     fill: Vec<u32>,
     /// Particle indices sorted by cell (dense) or bucket (hashed), stable.
     entries: Vec<u32>,
-    /// The cell (relative to `origin` when dense) and position of each entry.
+    /// The cell (when dense: relative to the grid's corner, its axes in
+    /// numbering order) and position of each entry.
     entry_cells: Vec<[i64; 3]>,
     entry_positions: Vec<DVec3>,
     /// The cell of each member, in member order.
@@ -67,6 +79,21 @@ fn hash(cell: [i64; 3], mask: usize) -> usize {
         ^ (cell[1].wrapping_mul(19_349_663))
         ^ (cell[2].wrapping_mul(83_492_791));
     (h as u64 as usize) & mask
+}
+
+/// The three axes, from the one along which consecutive members change cell
+/// least often to the one along which they change most often (ties in x, y, z
+/// order): numbering cells in this order keeps entry order close to member order.
+fn axes_in_member_order(cells: &[[i64; 3]]) -> [usize; 3] {
+    let mut changes = [0usize; 3];
+    for pair in cells.windows(2) {
+        for (axis, count) in changes.iter_mut().enumerate() {
+            *count += usize::from(pair[0][axis] != pair[1][axis]);
+        }
+    }
+    let mut axes = [0, 1, 2];
+    axes.sort_by_key(|&axis| changes[axis]);
+    axes
 }
 
 impl SpatialHash {
@@ -102,9 +129,14 @@ impl SpatialHash {
         let extent = |axis: usize| i128::from(hi[axis]) - i128::from(lo[axis]) + 1;
         let dense = !members.is_empty() && extent(0) * extent(1) * extent(2) <= limit;
         let slots = if dense {
-            let dims = [0, 1, 2].map(|axis| hi[axis] - lo[axis] + 1);
+            let axes = if members.len() >= MEMBER_ORDER_FROM {
+                axes_in_member_order(&self.cells)
+            } else {
+                [0, 1, 2]
+            };
+            let dims = axes.map(|axis| hi[axis] - lo[axis] + 1);
             for c in &mut self.cells {
-                *c = [c[0] - lo[0], c[1] - lo[1], c[2] - lo[2]];
+                *c = axes.map(|axis| c[axis] - lo[axis]);
             }
             self.dims = Some(dims);
             (dims[0] * dims[1] * dims[2]) as usize
@@ -176,7 +208,8 @@ impl SpatialHash {
         };
         match self.dims {
             Some([nx, ny, nz]) => {
-                // The entries of cells (x, y, z0..=z1): one contiguous run.
+                // (x, y, z: the axes in numbering order.) The entries of cells
+                // (x, y, z0..=z1): one contiguous run.
                 let run = |x: i64, y: i64, z0: i64, z1: i64| {
                     let first = ((x * ny + y) * nz + z0) as usize;
                     let last = ((x * ny + y) * nz + z1) as usize;
@@ -271,6 +304,28 @@ mod tests {
             .map(|_| DVec3::new(next() * 10.0 - 5.0, next() * 10.0, next() * 10.0 - 3.0))
             .collect();
         matches_brute_force(&positions, 0.8, true);
+    }
+
+    #[test]
+    fn dense_cells_are_numbered_in_the_members_own_order() {
+        // A lattice made layer by layer (y), row by row (z), x fastest, one
+        // particle per cell: entry order is member order.
+        let mut positions = Vec::new();
+        for y in 0..16 {
+            for z in 0..24 {
+                for x in 0..25 {
+                    positions.push(DVec3::new(x as f64, y as f64, z as f64) + 0.5);
+                }
+            }
+        }
+        let members: Vec<u32> = (0..positions.len() as u32).collect();
+        let mut grid = SpatialHash::default();
+        grid.build(&positions, &members, 1.0);
+        assert!(members.len() >= MEMBER_ORDER_FROM);
+        assert_eq!(grid.dims, Some([16, 24, 25]));
+        assert_eq!(grid.entries(), &members[..]);
+        // And the pairs of cells numbered that way are still exactly the right ones.
+        matches_brute_force(&positions, 1.5, true);
     }
 
     #[test]

@@ -55,13 +55,15 @@ impl Material {
         Ok(())
     }
 
-    /// The positional friction of one contact projection: `relative` is the
-    /// relative displacement of the two sides over the substep, `n` the contact
-    /// normal, `depth` the normal correction accumulated over the substep and
-    /// `step_depth` this projection's share of it. Static friction cancels the
-    /// whole tangential motion while it is below `μs · depth`; otherwise kinetic
-    /// friction removes `μk · step_depth` of it (so `μk · depth` per substep).
-    /// Returns the tangential displacement to cancel.
+    /// The friction coefficients alone (what a contact projection reads).
+    pub fn friction(&self) -> Friction {
+        Friction {
+            static_friction: self.static_friction,
+            kinetic_friction: self.kinetic_friction,
+        }
+    }
+
+    /// [`Friction::correction`] with this material's coefficients.
     #[inline]
     pub fn friction_correction(
         &self,
@@ -70,6 +72,36 @@ impl Material {
         depth: f64,
         step_depth: f64,
     ) -> DVec3 {
+        self.friction().correction(relative, n, depth, step_depth)
+    }
+
+    /// The material of a contact between `self` and `other`.
+    pub fn combine(&self, other: &Material) -> Material {
+        Material {
+            static_friction: (self.static_friction * other.static_friction).sqrt(),
+            kinetic_friction: (self.kinetic_friction * other.kinetic_friction).sqrt(),
+            restitution: self.restitution.max(other.restitution),
+        }
+    }
+}
+
+/// The friction coefficients of a material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Friction {
+    pub static_friction: f64,
+    pub kinetic_friction: f64,
+}
+
+impl Friction {
+    /// The positional friction of one contact projection: `relative` is the
+    /// relative displacement of the two sides over the substep, `n` the contact
+    /// normal, `depth` the normal correction accumulated over the substep and
+    /// `step_depth` this projection's share of it. Static friction cancels the
+    /// whole tangential motion while it is below `μs · depth`; otherwise kinetic
+    /// friction removes `μk · step_depth` of it (so `μk · depth` per substep).
+    /// Returns the tangential displacement to cancel.
+    #[inline]
+    pub fn correction(&self, relative: DVec3, n: DVec3, depth: f64, step_depth: f64) -> DVec3 {
         let tangential = relative - n * relative.dot(n);
         let length = tangential.length();
         if length <= 0.0 || depth <= 0.0 {
@@ -79,15 +111,6 @@ impl Material {
             tangential
         } else {
             tangential * (self.kinetic_friction * step_depth / length).min(1.0)
-        }
-    }
-
-    /// The material of a contact between `self` and `other`.
-    pub fn combine(&self, other: &Material) -> Material {
-        Material {
-            static_friction: (self.static_friction * other.static_friction).sqrt(),
-            kinetic_friction: (self.kinetic_friction * other.kinetic_friction).sqrt(),
-            restitution: self.restitution.max(other.restitution),
         }
     }
 }

@@ -6,6 +6,7 @@ pub mod contacts;
 pub mod detect;
 pub mod faces;
 pub mod grid;
+mod local;
 pub mod material;
 pub mod shapes;
 

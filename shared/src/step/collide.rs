@@ -4,7 +4,7 @@
 //! constraints, and after it the restitution pass makes impacts bounce.
 
 use crate::collision::detect::{self, CollisionState};
-use crate::constraints::{ConstraintSet, ConstraintStore};
+use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
@@ -33,8 +33,7 @@ pub(crate) fn detect(
     }
     if state.has_members() {
         let contacts = constraints.contact.get_or_insert_with(Default::default);
-        detect::particle_contacts(particles, state, contacts, h);
-        contacts.prepare(particles, order);
+        detect::particle_contacts(particles, state, contacts, order, h);
     }
 }
 
