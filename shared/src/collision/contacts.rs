@@ -52,6 +52,9 @@ pub(crate) struct Pair {
     pub(crate) friction: Friction,
 }
 
+// The size the documentation gives (ARCHITECTURE.md, docs/PERFORMANCE.md).
+const _: () = assert!(std::mem::size_of::<Pair>() == 48);
+
 /// A contact as the narrow phase makes it, before it is coloured and stored.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct NewContact {
@@ -82,6 +85,7 @@ pub struct StaticContact {
 /// (insertion order) is stored.
 #[derive(Clone, Debug, Default)]
 pub struct ContactSet {
+    /// What the sweep reads.
     pairs: Vec<Pair>,
     /// Normal correction accumulated this substep, per stored contact (m).
     depth: Vec<f64>,
@@ -198,8 +202,8 @@ impl ContactSet {
 
     /// The stored contact `k`.
     fn contact(&self, k: usize) -> Contact {
-        let (pair, friction) = (&self.pairs[k], self.pairs[k].friction);
-        let [a, b] = self.ends(k);
+        let (pair, [a, b]) = (&self.pairs[k], self.ends(k));
+        let friction = pair.friction;
         Contact {
             a,
             b,
