@@ -19,6 +19,10 @@ pub struct ClientMetrics {
     /// Bytes of datagrams and stream data received and sent.
     pub bytes_down: u64,
     pub bytes_up: u64,
+    /// Of `bytes_down`, the snapshot datagrams' (what the server's
+    /// `--client-kbps` budget counts; the rest is the control stream, the
+    /// `Welcome` with the scene above all).
+    pub snapshot_bytes_down: u64,
     /// When the `Welcome` arrived.
     pub playing_since: Option<Duration>,
     /// Snapshot ticks of which at least one part arrived.

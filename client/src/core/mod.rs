@@ -312,6 +312,7 @@ impl ClientCore {
         match datagram::decode_server(bytes) {
             Ok(ServerDatagram::Snapshot { header, payload }) => {
                 self.counters.snapshot_datagrams += 1;
+                self.metrics.snapshot_bytes_down += bytes.len() as u64;
                 let tick = header.tick;
                 let time = header.time;
                 let first_part = (header.part == 0).then_some(header.ack_input);

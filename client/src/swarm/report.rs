@@ -74,6 +74,9 @@ pub struct Report {
     /// replayed (rewinding to each snapshot and replaying the inputs since).
     pub reconciliations: u64,
     pub ticks_replayed: u64,
+    /// Of `bytes_down_per_s`, the snapshot datagrams' (per client, mean):
+    /// what `--client-kbps` limits.
+    pub snapshot_bytes_down_per_s: f64,
     pub duration_s: f64,
     pub first_errors: Vec<String>,
     /// The hostile traffic sent during the run, when there was any.
@@ -117,6 +120,7 @@ impl Report {
             ..Report::default()
         };
         let (mut down, mut up, mut played) = (0u64, 0u64, 0.0f64);
+        let mut snapshot_down = 0u64;
         for o in outcomes {
             if !o.connected {
                 report.connect_errors += 1;
@@ -161,6 +165,7 @@ impl Report {
             report.reconciliations += m.reconciliations;
             report.ticks_replayed += m.ticks_replayed;
             down += m.bytes_down;
+            snapshot_down += m.snapshot_bytes_down;
             up += m.bytes_up;
             played += o.played.as_secs_f64();
         }
@@ -179,6 +184,7 @@ impl Report {
         if played > 0.0 {
             report.bytes_down_per_s = down as f64 / played;
             report.bytes_up_per_s = up as f64 / played;
+            report.snapshot_bytes_down_per_s = snapshot_down as f64 / played;
         }
         report.delivery = if report.snapshots_expected > 0 {
             report.snapshots_received as f64 / report.snapshots_expected as f64
@@ -231,8 +237,8 @@ impl Report {
             (
                 "down / up per client",
                 format!(
-                    "{:.0} / {:.0} B/s",
-                    self.bytes_down_per_s, self.bytes_up_per_s
+                    "{:.0} / {:.0} B/s (snapshots {:.0} B/s)",
+                    self.bytes_down_per_s, self.bytes_up_per_s, self.snapshot_bytes_down_per_s
                 ),
             ),
             (
