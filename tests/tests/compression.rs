@@ -124,17 +124,7 @@ fn a_delta_is_refused_unless_its_exact_baseline_is_held_complete() {
 }
 
 fn cubes_server(client_kbps: u32) -> ServerCore {
-    let source = library::builtin("cubes-901").expect("built in").to_string();
-    let world = library::load_scene("cubes-901")
-        .and_then(|s| s.build())
-        .expect("cubes-901 builds");
-    let config = ServerConfig {
-        snapshot_hz: 60,
-        adaptive_tick_rate: false,
-        client_kbps,
-        ..ServerConfig::default()
-    };
-    ServerCore::new(config, source, world).expect("valid server")
+    budgeted_cubes(client_kbps, 0.0)
 }
 
 fn send_idle_inputs(h: &mut Harness) {

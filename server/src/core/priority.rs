@@ -129,6 +129,45 @@ fn slot<E: Default + Clone>(slots: &mut Vec<E>, key: u32) -> &mut E {
     &mut slots[i]
 }
 
+/// What the accumulator reads of an entity besides its key and position.
+trait Moving: Entity {
+    fn is_moving(&self) -> bool;
+}
+
+impl Moving for BodyState {
+    fn is_moving(&self) -> bool {
+        self.velocity != [0; 3]
+    }
+}
+
+impl Moving for ParticleState {
+    fn is_moving(&self) -> bool {
+        self.velocity != [0; 3]
+    }
+}
+
+/// One entity's accumulator (see [`ClientView::look`]): its priority when due.
+fn look_at<E: Moving>(
+    slots: &mut Vec<Slot<E>>,
+    e: &E,
+    newest_ack: u64,
+    focus: &Focus,
+    far: bool,
+) -> Option<f32> {
+    if far && focus.is_near(e.position()) {
+        return None;
+    }
+    let s = slot(slots, e.key());
+    let due = s.accumulate(e, newest_ack, || {
+        if far {
+            DUE
+        } else {
+            focus.weight(e.is_moving(), e.position())
+        }
+    });
+    due.then_some(s.priority)
+}
+
 /// Where a client's interest lies.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Focus {
@@ -329,43 +368,21 @@ impl ClientView {
     ) {
         let newest_ack = self.acked;
         let own = focus.avatar.map(|(index, _)| index);
-        let (priority, is_due) = match pick {
-            Pick::Body(i) => {
-                let b = &current.bodies[i];
-                if far && focus.is_near(b.position) {
-                    return;
-                }
-                let s = slot(&mut self.bodies, b.id);
-                let is_due = s.accumulate(b, newest_ack, || {
-                    if far {
-                        DUE
-                    } else {
-                        focus.weight(b.velocity != [0; 3], b.position)
-                    }
-                });
-                (s.priority, is_due)
+        let looked = match pick {
+            Pick::Body(i) => look_at(&mut self.bodies, &current.bodies[i], newest_ack, focus, far),
+            Pick::Particle(i) if Some(current.particles[i].index) == own => {
+                // Added once, after every look.
+                None
             }
-            Pick::Particle(i) => {
-                let p = &current.particles[i];
-                if Some(p.index) == own {
-                    // Added once, after every look.
-                    return;
-                }
-                if far && focus.is_near(p.position) {
-                    return;
-                }
-                let s = slot(&mut self.particles, p.index);
-                let is_due = s.accumulate(p, newest_ack, || {
-                    if far {
-                        DUE
-                    } else {
-                        focus.weight(p.velocity != [0; 3], p.position)
-                    }
-                });
-                (s.priority, is_due)
-            }
+            Pick::Particle(i) => look_at(
+                &mut self.particles,
+                &current.particles[i],
+                newest_ack,
+                focus,
+                far,
+            ),
         };
-        if is_due {
+        if let Some(priority) = looked {
             due.push((priority, pick));
         }
     }
@@ -457,16 +474,6 @@ mod tests {
         }
     }
 
-    fn bounds_of(state: &SnapshotBody) -> Bounds {
-        Bounds::of(
-            state
-                .bodies
-                .iter()
-                .map(Entity::position)
-                .chain(state.particles.iter().map(Entity::position)),
-        )
-    }
-
     fn focus(radius: f64) -> Focus {
         Focus {
             avatar: Some((1000, DVec3::new(0.0, 1.0, 0.0))),
@@ -478,13 +485,25 @@ mod tests {
     fn without_a_budget_everything_moving_goes_and_held_state_does_not() {
         let mut view = ClientView::default();
         let state = world(10, true);
-        let sent = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
+        let sent = view.select(
+            &state,
+            &snapshot_codec::bounds_of(&state),
+            &focus(0.0),
+            Visit::All,
+            None,
+        );
         assert_eq!(sent.bodies.len(), 10);
         assert_eq!(sent.particles.len(), 1);
         view.record_sent(2, sent);
         view.acknowledge(2);
         // Nothing changed: only the avatar goes.
-        let again = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
+        let again = view.select(
+            &state,
+            &snapshot_codec::bounds_of(&state),
+            &focus(0.0),
+            Visit::All,
+            None,
+        );
         assert!(again.bodies.is_empty());
         assert_eq!(again.particles.len(), 1);
     }
@@ -493,23 +512,47 @@ mod tests {
     fn unacknowledged_state_is_sent_again_and_acknowledged_state_is_not() {
         let mut view = ClientView::default();
         let state = world(3, false);
-        let first = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
+        let first = view.select(
+            &state,
+            &snapshot_codec::bounds_of(&state),
+            &focus(0.0),
+            Visit::All,
+            None,
+        );
         assert_eq!(first.bodies.len(), 3);
         view.record_sent(2, first);
         // In flight: not sent again while no newer ack says it was lost.
-        let waiting = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
+        let waiting = view.select(
+            &state,
+            &snapshot_codec::bounds_of(&state),
+            &focus(0.0),
+            Visit::All,
+            None,
+        );
         assert!(waiting.bodies.is_empty());
         view.record_sent(3, waiting);
         // The client acknowledges 3, not 2: snapshot 2 was lost.
         view.acknowledge(3);
-        let resent = view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None);
+        let resent = view.select(
+            &state,
+            &snapshot_codec::bounds_of(&state),
+            &focus(0.0),
+            Visit::All,
+            None,
+        );
         assert_eq!(resent.bodies.len(), 3);
         view.record_sent(4, resent);
         view.acknowledge(4);
         assert!(
-            view.select(&state, &bounds_of(&state), &focus(0.0), Visit::All, None)
-                .bodies
-                .is_empty()
+            view.select(
+                &state,
+                &snapshot_codec::bounds_of(&state),
+                &focus(0.0),
+                Visit::All,
+                None
+            )
+            .bodies
+            .is_empty()
         );
     }
 
@@ -521,7 +564,7 @@ mod tests {
         for tick in 1..=40u64 {
             let sent = view.select(
                 &state,
-                &bounds_of(&state),
+                &snapshot_codec::bounds_of(&state),
                 &focus(0.0),
                 Visit::All,
                 Some(1500.0),
@@ -547,7 +590,13 @@ mod tests {
         let mut near_sends = 0;
         for tick in 1..=100u64 {
             let state = world_at(100, true, tick);
-            let sent = view.select(&state, &bounds_of(&state), &focus(10.0), Visit::All, None);
+            let sent = view.select(
+                &state,
+                &snapshot_codec::bounds_of(&state),
+                &focus(10.0),
+                Visit::All,
+                None,
+            );
             far_sends += sent.bodies.iter().filter(|b| b.id == 90).count();
             near_sends += sent.bodies.iter().filter(|b| b.id == 5).count();
             view.record_sent(tick, sent);

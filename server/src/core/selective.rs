@@ -5,7 +5,7 @@
 use bytes::Bytes;
 
 use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
-use quiver_shared::protocol::fields::{Bounds, Entity};
+use quiver_shared::protocol::snapshot_codec;
 
 use super::interest::InterestGrid;
 use super::priority::{Focus, Visit};
@@ -29,13 +29,7 @@ impl ServerCore {
         let interest_radius = self.config.interest_radius;
         let grid = (interest_radius > 0.0)
             .then(|| InterestGrid::new(state, interest_radius, self.ring.sequence()));
-        let bounds = Bounds::of(
-            state
-                .bodies
-                .iter()
-                .map(Entity::position)
-                .chain(state.particles.iter().map(Entity::position)),
-        );
+        let bounds = snapshot_codec::bounds_of(state);
         for session in self
             .sessions
             .values_mut()

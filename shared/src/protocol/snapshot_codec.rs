@@ -47,13 +47,7 @@ pub fn encode(
             b.id
         )));
     }
-    let bounds = Bounds::of(
-        current
-            .bodies
-            .iter()
-            .map(Entity::position)
-            .chain(current.particles.iter().map(Entity::position)),
-    );
+    let bounds = bounds_of(current);
     let budget = part_bytes.saturating_mul(8);
     let section_budget =
         budget.saturating_sub(PART_HEADER_BITS + SECTION_HEADER_BITS) + SECTION_HEADER_BITS;
@@ -279,6 +273,16 @@ fn encode_section<E: Entity>(
         start = end;
     }
     Ok(sections)
+}
+
+/// The box every position of `body` lies in.
+pub fn bounds_of(body: &SnapshotBody) -> Bounds {
+    Bounds::of(
+        body.bodies
+            .iter()
+            .map(Entity::position)
+            .chain(body.particles.iter().map(Entity::position)),
+    )
 }
 
 /// Bits `e` takes in a part, as a delta against `base` or in full within
