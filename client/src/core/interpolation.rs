@@ -23,6 +23,11 @@ use super::snapshots::{ReceivedSnapshot, Retired, SnapshotBuffer};
 
 /// Longest extrapolation past the newest snapshot (s); then the body is held.
 pub const MAX_EXTRAPOLATION: f64 = 0.25;
+/// Slower than this (m/s), a body's last state is taken for rest: when
+/// snapshots that arrived left it out (the server had nothing newer), it is
+/// shown at rest until the last of them and only then moves toward its next
+/// state, instead of drifting there over the whole gap.
+pub const SETTLED_SPEED: f64 = 0.05;
 /// Lost snapshots in a row the delay always bridges.
 pub const MIN_LOST_IN_A_ROW: u32 = 2;
 /// Most lost snapshots in a row the delay grows to bridge.
@@ -181,6 +186,30 @@ impl<'a> Timeline<'a> {
         all
     }
 
+    /// The newest snapshot time strictly between `t0` and `t1` (`t0` if none
+    /// arrived in between).
+    fn last_between(&self, t0: f64, t1: f64) -> f64 {
+        let end = self.snapshots.partition_point(|s| s.server_time < t1);
+        self.snapshots[..end]
+            .last()
+            .map_or(t0, |s| s.server_time.max(t0))
+    }
+
+    /// `before` as the sample to move from toward `after`: a state at rest
+    /// that arrived snapshots left out stays put until the last of them.
+    fn departure(
+        &self,
+        before: Option<(f64, Kinematic)>,
+        after: Option<f64>,
+    ) -> Option<(f64, Kinematic)> {
+        match (before, after) {
+            (Some((t0, k)), Some(t1)) if k.velocity.length() < SETTLED_SPEED => {
+                Some((self.last_between(t0, t1), k))
+            }
+            (before, _) => before,
+        }
+    }
+
     /// A state held past its last snapshot while newer snapshots still
     /// arrive is settled, not stalled.
     fn classify(&self, sampled: Sampled, known_before: bool) -> Sampled {
@@ -300,11 +329,11 @@ pub fn body_at(buffer: &SnapshotBuffer, time: f64, id: u32) -> Option<RenderedBo
 
 fn body_on(timeline: &Timeline<'_>, time: f64, id: u32) -> Option<RenderedBody> {
     let (before, after) = timeline.item(|s| s.bodies.get(&id), timeline.retired.bodies.get(&id));
-    let (k, sampled) = sample(
-        time,
+    let departure = timeline.departure(
         before.map(|(t, b)| (t, body_kinematic(b))),
-        after.map(|(t, b)| (t, body_kinematic(b))),
-    )?;
+        after.map(|(t, _)| t),
+    );
+    let (k, sampled) = sample(time, departure, after.map(|(t, b)| (t, body_kinematic(b))))?;
     let sampled = timeline.classify(sampled, before.is_some());
     Some(RenderedBody {
         id,
@@ -337,9 +366,13 @@ fn particle_on(timeline: &Timeline<'_>, time: f64, index: u32) -> Option<Rendere
         |s| s.particles.get(&index),
         timeline.retired.particles.get(&index),
     );
+    let departure = timeline.departure(
+        before.map(|(t, p)| (t, particle_kinematic(p))),
+        after.map(|(t, _)| t),
+    );
     let (k, sampled) = sample(
         time,
-        before.map(|(t, p)| (t, particle_kinematic(p))),
+        departure,
         after.map(|(t, p)| (t, particle_kinematic(p))),
     )?;
     let sampled = timeline.classify(sampled, before.is_some());
@@ -407,6 +440,61 @@ mod tests {
         let body = body_at(&buffer, 0.25, 3).expect("body");
         assert_eq!(body.sampled, Sampled::Interpolated);
         assert!((body.position.x - 2.5).abs() < 2e-3);
+    }
+
+    fn insert(buffer: &mut SnapshotBuffer, tick: u64, time: f64, body: SnapshotBody) {
+        let header = SnapshotHeader {
+            tick,
+            time,
+            baseline: 0,
+            ack_input: 0,
+            part: 0,
+            parts: 1,
+        };
+        let parts = snapshot_codec::encode(&body, None, 1100).expect("encodes");
+        assert!(buffer.insert(Duration::ZERO, header, &parts[0]));
+    }
+
+    fn box_at(x: f64, speed: f64) -> SnapshotBody {
+        SnapshotBody {
+            bodies: vec![BodyState {
+                id: 3,
+                position: quantize::position(DVec3::new(x, 1.0, 0.0)),
+                orientation: quantize::orientation(DQuat::IDENTITY),
+                velocity: quantize::velocity(DVec3::new(speed, 0.0, 0.0)),
+            }],
+            particles: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_body_at_rest_left_out_of_snapshots_stays_put_until_it_moves() {
+        let mut buffer = SnapshotBuffer::default();
+        insert(&mut buffer, 1, 1.0, box_at(0.0, 0.0));
+        // The server had nothing newer for it: two snapshots without it.
+        insert(&mut buffer, 2, 1.1, SnapshotBody::default());
+        insert(&mut buffer, 3, 1.2, SnapshotBody::default());
+        insert(&mut buffer, 4, 1.3, box_at(1.0, 10.0));
+        let resting = body_at(&buffer, 1.15, 3).expect("body");
+        assert_eq!(resting.sampled, Sampled::Interpolated);
+        assert!(resting.position.x.abs() < 2e-3, "{}", resting.position);
+        let moving = body_at(&buffer, 1.25, 3).expect("body");
+        assert!(
+            (moving.position.x - 0.5).abs() < 2e-3,
+            "{}",
+            moving.position
+        );
+        // A moving body across lost snapshots (none arrived between) is
+        // interpolated across the whole gap.
+        let mut lossy = SnapshotBuffer::default();
+        insert(&mut lossy, 1, 1.0, box_at(0.0, 3.0));
+        insert(&mut lossy, 4, 1.3, box_at(0.9, 3.0));
+        let bridged = body_at(&lossy, 1.15, 3).expect("body");
+        assert!(
+            (bridged.position.x - 0.45).abs() < 2e-3,
+            "{}",
+            bridged.position
+        );
     }
 
     #[test]
