@@ -109,6 +109,12 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
     fn prepare(&mut self, particles: &Particles, order: ConstraintOrder);
     /// One Gauss-Seidel sweep in solve order; returns the largest violation met.
     fn project_all(&mut self, particles: &mut Particles) -> f64;
+    /// The same sweep, measuring nothing: the iterations of a tolerance-0
+    /// solve before its last, which nothing asks for a violation. A kind may
+    /// skip its bookkeeping here.
+    fn project_all_unmeasured(&mut self, particles: &mut Particles) {
+        self.project_all(particles);
+    }
     /// Projects constraint `index` (in solve order) alone; returns its violation before.
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64;
     /// The violation of constraint `index` (in solve order), in metres.
@@ -130,6 +136,45 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
     /// positions; returns the largest violation met. Local kinds have none.
     fn jacobi_corrections(&self, _particles: &Particles, _out: &mut [DVec3]) -> f64 {
         0.0
+    }
+}
+
+/// What a sweep keeps of the violations it meets, one `add` per constraint.
+/// A NaN violation is skipped, as `f64::max` would.
+pub(crate) trait Tally: Default {
+    fn add(&mut self, violation: f64);
+}
+
+/// The largest violation (at least 0): for the tolerance test and the report.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Largest(pub f64);
+
+impl Tally for Largest {
+    #[inline(always)]
+    fn add(&mut self, violation: f64) {
+        if violation > self.0 {
+            self.0 = violation;
+        }
+    }
+}
+
+/// Keeps nothing: the projections alone, as a loop stripped to them.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Untallied;
+
+impl Tally for Untallied {
+    #[inline(always)]
+    fn add(&mut self, _violation: f64) {}
+}
+
+/// One constraint's violation, as it was added.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Violation(pub f64);
+
+impl Tally for Violation {
+    #[inline(always)]
+    fn add(&mut self, violation: f64) {
+        self.0 = violation;
     }
 }
 
@@ -240,6 +285,13 @@ impl ConstraintStore {
         };
         visit_sets!(self, sweep);
         largest
+    }
+
+    /// The same sweep, measuring nothing (no violation is asked for).
+    #[inline]
+    pub fn project_all_unmeasured(&mut self, particles: &mut Particles) {
+        let mut sweep = |set: &mut dyn ConstraintSet| set.project_all_unmeasured(particles);
+        visit_sets!(self, sweep);
     }
 
     /// Total number of constraints of every kind.

@@ -21,7 +21,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::coloring::{self, Batches};
-use super::{ConstraintKind, ConstraintSet};
+use super::{ConstraintKind, ConstraintSet, Largest, Tally, Untallied, Violation};
 use crate::math::DIRECTION_EPSILON;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -162,21 +162,29 @@ fn pair_correction<R: PairRule>(
     Some((error, correction))
 }
 
-/// Projects `c` in place; returns its violation before, at most 0 when it is
-/// satisfied (then nothing moved). Both ends immovable: nothing moves, 0.
+/// Projects `c` in place and adds its violation before to `tally` (at most 0
+/// when it is satisfied: then nothing moved). Both ends immovable: nothing
+/// moves, 0.
 #[inline(always)]
-fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[f64]) -> f64 {
+fn project_pair<R: PairRule, T: Tally>(
+    c: &PairConstraint,
+    pos: &mut [DVec3],
+    inv_mass: &[f64],
+    tally: &mut T,
+) {
     let (a, b) = (c.a as usize, c.b as usize);
     let (wa, wb) = (inv_mass[a], inv_mass[b]);
     let w = wa + wb;
     if w == 0.0 {
-        return w; // the violation, 0 (`w` saves loading a constant)
+        tally.add(w); // the violation, 0 (`w` saves loading a constant)
+        return;
     }
     let delta = pos[a] - pos[b];
     let length = delta.length();
     let error = length - c.length;
     if !R::active(error) {
-        return R::violation(error);
+        tally.add(R::violation(error));
+        return;
     }
     let correction = if length > DIRECTION_EPSILON {
         delta * (error / (length * w))
@@ -185,7 +193,19 @@ fn project_pair<R: PairRule>(c: &PairConstraint, pos: &mut [DVec3], inv_mass: &[
     };
     pos[a] -= correction * wa;
     pos[b] += correction * wb;
-    R::violation(error)
+    tally.add(R::violation(error));
+}
+
+/// [`project_pair`] returning the violation.
+#[inline(always)]
+fn project_pair_violation<R: PairRule>(
+    c: &PairConstraint,
+    pos: &mut [DVec3],
+    inv_mass: &[f64],
+) -> f64 {
+    let mut violation = Violation(0.0);
+    project_pair::<R, _>(c, pos, inv_mass, &mut violation);
+    violation.0
 }
 
 /// The correction of coincident particles, which have no direction: along +x.
@@ -196,24 +216,20 @@ fn coincident_correction(error: f64, w_sum: f64) -> DVec3 {
     DVec3::X * (error / w_sum)
 }
 
-/// One by one, in order; returns the largest violation met. The loop a small
+/// One by one, in order, each violation added to `tally`. The loop a small
 /// set runs: the same work per constraint as a hand-written projection loop,
-/// plus one comparison for the violation.
+/// plus what the tally keeps. (Tallies go by value, so they stay in registers.)
 #[inline(always)]
-fn project_in_order<R: PairRule>(
+fn project_in_order<R: PairRule, T: Tally>(
     constraints: &[PairConstraint],
     pos: &mut [DVec3],
     inv_mass: &[f64],
-) -> f64 {
-    let mut largest = 0.0f64;
+    mut tally: T,
+) -> T {
     for c in constraints {
-        let violation = project_pair::<R>(c, pos, inv_mass);
-        // A NaN violation is skipped, as `f64::max` would.
-        if violation > largest {
-            largest = violation;
-        }
+        project_pair::<R, T>(c, pos, inv_mass, &mut tally);
     }
-    largest
+    tally
 }
 
 /// Constraints processed side by side: a batch has no two constraints on one
@@ -272,7 +288,7 @@ fn project_independent<R: PairRule>(
         if degenerate {
             // Rare: coincident particles need the fallback direction; redo one by one.
             for c in chunk {
-                project_pair::<R>(c, pos, inv_mass);
+                project_pair_violation::<R>(c, pos, inv_mass);
             }
             continue;
         }
@@ -283,32 +299,46 @@ fn project_independent<R: PairRule>(
             pos[c.b as usize] += correction * wb[k];
         }
     }
-    let tail = project_in_order::<R>(rest, pos, inv_mass);
-    largest.into_iter().fold(tail, f64::max)
+    let tail = project_in_order::<R, _>(rest, pos, inv_mass, Largest::default());
+    largest.into_iter().fold(tail.0, f64::max)
 }
 
-/// One sweep batch by batch: large independent batches in lanes, the others
-/// one by one. Kept out of line, so the one-by-one loop of a small set is not
+/// One sweep batch by batch: large independent batches in lanes (which keep
+/// the largest violation, added to `tally` once a batch), the others one by
+/// one. Kept out of line, so the one-by-one loop of a small set is not
 /// compiled around the lanes' registers.
 #[inline(never)]
-fn project_batches<R: PairRule>(
+fn project_batches<R: PairRule, T: Tally>(
     solve: &[PairConstraint],
     batches: &Batches,
     pos: &mut [DVec3],
     inv_mass: &[f64],
-) -> f64 {
-    let mut largest = 0.0f64;
+) -> T {
+    let mut tally = T::default();
     for batch in 0..batches.count() {
         let range = batches.starts[batch] as usize..batches.starts[batch + 1] as usize;
         let constraints = &solve[range];
-        let violation = if batches.independent(batch) && constraints.len() >= LANES_FROM {
-            project_independent::<R>(constraints, pos, inv_mass)
+        if batches.independent(batch) && constraints.len() >= LANES_FROM {
+            tally.add(project_independent::<R>(constraints, pos, inv_mass));
         } else {
-            project_in_order::<R>(constraints, pos, inv_mass)
-        };
-        largest = largest.max(violation);
+            tally = project_in_order::<R, T>(constraints, pos, inv_mass, tally);
+        }
     }
-    largest
+    tally
+}
+
+impl<R: PairRule> PairSet<R> {
+    /// One Gauss-Seidel sweep in solve order; returns the tally of its violations.
+    #[inline(always)]
+    fn sweep<T: Tally>(&self, particles: &mut Particles) -> T {
+        let pos: &mut [DVec3] = &mut particles.position;
+        let inv_mass: &[f64] = &particles.inv_mass;
+        if self.lanes {
+            project_batches::<R, T>(&self.solve, &self.batches, pos, inv_mass)
+        } else {
+            project_in_order::<R, T>(&self.solve, pos, inv_mass, T::default())
+        }
+    }
 }
 
 impl<R: PairRule> ConstraintSet for PairSet<R> {
@@ -350,17 +380,16 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
 
     #[inline(always)]
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
-        let pos: &mut [DVec3] = &mut particles.position;
-        let inv_mass: &[f64] = &particles.inv_mass;
-        if self.lanes {
-            project_batches::<R>(&self.solve, &self.batches, pos, inv_mass)
-        } else {
-            project_in_order::<R>(&self.solve, pos, inv_mass)
-        }
+        self.sweep::<Largest>(particles).0
+    }
+
+    #[inline(always)]
+    fn project_all_unmeasured(&mut self, particles: &mut Particles) {
+        self.sweep::<Untallied>(particles);
     }
 
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
-        let violation = project_pair::<R>(
+        let violation = project_pair_violation::<R>(
             &self.solve[index],
             &mut particles.position,
             &particles.inv_mass,

@@ -19,7 +19,9 @@ pub fn velocity_factor(damping: f64, h: f64) -> f64 {
 }
 
 /// Advances every movable particle by one Verlet step of length `h`.
-/// `accel` is per particle, or `None` for gravity alone.
+/// `accel` is per particle, or `None` for gravity alone. Whether there is drag
+/// or a per-particle acceleration is decided once a step, not once a particle:
+/// a world without them runs a loop with neither.
 pub fn verlet(
     particles: &mut Particles,
     h: f64,
@@ -35,24 +37,51 @@ pub fn verlet(
         drag,
         ..
     } = particles;
+    let inv_mass: &[f64] = inv_mass;
     let uniform = gravity * h2;
+    let with_drag = |drag: &[f64], i: usize| {
+        if drag[i] > 0.0 {
+            keep * (-drag[i] * inv_mass[i] * h).exp()
+        } else {
+            keep
+        }
+    };
+    match (drag.as_deref(), accel) {
+        (None, None) => advance(position, previous, inv_mass, |_| keep, |_| uniform),
+        (None, Some(a)) => advance(position, previous, inv_mass, |_| keep, |i| a[i] * h2),
+        (Some(d), None) => advance(
+            position,
+            previous,
+            inv_mass,
+            |i| with_drag(d, i),
+            |_| uniform,
+        ),
+        (Some(d), Some(a)) => advance(
+            position,
+            previous,
+            inv_mass,
+            |i| with_drag(d, i),
+            |i| a[i] * h2,
+        ),
+    }
+}
+
+/// `p_next = p_now + c_i (p_now - p_old) + pull_i` for every movable particle.
+#[inline(always)]
+fn advance(
+    position: &mut [DVec3],
+    previous: &mut [DVec3],
+    inv_mass: &[f64],
+    keep: impl Fn(usize) -> f64,
+    pull: impl Fn(usize) -> DVec3,
+) {
     for i in 0..position.len() {
         let now = position[i];
         if inv_mass[i] == 0.0 {
             previous[i] = now;
             continue;
         }
-        let mut c = keep;
-        if let Some(drag) = drag.as_deref()
-            && drag[i] > 0.0
-        {
-            c *= (-drag[i] * inv_mass[i] * h).exp();
-        }
-        let pull = match accel {
-            Some(a) => a[i] * h2,
-            None => uniform,
-        };
-        position[i] = now + (now - previous[i]) * c + pull;
+        position[i] = now + (now - previous[i]) * keep(i) + pull(i);
         previous[i] = now;
     }
 }

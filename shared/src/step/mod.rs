@@ -48,7 +48,8 @@ pub struct StepReport {
     /// After an early stop this is below the tolerance.
     pub max_violation: f64,
     /// Whether every substep reached the tolerance before running out of iterations.
-    /// Always false with tolerance 0 and constraints present (the solver never stops early).
+    /// With tolerance 0 the solver never stops early (every iteration runs): then
+    /// true only when the last iteration met no violation at all.
     pub converged: bool,
     /// Per-stage times, when the step was given a clock.
     pub timings: Option<StageTimings>,

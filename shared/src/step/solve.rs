@@ -6,6 +6,11 @@
 //! next frames will fix it"). Variants: the most violated constraint first, and
 //! a Jacobi solver whose corrections are all computed from the same positions
 //! (parallel, converges slower per iteration).
+//!
+//! Tolerance 0 means every iteration runs (a predictable cost), so nothing
+//! asks for the violation of an iteration before the last: a Gauss-Seidel
+//! cascade sweeps those with the projections alone and measures only the last
+//! one, for the step's report.
 
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
@@ -35,6 +40,11 @@ pub(crate) fn run(
             converged: true,
         };
     }
+    let gauss_seidel_cascade = settings.solver == SolverKind::GaussSeidel
+        && settings.order != ConstraintOrder::MostViolatedFirst;
+    if gauss_seidel_cascade && settings.tolerance == 0.0 {
+        return cascade_to_the_end(constraints, particles, settings.iterations);
+    }
     let mut outcome = SolveOutcome {
         iterations: 0,
         max_violation: 0.0,
@@ -50,12 +60,39 @@ pub(crate) fn run(
         };
         outcome.iterations += 1;
         outcome.max_violation = largest;
-        if largest <= settings.tolerance {
-            outcome.converged = true;
+        outcome.converged = largest <= settings.tolerance;
+        // Tolerance 0 never stops early: every iteration runs.
+        if outcome.converged && settings.tolerance > 0.0 {
             break;
         }
     }
     outcome
+}
+
+/// Gauss-Seidel cascades with tolerance 0: no early stop to test, so every
+/// iteration runs and only the last one's largest violation (for the report)
+/// is measured; the ones before it are projections alone.
+fn cascade_to_the_end(
+    constraints: &mut ConstraintStore,
+    particles: &mut Particles,
+    iterations: u32,
+) -> SolveOutcome {
+    if iterations == 0 {
+        return SolveOutcome {
+            iterations: 0,
+            max_violation: 0.0,
+            converged: false,
+        };
+    }
+    for _ in 1..iterations {
+        constraints.project_all_unmeasured(particles);
+    }
+    let largest = gauss_seidel(constraints, particles);
+    SolveOutcome {
+        iterations,
+        max_violation: largest,
+        converged: largest <= 0.0,
+    }
 }
 
 /// One cascade over every kind, each kind in its solve order.

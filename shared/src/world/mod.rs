@@ -45,6 +45,9 @@ pub struct World {
     prepared: bool,
     accel: Vec<DVec3>,
     jacobi: JacobiLayout,
+    /// `(damping, h, (1 - damping)^h)` of the last step: the velocity factor,
+    /// recomputed (a `powf`) only when damping or the substep changes.
+    keep: (f64, f64, f64),
 }
 
 impl World {
@@ -66,6 +69,7 @@ impl World {
             prepared: false,
             accel: Vec::new(),
             jacobi: JacobiLayout::default(),
+            keep: (f64::NAN, f64::NAN, f64::NAN),
         })
     }
 
@@ -227,7 +231,7 @@ impl World {
         self.prepare();
         let solver = self.settings.solver;
         let h = self.substep_dt();
-        let keep = integrate::velocity_factor(self.settings.damping, h);
+        let keep = self.velocity_factor(h);
         let gravity = self.settings.gravity;
         let mut timings = StageTimings::default();
         let mut report = StepReport {
@@ -287,6 +291,19 @@ impl World {
         self.steps += 1;
         report.timings = clock.map(|_| timings);
         report
+    }
+
+    /// The per-substep velocity factor for the current damping and `h`, kept
+    /// from the last step while neither changed.
+    fn velocity_factor(&mut self, h: f64) -> f64 {
+        let damping = self.settings.damping;
+        let (d, last_h, keep) = self.keep;
+        if d == damping && last_h == h {
+            return keep;
+        }
+        let keep = integrate::velocity_factor(damping, h);
+        self.keep = (damping, h, keep);
+        keep
     }
 
     /// Runs `iterations` Gauss-Seidel sweeps of the constraints alone (no
