@@ -29,6 +29,10 @@ pub struct ClientMetrics {
     pub snapshots_received: u64,
     first_snapshot_time: Option<f64>,
     newest_snapshot_time: Option<f64>,
+    /// The server time when the session's play ended (see
+    /// [`ClientMetrics::end_play`]): snapshots due up to then count as
+    /// expected even if none of them arrived.
+    play_ended_at: Option<f64>,
     newest_arrival: Option<Duration>,
     /// Time between arrivals of successive new snapshots (ms).
     pub snapshot_interval_ms: Histogram,
@@ -74,14 +78,28 @@ impl ClientMetrics {
         }
     }
 
-    /// Snapshots the server sent between the first and newest received, at one
-    /// every `spacing` seconds of server time.
+    /// Snapshots the server sent from the first received to the newest
+    /// received or the end of play, whichever is later, at one every
+    /// `spacing` seconds of server time. (Counting only to the newest arrival
+    /// would call a client that stopped receiving fully served.)
     pub fn snapshots_expected(&self, spacing: f64) -> u64 {
         match (self.first_snapshot_time, self.newest_snapshot_time) {
             (Some(first), Some(newest)) if spacing > 0.0 => {
-                ((newest - first) / spacing).round() as u64 + 1
+                let to_newest = ((newest - first) / spacing).round();
+                // Only whole intervals after the newest arrival were due.
+                let to_end = self
+                    .play_ended_at
+                    .map_or(0.0, |end| ((end - first) / spacing).floor());
+                to_newest.max(to_end) as u64 + 1
             }
             _ => 0,
+        }
+    }
+
+    /// Notes the server time (as the client estimates it) when play ended.
+    pub fn end_play(&mut self, server_time: f64) {
+        if server_time.is_finite() {
+            self.play_ended_at = Some(server_time);
         }
     }
 
@@ -122,6 +140,9 @@ mod tests {
         assert_eq!(m.snapshots_received, 3);
         assert_eq!(m.snapshots_expected(0.1), 6);
         assert_eq!(m.snapshot_interval_ms.count(), 2);
+        // Nothing arrived in the last half second of play: those count too.
+        m.end_play(2.0);
+        assert_eq!(m.snapshots_expected(0.1), 11);
     }
 
     #[test]

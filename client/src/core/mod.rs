@@ -226,6 +226,11 @@ impl ClientCore {
         &self.metrics
     }
 
+    /// The server's time now, as this client estimates it (once synced).
+    pub fn server_time(&self, now: Duration) -> Option<f64> {
+        self.sync.as_ref()?.server_time(now)
+    }
+
     pub fn options(&self) -> &ClientOptions {
         &self.options
     }

@@ -236,13 +236,19 @@ async fn run_bot(
         .welcome()
         .map(|w| snapshot_spacing(w.snapshot_hz, w.dt))
         .unwrap_or(0.0);
+    let mut metrics = core.metrics().clone();
+    if dropped.is_none()
+        && let Some(end) = core.server_time(connection.now())
+    {
+        metrics.end_play(end);
+    }
     let outcome = BotOutcome {
         name: name.clone(),
         connected,
         dropped: if connected { dropped.clone() } else { None },
         connect_error: if connected { None } else { dropped },
         played: welcomed_at.map_or(Duration::ZERO, |t| t.elapsed()),
-        metrics: core.metrics().clone(),
+        metrics,
         counters: core.counters(),
         snapshot_spacing: spacing,
     };
