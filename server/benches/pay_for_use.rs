@@ -11,21 +11,15 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use quiver_shared::World;
-use quiver_shared::scene::library;
 
 #[path = "support/bare_rope.rs"]
 mod support;
 
 use support::BareRope;
 
+/// Into the swing, so the ropes are taut and the solver works.
 fn rope_bridge() -> World {
-    let scene = library::load_scene("rope-bridge").expect("built-in scene");
-    let mut world = scene.build().expect("scene builds");
-    // Into the swing, so the ropes are taut and the solver works.
-    for _ in 0..60 {
-        world.step();
-    }
-    world
+    support::rope_bridge_after(60)
 }
 
 /// The two paths compute the same bits (as `server/tests/tradeoff.rs` tests):

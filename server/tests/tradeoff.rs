@@ -5,7 +5,6 @@ use std::process::Command;
 
 use clap::Parser;
 use quiver_server::tradeoff::{self, Report, TradeoffArgs};
-use quiver_shared::scene::library;
 use quiver_tests::scratch_dir;
 
 #[path = "../benches/support/bare_rope.rs"]
@@ -225,9 +224,7 @@ fn bad_flags_are_refused_by_name() {
 fn stripped_rope_loop_is_bit_identical_to_the_engine() {
     // The "pay only for what you use" bench compares these two: they must do
     // the same work.
-    let scene = library::load_scene("rope-bridge").expect("built-in");
-    let mut world = scene.build().expect("builds");
-    world.step();
+    let mut world = bare_rope::rope_bridge_after(1);
     let mut bare = bare_rope::BareRope::from_world(&world);
     for _ in 0..120 {
         world.step();

@@ -26,7 +26,6 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use quiver_shared::World;
-use quiver_shared::scene::library;
 
 #[path = "../../server/benches/support/bare_rope.rs"]
 mod support;
@@ -35,12 +34,7 @@ use support::BareRope;
 
 /// The bridge into its swing, as the bench starts it: ropes taut, solver busy.
 fn rope_bridge() -> World {
-    let scene = library::load_scene("rope-bridge").expect("built-in scene");
-    let mut world = scene.build().expect("scene builds");
-    for _ in 0..60 {
-        world.step();
-    }
-    world
+    support::rope_bridge_after(60)
 }
 
 #[inline(never)]

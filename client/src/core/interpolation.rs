@@ -391,14 +391,6 @@ mod tests {
     use quiver_shared::protocol::snapshot_codec;
 
     fn snapshot(buffer: &mut SnapshotBuffer, tick: u64, time: f64, x: f64, angle: f64) {
-        let header = SnapshotHeader {
-            tick,
-            time,
-            baseline: 0,
-            ack_input: 0,
-            part: 0,
-            parts: 1,
-        };
         let body = SnapshotBody {
             bodies: vec![BodyState {
                 id: 3,
@@ -412,9 +404,7 @@ mod tests {
                 DVec3::new(0.0, 2.0, 0.0),
             )],
         };
-        let parts = snapshot_codec::encode(&body, None, 1100).expect("encodes");
-        assert_eq!(parts.len(), 1);
-        assert!(buffer.insert(Duration::ZERO, header, &parts[0]));
+        insert(buffer, tick, time, body);
     }
 
     #[test]
@@ -452,6 +442,7 @@ mod tests {
             parts: 1,
         };
         let parts = snapshot_codec::encode(&body, None, 1100).expect("encodes");
+        assert_eq!(parts.len(), 1);
         assert!(buffer.insert(Duration::ZERO, header, &parts[0]));
     }
 
@@ -507,16 +498,7 @@ mod tests {
         let far = body_at(&buffer, 3.0, 3).expect("body");
         assert_eq!(far.sampled, Sampled::Held);
         // Snapshots that go on without the body: it is settled, not stalled.
-        let header = SnapshotHeader {
-            tick: 90,
-            time: 3.0,
-            baseline: 0,
-            ack_input: 0,
-            part: 0,
-            parts: 1,
-        };
-        let empty = snapshot_codec::encode(&SnapshotBody::default(), None, 1100).expect("encodes");
-        assert!(buffer.insert(Duration::ZERO, header, &empty[0]));
+        insert(&mut buffer, 90, 3.0, SnapshotBody::default());
         let settled = body_at(&buffer, 3.0, 3).expect("body");
         assert_eq!(settled.sampled, Sampled::Settled);
         assert_eq!(settled.position, far.position);

@@ -4,11 +4,24 @@
 //! engine's arithmetic, so the result is bit-identical to `World::step` (tested
 //! in `server/tests/tradeoff.rs`). No collision, springs, forces, bodies,
 //! Jacobi or timing: nothing else exists here. Shared by the
-//! `pay_for_use` bench and that test (each includes this file with `#[path]`).
+//! `pay_for_use` bench, that test and `shared/examples/rope_bridge_steps.rs`
+//! (each includes this file with `#[path]`).
 
 use quiver_shared::constraints::PairConstraint;
+use quiver_shared::scene::library;
 use quiver_shared::step::integrate;
 use quiver_shared::{DVec3, World};
+
+/// The built-in `rope-bridge` after `steps` steps of the engine (at least one,
+/// so its solve order is built; 60 takes it into its swing, ropes taut).
+pub fn rope_bridge_after(steps: usize) -> World {
+    let scene = library::load_scene("rope-bridge").expect("built-in scene");
+    let mut world = scene.build().expect("scene builds");
+    for _ in 0..steps.max(1) {
+        world.step();
+    }
+    world
+}
 
 #[derive(Debug, Clone)]
 pub struct BareRope {

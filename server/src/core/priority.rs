@@ -178,15 +178,20 @@ pub struct Focus {
 }
 
 impl Focus {
+    /// Squared distance from the avatar (`None` without one).
+    fn distance_squared(&self, position: [i32; 3]) -> Option<f64> {
+        let (_, centre) = self.avatar?;
+        Some(quantize::position_from(position).distance_squared(centre))
+    }
+
+    fn beyond_radius(&self, squared: f64) -> bool {
+        self.interest_radius > 0.0 && squared > self.interest_radius * self.interest_radius
+    }
+
     /// Within the interest radius of the avatar (everything, without one).
     fn is_near(&self, position: [i32; 3]) -> bool {
-        match self.avatar {
-            Some((_, centre)) if self.interest_radius > 0.0 => {
-                quantize::position_from(position).distance_squared(centre)
-                    <= self.interest_radius * self.interest_radius
-            }
-            _ => true,
-        }
+        self.distance_squared(position)
+            .is_none_or(|squared| !self.beyond_radius(squared))
     }
 
     fn weight(&self, moving: bool, position: [i32; 3]) -> f32 {
@@ -195,14 +200,13 @@ impl Focus {
         } else {
             STOPPED_WEIGHT
         };
-        let Some((_, centre)) = self.avatar else {
-            return base;
-        };
-        let squared = quantize::position_from(position).distance_squared(centre);
-        if self.interest_radius > 0.0 && squared > self.interest_radius * self.interest_radius {
-            return FAR_WEIGHT;
+        match self.distance_squared(position) {
+            None => base,
+            Some(squared) if self.beyond_radius(squared) => FAR_WEIGHT,
+            Some(squared) => {
+                base * (1.0 + 4.0 / (1.0 + squared / (NEAR_SCALE * NEAR_SCALE))) as f32
+            }
         }
-        base * (1.0 + 4.0 / (1.0 + squared / (NEAR_SCALE * NEAR_SCALE))) as f32
     }
 }
 
