@@ -52,6 +52,10 @@ pub struct ClientMetrics {
     /// replayed (what prediction costs beyond the ticks themselves).
     pub reconciliations: u64,
     pub ticks_replayed: u64,
+    /// Snapshots that confirmed the prediction (no rewind needed).
+    pub predictions_confirmed: u64,
+    /// Reconciliations put off because the replay budget was spent.
+    pub reconciliations_deferred: u64,
     /// Inputs the server applied after their tick (it used an older one).
     pub inputs_late: u64,
     /// The server's own tick time from its stats messages: each message's

@@ -13,6 +13,7 @@ pub mod correction;
 pub mod interpolation;
 pub mod metrics;
 pub mod prediction;
+pub mod replay_budget;
 mod snapshots;
 pub mod timesync;
 mod update;
@@ -149,6 +150,8 @@ pub struct ClientCore {
     predicted_ahead: f64,
     /// The input lead in use (s).
     lead: Option<f64>,
+    /// How many ticks reconciliations may still replay.
+    replay_budget: replay_budget::ReplayBudget,
 }
 
 impl ClientCore {
@@ -193,6 +196,7 @@ impl ClientCore {
             scene_particles: None,
             predicted_ahead: 0.0,
             lead: None,
+            replay_budget: replay_budget::ReplayBudget::default(),
         };
         client.send_control(&ClientControl::Hello {
             version: PROTOCOL_VERSION,

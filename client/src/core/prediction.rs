@@ -35,6 +35,15 @@ pub const MAX_HISTORY: usize = 256;
 pub const TOUCH_RADIUS: f64 = 4.0;
 /// Where unused stand-ins for other players wait.
 const PARKING: DVec3 = DVec3::new(0.0, -100_000.0, 0.0);
+/// A prediction this close to the server's state at a snapshot's tick (a
+/// couple of quantisation steps) is *confirmed*: a rewind and replay would
+/// land within it, so the prediction world runs on untouched.
+pub const CONFIRM_POSITION: f64 = 2.0 * quantize::POSITION_STEP;
+/// The same for the avatar's velocity (m/s).
+pub const CONFIRM_VELOCITY: f64 = 4.0 * quantize::VELOCITY_STEP;
+/// Beyond the ticks a replay would cover, how far ahead (s) a confirmed
+/// prediction must be safe from other players: until the next snapshot.
+const CONFIRM_HORIZON: f64 = 0.1;
 
 /// What the prediction world holds besides the avatar.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -64,18 +73,43 @@ struct Record {
     input: Input,
     /// The control state before this input.
     control: AvatarControl,
-    /// The avatar's predicted position after this tick's step.
+    /// The avatar's predicted position and velocity after this tick's step.
     position: DVec3,
+    velocity: DVec3,
 }
 
-/// One reconciliation: how far the prediction was from the server.
+/// What a snapshot did to the prediction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// Prediction (re)started from the snapshot: nothing was predicted past it.
+    Started,
+    /// The prediction matched the server within [`CONFIRM_POSITION`] and
+    /// [`CONFIRM_VELOCITY`] with no other player near: kept as it was.
+    Confirmed,
+    /// Rewound to the server's state and this many ticks replayed.
+    Replayed(usize),
+    /// A replay was due but longer than the caller allowed: nothing done
+    /// (a later snapshot reconciles instead).
+    Deferred,
+}
+
+/// One snapshot reconciled: how far the prediction was from the server.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reconciled {
     pub tick: u64,
     /// |predicted - server| at the snapshot's tick (m).
     pub error: f64,
+    pub outcome: Outcome,
+}
+
+impl Reconciled {
     /// Ticks replayed after the rewind.
-    pub replayed: usize,
+    pub fn replayed(&self) -> usize {
+        match self.outcome {
+            Outcome::Replayed(ticks) => ticks,
+            _ => 0,
+        }
+    }
 }
 
 /// The prediction world and its input history.
@@ -209,10 +243,18 @@ impl Predictor {
             input,
             control: record_control,
             position: self.position(),
+            velocity: self.velocity(),
         });
         while self.history.len() > MAX_HISTORY {
             self.history.pop_front();
         }
+    }
+
+    /// Puts the avatar at `position`, at rest (where a bench or a test
+    /// starts it; play starts it from the server's snapshot).
+    pub fn place_avatar(&mut self, position: DVec3) {
+        let _ = self.world.teleport(self.avatar, position);
+        let _ = self.world.set_velocity(self.avatar, DVec3::ZERO);
     }
 
     /// Jumps to `tick` without stepping (after a stall or at the start).
@@ -237,22 +279,55 @@ impl Predictor {
         self.world.step();
     }
 
+    /// How many ticks a reconciliation with a snapshot of `tick` would replay.
+    pub fn replay_length(&self, tick: u64) -> u64 {
+        if self.started {
+            self.tick.saturating_sub(tick)
+        } else {
+            0
+        }
+    }
+
     /// Rewinds to `snapshot` (the server's state at its tick) and replays the
-    /// inputs after it. `None` when the snapshot lacks the avatar or is not
-    /// newer than the last one reconciled.
-    pub fn reconcile(&mut self, snapshot: &ReceivedSnapshot) -> Option<Reconciled> {
+    /// inputs after it, unless the prediction is confirmed or the replay
+    /// would be longer than `max_replay` ticks. `None` when the snapshot
+    /// lacks the avatar or is not newer than the last one reconciled.
+    pub fn reconcile(
+        &mut self,
+        snapshot: &ReceivedSnapshot,
+        max_replay: u64,
+    ) -> Option<Reconciled> {
         let state = snapshot.particles.get(&self.server_avatar)?;
         if self.started && snapshot.tick <= self.last_reconciled {
             return None;
         }
         let server_position = quantize::position_from(state.position);
         let server_velocity = quantize::velocity_from(state.velocity);
-        let shown_before = self.visible_position();
-        let predicted_then = self
-            .history
-            .iter()
-            .find(|r| r.tick == snapshot.tick)
-            .map(|r| r.position);
+        let predicted_then = self.history.iter().find(|r| r.tick == snapshot.tick);
+        let error = predicted_then.map_or(0.0, |r| (r.position - server_position).length());
+        let near = self.players_near(snapshot, server_position);
+        let confirmed = self.started
+            && self.scope == PredictionScope::Players
+            && predicted_then.is_some_and(|r| {
+                error <= CONFIRM_POSITION
+                    && (r.velocity - server_velocity).length() <= CONFIRM_VELOCITY
+            })
+            && self.out_of_reach(
+                self.replay_length(snapshot.tick),
+                (server_position, server_velocity),
+                &near,
+            );
+        let outcome = if confirmed {
+            Outcome::Confirmed
+        } else if self.started && self.replay_length(snapshot.tick) > max_replay {
+            return Some(Reconciled {
+                tick: snapshot.tick,
+                error,
+                outcome: Outcome::Deferred,
+            });
+        } else {
+            self.rewind(snapshot, server_position, server_velocity, &near)
+        };
         // Drop what the server has already decided.
         while self
             .history
@@ -261,8 +336,25 @@ impl Predictor {
         {
             self.history.pop_front();
         }
-        self.set_state(snapshot, server_position, server_velocity);
         self.last_reconciled = snapshot.tick;
+        Some(Reconciled {
+            tick: snapshot.tick,
+            error,
+            outcome,
+        })
+    }
+
+    /// Puts the world back to the server's state at `snapshot` and replays
+    /// the inputs predicted after it.
+    fn rewind(
+        &mut self,
+        snapshot: &ReceivedSnapshot,
+        position: DVec3,
+        velocity: DVec3,
+        near: &[(u32, DVec3, DVec3)],
+    ) -> Outcome {
+        let shown_before = self.visible_position();
+        self.set_state(snapshot, position, velocity, near);
         if !self.started || snapshot.tick >= self.tick {
             // Nothing predicted past this snapshot: start (or restart) from
             // it; a restart is a correction like any other.
@@ -275,13 +367,13 @@ impl Predictor {
             self.started = true;
             self.tick = snapshot.tick;
             self.history.clear();
-            return Some(Reconciled {
-                tick: snapshot.tick,
-                error: 0.0,
-                replayed: 0,
-            });
+            return Outcome::Started;
         }
-        let replay: Vec<Record> = self.history.drain(..).collect();
+        let replay: Vec<Record> = self
+            .history
+            .drain(..)
+            .filter(|r| r.tick > snapshot.tick)
+            .collect();
         if let Some(first) = replay.first() {
             self.control = first.control;
         }
@@ -290,19 +382,76 @@ impl Predictor {
         }
         self.correction
             .absorb(shown_before - self.visible_position());
-        Some(Reconciled {
-            tick: snapshot.tick,
-            error: predicted_then.map_or(0.0, |p| (p - server_position).length()),
-            replayed: replay.len(),
-        })
+        Outcome::Replayed(replay.len())
     }
 
-    /// Puts the server's state of `snapshot` into the prediction world.
-    fn set_state(&mut self, snapshot: &ReceivedSnapshot, position: DVec3, velocity: DVec3) {
+    /// True when no other player, neither as the snapshot has them (`near`
+    /// the avatar `at` with `velocity` there) nor as the prediction world's
+    /// stand-ins, can touch or be grabbed by the avatar before the next
+    /// snapshot: then a replay would only redo what the avatar did alone.
+    fn out_of_reach(
+        &self,
+        replay_length: u64,
+        (at, velocity): (DVec3, DVec3),
+        near: &[(u32, DVec3, DVec3)],
+    ) -> bool {
+        let horizon = replay_length as f64 * self.world.dt() + CONFIRM_HORIZON;
+        let acceleration = self.spec.move_force / self.spec.mass.max(f64::EPSILON);
+        let contact = 2.0 * self.spec.radius + self.spec.grab_reach;
+        // Both keep their speed and may speed up toward each other.
+        let apart = |a: DVec3, a_velocity: DVec3, b: DVec3, b_velocity: DVec3| {
+            let closing = a_velocity.length() + b_velocity.length() + 2.0 * acceleration * horizon;
+            (a - b).length() > contact + closing * horizon
+        };
+        let positions = self.world.particles().positions();
+        let (avatar_now, velocity_now) = (self.position(), self.velocity());
+        near.iter()
+            .all(|&(_, other, other_velocity)| apart(at, velocity, other, other_velocity))
+            && self.proxies.values().all(|&id| {
+                let v = self.world.velocity(id).unwrap_or(DVec3::ZERO);
+                apart(avatar_now, velocity_now, positions[id.index()], v)
+            })
+    }
+
+    /// The other players within [`TOUCH_RADIUS`] of `position` in
+    /// `snapshot`: server index, position, velocity.
+    fn players_near(
+        &self,
+        snapshot: &ReceivedSnapshot,
+        position: DVec3,
+    ) -> Vec<(u32, DVec3, DVec3)> {
+        snapshot
+            .particles
+            .range(self.first_player..)
+            .filter(|(index, _)| **index != self.server_avatar)
+            .filter_map(|(index, particle)| {
+                let at = quantize::position_from(particle.position);
+                ((at - position).length() <= TOUCH_RADIUS)
+                    .then(|| (*index, at, quantize::velocity_from(particle.velocity)))
+            })
+            .collect()
+    }
+
+    /// Puts the server's state of `snapshot` into the prediction world, with
+    /// stand-ins for the players `near` the avatar.
+    fn set_state(
+        &mut self,
+        snapshot: &ReceivedSnapshot,
+        position: DVec3,
+        velocity: DVec3,
+        near: &[(u32, DVec3, DVec3)],
+    ) {
         let _ = self.world.teleport(self.avatar, position);
         let _ = self.world.set_velocity(self.avatar, velocity);
-        let scene = self.scope == PredictionScope::Scene;
-        for body in snapshot.bodies.values().filter(|_| scene) {
+        if self.scope == PredictionScope::Scene {
+            self.set_scene_state(snapshot);
+        }
+        self.place_proxies(near);
+    }
+
+    /// The scene's own bodies and particles as the snapshot has them.
+    fn set_scene_state(&mut self, snapshot: &ReceivedSnapshot) {
+        for body in snapshot.bodies.values() {
             let id = BodyId(body.id);
             let pose = Pose {
                 position: quantize::position_from(body.position),
@@ -318,25 +467,17 @@ impl Predictor {
                 }
             }
         }
-        let mut near = Vec::new();
-        for particle in snapshot.particles.values() {
-            let at = quantize::position_from(particle.position);
-            let v = quantize::velocity_from(particle.velocity);
-            if particle.index < self.first_player {
-                if !scene || particle.index >= self.avatar.0 {
-                    continue;
-                }
-                // Scene particles have the server's indices.
-                let id = ParticleId(particle.index);
-                let _ = self.world.teleport(id, at);
-                let _ = self.world.set_velocity(id, v);
-            } else if particle.index != self.server_avatar
-                && (at - position).length() <= TOUCH_RADIUS
-            {
-                near.push((particle.index, at, v));
-            }
+        // Scene particles have the server's indices (below the avatar's).
+        let scene_end = self.first_player.min(self.avatar.0);
+        for (&index, particle) in snapshot.particles.range(..scene_end) {
+            let id = ParticleId(index);
+            let _ = self
+                .world
+                .teleport(id, quantize::position_from(particle.position));
+            let _ = self
+                .world
+                .set_velocity(id, quantize::velocity_from(particle.velocity));
         }
-        self.place_proxies(&near);
     }
 
     /// Puts stand-ins for the other players in `near` (server index,

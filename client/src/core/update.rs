@@ -9,7 +9,7 @@ use quiver_shared::protocol::datagram::Input;
 use quiver_shared::scene::Scene;
 
 use super::interpolation::{self, Interpolator, RenderedBody, RenderedParticle, Sampled};
-use super::prediction::Predictor;
+use super::prediction::{Outcome, Predictor};
 use super::timesync::TimeSync;
 use super::{ClientCore, ClientPhase};
 
@@ -121,11 +121,25 @@ impl ClientCore {
         else {
             return;
         };
-        if let Some(done) = predictor.reconcile(snapshot) {
-            self.metrics.on_reconciled(now, done.error);
-            self.metrics.reconciliations += 1;
-            self.metrics.ticks_replayed += done.replayed as u64;
+        let dt = predictor.world().dt();
+        let full_lead = (MAX_LEAD / dt).ceil() as u64 + MAX_CATCH_UP;
+        self.replay_budget.refill(now, dt, full_lead);
+        let Some(done) = predictor.reconcile(snapshot, self.replay_budget.allowance()) else {
+            return;
+        };
+        match done.outcome {
+            Outcome::Deferred => {
+                self.metrics.reconciliations_deferred += 1;
+                return;
+            }
+            Outcome::Confirmed => self.metrics.predictions_confirmed += 1,
+            Outcome::Started | Outcome::Replayed(_) => {
+                self.metrics.reconciliations += 1;
+                self.metrics.ticks_replayed += done.replayed() as u64;
+                self.replay_budget.spend(done.replayed() as u64);
+            }
         }
+        self.metrics.on_reconciled(now, done.error);
     }
 
     pub(super) fn pong(&mut self, now: Duration, nonce: u64) {

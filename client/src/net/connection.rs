@@ -123,13 +123,7 @@ impl Connection {
         let tls = verify::client_tls(options.pin.clone(), &options.alpn)?;
         let quic = QuicClientConfig::try_from(tls).map_err(|e| NetError::Quic(e.to_string()))?;
         let mut config = quinn::ClientConfig::new(Arc::new(quic));
-        let mut transport = quinn::TransportConfig::default();
-        transport.keep_alive_interval(Some(options.keep_alive));
-        transport.max_idle_timeout(Some(
-            quinn::IdleTimeout::try_from(options.idle_timeout)
-                .map_err(|e| NetError::Quic(e.to_string()))?,
-        ));
-        config.transport_config(Arc::new(transport));
+        config.transport_config(Arc::new(client_transport(&options)?));
         let fail = |reason: String| NetError::Connect { addr, reason };
         let connecting = endpoint
             .connect_with(config, addr, &options.server_name)
@@ -269,6 +263,18 @@ impl Drop for Connection {
     fn drop(&mut self) {
         self.quic.close(0u32.into(), b"client dropped");
     }
+}
+
+/// The QUIC transport settings of a client connection: keep-alive and idle
+/// timeout as `options` say.
+pub fn client_transport(options: &ConnectOptions) -> Result<quinn::TransportConfig, NetError> {
+    let mut transport = quinn::TransportConfig::default();
+    transport.keep_alive_interval(Some(options.keep_alive));
+    transport.max_idle_timeout(Some(
+        quinn::IdleTimeout::try_from(options.idle_timeout)
+            .map_err(|e| NetError::Quic(e.to_string()))?,
+    ));
+    Ok(transport)
 }
 
 /// UDP socket buffers asked for (the kernel caps them at `net.core.rmem_max`

@@ -74,6 +74,10 @@ pub struct Report {
     /// replayed (rewinding to each snapshot and replaying the inputs since).
     pub reconciliations: u64,
     pub ticks_replayed: u64,
+    /// Snapshots that confirmed a prediction (no rewind), and reconciliations
+    /// put off while the replay budget was spent.
+    pub predictions_confirmed: u64,
+    pub reconciliations_deferred: u64,
     /// Of `bytes_down_per_s`, the snapshot datagrams' (per client, mean):
     /// what `--client-kbps` limits.
     pub snapshot_bytes_down_per_s: f64,
@@ -164,6 +168,8 @@ impl Report {
             report.inputs_late += m.inputs_late;
             report.reconciliations += m.reconciliations;
             report.ticks_replayed += m.ticks_replayed;
+            report.predictions_confirmed += m.predictions_confirmed;
+            report.reconciliations_deferred += m.reconciliations_deferred;
             down += m.bytes_down;
             snapshot_down += m.snapshot_bytes_down;
             up += m.bytes_up;

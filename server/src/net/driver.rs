@@ -56,17 +56,24 @@ pub struct Server {
     state_file: Option<(PathBuf, Duration)>,
 }
 
+/// The QUIC transport settings of every server connection: one
+/// bidirectional stream (the control stream), no unidirectional ones, and a
+/// 15 s idle timeout.
+pub fn server_transport() -> quinn::TransportConfig {
+    let mut transport = quinn::TransportConfig::default();
+    transport.max_concurrent_bidi_streams(1u32.into());
+    transport.max_concurrent_uni_streams(0u32.into());
+    transport.max_idle_timeout(Some(quinn::IdleTimeout::from(quinn::VarInt::from_u32(
+        15_000,
+    ))));
+    transport
+}
+
 impl Server {
     /// Listens on `addr` (port 0: any free port). Must be called inside a
     /// tokio runtime.
     pub fn bind(addr: SocketAddr, core: ServerCore, identity: &Identity) -> Result<Self, NetError> {
-        let mut transport = quinn::TransportConfig::default();
-        transport.max_concurrent_bidi_streams(1u32.into());
-        transport.max_concurrent_uni_streams(0u32.into());
-        transport.max_idle_timeout(Some(quinn::IdleTimeout::from(quinn::VarInt::from_u32(
-            15_000,
-        ))));
-        let config = tls::server_config(identity, transport)?;
+        let config = tls::server_config(identity, server_transport())?;
         let endpoint = udp_socket(addr)
             .and_then(|socket| {
                 quinn::Endpoint::new(

@@ -27,12 +27,25 @@ fn config() -> bincode::config::Configuration<
     bincode::config::standard().with_limit::<{ super::MAX_CONTROL_FRAME }>()
 }
 
+/// Messages up to this size are encoded on the stack first and copied out
+/// once: inputs, pings and acks are tens of bytes, and encoding them into a
+/// growing `Vec` reallocated it about six times each.
+const SMALL_MESSAGE: usize = 512;
+
 /// Encodes `value`.
 pub fn encode<T: Serialize>(value: &T, what: &'static str) -> Result<Vec<u8>, ProtocolError> {
-    bincode::serde::encode_to_vec(value, config()).map_err(|e| ProtocolError::Malformed {
+    let malformed = |e: bincode::error::EncodeError| ProtocolError::Malformed {
         what,
         reason: e.to_string(),
-    })
+    };
+    let mut small = [0u8; SMALL_MESSAGE];
+    match bincode::serde::encode_into_slice(value, &mut small, config()) {
+        Ok(length) => Ok(small[..length].to_vec()),
+        Err(bincode::error::EncodeError::UnexpectedEnd) => {
+            bincode::serde::encode_to_vec(value, config()).map_err(malformed)
+        }
+        Err(e) => Err(malformed(e)),
+    }
 }
 
 /// Appends the encoding of `value` to `out`.
@@ -93,4 +106,28 @@ pub fn decode_prefix<T: DeserializeOwned>(
         what,
         reason: e.to_string(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_and_large_messages_encode_as_bincode_does() {
+        for length in [
+            0usize,
+            10,
+            SMALL_MESSAGE - 8,
+            SMALL_MESSAGE,
+            4 * SMALL_MESSAGE,
+        ] {
+            let value: Vec<u8> = (0..length).map(|i| (i * 7) as u8).collect();
+            let expected = bincode::serde::encode_to_vec(&value, config()).expect("encodes");
+            assert_eq!(
+                encode(&value, "test").expect("encodes"),
+                expected,
+                "{length}"
+            );
+        }
+    }
 }

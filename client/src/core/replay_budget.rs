@@ -1,0 +1,86 @@
+//! How much replaying a client may do: a token bucket of prediction ticks.
+//!
+//! A reconciliation replays every tick predicted past the snapshot, so its
+//! cost grows with the input lead. An overloaded client sees its round trip
+//! grow (its own queues), raises its lead, and replays ever more ticks per
+//! snapshot: a spiral. The bucket refills at [`REPLAY_SPEED`] simulated
+//! seconds per second and holds one full-lead replay; a reconciliation that
+//! does not fit waits for a later snapshot, so replays cost at most a fixed
+//! multiple of real time however long the lead gets.
+
+use std::time::Duration;
+
+/// Simulated seconds of replay allowed per second of local time.
+pub const REPLAY_SPEED: f64 = 8.0;
+
+/// The replay allowance, in ticks.
+#[derive(Clone, Debug, Default)]
+pub struct ReplayBudget {
+    credit: f64,
+    last_refill: Option<Duration>,
+}
+
+impl ReplayBudget {
+    /// Adds what accrued since the last call at `now`, for steps of `dt`,
+    /// up to `capacity` ticks (one full-lead replay). Full at the first call.
+    pub fn refill(&mut self, now: Duration, dt: f64, capacity: u64) {
+        let capacity = capacity as f64;
+        self.credit = match self.last_refill {
+            None => capacity,
+            Some(last) if dt > 0.0 => {
+                let elapsed = now.saturating_sub(last).as_secs_f64();
+                (self.credit + elapsed * REPLAY_SPEED / dt).min(capacity)
+            }
+            Some(_) => self.credit,
+        };
+        self.last_refill = Some(now);
+    }
+
+    /// The longest replay allowed now (ticks).
+    pub fn allowance(&self) -> u64 {
+        self.credit.max(0.0).floor() as u64
+    }
+
+    /// Takes `ticks` replayed out of the bucket.
+    pub fn spend(&mut self, ticks: u64) {
+        self.credit -= ticks as f64;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 1.0 / 60.0;
+
+    #[test]
+    fn starts_full_and_refills_at_the_replay_speed() {
+        let mut budget = ReplayBudget::default();
+        budget.refill(Duration::ZERO, DT, 40);
+        assert_eq!(budget.allowance(), 40);
+        budget.spend(40);
+        assert_eq!(budget.allowance(), 0);
+        // 50 ms at 8x real time is 0.4 s of simulation: 24 ticks.
+        budget.refill(Duration::from_millis(50), DT, 40);
+        assert_eq!(budget.allowance(), 24);
+        budget.refill(Duration::from_secs(10), DT, 40);
+        assert_eq!(budget.allowance(), 40, "capped at one full replay");
+    }
+
+    #[test]
+    fn a_replay_every_snapshot_at_a_long_lead_is_thinned() {
+        // Snapshots at 60/s, each asking for a 24-tick replay (a 0.4 s lead):
+        // 1,440 ticks a second asked, at most ~480 (+ the first bucket) done.
+        let mut budget = ReplayBudget::default();
+        let mut replayed = 0;
+        for snapshot in 0..60u64 {
+            budget.refill(Duration::from_secs_f64(snapshot as f64 * DT), DT, 40);
+            if budget.allowance() >= 24 {
+                budget.spend(24);
+                replayed += 24;
+            }
+        }
+        assert!(replayed <= 480 + 40, "{replayed}");
+        assert!(replayed >= 400, "{replayed}");
+    }
+}

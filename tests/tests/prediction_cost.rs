@@ -1,0 +1,121 @@
+//! What prediction costs a simulated player: a snapshot that confirms the
+//! prediction needs no rewind, and replays stay within the replay budget
+//! however long the input lead gets.
+
+use std::time::Duration;
+
+use quiver_client::bot::{Behaviour, Brain};
+use quiver_client::core::replay_budget::REPLAY_SPEED;
+use quiver_client::core::{ClientMetrics, ClientOptions, PredictionScope};
+use quiver_server::core::{ServerConfig, ServerCore};
+use quiver_shared::scene::{Scene, library};
+use quiver_tests::harness::Harness;
+use quiver_tests::link::LinkConfig;
+
+const DT: f64 = 1.0 / 60.0;
+
+fn playground_server() -> ServerCore {
+    let source = library::builtin(library::DEFAULT).expect("the default scene");
+    let world = Scene::from_str(source, "playground")
+        .and_then(|s| s.build())
+        .expect("builds");
+    let config = ServerConfig {
+        max_clients: 8,
+        adaptive_tick_rate: false,
+        ..ServerConfig::default()
+    };
+    ServerCore::new(config, source.to_string(), world).expect("server")
+}
+
+/// Plays `bots` bots of `behaviour` (players-only prediction, as the load
+/// test's) with `options` over a `rtt_ms` link for `seconds`; their metrics.
+fn play(
+    bots: usize,
+    behaviour: Behaviour,
+    options: ClientOptions,
+    rtt_ms: u64,
+    seconds: f64,
+) -> Vec<ClientMetrics> {
+    let mut h = Harness::new(playground_server(), 3);
+    let mut brains = Vec::new();
+    for k in 0..bots {
+        let link = LinkConfig::with_rtt(Duration::from_millis(rtt_ms));
+        h.add_client_with(&format!("bot-{k}"), link, options);
+        brains.push(Brain::new(behaviour, 7 + k as u64));
+    }
+    let step = Duration::from_millis(4);
+    let end = h.now + Duration::from_secs_f64(seconds);
+    let mut frame = 0u32;
+    while h.now < end {
+        if frame.is_multiple_of(4) {
+            let now = h.now;
+            for (peer, brain) in h.peers.iter_mut().zip(&mut brains) {
+                let controls = brain.controls(now, &peer.core);
+                peer.core.update(now, controls);
+            }
+        }
+        frame += 1;
+        h.step(step);
+    }
+    h.peers.iter().map(|p| p.core.metrics().clone()).collect()
+}
+
+fn players_only() -> ClientOptions {
+    ClientOptions {
+        prediction: Some(PredictionScope::Players),
+        ..ClientOptions::default()
+    }
+}
+
+#[test]
+fn a_lone_bot_on_a_clean_link_mostly_confirms_its_prediction() {
+    let m = play(1, Behaviour::Wander, players_only(), 40, 6.0).remove(0);
+    println!(
+        "received {} confirmed {} reconciled {} replayed {} deferred {} error p50 {:.4} p99 {:.4}",
+        m.snapshots_received,
+        m.predictions_confirmed,
+        m.reconciliations,
+        m.ticks_replayed,
+        m.reconciliations_deferred,
+        m.prediction_error_m.quantile(0.5),
+        m.prediction_error_m.quantile(0.99)
+    );
+    assert!(m.snapshots_received > 150, "{m:?}");
+    // The same physics on both sides: alone, a snapshot only confirms what
+    // was predicted (to the quantisation step), so nine in ten need no replay.
+    assert!(
+        m.predictions_confirmed * 10 >= m.snapshots_received * 9,
+        "{m:?}"
+    );
+    assert!(m.ticks_replayed * 10 < m.snapshots_received, "{m:?}");
+    assert_eq!(m.reconciliations_deferred, 0, "{m:?}");
+    assert!(m.prediction_error_m.quantile(0.99) < 0.01, "{m:?}");
+}
+
+#[test]
+fn replays_stay_within_the_budget_at_a_long_input_lead() {
+    // Two bots chasing each other (so their predictions touch and need
+    // replays), each sending inputs 0.3 s early: a rewind at every one of 30
+    // snapshots a second would replay ~20 ticks each, 10x real time.
+    let options = ClientOptions {
+        input_margin: 0.3,
+        ..players_only()
+    };
+    let seconds = 6.0;
+    for m in play(2, Behaviour::Chase, options, 40, seconds) {
+        println!(
+            "received {} confirmed {} reconciled {} replayed {} deferred {} error p99 {:.4}",
+            m.snapshots_received,
+            m.predictions_confirmed,
+            m.reconciliations,
+            m.ticks_replayed,
+            m.reconciliations_deferred,
+            m.prediction_error_m.quantile(0.99)
+        );
+        let allowed = (seconds * REPLAY_SPEED / DT) as u64 + 64;
+        assert!(m.ticks_replayed <= allowed, "{m:?}");
+        assert!(m.reconciliations_deferred > 0, "{m:?}");
+        // Thinned, not stopped: the prediction is still corrected often.
+        assert!(m.reconciliations * 4 > m.snapshots_received, "{m:?}");
+    }
+}
