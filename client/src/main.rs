@@ -203,6 +203,7 @@ fn swarm_config(
         seed: connect.seed,
         client: ClientOptions {
             prediction: Some(connect.predict),
+            replay_speed: quiver_client::core::replay_budget::BOT_REPLAY_SPEED,
             ..ClientOptions::default()
         },
         token: connect.token.clone(),

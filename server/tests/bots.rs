@@ -251,3 +251,52 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         anyhow::Ok(())
     })
 }
+
+#[test]
+fn a_client_that_falls_behind_sheds_stale_snapshots_instead_of_queueing_them() -> anyhow::Result<()>
+{
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let data = scratch_dir("bots-shed");
+    let server = start_server(&data, 8)?;
+    let runtime = tokio::runtime::Runtime::new()?;
+    runtime.block_on(async {
+        let options = ConnectOptions::new(server.addr, server.pin()?, "stalled");
+        let mut connection = Connection::connect(options).await?;
+        // Play until the snapshots flow.
+        let started = Instant::now();
+        while connection.core().metrics().snapshots_received < 10 {
+            assert!(started.elapsed() < Duration::from_secs(10), "no snapshots");
+            let _ = tokio::time::timeout(Duration::from_millis(20), connection.next_event()).await;
+            connection.update(Controls::default());
+        }
+        // The client stalls for 3 s: ~90 snapshots arrive meanwhile.
+        tokio::time::sleep(Duration::from_secs(3)).await;
+        let shed = connection.datagrams_shed();
+        // What was kept is about a second's worth, read at once.
+        let mut drained = 0;
+        while let Ok(Some(_)) =
+            tokio::time::timeout(Duration::from_millis(1), connection.next_event()).await
+        {
+            drained += 1;
+            assert!(drained < 500, "events kept coming");
+        }
+        println!("shed {shed} datagrams during the stall, {drained} events kept");
+        assert!(shed >= 40, "only {shed} shed");
+        assert!(drained <= 80, "{drained} events were queued");
+        // And the client carries on with fresh snapshots.
+        let before = connection.core().metrics().snapshots_received;
+        let resumed = Instant::now();
+        while connection.core().metrics().snapshots_received < before + 20 {
+            assert!(
+                resumed.elapsed() < Duration::from_secs(5),
+                "no fresh snapshots"
+            );
+            let _ = tokio::time::timeout(Duration::from_millis(20), connection.next_event()).await;
+            connection.update(Controls::default());
+        }
+        connection.leave().await;
+        anyhow::Ok(())
+    })?;
+    drop(server);
+    Ok(())
+}

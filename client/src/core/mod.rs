@@ -99,6 +99,10 @@ pub struct ClientOptions {
     pub ping_interval: Duration,
     /// Extra lead of inputs beyond half the round trip and the jitter (s).
     pub input_margin: f64,
+    /// Simulated seconds of replay allowed per second (see
+    /// [`replay_budget`]): a game client's default is generous; bots that
+    /// share a core by the hundred use [`replay_budget::BOT_REPLAY_SPEED`].
+    pub replay_speed: f64,
 }
 
 impl Default for ClientOptions {
@@ -108,6 +112,7 @@ impl Default for ClientOptions {
             smoothing: SmoothingConfig::default(),
             ping_interval: Duration::from_millis(500),
             input_margin: 0.005,
+            replay_speed: replay_budget::REPLAY_SPEED,
         }
     }
 }

@@ -4,14 +4,21 @@
 //! cost grows with the input lead. An overloaded client sees its round trip
 //! grow (its own queues), raises its lead, and replays ever more ticks per
 //! snapshot: a spiral. The bucket refills at [`REPLAY_SPEED`] simulated
-//! seconds per second and holds one full-lead replay; a reconciliation that
+//! seconds per second (a client option: [`REPLAY_SPEED`] by default,
+//! [`BOT_REPLAY_SPEED`] for bots) and holds one full-lead replay; a reconciliation that
 //! does not fit waits for a later snapshot, so replays cost at most a fixed
 //! multiple of real time however long the lead gets.
 
 use std::time::Duration;
 
-/// Simulated seconds of replay allowed per second of local time.
+/// Simulated seconds of replay allowed per second of local time: a game
+/// client at a 150 ms round trip replays ~6 (a 0.2 s lead at 30 snapshots a
+/// second) and is never held back.
 pub const REPLAY_SPEED: f64 = 8.0;
+/// The same for bots, hundreds to a core: on loopback they replay under 1
+/// (a lead of 1-2 ticks), so only an overloaded bot is held back, and its
+/// replays stay at most twice its regular prediction.
+pub const BOT_REPLAY_SPEED: f64 = 2.0;
 
 /// The replay allowance, in ticks.
 #[derive(Clone, Debug, Default)]
@@ -21,15 +28,16 @@ pub struct ReplayBudget {
 }
 
 impl ReplayBudget {
-    /// Adds what accrued since the last call at `now`, for steps of `dt`,
-    /// up to `capacity` ticks (one full-lead replay). Full at the first call.
-    pub fn refill(&mut self, now: Duration, dt: f64, capacity: u64) {
+    /// Adds what accrued since the last call at `now` at `speed` simulated
+    /// seconds per second, for steps of `dt`, up to `capacity` ticks (one
+    /// full-lead replay). Full at the first call.
+    pub fn refill(&mut self, now: Duration, speed: f64, dt: f64, capacity: u64) {
         let capacity = capacity as f64;
         self.credit = match self.last_refill {
             None => capacity,
             Some(last) if dt > 0.0 => {
                 let elapsed = now.saturating_sub(last).as_secs_f64();
-                (self.credit + elapsed * REPLAY_SPEED / dt).min(capacity)
+                (self.credit + elapsed * speed.max(0.0) / dt).min(capacity)
             }
             Some(_) => self.credit,
         };
@@ -56,14 +64,14 @@ mod tests {
     #[test]
     fn starts_full_and_refills_at_the_replay_speed() {
         let mut budget = ReplayBudget::default();
-        budget.refill(Duration::ZERO, DT, 40);
+        budget.refill(Duration::ZERO, REPLAY_SPEED, DT, 40);
         assert_eq!(budget.allowance(), 40);
         budget.spend(40);
         assert_eq!(budget.allowance(), 0);
         // 50 ms at 8x real time is 0.4 s of simulation: 24 ticks.
-        budget.refill(Duration::from_millis(50), DT, 40);
+        budget.refill(Duration::from_millis(50), REPLAY_SPEED, DT, 40);
         assert_eq!(budget.allowance(), 24);
-        budget.refill(Duration::from_secs(10), DT, 40);
+        budget.refill(Duration::from_secs(10), REPLAY_SPEED, DT, 40);
         assert_eq!(budget.allowance(), 40, "capped at one full replay");
     }
 
@@ -74,7 +82,12 @@ mod tests {
         let mut budget = ReplayBudget::default();
         let mut replayed = 0;
         for snapshot in 0..60u64 {
-            budget.refill(Duration::from_secs_f64(snapshot as f64 * DT), DT, 40);
+            budget.refill(
+                Duration::from_secs_f64(snapshot as f64 * DT),
+                REPLAY_SPEED,
+                DT,
+                40,
+            );
             if budget.allowance() >= 24 {
                 budget.spend(24);
                 replayed += 24;

@@ -123,7 +123,8 @@ impl ClientCore {
         };
         let dt = predictor.world().dt();
         let full_lead = (MAX_LEAD / dt).ceil() as u64 + MAX_CATCH_UP;
-        self.replay_budget.refill(now, dt, full_lead);
+        self.replay_budget
+            .refill(now, self.options.replay_speed, dt, full_lead);
         let Some(done) = predictor.reconcile(snapshot, self.replay_budget.allowance()) else {
             return;
         };

@@ -7,6 +7,7 @@
 
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use bytes::Bytes;
@@ -26,6 +27,12 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 const CHUNK: usize = 64 * 1024;
 /// Received items waiting for `next_event`; the reader waits when it is full.
 const QUEUE: usize = 1024;
+/// Datagrams waiting for `next_event` beyond which new ones are dropped
+/// (about a second of snapshots): a client that falls behind sheds stale
+/// state instead of queueing seconds of it, which would also delay its
+/// `Pong`s, raise its measured round trip and its input lead, and keep it
+/// behind. Stream chunks are never dropped.
+const MAX_WAITING_DATAGRAMS: usize = 32;
 
 /// Where to connect and how to trust the server.
 #[derive(Clone, Debug)]
@@ -83,6 +90,8 @@ pub struct Connection {
     control: mpsc::UnboundedSender<Outgoing>,
     writer: JoinHandle<()>,
     transport_gone: bool,
+    /// Datagrams the reader dropped because too many were waiting.
+    shed: Arc<AtomicU64>,
 }
 
 impl std::fmt::Debug for Incoming {
@@ -140,7 +149,13 @@ impl Connection {
             .await
             .map_err(|_| fail("opening the control stream timed out".into()))??;
         let (incoming_tx, incoming) = mpsc::channel(QUEUE);
-        tokio::spawn(read_connection(quic.clone(), recv, incoming_tx));
+        let shed = Arc::new(AtomicU64::new(0));
+        tokio::spawn(read_connection(
+            quic.clone(),
+            recv,
+            incoming_tx,
+            shed.clone(),
+        ));
         let (control, control_rx) = mpsc::unbounded_channel();
         let writer = tokio::spawn(write_control(quic.clone(), send, control_rx));
         let start = Instant::now();
@@ -153,6 +168,7 @@ impl Connection {
             control,
             writer,
             transport_gone: false,
+            shed,
         };
         connection.flush();
         Ok(connection)
@@ -161,6 +177,12 @@ impl Connection {
     /// Time since the connection was made (the core's clock).
     pub fn now(&self) -> Duration {
         self.start.elapsed()
+    }
+
+    /// Datagrams dropped on arrival because this client was too far behind
+    /// to use them (see [`MAX_WAITING_DATAGRAMS`]).
+    pub fn datagrams_shed(&self) -> u64 {
+        self.shed.load(Ordering::Relaxed)
     }
 
     pub fn core(&self) -> &ClientCore {
@@ -311,11 +333,14 @@ pub fn udp_socket(addr: SocketAddr) -> std::io::Result<std::net::UdpSocket> {
     Ok(socket.into())
 }
 
-/// Forwards stream chunks and datagrams until the connection ends.
+/// Forwards stream chunks and datagrams until the connection ends; drops
+/// (and counts in `shed`) a datagram that finds [`MAX_WAITING_DATAGRAMS`]
+/// items waiting.
 async fn read_connection(
     quic: quinn::Connection,
     mut recv: quinn::RecvStream,
     out: mpsc::Sender<Incoming>,
+    shed: Arc<AtomicU64>,
 ) {
     let mut stream_open = true;
     loop {
@@ -333,6 +358,11 @@ async fn read_connection(
                 Err(e) => Incoming::Closed(e.to_string()),
             },
         };
+        let waiting = out.max_capacity() - out.capacity();
+        if matches!(item, Incoming::Datagram(_)) && waiting >= MAX_WAITING_DATAGRAMS {
+            shed.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
         let last = matches!(item, Incoming::Closed(_));
         if out.send(item).await.is_err() || last {
             return;

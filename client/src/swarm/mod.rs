@@ -72,6 +72,8 @@ pub struct BotOutcome {
     pub counters: ClientCounters,
     /// Server time between snapshots, from the `Welcome`.
     pub snapshot_spacing: f64,
+    /// Datagrams dropped on arrival while the bot was too far behind.
+    pub datagrams_shed: u64,
 }
 
 /// Runs the swarm until every bot finished (its duration, or a failure).
@@ -150,6 +152,7 @@ impl BotOutcome {
             metrics: ClientMetrics::default(),
             counters: ClientCounters::default(),
             snapshot_spacing: 0.0,
+            datagrams_shed: 0,
         }
     }
 }
@@ -251,6 +254,7 @@ async fn run_bot(
         metrics,
         counters: core.counters(),
         snapshot_spacing: spacing,
+        datagrams_shed: connection.datagrams_shed(),
     };
     tracing::debug!(
         "{name}: {} snapshots, {} corrections, phase {:?}",

@@ -78,6 +78,9 @@ pub struct Report {
     /// put off while the replay budget was spent.
     pub predictions_confirmed: u64,
     pub reconciliations_deferred: u64,
+    /// Datagrams the bots dropped on arrival while too far behind to use
+    /// them (they count as not received).
+    pub datagrams_shed: u64,
     /// Of `bytes_down_per_s`, the snapshot datagrams' (per client, mean):
     /// what `--client-kbps` limits.
     pub snapshot_bytes_down_per_s: f64,
@@ -170,6 +173,7 @@ impl Report {
             report.ticks_replayed += m.ticks_replayed;
             report.predictions_confirmed += m.predictions_confirmed;
             report.reconciliations_deferred += m.reconciliations_deferred;
+            report.datagrams_shed += o.datagrams_shed;
             down += m.bytes_down;
             snapshot_down += m.snapshot_bytes_down;
             up += m.bytes_up;
