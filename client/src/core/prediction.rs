@@ -35,6 +35,12 @@ pub const MAX_HISTORY: usize = 256;
 pub const TOUCH_RADIUS: f64 = 4.0;
 /// Where unused stand-ins for other players wait.
 const PARKING: DVec3 = DVec3::new(0.0, -100_000.0, 0.0);
+/// The collision group of every stand-in: they meet the avatar and the
+/// static world but not each other. What matters is what the avatar
+/// touches; stand-ins pushing each other (a crowd's contacts, most of a
+/// bot's physics in one) are the server's business and come back in the
+/// next snapshot.
+const STAND_IN_GROUP: u32 = u32::MAX;
 /// A prediction this close to the server's state at a snapshot's tick (a
 /// couple of quantisation steps) is *confirmed*: a rewind and replay would
 /// land within it, so the prediction world runs on untouched.
@@ -505,7 +511,10 @@ impl Predictor {
                     let id = match self.spare_proxies.pop() {
                         Some(id) => id,
                         None => match self.world.add_particle(ParticleDesc::new(PARKING, 0.0)) {
-                            Ok(id) => id,
+                            Ok(id) => {
+                                let _ = self.world.set_collision_group(id, STAND_IN_GROUP);
+                                id
+                            }
                             Err(_) => continue,
                         },
                     };
