@@ -13,12 +13,14 @@
 //! | face_contact | `collision/faces.rs` | points inside rigid hulls, made each substep |
 //!
 //! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
-//! `Option` per kind) and a step visits only those present.
+//! `Option` per kind) and a step visits only those present: `plan.rs` lists
+//! them once per solve, for every iteration of it.
 
 pub mod angle;
 pub mod coloring;
 pub mod pair;
 pub mod pin;
+mod plan;
 pub mod plane;
 pub mod point_set;
 pub mod volume;
@@ -37,6 +39,8 @@ pub use pin::{Pin, PinId, PinSet};
 pub use plane::{HalfSpace, PlaneId, PlaneSet};
 pub use point_set::{Collinear, Coplanar, PointSetKind, PointSetSet};
 pub use volume::{VolumeConstraint, VolumeSet};
+
+pub(crate) use plan::SweepPlan;
 
 /// The kinds of hard constraint, in the order an iteration solves them: shape
 /// constraints first, then pins, then half-spaces, so the last word in every
@@ -143,6 +147,11 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
 /// A NaN violation is skipped, as `f64::max` would.
 pub(crate) trait Tally: Default {
     fn add(&mut self, violation: f64);
+    /// Sweeps a whole set into the tally.
+    #[inline(always)]
+    fn sweep(&mut self, set: &mut impl ConstraintSet, particles: &mut Particles) {
+        self.add(set.project_all(particles));
+    }
 }
 
 /// The largest violation (at least 0): for the tolerance test and the report.
@@ -165,6 +174,10 @@ pub(crate) struct Untallied;
 impl Tally for Untallied {
     #[inline(always)]
     fn add(&mut self, _violation: f64) {}
+    #[inline(always)]
+    fn sweep(&mut self, set: &mut impl ConstraintSet, particles: &mut Particles) {
+        set.project_all_unmeasured(particles);
+    }
 }
 
 /// One constraint's violation, as it was added.
@@ -216,49 +229,6 @@ macro_rules! each_set {
     };
 }
 
-/// Calls `$visit` on every kind present, in solve order: one check per kind
-/// and a call on the concrete type (no iterator, no dynamic call).
-macro_rules! visit_sets {
-    ($self:ident, $visit:ident) => {
-        if let Some(set) = &mut $self.distance {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.min_distance {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.max_distance {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.angle {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.coplanar {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.collinear {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.volume {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.contact {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.face_contact {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.static_contact {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.pin {
-            $visit(set);
-        }
-        if let Some(set) = &mut $self.plane {
-            $visit(set);
-        }
-    };
-}
-
 impl ConstraintStore {
     /// The kinds present, in solve order.
     pub fn sets(&self) -> impl Iterator<Item = &dyn ConstraintSet> {
@@ -269,29 +239,18 @@ impl ConstraintStore {
         each_set!(self, as_mut, &mut dyn ConstraintSet)
     }
 
-    /// One Gauss-Seidel sweep over every kind present, in solve order; returns
-    /// the largest violation met. The solver's inner loop: each kind is one
-    /// check and a direct call, so a scene pays per iteration only for the
-    /// kinds it has.
-    #[inline]
-    pub fn project_all(&mut self, particles: &mut Particles) -> f64 {
-        let mut largest = 0.0f64;
-        let mut sweep = |set: &mut dyn ConstraintSet| {
-            let violation = set.project_all(particles);
-            // A NaN violation is skipped, as `f64::max` would.
-            if violation > largest {
-                largest = violation;
-            }
-        };
-        visit_sets!(self, sweep);
-        largest
+    /// Runs `f` with the sweeps of one Gauss-Seidel iteration over the
+    /// non-empty kinds, in solve order (`plan.rs`): planned once, for every
+    /// iteration of a solve.
+    #[inline(always)]
+    pub(crate) fn with_plan<T>(&mut self, f: impl FnOnce(&mut SweepPlan<'_>) -> T) -> T {
+        f(&mut SweepPlan::of(self))
     }
 
-    /// The same sweep, measuring nothing (no violation is asked for).
-    #[inline]
-    pub fn project_all_unmeasured(&mut self, particles: &mut Particles) {
-        let mut sweep = |set: &mut dyn ConstraintSet| set.project_all_unmeasured(particles);
-        visit_sets!(self, sweep);
+    /// One Gauss-Seidel sweep over every kind present, in solve order; returns
+    /// the largest violation met.
+    pub fn project_all(&mut self, particles: &mut Particles) -> f64 {
+        self.with_plan(|plan| plan.sweep(particles))
     }
 
     /// Total number of constraints of every kind.

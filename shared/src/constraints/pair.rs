@@ -133,6 +133,12 @@ impl<R: PairRule> PairSet<R> {
         &self.solve
     }
 
+    /// Whether a sweep takes the solve order one by one ([`project_in_order`]):
+    /// no batch is large enough for lanes.
+    pub(crate) fn sweeps_one_by_one(&self) -> bool {
+        !self.lanes
+    }
+
     /// Number of independent batches in the current solve order.
     pub fn batch_count(&self) -> usize {
         self.batches.count()
@@ -164,7 +170,9 @@ fn pair_correction<R: PairRule>(
 
 /// Projects `c` in place and adds its violation before to `tally` (at most 0
 /// when it is satisfied: then nothing moved). Both ends immovable: nothing
-/// moves, 0.
+/// moves, 0. Both positions are read before the immovable test, as a loop
+/// written by hand would: the same result, and the loop compiles without a
+/// padding instruction per constraint for the inequality kinds.
 #[inline(always)]
 fn project_pair<R: PairRule, T: Tally>(
     c: &PairConstraint,
@@ -175,13 +183,13 @@ fn project_pair<R: PairRule, T: Tally>(
     let (a, b) = (c.a as usize, c.b as usize);
     let (wa, wb) = (inv_mass[a], inv_mass[b]);
     let w = wa + wb;
+    let delta = pos[a] - pos[b];
+    let length = delta.length();
+    let error = length - c.length;
     if w == 0.0 {
         tally.add(w); // the violation, 0 (`w` saves loading a constant)
         return;
     }
-    let delta = pos[a] - pos[b];
-    let length = delta.length();
-    let error = length - c.length;
     if !R::active(error) {
         tally.add(R::violation(error));
         return;
@@ -220,7 +228,7 @@ fn coincident_correction(error: f64, w_sum: f64) -> DVec3 {
 /// set runs: the same work per constraint as a hand-written projection loop,
 /// plus what the tally keeps. (Tallies go by value, so they stay in registers.)
 #[inline(always)]
-fn project_in_order<R: PairRule, T: Tally>(
+pub(crate) fn project_in_order<R: PairRule, T: Tally>(
     constraints: &[PairConstraint],
     pos: &mut [DVec3],
     inv_mass: &[f64],
@@ -313,8 +321,8 @@ fn project_batches<R: PairRule, T: Tally>(
     batches: &Batches,
     pos: &mut [DVec3],
     inv_mass: &[f64],
+    mut tally: T,
 ) -> T {
-    let mut tally = T::default();
     for batch in 0..batches.count() {
         let range = batches.starts[batch] as usize..batches.starts[batch + 1] as usize;
         let constraints = &solve[range];
@@ -334,10 +342,22 @@ impl<R: PairRule> PairSet<R> {
         let pos: &mut [DVec3] = &mut particles.position;
         let inv_mass: &[f64] = &particles.inv_mass;
         if self.lanes {
-            project_batches::<R, T>(&self.solve, &self.batches, pos, inv_mass)
+            project_batches::<R, T>(&self.solve, &self.batches, pos, inv_mass, T::default())
         } else {
             project_in_order::<R, T>(&self.solve, pos, inv_mass, T::default())
         }
+    }
+
+    /// One sweep batch by batch (the large independent batches in lanes),
+    /// each violation added to `tally`.
+    #[inline(always)]
+    pub(crate) fn sweep_batched<T: Tally>(
+        &self,
+        pos: &mut [DVec3],
+        inv_mass: &[f64],
+        tally: T,
+    ) -> T {
+        project_batches::<R, T>(&self.solve, &self.batches, pos, inv_mass, tally)
     }
 }
 

@@ -3,6 +3,8 @@
 //! the substep's contacts are made; the solver enforces them with the other
 //! constraints, and after it the restitution pass makes impacts bounce.
 
+use glam::DVec3;
+
 use crate::collision::detect::{self, CollisionState};
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
@@ -16,14 +18,16 @@ pub(crate) fn needed(state: &CollisionState, constraints: &ConstraintStore) -> b
         || constraints.face_contact.is_some()
 }
 
-/// Makes this substep's contacts.
+/// Makes this substep's contacts; "up" is against `gravity`.
 pub(crate) fn detect(
     particles: &mut Particles,
     state: &mut CollisionState,
     constraints: &mut ConstraintStore,
     order: ConstraintOrder,
+    gravity: DVec3,
     h: f64,
 ) {
+    state.up = (-gravity).normalize_or(DVec3::Y);
     if let Some(statics) = &mut constraints.static_contact {
         detect::sweep_statics(particles, statics);
         detect::static_contacts(particles, state, statics, h);

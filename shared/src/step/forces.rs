@@ -10,6 +10,8 @@ use crate::springs::SpringSet;
 
 /// Fills `accel` with every movable particle's acceleration and returns true, or
 /// returns false (leaving `accel` untouched) when gravity is all there is.
+/// (That test is inlined into the step; the filling is not.)
+#[inline]
 pub fn accumulate(
     particles: &Particles,
     gravity: DVec3,
@@ -21,6 +23,19 @@ pub fn accumulate(
     if external.is_none() && springs.is_none_or(|s| s.is_empty()) {
         return false;
     }
+    fill(particles, gravity, external, springs, h, accel);
+    true
+}
+
+#[inline(never)]
+fn fill(
+    particles: &Particles,
+    gravity: DVec3,
+    external: Option<&[DVec3]>,
+    springs: Option<&SpringSet>,
+    h: f64,
+    accel: &mut Vec<DVec3>,
+) {
     accel.clear();
     accel.resize(particles.len(), gravity);
     if let Some(forces) = external {
@@ -37,5 +52,4 @@ pub fn accumulate(
             accel,
         );
     }
-    true
 }

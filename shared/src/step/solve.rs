@@ -12,7 +12,7 @@
 //! cascade sweeps those with the projections alone and measures only the last
 //! one, for the step's report.
 
-use crate::constraints::ConstraintStore;
+use crate::constraints::{ConstraintStore, SweepPlan};
 use crate::particles::Particles;
 use crate::settings::{ConstraintOrder, SolverKind, SolverSettings};
 
@@ -26,6 +26,13 @@ pub struct SolveOutcome {
     pub converged: bool,
 }
 
+/// A solve with no constraint: nothing to do, nothing violated.
+const NOTHING_TO_SOLVE: SolveOutcome = SolveOutcome {
+    iterations: 0,
+    max_violation: 0.0,
+    converged: true,
+};
+
 /// Runs up to `settings.iterations` iterations.
 pub(crate) fn run(
     constraints: &mut ConstraintStore,
@@ -33,31 +40,43 @@ pub(crate) fn run(
     settings: &SolverSettings,
     jacobi: &mut JacobiLayout,
 ) -> SolveOutcome {
-    if constraints.is_empty() {
-        return SolveOutcome {
-            iterations: 0,
-            max_violation: 0.0,
-            converged: true,
-        };
-    }
-    let gauss_seidel_cascade = settings.solver == SolverKind::GaussSeidel
+    let cascade = settings.solver == SolverKind::GaussSeidel
         && settings.order != ConstraintOrder::MostViolatedFirst;
-    if gauss_seidel_cascade && settings.tolerance == 0.0 {
-        return cascade_to_the_end(constraints, particles, settings.iterations);
+    if cascade {
+        // The kinds present are found once; every iteration sweeps only those.
+        return constraints.with_plan(|plan| {
+            if plan.is_empty() {
+                NOTHING_TO_SOLVE
+            } else if settings.tolerance == 0.0 {
+                cascade_to_the_end(plan, particles, settings.iterations)
+            } else {
+                to_tolerance(settings, || plan.sweep(particles))
+            }
+        });
     }
+    if constraints.is_empty() {
+        return NOTHING_TO_SOLVE;
+    }
+    match settings.solver {
+        SolverKind::Jacobi => to_tolerance(settings, || {
+            jacobi.iterate(constraints, particles, settings.relaxation)
+        }),
+        SolverKind::GaussSeidel => {
+            to_tolerance(settings, || most_violated_first(constraints, particles))
+        }
+    }
+}
+
+/// Runs `iteration` (which returns the largest violation it met) until that
+/// is within the tolerance or the budget is spent.
+fn to_tolerance(settings: &SolverSettings, mut iteration: impl FnMut() -> f64) -> SolveOutcome {
     let mut outcome = SolveOutcome {
         iterations: 0,
         max_violation: 0.0,
         converged: false,
     };
     for _ in 0..settings.iterations {
-        let largest = match (settings.solver, settings.order) {
-            (SolverKind::Jacobi, _) => jacobi.iterate(constraints, particles, settings.relaxation),
-            (SolverKind::GaussSeidel, ConstraintOrder::MostViolatedFirst) => {
-                most_violated_first(constraints, particles)
-            }
-            (SolverKind::GaussSeidel, _) => gauss_seidel(constraints, particles),
-        };
+        let largest = iteration();
         outcome.iterations += 1;
         outcome.max_violation = largest;
         outcome.converged = largest <= settings.tolerance;
@@ -73,7 +92,7 @@ pub(crate) fn run(
 /// iteration runs and only the last one's largest violation (for the report)
 /// is measured; the ones before it are projections alone.
 fn cascade_to_the_end(
-    constraints: &mut ConstraintStore,
+    plan: &mut SweepPlan<'_>,
     particles: &mut Particles,
     iterations: u32,
 ) -> SolveOutcome {
@@ -84,21 +103,12 @@ fn cascade_to_the_end(
             converged: false,
         };
     }
-    for _ in 1..iterations {
-        constraints.project_all_unmeasured(particles);
-    }
-    let largest = gauss_seidel(constraints, particles);
+    let largest = plan.cascade(particles, iterations);
     SolveOutcome {
         iterations,
         max_violation: largest,
         converged: largest <= 0.0,
     }
-}
-
-/// One cascade over every kind, each kind in its solve order.
-#[inline]
-pub(crate) fn gauss_seidel(constraints: &mut ConstraintStore, particles: &mut Particles) -> f64 {
-    constraints.project_all(particles)
 }
 
 /// One cascade visiting constraints from the most violated to the least, by

@@ -195,10 +195,15 @@ impl World {
         self.jacobi.invalidate();
     }
 
+    /// Rebuilds what [`World::invalidate`] marked stale, if anything.
+    #[inline]
     fn prepare(&mut self) {
-        if self.prepared {
-            return;
+        if !self.prepared {
+            self.rebuild();
         }
+    }
+
+    fn rebuild(&mut self) {
         let order = self.settings.solver.order;
         for set in self.constraints.sets_mut() {
             set.prepare(&self.particles, order);
@@ -254,13 +259,13 @@ impl World {
                 integrate::verlet(&mut self.particles, h, keep, gravity, accel);
             });
             if collide::needed(&self.collision, &self.constraints) {
-                self.collision.up = (-gravity).normalize_or(DVec3::Y);
                 step::timed(clock, &mut timings.collide_ns, || {
                     collide::detect(
                         &mut self.particles,
                         &mut self.collision,
                         &mut self.constraints,
                         solver.order,
+                        gravity,
                         h,
                     );
                 });
@@ -311,11 +316,14 @@ impl World {
     /// last one. For settling a scene, and for inspecting convergence.
     pub fn relax(&mut self, iterations: u32) -> f64 {
         self.prepare();
-        let mut largest = 0.0;
-        for _ in 0..iterations {
-            largest = step::solve::gauss_seidel(&mut self.constraints, &mut self.particles);
-        }
-        largest
+        let particles = &mut self.particles;
+        self.constraints.with_plan(|plan| {
+            let mut largest = 0.0;
+            for _ in 0..iterations {
+                largest = plan.sweep(particles);
+            }
+            largest
+        })
     }
 
     /// The largest violation of any constraint now, in metres.

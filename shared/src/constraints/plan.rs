@@ -1,0 +1,259 @@
+//! The sweeps of one Gauss-Seidel iteration, planned once per solve.
+//!
+//! A [`SweepPlan`] is made when a solve starts (after the collision stage made
+//! the substep's contacts) and serves every iteration of it, so an iteration
+//! pays only for the kinds a scene has, not a test of all twelve:
+//!
+//! - the three pair kinds, first in solve order, each as its bare solve order
+//!   when it is swept one by one (no batch large enough for lanes), its loop
+//!   inlined into the iteration. An absent pair kind is an empty solve order;
+//! - the other kinds present (non-empty), listed in solve order by their
+//!   concrete type, each through its own sweep (a direct call).
+//!
+//! When the pair kinds swept one by one are all a store has (ropes, chains,
+//! trusses), a tolerance-0 solve is one out-of-line function looping over
+//! iterations and those three loops ([`PairsInOrder::cascade`]): the shape of a
+//! solver written by hand for the scene, whose loops get the registers to
+//! themselves (inlined into the general solve, a pair loop came out one or
+//! two instructions longer per constraint).
+
+use glam::DVec3;
+
+use super::pair::{self, AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
+use super::{
+    AngleSet, Collinear, ConstraintSet, ConstraintStore, Coplanar, Largest, PinSet, PlaneSet,
+    PointSetSet, Tally, Untallied, VolumeSet,
+};
+use crate::collision::contacts::{ContactSet, StaticContactSet};
+use crate::collision::faces::FaceContactSet;
+use crate::particles::Particles;
+
+/// How a pair kind is swept.
+#[derive(Debug)]
+enum PairSweep<'a, R> {
+    /// One by one in this solve order (empty when the kind is absent).
+    InOrder(&'a [PairConstraint]),
+    /// Batch by batch, the large independent ones in lanes.
+    Batched(&'a PairSet<R>),
+}
+
+impl<'a, R: PairRule> PairSweep<'a, R> {
+    #[inline(always)]
+    fn of(set: Option<&'a PairSet<R>>) -> Self {
+        match set {
+            None => PairSweep::InOrder(&[]),
+            Some(set) if set.sweeps_one_by_one() => PairSweep::InOrder(set.solve_order()),
+            Some(set) => PairSweep::Batched(set),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        match self {
+            PairSweep::InOrder(constraints) => constraints.is_empty(),
+            PairSweep::Batched(set) => set.is_empty(),
+        }
+    }
+
+    #[inline(always)]
+    fn run<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T {
+        match self {
+            PairSweep::InOrder(constraints) => {
+                pair::project_in_order::<R, T>(constraints, pos, inv_mass, tally)
+            }
+            PairSweep::Batched(set) => set.sweep_batched::<T>(pos, inv_mass, tally),
+        }
+    }
+}
+
+/// The solve orders of the three pair kinds (each empty when absent), when
+/// they are all a plan has and each is swept one by one.
+#[derive(Clone, Copy, Debug)]
+struct PairsInOrder<'a> {
+    rods: &'a [PairConstraint],
+    at_least: &'a [PairConstraint],
+    at_most: &'a [PairConstraint],
+}
+
+impl PairsInOrder<'_> {
+    #[inline(always)]
+    fn sweep<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T {
+        let tally = pair::project_in_order::<Rod, T>(self.rods, pos, inv_mass, tally);
+        let tally = pair::project_in_order::<AtLeast, T>(self.at_least, pos, inv_mass, tally);
+        pair::project_in_order::<AtMost, T>(self.at_most, pos, inv_mass, tally)
+    }
+
+    /// `iterations` sweeps (at least one), measuring only the last; returns
+    /// its largest violation. Out of line: see the module's notes.
+    #[inline(never)]
+    fn cascade(&self, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
+        for _ in 1..iterations {
+            self.sweep(pos, inv_mass, Untallied);
+        }
+        self.sweep(pos, inv_mass, Largest::default()).0
+    }
+}
+
+/// How many kinds other than the pair kinds a store can hold.
+const OTHER_KINDS: usize = 9;
+
+/// A set other than the pair kinds, by its concrete type, so its sweep is a
+/// direct call.
+#[derive(Debug)]
+enum OtherSet<'a> {
+    Angle(&'a mut AngleSet),
+    Coplanar(&'a mut PointSetSet<Coplanar>),
+    Collinear(&'a mut PointSetSet<Collinear>),
+    Volume(&'a mut VolumeSet),
+    Contact(&'a mut ContactSet),
+    FaceContact(&'a mut FaceContactSet),
+    StaticContact(&'a mut StaticContactSet),
+    Pin(&'a mut PinSet),
+    Plane(&'a mut PlaneSet),
+}
+
+impl OtherSet<'_> {
+    #[inline(always)]
+    fn sweep<T: Tally>(&mut self, particles: &mut Particles, tally: &mut T) {
+        match self {
+            OtherSet::Angle(set) => tally.sweep(*set, particles),
+            OtherSet::Coplanar(set) => tally.sweep(*set, particles),
+            OtherSet::Collinear(set) => tally.sweep(*set, particles),
+            OtherSet::Volume(set) => tally.sweep(*set, particles),
+            OtherSet::Contact(set) => tally.sweep(*set, particles),
+            OtherSet::FaceContact(set) => tally.sweep(*set, particles),
+            OtherSet::StaticContact(set) => tally.sweep(*set, particles),
+            OtherSet::Pin(set) => tally.sweep(*set, particles),
+            OtherSet::Plane(set) => tally.sweep(*set, particles),
+        }
+    }
+}
+
+/// The sweeps of one iteration over a store's kinds, in solve order.
+#[derive(Debug)]
+pub(crate) struct SweepPlan<'a> {
+    distance: PairSweep<'a, Rod>,
+    min_distance: PairSweep<'a, AtLeast>,
+    max_distance: PairSweep<'a, AtMost>,
+    /// The other non-empty sets, in solve order: `others[..others_len]`.
+    others: [Option<OtherSet<'a>>; OTHER_KINDS],
+    others_len: usize,
+}
+
+impl<'a> SweepPlan<'a> {
+    /// Plans the sweeps of `store`. Out of line, so the plan (a couple of
+    /// hundred bytes) is written in place: inlined, it was built and then
+    /// copied with `memcpy`, twice a solve.
+    #[inline(never)]
+    pub(crate) fn of(store: &'a mut ConstraintStore) -> SweepPlan<'a> {
+        let ConstraintStore {
+            distance,
+            min_distance,
+            max_distance,
+            angle,
+            coplanar,
+            collinear,
+            volume,
+            contact,
+            face_contact,
+            static_contact,
+            pin,
+            plane,
+        } = store;
+        let mut plan = SweepPlan {
+            distance: PairSweep::of(distance.as_ref()),
+            min_distance: PairSweep::of(min_distance.as_ref()),
+            max_distance: PairSweep::of(max_distance.as_ref()),
+            others: [const { None }; OTHER_KINDS],
+            others_len: 0,
+        };
+        plan.other(angle.as_mut(), OtherSet::Angle);
+        plan.other(coplanar.as_mut(), OtherSet::Coplanar);
+        plan.other(collinear.as_mut(), OtherSet::Collinear);
+        plan.other(volume.as_mut(), OtherSet::Volume);
+        plan.other(contact.as_mut(), OtherSet::Contact);
+        plan.other(face_contact.as_mut(), OtherSet::FaceContact);
+        plan.other(static_contact.as_mut(), OtherSet::StaticContact);
+        plan.other(pin.as_mut(), OtherSet::Pin);
+        plan.other(plane.as_mut(), OtherSet::Plane);
+        plan
+    }
+
+    /// Lists `set` when it is present and not empty.
+    #[inline(always)]
+    fn other<S: ConstraintSet>(
+        &mut self,
+        set: Option<&'a mut S>,
+        other: fn(&'a mut S) -> OtherSet<'a>,
+    ) {
+        let Some(set) = set.filter(|s| !s.is_empty()) else {
+            return;
+        };
+        if let Some(slot) = self.others.get_mut(self.others_len) {
+            *slot = Some(other(set));
+            self.others_len += 1;
+        }
+    }
+
+    /// No constraint at all.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.distance.is_empty()
+            && self.min_distance.is_empty()
+            && self.max_distance.is_empty()
+            && self.others_len == 0
+    }
+
+    /// `iterations` sweeps (at least one), measuring only the last: the
+    /// violations of the ones before it are asked for by nothing. Returns the
+    /// last one's largest violation.
+    pub(crate) fn cascade(&mut self, particles: &mut Particles, iterations: u32) -> f64 {
+        if let Some(pairs) = self.pairs_in_order() {
+            return pairs.cascade(&mut particles.position, &particles.inv_mass, iterations);
+        }
+        for _ in 1..iterations {
+            self.sweep_unmeasured(particles);
+        }
+        self.sweep(particles)
+    }
+
+    /// The pair kinds' solve orders, when they are all the plan has and each
+    /// is swept one by one.
+    fn pairs_in_order(&self) -> Option<PairsInOrder<'a>> {
+        match (&self.distance, &self.min_distance, &self.max_distance) {
+            (
+                PairSweep::InOrder(rods),
+                PairSweep::InOrder(at_least),
+                PairSweep::InOrder(at_most),
+            ) if self.others_len == 0 => Some(PairsInOrder {
+                rods,
+                at_least,
+                at_most,
+            }),
+            _ => None,
+        }
+    }
+
+    /// One sweep; returns the largest violation met.
+    #[inline]
+    pub(crate) fn sweep(&mut self, particles: &mut Particles) -> f64 {
+        self.run::<Largest>(particles).0
+    }
+
+    /// One sweep measuring nothing: the projections alone.
+    #[inline]
+    pub(crate) fn sweep_unmeasured(&mut self, particles: &mut Particles) {
+        self.run::<Untallied>(particles);
+    }
+
+    #[inline(always)]
+    fn run<T: Tally>(&mut self, particles: &mut Particles) -> T {
+        let (pos, inv_mass) = (&mut particles.position[..], &particles.inv_mass[..]);
+        let mut tally = T::default();
+        tally = self.distance.run(pos, inv_mass, tally);
+        tally = self.min_distance.run(pos, inv_mass, tally);
+        tally = self.max_distance.run(pos, inv_mass, tally);
+        for set in self.others[..self.others_len].iter_mut().flatten() {
+            set.sweep(particles, &mut tally);
+        }
+        tally
+    }
+}
