@@ -76,12 +76,15 @@ impl BareRope {
             }
             self.prev[i] = now;
         }
+        // One length for both arrays, as the engine's solve takes them, so
+        // one bounds check covers a particle's position and mass.
+        let inv_mass = &self.inv_mass[..self.pos.len()];
         for _ in 0..self.iterations {
             for c in &self.rods {
-                project(c, &mut self.pos, &self.inv_mass, false);
+                project(c, &mut self.pos, inv_mass, false);
             }
             for c in &self.ropes {
-                project(c, &mut self.pos, &self.inv_mass, true);
+                project(c, &mut self.pos, inv_mass, true);
             }
         }
     }

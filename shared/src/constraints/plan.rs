@@ -86,11 +86,20 @@ impl PairsInOrder<'_> {
     /// its largest violation. Out of line: see the module's notes.
     #[inline(never)]
     fn cascade(&self, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
+        let inv_mass = same_length(pos, inv_mass);
         for _ in 1..iterations {
             self.sweep(pos, inv_mass, Untallied);
         }
         self.sweep(pos, inv_mass, Largest::default()).0
     }
+}
+
+/// `inv_mass` cut to the length of `pos` (they are one particle array each, so
+/// equal): the compiler then knows one bounds check covers a particle's
+/// position and mass, and a pair projection checks each end once, not twice.
+#[inline(always)]
+fn same_length<'m>(pos: &[DVec3], inv_mass: &'m [f64]) -> &'m [f64] {
+    &inv_mass[..pos.len()]
 }
 
 /// How many kinds other than the pair kinds a store can hold.
@@ -246,7 +255,8 @@ impl<'a> SweepPlan<'a> {
 
     #[inline(always)]
     fn run<T: Tally>(&mut self, particles: &mut Particles) -> T {
-        let (pos, inv_mass) = (&mut particles.position[..], &particles.inv_mass[..]);
+        let pos = &mut particles.position[..];
+        let inv_mass = same_length(pos, &particles.inv_mass);
         let mut tally = T::default();
         tally = self.distance.run(pos, inv_mass, tally);
         tally = self.min_distance.run(pos, inv_mass, tally);
