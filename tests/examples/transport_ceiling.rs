@@ -4,7 +4,8 @@
 //! One process, two runtimes, as `quiver-server` and `quiver-client --threads
 //! 1 load` run them: a server endpoint (multi-threaded runtime, the server's
 //! TLS identity and [`server_transport`]) and one client endpoint shared by N
-//! connections (current-thread runtime, [`client_transport`]). Every
+//! connections (current-thread runtime, or `--client-threads N`,
+//! [`client_transport`]). Every
 //! connection sends an `--input-bytes` datagram `--input-hz` times a second;
 //! the server sends every connection a `--snapshot-bytes` datagram
 //! `--snapshot-hz` times a second, from one task, as the server's driver
@@ -42,6 +43,8 @@ struct Traffic {
     input_bytes: usize,
     input_hz: f64,
     server_threads: usize,
+    /// 1: a current-thread runtime, as `quiver-client --threads 1`.
+    client_threads: usize,
 }
 
 impl Default for Traffic {
@@ -56,6 +59,7 @@ impl Default for Traffic {
             input_bytes: 158,
             input_hz: 60.0,
             server_threads: 2,
+            client_threads: 1,
         }
     }
 }
@@ -82,6 +86,7 @@ fn parse_args() -> Result<Traffic> {
             "--input-bytes" => traffic.input_bytes = number("--input-bytes")? as usize,
             "--input-hz" => traffic.input_hz = number("--input-hz")?,
             "--server-threads" => traffic.server_threads = number("--server-threads")? as usize,
+            "--client-threads" => traffic.client_threads = number("--client-threads")? as usize,
             other => bail!("unknown flag {other}"),
         }
     }
@@ -211,9 +216,15 @@ fn main() -> Result<()> {
         .worker_threads(traffic.server_threads.max(1))
         .enable_all()
         .build()?;
-    let client_runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
+    let client_runtime = match traffic.client_threads {
+        0 | 1 => tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?,
+        n => tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(n)
+            .enable_all()
+            .build()?,
+    };
     let server_counts = Arc::new(Counts::default());
     let client_counts = Arc::new(Counts::default());
     let stop = Arc::new(AtomicBool::new(false));
