@@ -3,11 +3,12 @@
 //! A reconciliation replays every tick predicted past the snapshot, so its
 //! cost grows with the input lead. An overloaded client sees its round trip
 //! grow (its own queues), raises its lead, and replays ever more ticks per
-//! snapshot: a spiral. The bucket refills at [`REPLAY_SPEED`] simulated
-//! seconds per second (a client option: [`REPLAY_SPEED`] by default,
-//! [`BOT_REPLAY_SPEED`] for bots) and holds one full-lead replay; a reconciliation that
-//! does not fit waits for a later snapshot, so replays cost at most a fixed
-//! multiple of real time however long the lead gets.
+//! snapshot: a spiral. The bucket refills at a client option's simulated
+//! seconds per second ([`REPLAY_SPEED`] by default, [`BOT_REPLAY_SPEED`] for
+//! bots) and holds one full-lead replay; a reconciliation that does not fit
+//! waits for a later snapshot (a full bucket lets any one through, leaving a
+//! debt), so replays cost at most a fixed multiple of real time however long
+//! the lead gets.
 
 use std::time::Duration;
 
@@ -23,7 +24,10 @@ pub const BOT_REPLAY_SPEED: f64 = 2.0;
 /// The replay allowance, in ticks.
 #[derive(Clone, Debug, Default)]
 pub struct ReplayBudget {
+    /// Ticks that may be replayed now; negative after a replay longer than
+    /// the bucket (a debt paid off before the next one).
     credit: f64,
+    capacity: f64,
     last_refill: Option<Duration>,
 }
 
@@ -33,6 +37,7 @@ impl ReplayBudget {
     /// full-lead replay). Full at the first call.
     pub fn refill(&mut self, now: Duration, speed: f64, dt: f64, capacity: u64) {
         let capacity = capacity as f64;
+        self.capacity = capacity;
         self.credit = match self.last_refill {
             None => capacity,
             Some(last) if dt > 0.0 => {
@@ -44,9 +49,16 @@ impl ReplayBudget {
         self.last_refill = Some(now);
     }
 
-    /// The longest replay allowed now (ticks).
+    /// The longest replay allowed now (ticks). A full bucket allows any
+    /// length, so a replay longer than the bucket (a snapshot older than a
+    /// full lead, after a stall) is never put off for good; the debt it
+    /// leaves keeps the average within the speed.
     pub fn allowance(&self) -> u64 {
-        self.credit.max(0.0).floor() as u64
+        if self.capacity > 0.0 && self.credit >= self.capacity {
+            u64::MAX
+        } else {
+            self.credit.max(0.0).floor() as u64
+        }
     }
 
     /// Takes `ticks` replayed out of the bucket.
@@ -65,14 +77,28 @@ mod tests {
     fn starts_full_and_refills_at_the_replay_speed() {
         let mut budget = ReplayBudget::default();
         budget.refill(Duration::ZERO, REPLAY_SPEED, DT, 40);
-        assert_eq!(budget.allowance(), 40);
-        budget.spend(40);
+        assert_eq!(budget.allowance(), u64::MAX, "full: any length");
+        budget.spend(1);
+        assert_eq!(budget.allowance(), 39);
+        budget.spend(39);
         assert_eq!(budget.allowance(), 0);
         // 50 ms at 8x real time is 0.4 s of simulation: 24 ticks.
         budget.refill(Duration::from_millis(50), REPLAY_SPEED, DT, 40);
         assert_eq!(budget.allowance(), 24);
         budget.refill(Duration::from_secs(10), REPLAY_SPEED, DT, 40);
-        assert_eq!(budget.allowance(), 40, "capped at one full replay");
+        assert_eq!(budget.allowance(), u64::MAX, "full again");
+    }
+
+    #[test]
+    fn a_replay_longer_than_the_bucket_goes_when_full_and_leaves_a_debt() {
+        let mut budget = ReplayBudget::default();
+        budget.refill(Duration::ZERO, REPLAY_SPEED, DT, 40);
+        budget.spend(100);
+        // 60 ticks of debt: 125 ms at 8x real time before anything is allowed.
+        budget.refill(Duration::from_millis(100), REPLAY_SPEED, DT, 40);
+        assert_eq!(budget.allowance(), 0);
+        budget.refill(Duration::from_millis(200), REPLAY_SPEED, DT, 40);
+        assert_eq!(budget.allowance(), 36);
     }
 
     #[test]
