@@ -12,10 +12,12 @@
 //!
 //! When the pair kinds swept one by one are all a store has (ropes, chains,
 //! trusses), a tolerance-0 solve is one out-of-line function looping over
-//! iterations and those three loops ([`PairsInOrder::cascade`]): the shape of a
-//! solver written by hand for the scene, whose loops get the registers to
-//! themselves (inlined into the general solve, a pair loop came out one or
-//! two instructions longer per constraint).
+//! iterations and the loops of the pair kinds present ([`PairsInOrder::cascade`],
+//! one such function per combination of kinds): the shape of a solver written
+//! by hand for the scene, whose loops get the registers to themselves
+//! (inlined into the general solve, a pair loop came out one or two
+//! instructions longer per constraint; with an absent kind's empty loop kept
+//! in it, the rope loop's bound went to the stack).
 
 use glam::DVec3;
 
@@ -75,23 +77,85 @@ struct PairsInOrder<'a> {
 }
 
 impl PairsInOrder<'_> {
-    #[inline(always)]
-    fn sweep<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T {
-        let tally = pair::project_in_order::<Rod, T>(self.rods, pos, inv_mass, tally);
-        let tally = pair::project_in_order::<AtLeast, T>(self.at_least, pos, inv_mass, tally);
-        pair::project_in_order::<AtMost, T>(self.at_most, pos, inv_mass, tally)
+    /// `iterations` sweeps (at least one), measuring only the last; returns
+    /// its largest violation. The loop is made for the kinds present only
+    /// (a rope bridge's rods and ropes: two slices, not three), so it holds
+    /// no more in registers than a hand-written one would.
+    fn cascade(&self, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
+        let rods = InOrder::<Rod>::new(self.rods);
+        let at_least = InOrder::<AtLeast>::new(self.at_least);
+        let at_most = InOrder::<AtMost>::new(self.at_most);
+        let present = (!rods.is_empty(), !at_least.is_empty(), !at_most.is_empty());
+        match present {
+            (true, false, false) => cascade(rods, pos, inv_mass, iterations),
+            (false, true, false) => cascade(at_least, pos, inv_mass, iterations),
+            (false, false, true) => cascade(at_most, pos, inv_mass, iterations),
+            (true, true, false) => cascade((rods, at_least), pos, inv_mass, iterations),
+            (true, false, true) => cascade((rods, at_most), pos, inv_mass, iterations),
+            (false, true, true) => cascade((at_least, at_most), pos, inv_mass, iterations),
+            (true, true, true) => cascade((rods, (at_least, at_most)), pos, inv_mass, iterations),
+            (false, false, false) => 0.0,
+        }
+    }
+}
+
+/// One pair kind's solve order, with its rule.
+#[derive(Debug)]
+struct InOrder<'a, R> {
+    constraints: &'a [PairConstraint],
+    rule: std::marker::PhantomData<R>,
+}
+
+impl<R> Clone for InOrder<'_, R> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<R> Copy for InOrder<'_, R> {}
+
+impl<'a, R> InOrder<'a, R> {
+    fn new(constraints: &'a [PairConstraint]) -> Self {
+        Self {
+            constraints,
+            rule: std::marker::PhantomData,
+        }
     }
 
-    /// `iterations` sweeps (at least one), measuring only the last; returns
-    /// its largest violation. Out of line: see the module's notes.
-    #[inline(never)]
-    fn cascade(&self, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
-        let inv_mass = same_length(pos, inv_mass);
-        for _ in 1..iterations {
-            self.sweep(pos, inv_mass, Untallied);
-        }
-        self.sweep(pos, inv_mass, Largest::default()).0
+    fn is_empty(&self) -> bool {
+        self.constraints.is_empty()
     }
+}
+
+/// Pair kinds swept one after another: one kind, or a pair of sweeps.
+trait InOrderSweep: Copy {
+    fn sweep<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T;
+}
+
+impl<R: PairRule> InOrderSweep for InOrder<'_, R> {
+    #[inline(always)]
+    fn sweep<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T {
+        pair::project_in_order::<R, T>(self.constraints, pos, inv_mass, tally)
+    }
+}
+
+impl<A: InOrderSweep, B: InOrderSweep> InOrderSweep for (A, B) {
+    #[inline(always)]
+    fn sweep<T: Tally>(&self, pos: &mut [DVec3], inv_mass: &[f64], tally: T) -> T {
+        let tally = self.0.sweep(pos, inv_mass, tally);
+        self.1.sweep(pos, inv_mass, tally)
+    }
+}
+
+/// `iterations` sweeps of `kinds` (at least one), measuring only the last.
+/// Out of line: see the module's notes.
+#[inline(never)]
+fn cascade<S: InOrderSweep>(kinds: S, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
+    let inv_mass = same_length(pos, inv_mass);
+    for _ in 1..iterations {
+        kinds.sweep(pos, inv_mass, Untallied);
+    }
+    kinds.sweep(pos, inv_mass, Largest::default()).0
 }
 
 /// `inv_mass` cut to the length of `pos` (they are one particle array each, so
