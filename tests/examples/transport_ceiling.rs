@@ -206,8 +206,8 @@ async fn play(
 
 fn main() -> Result<()> {
     let traffic = parse_args()?;
-    let data_dir = std::env::temp_dir().join(format!("quiver-ceiling-{}", std::process::id()));
-    std::fs::create_dir_all(&data_dir)?;
+    // The identity's directory, removed when `data_dir` is dropped.
+    let data_dir = quiver_tests::scratch_dir("ceiling");
     let identity = Identity::load_or_create(&data_dir)?;
     let pin = CertPin::from_hex(&quiver_shared::protocol::fingerprint::to_hex(
         &identity.fingerprint(),
@@ -299,6 +299,5 @@ fn main() -> Result<()> {
         anyhow::Ok(())
     })?;
     let _ = server_runtime.block_on(server);
-    let _ = std::fs::remove_dir_all(&data_dir);
     Ok(())
 }

@@ -5,12 +5,29 @@
 use std::time::Duration;
 
 use quiver_client::core::{ClientCore, ClientOptions, ClientTransmit};
-use quiver_server::core::{ClientId, ServerCore, Transmit};
+use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
+use quiver_shared::scene::{Scene, library};
 
 use crate::link::{Link, LinkConfig, StreamLink};
 
 /// The datagram size the simulated path allows (a 1,200-byte QUIC path).
 pub const MAX_DATAGRAM: usize = 1160;
+
+/// A server core on the default scene (`playground`) with room for
+/// `max_clients`, at a fixed tick rate (no adaptive slow-down: the harness's
+/// clock is not the machine's): what the netcode tests play on.
+pub fn playground_server(max_clients: usize) -> ServerCore {
+    let source = library::builtin(library::DEFAULT).expect("the default scene");
+    let world = Scene::from_str(source, library::DEFAULT)
+        .and_then(|s| s.build())
+        .expect("the default scene builds");
+    let config = ServerConfig {
+        max_clients,
+        adaptive_tick_rate: false,
+        ..ServerConfig::default()
+    };
+    ServerCore::new(config, source.to_string(), world).expect("server")
+}
 
 /// One client and its links.
 #[derive(Debug)]

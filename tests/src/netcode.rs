@@ -13,11 +13,10 @@ use std::time::Duration;
 
 use quiver_client::bot::{Behaviour, Brain};
 use quiver_client::core::{ClientOptions, PredictionScope};
-use quiver_server::core::{ServerConfig, ServerCore};
+use quiver_server::core::ServerConfig;
 use quiver_shared::DVec3;
-use quiver_shared::scene::library;
 
-use crate::harness::Harness;
+use crate::harness::{Harness, playground_server};
 use crate::link::LinkConfig;
 
 /// One measurement's set-up.
@@ -104,16 +103,7 @@ fn lerp_truth(history: &VecDeque<Truth>, time: f64) -> Option<(&Truth, &Truth, f
 
 /// Runs `config` on the `playground` scene and measures client 0.
 pub fn measure(config: QualityConfig) -> Quality {
-    let source = library::builtin(library::DEFAULT).unwrap_or_default();
-    let scene = quiver_shared::scene::Scene::from_str(source, library::DEFAULT)
-        .expect("the default scene parses");
-    let world = scene.build().expect("the default scene builds");
-    let server_config = ServerConfig {
-        max_clients: 64,
-        adaptive_tick_rate: false,
-        ..ServerConfig::default()
-    };
-    let server = ServerCore::new(server_config, source.to_string(), world).expect("server");
+    let server = playground_server(64);
     let mut h = Harness::new(server, config.seed);
     let link = LinkConfig {
         latency: config.rtt / 2,

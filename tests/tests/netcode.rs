@@ -46,21 +46,10 @@ fn a_tick_rate_change_is_followed_at_once_by_the_prediction() {
     use std::time::Duration;
 
     use quiver_client::bot::{Behaviour, Brain};
-    use quiver_server::core::{ServerConfig, ServerCore};
-    use quiver_shared::scene::{Scene, library};
-    use quiver_tests::harness::Harness;
+    use quiver_tests::harness::{Harness, playground_server};
     use quiver_tests::link::LinkConfig;
 
-    let source = library::builtin(library::DEFAULT).expect("the default scene");
-    let world = Scene::from_str(source, "playground")
-        .and_then(|s| s.build())
-        .expect("builds");
-    let config = ServerConfig {
-        max_clients: 8,
-        adaptive_tick_rate: false,
-        ..ServerConfig::default()
-    };
-    let server = ServerCore::new(config, source.to_string(), world).expect("server");
+    let server = playground_server(8);
     let mut h = Harness::new(server, 5);
     h.add_client("mover", LinkConfig::with_rtt(Duration::from_millis(60)));
     let mut brain = Brain::new(Behaviour::Wander, 1);

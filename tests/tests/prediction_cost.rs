@@ -7,25 +7,10 @@ use std::time::Duration;
 use quiver_client::bot::{Behaviour, Brain};
 use quiver_client::core::replay_budget::REPLAY_SPEED;
 use quiver_client::core::{ClientMetrics, ClientOptions, PredictionScope};
-use quiver_server::core::{ServerConfig, ServerCore};
-use quiver_shared::scene::{Scene, library};
-use quiver_tests::harness::Harness;
+use quiver_tests::harness::{Harness, playground_server};
 use quiver_tests::link::LinkConfig;
 
 const DT: f64 = 1.0 / 60.0;
-
-fn playground_server() -> ServerCore {
-    let source = library::builtin(library::DEFAULT).expect("the default scene");
-    let world = Scene::from_str(source, "playground")
-        .and_then(|s| s.build())
-        .expect("builds");
-    let config = ServerConfig {
-        max_clients: 8,
-        adaptive_tick_rate: false,
-        ..ServerConfig::default()
-    };
-    ServerCore::new(config, source.to_string(), world).expect("server")
-}
 
 /// Plays `bots` bots of `behaviour` (players-only prediction, as the load
 /// test's) with `options` over a `rtt_ms` link for `seconds`; their metrics.
@@ -36,27 +21,29 @@ fn play(
     rtt_ms: u64,
     seconds: f64,
 ) -> Vec<ClientMetrics> {
-    let mut h = Harness::new(playground_server(), 3);
+    let mut h = Harness::new(playground_server(8), 3);
     let mut brains = Vec::new();
     for k in 0..bots {
         let link = LinkConfig::with_rtt(Duration::from_millis(rtt_ms));
         h.add_client_with(&format!("bot-{k}"), link, options);
         brains.push(Brain::new(behaviour, 7 + k as u64));
     }
-    let step = Duration::from_millis(4);
-    let end = h.now + Duration::from_secs_f64(seconds);
+    // Frames every 16 ms, the harness stepping every 4 ms.
     let mut frame = 0u32;
-    while h.now < end {
-        if frame.is_multiple_of(4) {
-            let now = h.now;
-            for (peer, brain) in h.peers.iter_mut().zip(&mut brains) {
-                let controls = brain.controls(now, &peer.core);
-                peer.core.update(now, controls);
+    h.run(
+        Duration::from_secs_f64(seconds),
+        Duration::from_millis(4),
+        |h| {
+            if frame.is_multiple_of(4) {
+                let now = h.now;
+                for (peer, brain) in h.peers.iter_mut().zip(&mut brains) {
+                    let controls = brain.controls(now, &peer.core);
+                    peer.core.update(now, controls);
+                }
             }
-        }
-        frame += 1;
-        h.step(step);
-    }
+            frame += 1;
+        },
+    );
     h.peers.iter().map(|p| p.core.metrics().clone()).collect()
 }
 

@@ -312,20 +312,17 @@ impl Predictor {
         let predicted_then = self.history.iter().find(|r| r.tick == snapshot.tick);
         let error = predicted_then.map_or(0.0, |r| (r.position - server_position).length());
         let near = self.players_near(snapshot, server_position);
+        let replay_length = self.replay_length(snapshot.tick);
         let confirmed = self.started
             && self.scope == PredictionScope::Players
             && predicted_then.is_some_and(|r| {
                 error <= CONFIRM_POSITION
                     && (r.velocity - server_velocity).length() <= CONFIRM_VELOCITY
             })
-            && self.out_of_reach(
-                self.replay_length(snapshot.tick),
-                (server_position, server_velocity),
-                &near,
-            );
+            && self.out_of_reach(replay_length, (server_position, server_velocity), &near);
         let outcome = if confirmed {
             Outcome::Confirmed
-        } else if self.started && self.replay_length(snapshot.tick) > max_replay {
+        } else if replay_length > max_replay {
             return Some(Reconciled {
                 tick: snapshot.tick,
                 error,

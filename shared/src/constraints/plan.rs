@@ -71,9 +71,9 @@ impl<'a, R: PairRule> PairSweep<'a, R> {
 /// they are all a plan has and each is swept one by one.
 #[derive(Clone, Copy, Debug)]
 struct PairsInOrder<'a> {
-    rods: &'a [PairConstraint],
-    at_least: &'a [PairConstraint],
-    at_most: &'a [PairConstraint],
+    rods: InOrder<'a, Rod>,
+    at_least: InOrder<'a, AtLeast>,
+    at_most: InOrder<'a, AtMost>,
 }
 
 impl PairsInOrder<'_> {
@@ -82,9 +82,11 @@ impl PairsInOrder<'_> {
     /// (a rope bridge's rods and ropes: two slices, not three), so it holds
     /// no more in registers than a hand-written one would.
     fn cascade(&self, pos: &mut [DVec3], inv_mass: &[f64], iterations: u32) -> f64 {
-        let rods = InOrder::<Rod>::new(self.rods);
-        let at_least = InOrder::<AtLeast>::new(self.at_least);
-        let at_most = InOrder::<AtMost>::new(self.at_most);
+        let PairsInOrder {
+            rods,
+            at_least,
+            at_most,
+        } = *self;
         let present = (!rods.is_empty(), !at_least.is_empty(), !at_most.is_empty());
         match present {
             (true, false, false) => cascade(rods, pos, inv_mass, iterations),
@@ -297,9 +299,9 @@ impl<'a> SweepPlan<'a> {
                 PairSweep::InOrder(at_least),
                 PairSweep::InOrder(at_most),
             ) if self.others_len == 0 => Some(PairsInOrder {
-                rods,
-                at_least,
-                at_most,
+                rods: InOrder::new(rods),
+                at_least: InOrder::new(at_least),
+                at_most: InOrder::new(at_most),
             }),
             _ => None,
         }

@@ -32,19 +32,24 @@ fn config() -> bincode::config::Configuration<
 /// growing `Vec` reallocated it about six times each.
 const SMALL_MESSAGE: usize = 512;
 
-/// Encodes `value`.
-pub fn encode<T: Serialize>(value: &T, what: &'static str) -> Result<Vec<u8>, ProtocolError> {
-    let malformed = |e: bincode::error::EncodeError| ProtocolError::Malformed {
+/// What an encoding failure of `what` says.
+fn encode_error(what: &'static str, e: bincode::error::EncodeError) -> ProtocolError {
+    ProtocolError::Malformed {
         what,
         reason: e.to_string(),
-    };
+    }
+}
+
+/// Encodes `value`.
+pub fn encode<T: Serialize>(value: &T, what: &'static str) -> Result<Vec<u8>, ProtocolError> {
     let mut small = [0u8; SMALL_MESSAGE];
     match bincode::serde::encode_into_slice(value, &mut small, config()) {
         Ok(length) => Ok(small[..length].to_vec()),
+        // Larger than the stack buffer: into a growing `Vec` after all.
         Err(bincode::error::EncodeError::UnexpectedEnd) => {
-            bincode::serde::encode_to_vec(value, config()).map_err(malformed)
+            bincode::serde::encode_to_vec(value, config()).map_err(|e| encode_error(what, e))
         }
-        Err(e) => Err(malformed(e)),
+        Err(e) => Err(encode_error(what, e)),
     }
 }
 
@@ -65,12 +70,7 @@ pub fn encode_into_slice<T: Serialize>(
     buffer: &mut [u8],
     what: &'static str,
 ) -> Result<usize, ProtocolError> {
-    bincode::serde::encode_into_slice(value, buffer, config()).map_err(|e| {
-        ProtocolError::Malformed {
-            what,
-            reason: e.to_string(),
-        }
-    })
+    bincode::serde::encode_into_slice(value, buffer, config()).map_err(|e| encode_error(what, e))
 }
 
 /// Decodes one `T` that must fill `bytes` exactly, refusing input over `limit`.
