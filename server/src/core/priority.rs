@@ -485,29 +485,29 @@ mod tests {
         }
     }
 
+    /// `view`'s choice from all of `state`, the avatar at (0, 1, 0) with an
+    /// interest `radius` (0: none), within `budget_bits` if given.
+    fn select_from(
+        view: &mut ClientView,
+        state: &SnapshotBody,
+        radius: f64,
+        budget_bits: Option<f64>,
+    ) -> SnapshotBody {
+        let bounds = snapshot_codec::bounds_of(state);
+        view.select(state, &bounds, &focus(radius), Visit::All, budget_bits)
+    }
+
     #[test]
     fn without_a_budget_everything_moving_goes_and_held_state_does_not() {
         let mut view = ClientView::default();
         let state = world(10, true);
-        let sent = view.select(
-            &state,
-            &snapshot_codec::bounds_of(&state),
-            &focus(0.0),
-            Visit::All,
-            None,
-        );
+        let sent = select_from(&mut view, &state, 0.0, None);
         assert_eq!(sent.bodies.len(), 10);
         assert_eq!(sent.particles.len(), 1);
         view.record_sent(2, sent);
         view.acknowledge(2);
         // Nothing changed: only the avatar goes.
-        let again = view.select(
-            &state,
-            &snapshot_codec::bounds_of(&state),
-            &focus(0.0),
-            Visit::All,
-            None,
-        );
+        let again = select_from(&mut view, &state, 0.0, None);
         assert!(again.bodies.is_empty());
         assert_eq!(again.particles.len(), 1);
     }
@@ -516,48 +516,20 @@ mod tests {
     fn unacknowledged_state_is_sent_again_and_acknowledged_state_is_not() {
         let mut view = ClientView::default();
         let state = world(3, false);
-        let first = view.select(
-            &state,
-            &snapshot_codec::bounds_of(&state),
-            &focus(0.0),
-            Visit::All,
-            None,
-        );
+        let first = select_from(&mut view, &state, 0.0, None);
         assert_eq!(first.bodies.len(), 3);
         view.record_sent(2, first);
         // In flight: not sent again while no newer ack says it was lost.
-        let waiting = view.select(
-            &state,
-            &snapshot_codec::bounds_of(&state),
-            &focus(0.0),
-            Visit::All,
-            None,
-        );
+        let waiting = select_from(&mut view, &state, 0.0, None);
         assert!(waiting.bodies.is_empty());
         view.record_sent(3, waiting);
         // The client acknowledges 3, not 2: snapshot 2 was lost.
         view.acknowledge(3);
-        let resent = view.select(
-            &state,
-            &snapshot_codec::bounds_of(&state),
-            &focus(0.0),
-            Visit::All,
-            None,
-        );
+        let resent = select_from(&mut view, &state, 0.0, None);
         assert_eq!(resent.bodies.len(), 3);
         view.record_sent(4, resent);
         view.acknowledge(4);
-        assert!(
-            view.select(
-                &state,
-                &snapshot_codec::bounds_of(&state),
-                &focus(0.0),
-                Visit::All,
-                None
-            )
-            .bodies
-            .is_empty()
-        );
+        assert!(select_from(&mut view, &state, 0.0, None).bodies.is_empty());
     }
 
     #[test]
@@ -566,13 +538,7 @@ mod tests {
         let state = world(200, true);
         let mut first_seen = vec![0u64; 200];
         for tick in 1..=40u64 {
-            let sent = view.select(
-                &state,
-                &snapshot_codec::bounds_of(&state),
-                &focus(0.0),
-                Visit::All,
-                Some(1500.0),
-            );
+            let sent = select_from(&mut view, &state, 0.0, Some(1500.0));
             assert!(sent.bodies.len() < 200);
             for b in &sent.bodies {
                 if first_seen[b.id as usize] == 0 {
@@ -594,13 +560,7 @@ mod tests {
         let mut near_sends = 0;
         for tick in 1..=100u64 {
             let state = world_at(100, true, tick);
-            let sent = view.select(
-                &state,
-                &snapshot_codec::bounds_of(&state),
-                &focus(10.0),
-                Visit::All,
-                None,
-            );
+            let sent = select_from(&mut view, &state, 10.0, None);
             far_sends += sent.bodies.iter().filter(|b| b.id == 90).count();
             near_sends += sent.bodies.iter().filter(|b| b.id == 5).count();
             view.record_sent(tick, sent);
