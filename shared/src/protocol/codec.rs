@@ -53,15 +53,16 @@ pub fn encode<T: Serialize>(value: &T, what: &'static str) -> Result<Vec<u8>, Pr
     }
 }
 
-/// Appends the encoding of `value` to `out`.
+/// Appends the encoding of `value` to `out`, in place (no buffer of its own:
+/// a snapshot part's payload goes straight after its index).
 pub fn encode_into<T: Serialize>(
     value: &T,
     out: &mut Vec<u8>,
     what: &'static str,
 ) -> Result<(), ProtocolError> {
-    let bytes = encode(value, what)?;
-    out.extend_from_slice(&bytes);
-    Ok(())
+    bincode::serde::encode_into_std_write(value, out, config())
+        .map(|_| ())
+        .map_err(|e| encode_error(what, e))
 }
 
 /// Encodes `value` into `buffer` without allocating; returns the bytes written.
@@ -128,6 +129,9 @@ mod tests {
                 expected,
                 "{length}"
             );
+            let mut appended = vec![7u8];
+            encode_into(&value, &mut appended, "test").expect("encodes");
+            assert_eq!(appended[1..], expected[..], "{length}");
         }
     }
 }
