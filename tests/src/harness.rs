@@ -29,6 +29,13 @@ pub fn playground_server(max_clients: usize) -> ServerCore {
     ServerCore::new(config, source.to_string(), world).expect("server")
 }
 
+/// Something a core handed out, as [`Harness::step_observed`] shows it.
+#[derive(Clone, Copy, Debug)]
+pub enum Sent<'a> {
+    Client(&'a ClientTransmit),
+    Server(&'a Transmit),
+}
+
 /// One client and its links.
 #[derive(Debug)]
 pub struct Peer {
@@ -98,10 +105,17 @@ impl Harness {
     /// Advances time by `dt`: clients' output crosses the links, the server
     /// ticks, the server's output crosses back.
     pub fn step(&mut self, dt: Duration) {
+        self.step_observed(dt, |_| {});
+    }
+
+    /// [`Harness::step`], showing `seen` everything the cores hand out before
+    /// the links carry it (lost or not).
+    pub fn step_observed(&mut self, dt: Duration, mut seen: impl FnMut(Sent<'_>)) {
         self.now += dt;
         let now = self.now;
         for peer in &mut self.peers {
             while let Some(t) = peer.core.poll_transmit() {
+                seen(Sent::Client(&t));
                 if !peer.connected || !peer.alive {
                     continue;
                 }
@@ -124,6 +138,7 @@ impl Harness {
         }
         self.server.tick(now);
         while let Some(t) = self.server.poll_transmit() {
+            seen(Sent::Server(&t));
             let (client, action) = match t {
                 Transmit::Datagram { client, bytes } => (client, Some((false, bytes.to_vec()))),
                 Transmit::Control { client, frame } => (client, Some((true, frame))),

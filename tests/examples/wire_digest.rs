@@ -1,0 +1,121 @@
+//! A digest of every byte the server and its clients exchange over a seeded
+//! session in the harness, and of every view the clients draw: two builds that
+//! print the same digests put the same bytes on the wire and show the same
+//! world. For checking that a change meant to keep behaviour keeps it.
+//!
+//! `cargo run --release -p quiver-tests --example wire_digest`
+//!
+//! Three server settings (no budget; the default 256 kbit/s budget; the budget
+//! with a 10 m interest radius), six clients each over a 40 ms link with 2%
+//! loss and jitter, moving, jumping and grabbing on a fixed pattern, for 8 s.
+
+use std::time::Duration;
+
+use quiver_client::core::{ClientTransmit, Controls};
+use quiver_server::core::{ServerConfig, ServerCore, Transmit};
+use quiver_shared::scene::{Scene, library};
+use quiver_tests::harness::{Harness, Sent};
+use quiver_tests::link::LinkConfig;
+
+/// FNV-1a over `bytes`, continuing from `hash`.
+fn fnv1a(mut hash: u64, bytes: &[u8]) -> u64 {
+    for &byte in bytes {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    hash
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+fn server(client_kbps: u32, interest_radius: f64) -> ServerCore {
+    let source = library::builtin(library::DEFAULT).expect("the default scene");
+    let world = Scene::from_str(source, library::DEFAULT)
+        .and_then(|s| s.build())
+        .expect("the default scene builds");
+    let config = ServerConfig {
+        max_clients: 8,
+        adaptive_tick_rate: false,
+        client_kbps,
+        interest_radius,
+        ..ServerConfig::default()
+    };
+    ServerCore::new(config, source.to_string(), world).expect("server")
+}
+
+/// The controls of client `k` at frame `frame`.
+fn controls(k: usize, frame: u64) -> Controls {
+    let phase = (frame / 90 + k as u64) % 4;
+    let movement = match phase {
+        0 => [1.0, 0.0, 0.0],
+        1 => [0.0, 0.0, 1.0],
+        2 => [-0.7, 0.0, 0.7],
+        _ => [0.0, 0.0, 0.0],
+    };
+    Controls {
+        movement,
+        jump: frame % 150 == (k as u64 * 17) % 150,
+        grab: (frame / 200 + k as u64) % 3 == 0,
+    }
+}
+
+/// Runs one session; returns the digests of (server → clients, clients →
+/// server, views).
+fn session(client_kbps: u32, interest_radius: f64) -> (u64, u64, u64) {
+    let link = LinkConfig {
+        latency: Duration::from_millis(20),
+        jitter: Duration::from_millis(3),
+        loss: 0.02,
+        ..LinkConfig::PERFECT
+    };
+    let mut harness = Harness::new(server(client_kbps, interest_radius), 11);
+    for k in 0..6 {
+        harness.add_client(&format!("p{k}"), link);
+    }
+    let (mut down, mut up, mut views) = (FNV_OFFSET, FNV_OFFSET, FNV_OFFSET);
+    let dt = Duration::from_micros(4_167);
+    let mut frame = 0u64;
+    while harness.now < Duration::from_secs(8) {
+        let now = harness.now;
+        for (k, peer) in harness.peers.iter_mut().enumerate() {
+            peer.core.update(now, controls(k, frame));
+            let view = peer.core.view(now);
+            for b in &view.bodies {
+                for v in b.position.to_array() {
+                    views = fnv1a(views, &v.to_bits().to_le_bytes());
+                }
+            }
+            if let Some(a) = &view.avatar {
+                for v in a.position.to_array() {
+                    views = fnv1a(views, &v.to_bits().to_le_bytes());
+                }
+            }
+        }
+        harness.step_observed(dt, |sent| match sent {
+            Sent::Client(ClientTransmit::Control(bytes) | ClientTransmit::Datagram(bytes)) => {
+                up = fnv1a(up, bytes);
+            }
+            Sent::Client(ClientTransmit::Close(reason)) => up = fnv1a(up, reason.as_bytes()),
+            Sent::Server(Transmit::Datagram { client, bytes }) => {
+                down = fnv1a(fnv1a(down, &client.to_le_bytes()), bytes);
+            }
+            Sent::Server(Transmit::Control { client, frame }) => {
+                down = fnv1a(fnv1a(down, &client.to_le_bytes()), frame);
+            }
+            Sent::Server(Transmit::Close { client, reason }) => {
+                down = fnv1a(fnv1a(down, &client.to_le_bytes()), reason.as_bytes());
+            }
+        });
+        frame += 1;
+    }
+    (down, up, views)
+}
+
+fn main() {
+    for (kbps, radius) in [(0, 0.0), (256, 0.0), (256, 10.0)] {
+        let (down, up, views) = session(kbps, radius);
+        println!(
+            "client_kbps {kbps:>3} interest_radius {radius:>4}: down {down:#018x} up {up:#018x} views {views:#018x}"
+        );
+    }
+}
