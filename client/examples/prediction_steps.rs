@@ -14,9 +14,9 @@
 use std::hint::black_box;
 
 use quiver_client::core::prediction::{PredictionScope, Predictor};
-use quiver_shared::avatar::AvatarSpec;
-use quiver_shared::protocol::datagram::Input;
-use quiver_shared::scene::{Scene, library};
+use quiver_protocol::avatar::AvatarSpec;
+use quiver_protocol::datagram::Input;
+use quiver_scene::{Scene, library};
 
 #[inline(never)]
 fn run_steps(predictor: &mut Predictor, first_tick: u64, ticks: u64) {
@@ -53,7 +53,7 @@ fn main() -> anyhow::Result<()> {
         scene_particles,
     )?;
     // At playground's first spawn point; settle onto the ground first.
-    predictor.place_avatar(quiver_shared::DVec3::new(8.0, 1.0, 0.0));
+    predictor.place_avatar(quiver_physics::DVec3::new(8.0, 1.0, 0.0));
     run_steps(&mut predictor, 1, 60);
     run_steps(&mut predictor, 61, ticks);
     println!("{ticks} ticks, avatar at {:?}", predictor.position());

@@ -18,7 +18,7 @@ use quiver_client::core::{ClientOptions, PredictionScope};
 use quiver_client::net::CertPin;
 use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
 use quiver_client::swarm::{self, Live, Report, SwarmConfig, Thresholds};
-use quiver_shared::protocol::token::TokenSecret;
+use quiver_protocol::token::TokenSecret;
 
 #[derive(Parser, Debug)]
 #[command(

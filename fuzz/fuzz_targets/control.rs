@@ -4,9 +4,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use quiver_shared::protocol::control::{self, ClientControl};
-use quiver_shared::protocol::framing::FrameDecoder;
-use quiver_shared::protocol::token::{self, TokenSecret};
+use quiver_protocol::control::{self, ClientControl};
+use quiver_protocol::framing::FrameDecoder;
+use quiver_protocol::token::{self, TokenSecret};
 
 /// Small, so that the fuzzer reaches whole frames.
 const LIMIT: usize = 64 * 1024;

@@ -5,7 +5,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use quiver_shared::protocol::datagram::{self, ClientDatagram};
+use quiver_protocol::datagram::{self, ClientDatagram};
 
 fuzz_target!(|bytes: &[u8]| {
     if let Ok(message) = datagram::decode_client(bytes) {

@@ -12,11 +12,11 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use quiver_protocol::PROTOCOL_VERSION;
+use quiver_protocol::control::ClientControl;
+use quiver_protocol::datagram::{self, ClientDatagram, EncodedSnapshot, Input};
+use quiver_scene::library;
 use quiver_server::core::{ServerConfig, ServerCore, Transmit};
-use quiver_shared::protocol::PROTOCOL_VERSION;
-use quiver_shared::protocol::control::ClientControl;
-use quiver_shared::protocol::datagram::{self, ClientDatagram, EncodedSnapshot, Input};
-use quiver_shared::scene::library;
 
 const MAX_DATAGRAM: usize = 1160;
 /// One 60 Hz tick: the time the inputs arrive at advances by it, so that the

@@ -5,9 +5,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use quiver_shared::protocol::token::{
-    self, MAC_LEN, MAX_TTL_SECS, TokenClaims, TokenError, TokenSecret,
-};
+use quiver_protocol::token::{self, MAC_LEN, MAX_TTL_SECS, TokenClaims, TokenError, TokenSecret};
 
 use crate::core::ClientId;
 
@@ -195,7 +193,7 @@ pub fn issue_token(
 
 #[cfg(test)]
 mod tests {
-    use quiver_shared::protocol::token::TokenClaims;
+    use quiver_protocol::token::TokenClaims;
 
     use super::*;
 

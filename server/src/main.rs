@@ -7,13 +7,13 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use quiver_protocol::fingerprint;
 use quiver_server::auth::{self, TokenArgs};
 use quiver_server::net::commands;
 use quiver_server::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::simulate::{self, SimulateArgs};
 use quiver_server::state_file;
 use quiver_server::tradeoff::{self, TradeoffArgs};
-use quiver_shared::protocol::fingerprint;
 use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
 

@@ -4,7 +4,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use quiver_shared::{World, WorldSettings};
+use quiver_physics::{World, WorldSettings};
 
 /// Step sizes to switch to, each before the step that follows `step` steps
 /// (so an entry at 0 applies before the first step). Steps strictly increase.

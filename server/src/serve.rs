@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use quiver_shared::scene::{AvatarShape, Scene, SceneError, library};
+use quiver_scene::{AvatarShape, Scene, SceneError, library};
 
 use crate::auth::{self, Authenticator, SecretFileError};
 use crate::config::{ConfigFileError, FileSettings};

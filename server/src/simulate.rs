@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use quiver_shared::scene::{Scene, library};
-use quiver_shared::{SolverKind, World};
+use quiver_physics::{SolverKind, World};
+use quiver_scene::{Scene, library};
 
 use crate::schedule::DtSchedule;
 

@@ -116,7 +116,7 @@ async fn play(
 ) -> (Vec<f64>, Vec<Sampled>, Option<String>) {
     let mut frame = tokio::time::interval(Duration::from_millis(16));
     frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut last: Option<(Duration, quiver_shared::DVec3, quiver_shared::DVec3)> = None;
+    let mut last: Option<(Duration, quiver_physics::DVec3, quiver_physics::DVec3)> = None;
     let mut jumps = Vec::new();
     let mut samples = Vec::new();
     let controls = Controls {

@@ -5,14 +5,14 @@
 
 use std::time::Duration;
 
+use quiver_physics::ParticleId;
+use quiver_protocol::PROTOCOL_VERSION;
+use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
+use quiver_protocol::datagram::{self, ClientDatagram, Input};
+use quiver_protocol::token::{self, TokenClaims, TokenSecret};
+use quiver_scene::Scene;
 use quiver_server::auth::Authenticator;
 use quiver_server::core::{ClientId, RateLimits, ServerConfig, ServerCore, Transmit};
-use quiver_shared::ParticleId;
-use quiver_shared::protocol::PROTOCOL_VERSION;
-use quiver_shared::protocol::control::{self, AdminCommand, ClientControl, ServerControl};
-use quiver_shared::protocol::datagram::{self, ClientDatagram, Input};
-use quiver_shared::protocol::token::{self, TokenClaims, TokenSecret};
-use quiver_shared::scene::Scene;
 
 const FLOOR_SCENE: &str = r#"
 [world]

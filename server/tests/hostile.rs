@@ -17,10 +17,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use quiver_client::core::ClientEvent;
 use quiver_client::net::{CertPin, verify};
-use quiver_shared::protocol::control::{self, AdminCommand, ClientControl, ServerControl};
-use quiver_shared::protocol::datagram::{self, ClientDatagram, Input};
-use quiver_shared::protocol::framing::{self, FrameDecoder};
-use quiver_shared::protocol::{ALPN, MAX_CONTROL_FRAME, PROTOCOL_VERSION};
+use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
+use quiver_protocol::datagram::{self, ClientDatagram, Input};
+use quiver_protocol::framing::{self, FrameDecoder};
+use quiver_protocol::{ALPN, MAX_CONTROL_FRAME, PROTOCOL_VERSION};
 use quiver_tests::scratch_dir;
 use support::{ServerProcess, issue_token, welcome, write_secret};
 

@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use quiver_client::core::ClientEvent;
 use quiver_client::net::{CertPin, ConnectOptions, Connection};
-use quiver_shared::protocol::quantize;
+use quiver_protocol::snapshot::quantize;
 use quiver_tests::scratch_dir;
 
 /// Nothing to stand on: an avatar falls freely, so its velocity is -g t.
@@ -271,9 +271,7 @@ fn the_identity_is_made_once_and_reused() -> anyhow::Result<()> {
     }
     let der = std::fs::read(data.join("cert.der"))?;
     assert_eq!(
-        quiver_shared::protocol::fingerprint::to_hex(&quiver_shared::protocol::fingerprint::of(
-            &der
-        )),
+        quiver_protocol::fingerprint::to_hex(&quiver_protocol::fingerprint::of(&der)),
         first
     );
     Ok(())

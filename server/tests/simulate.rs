@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use quiver_shared::scene::library;
+use quiver_scene::library;
 use quiver_tests::{Row, read_csv, scratch_dir};
 
 const HEADER: &str = "step,time,particle,x,y,z";

@@ -7,9 +7,6 @@ use clap::Parser;
 use quiver_server::tradeoff::{self, Report, TradeoffArgs};
 use quiver_tests::scratch_dir;
 
-#[path = "../benches/support/bare_rope.rs"]
-mod bare_rope;
-
 /// The subcommand's flags, parsed as the binary parses them.
 #[derive(Debug, Parser)]
 struct Cli {
@@ -221,24 +218,11 @@ fn bad_flags_are_refused_by_name() {
 }
 
 #[test]
-fn stripped_rope_loop_is_bit_identical_to_the_engine() {
-    // The "pay only for what you use" bench compares these two: they must do
-    // the same work.
-    let mut world = bare_rope::rope_bridge_after(1);
-    let mut bare = bare_rope::BareRope::from_world(&world);
-    for _ in 0..120 {
-        world.step();
-        bare.step();
-    }
-    assert_eq!(world.particles().positions(), bare.positions());
-}
-
-#[test]
 fn a_world_built_at_its_step_falls_exactly_where_a_switched_one_does_not() {
     // Why the sweep builds each setting's world with `Scene::with_stepping`
     // instead of building at the scene's 60 Hz and calling `set_dt`.
     let text = "[world]\ndt = 0.016666666666666666\n[[particle]]\nposition = [0.0, 100.0, 0.0]\nmass = 1.0\n";
-    let scene = quiver_shared::scene::Scene::from_str(text, "free-fall").expect("valid scene");
+    let scene = quiver_scene::Scene::from_str(text, "free-fall").expect("valid scene");
     let h = 1.0 / 240.0;
     let mut built = scene
         .with_stepping(scene.settings().solver, h)
@@ -252,7 +236,7 @@ fn a_world_built_at_its_step_falls_exactly_where_a_switched_one_does_not() {
         switched.step();
     }
     let exact = 100.0 - 0.5 * 9.81 * 1.0f64.powi(2);
-    let y = |w: &quiver_shared::World| w.particles().positions()[0].y;
+    let y = |w: &quiver_physics::World| w.particles().positions()[0].y;
     assert!((y(&built) - exact).abs() < 1e-9, "{}", y(&built));
     // The switched world keeps the start velocity of a 60 Hz history:
     // g (1/60 - 1/240) / 2 = 6.1 cm/s too slow downwards, 6.1 cm after 1 s.

@@ -17,10 +17,10 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use quiver_client::core::ClientPhase;
+use quiver_protocol::datagram::SnapshotBody;
+use quiver_protocol::snapshot::quantize;
+use quiver_scene::library;
 use quiver_server::core::{ServerConfig, ServerCore, capture_snapshot};
-use quiver_shared::protocol::datagram::SnapshotBody;
-use quiver_shared::protocol::quantize;
-use quiver_shared::scene::library;
 use quiver_tests::harness::Harness;
 use quiver_tests::link::LinkConfig;
 

@@ -29,10 +29,10 @@ use anyhow::{Context, Result, bail};
 use bytes::Bytes;
 use quiver_client::net::connection::{ConnectOptions, client_endpoint, client_transport};
 use quiver_client::net::verify::{self, CertPin};
+use quiver_protocol::ALPN;
 use quiver_server::net::Identity;
 use quiver_server::net::driver::server_transport;
 use quiver_server::net::tls;
-use quiver_shared::protocol::ALPN;
 
 #[derive(Clone, Copy, Debug)]
 struct Traffic {
@@ -209,7 +209,7 @@ fn main() -> Result<()> {
     // The identity's directory, removed when `data_dir` is dropped.
     let data_dir = quiver_tests::scratch_dir("ceiling");
     let identity = Identity::load_or_create(&data_dir)?;
-    let pin = CertPin::from_hex(&quiver_shared::protocol::fingerprint::to_hex(
+    let pin = CertPin::from_hex(&quiver_protocol::fingerprint::to_hex(
         &identity.fingerprint(),
     ))?;
     let server_runtime = tokio::runtime::Builder::new_multi_thread()

@@ -12,8 +12,8 @@
 use std::time::Duration;
 
 use quiver_client::core::{ClientTransmit, Controls};
+use quiver_scene::{Scene, library};
 use quiver_server::core::{ServerConfig, ServerCore, Transmit};
-use quiver_shared::scene::{Scene, library};
 use quiver_tests::harness::{Harness, Sent};
 use quiver_tests::link::LinkConfig;
 
@@ -55,7 +55,7 @@ fn controls(k: usize, frame: u64) -> Controls {
     Controls {
         movement,
         jump: frame % 150 == (k as u64 * 17) % 150,
-        grab: (frame / 200 + k as u64) % 3 == 0,
+        grab: (frame / 200 + k as u64).is_multiple_of(3),
     }
 }
 

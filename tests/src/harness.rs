@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use quiver_client::core::{ClientCore, ClientOptions, ClientTransmit};
+use quiver_scene::{Scene, library};
 use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
-use quiver_shared::scene::{Scene, library};
 
 use crate::link::{Link, LinkConfig, StreamLink};
 

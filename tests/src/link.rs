@@ -41,7 +41,7 @@ impl LinkConfig {
 }
 
 /// The seeded generator (SplitMix64) shared with the bots.
-pub use quiver_shared::rng::SplitMix64 as Rng;
+pub use quiver_physics::rng::SplitMix64 as Rng;
 
 /// An unreliable datagram link in one direction.
 #[derive(Debug)]

@@ -13,8 +13,8 @@ use std::time::Duration;
 
 use quiver_client::bot::{Behaviour, Brain};
 use quiver_client::core::{ClientOptions, PredictionScope};
+use quiver_physics::DVec3;
 use quiver_server::core::ServerConfig;
-use quiver_shared::DVec3;
 
 use crate::harness::{Harness, playground_server};
 use crate::link::LinkConfig;

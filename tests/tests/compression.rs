@@ -7,12 +7,10 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use quiver_client::core::{ClientPhase, SnapshotBuffer, SnapshotRefused};
+use quiver_protocol::datagram::{EncodedSnapshot, ServerDatagram, SnapshotBody, decode_server};
+use quiver_protocol::snapshot::quantize;
+use quiver_scene::library;
 use quiver_server::core::{ServerConfig, ServerCore, capture_snapshot};
-use quiver_shared::protocol::datagram::{
-    EncodedSnapshot, ServerDatagram, SnapshotBody, decode_server,
-};
-use quiver_shared::protocol::quantize;
-use quiver_shared::scene::library;
 use quiver_tests::harness::{Harness, MAX_DATAGRAM};
 use quiver_tests::link::LinkConfig;
 
@@ -26,7 +24,7 @@ fn round_trip(state: &SnapshotBody, baseline: Option<(u64, &SnapshotBody)>) -> S
         assert!(bytes.len() <= MAX_DATAGRAM);
         let ServerDatagram::Snapshot { header, payload } = decode_server(&bytes).expect("decodes");
         assert_eq!(header.baseline, baseline.map_or(0, |(t, _)| t));
-        quiver_shared::protocol::snapshot_codec::decode_part(
+        quiver_protocol::snapshot::codec::decode_part(
             &payload,
             baseline.map(|(_, b)| b),
             &mut decoded,

@@ -4,9 +4,9 @@
 use std::time::Duration;
 
 use quiver_client::core::ClientPhase;
+use quiver_physics::ParticleId;
+use quiver_scene::Scene;
 use quiver_server::core::{ServerConfig, ServerCore};
-use quiver_shared::ParticleId;
-use quiver_shared::scene::Scene;
 use quiver_tests::harness::Harness;
 use quiver_tests::link::LinkConfig;
 
@@ -160,7 +160,7 @@ fn one_client_more_than_max_clients_gets_a_clear_refusal() {
 fn a_wrong_protocol_version_is_refused_with_both_versions_named() {
     let mut server = server(ServerConfig::default());
     let client = server.connect(Duration::ZERO, 1160);
-    let hello = quiver_shared::protocol::control::ClientControl::Hello {
+    let hello = quiver_protocol::control::ClientControl::Hello {
         version: 99,
         name: "old".into(),
         token: None,

@@ -4,8 +4,8 @@
 use std::str::FromStr;
 use std::time::Duration;
 
-use quiver_shared::DVec3;
-use quiver_shared::rng::SplitMix64;
+use quiver_physics::DVec3;
+use quiver_physics::rng::SplitMix64;
 
 use crate::core::{ClientCore, Controls};
 

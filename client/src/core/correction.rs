@@ -7,7 +7,7 @@
 //! few frames, and an error beyond `snap_above` (a teleport, a respawn) is
 //! taken at once, since blending it would only show a slide through the world.
 
-use quiver_shared::DVec3;
+use quiver_physics::DVec3;
 
 /// How corrections are shown.
 #[derive(Clone, Copy, Debug, PartialEq)]

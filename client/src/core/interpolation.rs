@@ -15,9 +15,9 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use quiver_shared::protocol::datagram::{BodyState, ParticleState};
-use quiver_shared::protocol::quantize;
-use quiver_shared::{DQuat, DVec3};
+use quiver_physics::{DQuat, DVec3};
+use quiver_protocol::datagram::{BodyState, ParticleState};
+use quiver_protocol::snapshot::quantize;
 
 use super::snapshots::{ReceivedSnapshot, Retired, SnapshotBuffer};
 
@@ -387,8 +387,8 @@ fn particle_on(timeline: &Timeline<'_>, time: f64, index: u32) -> Option<Rendere
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quiver_shared::protocol::datagram::{SnapshotBody, SnapshotHeader};
-    use quiver_shared::protocol::snapshot_codec;
+    use quiver_protocol::datagram::{SnapshotBody, SnapshotHeader};
+    use quiver_protocol::snapshot::codec;
 
     fn snapshot(buffer: &mut SnapshotBuffer, tick: u64, time: f64, x: f64, angle: f64) {
         let body = SnapshotBody {
@@ -441,7 +441,7 @@ mod tests {
             part: 0,
             parts: 1,
         };
-        let parts = snapshot_codec::encode(&body, None, 1100).expect("encodes");
+        let parts = codec::encode(&body, None, 1100).expect("encodes");
         assert_eq!(parts.len(), 1);
         assert!(buffer.insert(Duration::ZERO, header, &parts[0]));
     }

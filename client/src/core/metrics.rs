@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use quiver_shared::stats::Histogram;
+use quiver_protocol::stats::Histogram;
 
 /// A reconciliation error above this is a *correction* a player could see (m).
 pub const VISIBLE_CORRECTION: f64 = 0.01;

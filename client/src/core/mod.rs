@@ -21,12 +21,10 @@ mod update;
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use quiver_shared::protocol::control::{self, ClientControl, ServerControl, Welcome};
-use quiver_shared::protocol::datagram::{
-    self, ClientDatagram, INPUT_HISTORY, Input, ServerDatagram,
-};
-use quiver_shared::protocol::framing::FrameDecoder;
-use quiver_shared::protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
+use quiver_protocol::control::{self, ClientControl, ServerControl, Welcome};
+use quiver_protocol::datagram::{self, ClientDatagram, INPUT_HISTORY, Input, ServerDatagram};
+use quiver_protocol::framing::FrameDecoder;
+use quiver_protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
 
 pub use correction::{Correction, SmoothingConfig};
 pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};

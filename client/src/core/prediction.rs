@@ -1,12 +1,13 @@
 //! Client-side prediction of the player's own avatar.
 //!
-//! The client builds the server's scene from the `Welcome` (the same `shared`
-//! physics), adds its own avatar, and steps it ahead of the server: every input
-//! is applied at once, for the server tick at which it will arrive. When a
-//! snapshot of tick `T` arrives, the world is rewound to the server's state at
-//! `T` (both sides use the quantised numbers) and the inputs of ticks after `T`
-//! are replayed. The difference between what was shown and the new prediction
-//! goes into a [`Correction`] that is bled off over a few frames.
+//! The client builds the server's scene from the `Welcome` with the server's
+//! engine (`quiver-physics`), adds its own avatar, and steps it ahead of the
+//! server: every input is applied at once, for the server tick at which it
+//! will arrive. When a snapshot of tick `T` arrives, the world is rewound to
+//! the server's state at `T` (both sides use the quantised numbers) and the
+//! inputs of ticks after `T` are replayed. The difference between what was
+//! shown and the new prediction goes into a [`Correction`] that is bled off
+//! over a few frames.
 //!
 //! What is predicted is the avatar and what it touches in the prediction
 //! world: the static geometry and stand-ins for the other players within
@@ -17,12 +18,12 @@
 
 use std::collections::VecDeque;
 
-use quiver_shared::avatar::{self, AvatarControl, AvatarSpec};
-use quiver_shared::bodies::{BodyId, Pose};
-use quiver_shared::protocol::datagram::Input;
-use quiver_shared::protocol::quantize;
-use quiver_shared::scene::Scene;
-use quiver_shared::{DVec3, ParticleDesc, ParticleId, World};
+use quiver_physics::bodies::{BodyId, Pose};
+use quiver_physics::{DVec3, ParticleDesc, ParticleId, World};
+use quiver_protocol::avatar::{self, AvatarControl, AvatarSpec};
+use quiver_protocol::datagram::Input;
+use quiver_protocol::snapshot::quantize;
+use quiver_scene::Scene;
 
 use super::correction::{Correction, SmoothingConfig};
 use super::snapshots::ReceivedSnapshot;
@@ -68,9 +69,9 @@ pub enum PredictionScope {
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
     #[error("the server's scene does not load here: {0}")]
-    Scene(#[from] quiver_shared::scene::SceneError),
+    Scene(#[from] quiver_scene::SceneError),
     #[error("the prediction world refused a value: {0}")]
-    Physics(#[from] quiver_shared::PhysicsError),
+    Physics(#[from] quiver_physics::PhysicsError),
 }
 
 #[derive(Clone, Copy, Debug)]

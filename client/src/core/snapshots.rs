@@ -15,9 +15,9 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use quiver_shared::protocol::ProtocolError;
-use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody, SnapshotHeader};
-use quiver_shared::protocol::snapshot_codec;
+use quiver_protocol::ProtocolError;
+use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody, SnapshotHeader};
+use quiver_protocol::snapshot::codec;
 
 /// How many snapshot ticks are kept (at least the server's baseline ring).
 const KEEP: usize = 64;
@@ -131,14 +131,14 @@ impl SnapshotBuffer {
         }
         let mut decoded = SnapshotBody::default();
         if header.baseline == 0 {
-            snapshot_codec::decode_part(payload, None, &mut decoded)?;
+            codec::decode_part(payload, None, &mut decoded)?;
         } else {
             let baseline = self
                 .by_tick
                 .get(&header.baseline)
                 .and_then(|s| s.state.as_ref())
                 .ok_or(SnapshotRefused::MissingBaseline(header.baseline))?;
-            snapshot_codec::decode_part(payload, Some(baseline), &mut decoded)?;
+            codec::decode_part(payload, Some(baseline), &mut decoded)?;
         }
         let entry = self
             .by_tick

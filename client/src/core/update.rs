@@ -3,10 +3,10 @@
 
 use std::time::Duration;
 
-use quiver_shared::DVec3;
-use quiver_shared::protocol::control::{ClientControl, Welcome};
-use quiver_shared::protocol::datagram::Input;
-use quiver_shared::scene::Scene;
+use quiver_physics::DVec3;
+use quiver_protocol::control::{ClientControl, Welcome};
+use quiver_protocol::datagram::Input;
+use quiver_scene::Scene;
 
 use super::interpolation::{self, Interpolator, RenderedBody, RenderedParticle, Sampled};
 use super::prediction::{Outcome, Predictor};
@@ -375,7 +375,7 @@ impl ClientCore {
             .map(|p| {
                 (
                     p.index,
-                    quiver_shared::protocol::quantize::position_from(p.position),
+                    quiver_protocol::snapshot::quantize::position_from(p.position),
                 )
             })
             .collect()

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use bytes::Bytes;
 use quinn::crypto::rustls::QuicClientConfig;
-use quiver_shared::protocol::ALPN;
-use quiver_shared::protocol::control::AdminCommand;
+use quiver_protocol::ALPN;
+use quiver_protocol::control::AdminCommand;
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 

@@ -36,7 +36,7 @@ pub enum NetError {
         source: std::io::Error,
     },
     #[error(transparent)]
-    Protocol(#[from] quiver_shared::protocol::ProtocolError),
+    Protocol(#[from] quiver_protocol::ProtocolError),
     #[error("the connection is closed")]
     Closed,
 }

@@ -7,8 +7,8 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use quiver_shared::protocol::ProtocolError;
-use quiver_shared::protocol::fingerprint::{self, Fingerprint};
+use quiver_protocol::ProtocolError;
+use quiver_protocol::fingerprint::{self, Fingerprint};
 use rustls::client::danger::{HandshakeSignatureValid, ServerCertVerified, ServerCertVerifier};
 use rustls::crypto::CryptoProvider;
 use rustls::pki_types::{CertificateDer, ServerName, UnixTime};

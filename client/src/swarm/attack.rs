@@ -7,7 +7,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use quiver_shared::rng::SplitMix64;
+use quiver_physics::rng::SplitMix64;
 
 use crate::core::{ClientEvent, ClientOptions};
 use crate::net::{CertPin, ConnectOptions, Connection, NetError, connection::client_endpoint};

@@ -13,8 +13,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use quiver_shared::protocol::token::{self, TokenClaims, TokenSecret};
-use quiver_shared::rng::SplitMix64;
+use quiver_physics::rng::SplitMix64;
+use quiver_protocol::token::{self, TokenClaims, TokenSecret};
 
 use crate::bot::{Behaviour, Brain};
 use crate::core::{

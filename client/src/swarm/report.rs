@@ -7,7 +7,7 @@
 
 use serde::Serialize;
 
-use quiver_shared::stats::Histogram;
+use quiver_protocol::stats::Histogram;
 
 use super::BotOutcome;
 

@@ -21,8 +21,8 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use quiver_shared::collision::Material;
-use quiver_shared::{DVec3, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::collision::Material;
+use quiver_physics::{DVec3, SolverSettings, World, WorldSettings, builders};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;
 

@@ -2,7 +2,7 @@
 //! that joining and leaving never change the world's particle arrays. A free
 //! avatar is parked: immovable, far above the world, where nothing reaches it.
 
-use quiver_shared::{DVec3, ParticleDesc, ParticleId, PhysicsError, World};
+use quiver_physics::{DVec3, ParticleDesc, ParticleId, PhysicsError, World};
 
 use super::config::AvatarConfig;
 

@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use quiver_shared::DVec3;
-use quiver_shared::avatar::AvatarSpec;
+use quiver_physics::DVec3;
+use quiver_protocol::avatar::AvatarSpec;
 
 use super::limits::RateLimits;
 

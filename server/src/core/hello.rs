@@ -3,9 +3,9 @@
 
 use std::time::Duration;
 
-use quiver_shared::protocol::PROTOCOL_VERSION;
-use quiver_shared::protocol::control::{ServerControl, Welcome};
-use quiver_shared::protocol::token::TokenError;
+use quiver_protocol::PROTOCOL_VERSION;
+use quiver_protocol::control::{ServerControl, Welcome};
+use quiver_protocol::token::TokenError;
 
 use super::ServerCore;
 use super::session::{ClientId, Phase};

@@ -4,9 +4,9 @@
 //! (each entity beyond the radius is looked at every [`FAR_PERIOD`]
 //! snapshots), not the whole world.
 
-use quiver_shared::DVec3;
-use quiver_shared::protocol::datagram::SnapshotBody;
-use quiver_shared::protocol::quantize;
+use quiver_physics::DVec3;
+use quiver_protocol::datagram::SnapshotBody;
+use quiver_protocol::snapshot::quantize;
 
 use super::priority::Pick;
 
@@ -111,7 +111,7 @@ impl InterestGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quiver_shared::protocol::datagram::ParticleState;
+    use quiver_protocol::datagram::ParticleState;
 
     #[test]
     fn near_finds_exactly_what_is_within_the_radius() {

@@ -24,12 +24,12 @@ mod stepping;
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
-use quiver_shared::World;
-use quiver_shared::protocol::ProtocolError;
-use quiver_shared::protocol::control::{self, AdminCommand, ClientControl, ServerControl};
-use quiver_shared::protocol::datagram::{self, ClientDatagram};
-use quiver_shared::protocol::describe::SceneDescription;
-use quiver_shared::stats::Histogram;
+use quiver_physics::World;
+use quiver_protocol::ProtocolError;
+use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
+use quiver_protocol::datagram::{self, ClientDatagram};
+use quiver_protocol::describe::SceneDescription;
+use quiver_protocol::stats::Histogram;
 
 use crate::auth::Authenticator;
 
@@ -129,7 +129,7 @@ pub enum ServerError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error("the world refused the avatars: {0}")]
-    Physics(#[from] quiver_shared::PhysicsError),
+    Physics(#[from] quiver_physics::PhysicsError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
 }

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use quiver_shared::DVec3;
+use quiver_physics::DVec3;
 
 use super::ServerCore;
 
@@ -45,7 +45,7 @@ pub enum ResumeError {
     #[error("its tick rate {0} Hz is not in 1..=1000")]
     TickRate(u32),
     #[error("the world refused it: {0}")]
-    World(#[from] quiver_shared::PhysicsError),
+    World(#[from] quiver_physics::PhysicsError),
 }
 
 /// The SHA-256 of a scene's source, as saved.

@@ -19,11 +19,11 @@
 
 use std::collections::VecDeque;
 
-use quiver_shared::DVec3;
-use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody};
-use quiver_shared::protocol::fields::{Bounds, Entity};
-use quiver_shared::protocol::quantize;
-use quiver_shared::protocol::snapshot_codec;
+use quiver_physics::DVec3;
+use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody};
+use quiver_protocol::snapshot::codec;
+use quiver_protocol::snapshot::fields::{Bounds, Entity};
+use quiver_protocol::snapshot::quantize;
 
 /// Accumulator gain beyond the interest radius: refreshed every 50 snapshots.
 pub const FAR_WEIGHT: f32 = 0.02;
@@ -435,12 +435,12 @@ fn pick_bits(
         Pick::Body(i) => {
             let e = &current.bodies[i];
             let base = baseline.and_then(|b| find(&b.bodies, e.id));
-            snapshot_codec::entity_bits(e, base, bounds)
+            codec::entity_bits(e, base, bounds)
         }
         Pick::Particle(i) => {
             let e = &current.particles[i];
             let base = baseline.and_then(|b| find(&b.particles, e.index));
-            snapshot_codec::entity_bits(e, base, bounds)
+            codec::entity_bits(e, base, bounds)
         }
     }
 }
@@ -448,13 +448,13 @@ fn pick_bits(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quiver_shared::protocol::quantize;
+    use quiver_protocol::snapshot::quantize;
 
     fn body(id: u32, x: f64, moving: bool) -> BodyState {
         BodyState {
             id,
             position: quantize::position(DVec3::new(x, 0.5, 0.0)),
-            orientation: quantize::orientation(quiver_shared::DQuat::IDENTITY),
+            orientation: quantize::orientation(quiver_physics::DQuat::IDENTITY),
             velocity: if moving { [256, 0, 0] } else { [0; 3] },
         }
     }
@@ -493,7 +493,7 @@ mod tests {
         radius: f64,
         budget_bits: Option<f64>,
     ) -> SnapshotBody {
-        let bounds = snapshot_codec::bounds_of(state);
+        let bounds = codec::bounds_of(state);
         view.select(state, &bounds, &focus(radius), Visit::All, budget_bits)
     }
 

@@ -4,8 +4,8 @@
 
 use bytes::Bytes;
 
-use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
-use quiver_shared::protocol::snapshot_codec;
+use quiver_protocol::datagram::{EncodedSnapshot, SnapshotBody};
+use quiver_protocol::snapshot::codec;
 
 use super::interest::InterestGrid;
 use super::priority::{Focus, Visit};
@@ -29,7 +29,7 @@ impl ServerCore {
         let interest_radius = self.config.interest_radius;
         let grid = (interest_radius > 0.0)
             .then(|| InterestGrid::new(state, interest_radius, self.ring.sequence()));
-        let bounds = snapshot_codec::bounds_of(state);
+        let bounds = codec::bounds_of(state);
         for session in self
             .sessions
             .values_mut()
@@ -50,7 +50,7 @@ impl ServerCore {
                         let p = &state.particles[i];
                         (
                             index,
-                            quiver_shared::protocol::quantize::position_from(p.position),
+                            quiver_protocol::snapshot::quantize::position_from(p.position),
                         )
                     })
             });

@@ -3,12 +3,12 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use quiver_shared::ParticleId;
-use quiver_shared::protocol::control::MAX_CLIENT_CONTROL_FRAME;
-use quiver_shared::protocol::datagram::Input;
-use quiver_shared::protocol::framing::FrameDecoder;
+use quiver_physics::ParticleId;
+use quiver_protocol::control::MAX_CLIENT_CONTROL_FRAME;
+use quiver_protocol::datagram::Input;
+use quiver_protocol::framing::FrameDecoder;
 
-use quiver_shared::avatar::AvatarControl;
+use quiver_protocol::avatar::AvatarControl;
 
 use super::limits::{RateLimits, SessionLimits};
 use super::priority::ClientView;

@@ -5,9 +5,9 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use quiver_shared::protocol::datagram::{BodyState, ParticleState, SnapshotBody};
-use quiver_shared::protocol::quantize;
-use quiver_shared::{DVec3, World};
+use quiver_physics::{DVec3, World};
+use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody};
+use quiver_protocol::snapshot::quantize;
 
 /// Which particles travel on their own (not as part of a rigid body's pose).
 #[derive(Debug, Default)]

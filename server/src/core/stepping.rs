@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use bytes::Bytes;
 
-use quiver_shared::protocol::control::ServerControl;
-use quiver_shared::protocol::datagram::{EncodedSnapshot, SnapshotBody};
+use quiver_protocol::control::ServerControl;
+use quiver_protocol::datagram::{EncodedSnapshot, SnapshotBody};
 
-use quiver_shared::avatar;
+use quiver_protocol::avatar;
 
 use super::avatars::AvatarPool;
 use super::session::{ClientId, Phase};
@@ -43,7 +43,7 @@ impl ServerCore {
         let spec = &self.config.avatar.spec;
         let pool: &AvatarPool = &self.avatars;
         let grabbable = |p| !pool.is_avatar(p);
-        let grab = |world: &quiver_shared::World, id| {
+        let grab = |world: &quiver_physics::World, id| {
             avatar::nearest_grabbable(world, id, spec, &grabbable)
         };
         for session in self

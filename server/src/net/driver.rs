@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use bytes::Bytes;
 use quinn::SendDatagramError;
-use quiver_shared::protocol::fingerprint::Fingerprint;
+use quiver_protocol::fingerprint::Fingerprint;
 use tokio::sync::{Semaphore, mpsc};
 use tokio::task::JoinHandle;
 use tokio::time::Instant;

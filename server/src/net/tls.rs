@@ -1,15 +1,15 @@
 //! The server's identity: a self-signed certificate made with rcgen on first
 //! start and kept in the data directory (`cert.der`, and `key.der` readable by
 //! the owner only), reused on later starts; and the TLS 1.3 configuration for
-//! QUIC with ALPN [`ALPN`](quiver_shared::protocol::ALPN).
+//! QUIC with ALPN [`ALPN`](quiver_protocol::ALPN).
 
 use std::fs::{self, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use quiver_shared::protocol::ALPN;
-use quiver_shared::protocol::fingerprint::{self, Fingerprint};
+use quiver_protocol::ALPN;
+use quiver_protocol::fingerprint::{self, Fingerprint};
 use rustls::crypto::CryptoProvider;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer, PrivatePkcs8KeyDer};
 

@@ -9,8 +9,8 @@
 use std::io::{self, Write};
 
 use anyhow::Context;
-use quiver_shared::scene::Scene;
-use quiver_shared::{DVec3, ParticleId, World};
+use quiver_physics::{DVec3, ParticleId, World};
+use quiver_scene::Scene;
 
 use super::grid::Setting;
 use super::measure;
@@ -214,7 +214,7 @@ mod tests {
 
     #[test]
     fn without_correction_velocities_scale() {
-        let scene = quiver_shared::scene::library::load_scene("pendulum").expect("built-in");
+        let scene = quiver_scene::library::load_scene("pendulum").expect("built-in");
         let mut world = scene.build().expect("builds");
         for _ in 0..20 {
             world.step();

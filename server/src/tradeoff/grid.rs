@@ -4,7 +4,7 @@
 
 use std::fmt;
 
-use quiver_shared::{SolverKind, SolverSettings};
+use quiver_physics::{SolverKind, SolverSettings};
 
 /// One combination of the knobs.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -6,8 +6,8 @@ use std::fmt;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use quiver_shared::scene::Scene;
-use quiver_shared::{DVec3, World};
+use quiver_physics::{DVec3, World};
+use quiver_scene::Scene;
 
 use super::grid::Setting;
 use super::metrics::{self, Bounds};

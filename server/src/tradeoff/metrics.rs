@@ -2,8 +2,8 @@
 //! relative stretch of distance constraints, penetration of contacts, speed,
 //! bounds, finiteness.
 
-use quiver_shared::constraints::{ConstraintSet, PairConstraint};
-use quiver_shared::{DVec3, World};
+use quiver_physics::constraints::{ConstraintSet, PairConstraint};
+use quiver_physics::{DVec3, World};
 
 /// The largest relative stretch `(|a-b| - L) / L` of the scene's rods (either
 /// way) and ropes (stretch only); `None` when the scene has neither.

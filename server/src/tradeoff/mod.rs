@@ -24,8 +24,8 @@ use std::io::{self, Write};
 use std::path::PathBuf;
 
 use anyhow::Context;
-use quiver_shared::SolverKind;
-use quiver_shared::scene::{Scene, library};
+use quiver_physics::SolverKind;
+use quiver_scene::{Scene, library};
 
 use dt_shift::{ShiftPlan, ShiftRow};
 use grid::Grid;

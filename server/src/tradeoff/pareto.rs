@@ -107,7 +107,7 @@ mod tests {
     use super::*;
     use crate::tradeoff::grid::Setting;
     use crate::tradeoff::measure::Instability;
-    use quiver_shared::SolverKind;
+    use quiver_physics::SolverKind;
 
     fn row(cost: f64, error: f64, unstable: bool) -> Row {
         Row {

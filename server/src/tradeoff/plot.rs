@@ -4,7 +4,7 @@
 //! plotters' SVG backend; text is SVG `<text>`, rendered by the viewer.
 
 use plotters::prelude::*;
-use quiver_shared::SolverKind;
+use quiver_physics::SolverKind;
 
 use super::pareto::ErrorMetric;
 use super::sweep::Row;

@@ -4,8 +4,8 @@
 
 use std::time::{Duration, Instant};
 
-use quiver_shared::SolverKind;
-use quiver_shared::scene::Scene;
+use quiver_physics::SolverKind;
+use quiver_scene::Scene;
 
 use super::grid::Setting;
 use super::measure::{self, Trajectory};

@@ -1,6 +1,6 @@
 //! Every setting of the grid, measured against the reference: one [`Row`] each.
 
-use quiver_shared::scene::Scene;
+use quiver_scene::Scene;
 
 use super::grid::Setting;
 use super::measure::{self, Instability, Limits};

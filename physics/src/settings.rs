@@ -1,0 +1,142 @@
+//! World and solver settings, validated once at the boundary.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PhysicsError, finite_vec, in_range};
+
+/// Smallest and largest step the engine accepts, in seconds.
+pub const MIN_DT: f64 = 1.0e-6;
+pub const MAX_DT: f64 = 1.0;
+pub const MAX_ITERATIONS: u32 = 100_000;
+pub const MAX_SUBSTEPS: u32 = 1_000;
+
+/// How the constraint projections of one iteration are combined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    /// Projections in cascade, each seeing the ones before it (the seed's method).
+    #[default]
+    GaussSeidel,
+    /// All projections computed from the same positions, averaged per particle and
+    /// applied together (scaled by `relaxation`); parallel over constraints.
+    Jacobi,
+}
+
+/// The order in which a Gauss-Seidel iteration visits constraints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConstraintOrder {
+    /// Each kind's constraints in independent batches (graph colouring), so one
+    /// projection does not wait for the one before it.
+    #[default]
+    Batched,
+    /// The order the constraints were added in.
+    Sequential,
+    /// Every iteration, the most violated constraint first (sorted; costs a sort).
+    MostViolatedFirst,
+}
+
+/// The knobs that trade speed for accuracy.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverSettings {
+    /// Most constraint iterations per substep.
+    pub iterations: u32,
+    /// Stop iterating once the largest violation met in an iteration is below this (m).
+    /// 0 always runs every iteration, which keeps the cost of a step predictable.
+    pub tolerance: f64,
+    /// Substeps per step: each integrates `dt / substeps` and runs the iterations.
+    pub substeps: u32,
+    pub solver: SolverKind,
+    pub order: ConstraintOrder,
+    /// Jacobi only: the averaged correction is scaled by this (1 = plain average).
+    pub relaxation: f64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            iterations: 10,
+            tolerance: 0.0,
+            substeps: 1,
+            solver: SolverKind::GaussSeidel,
+            order: ConstraintOrder::Batched,
+            relaxation: 1.0,
+        }
+    }
+}
+
+impl SolverSettings {
+    pub fn validate(&self) -> Result<(), PhysicsError> {
+        in_range(
+            "iterations",
+            f64::from(self.iterations),
+            0.0,
+            f64::from(MAX_ITERATIONS),
+            "0 to 100000",
+        )?;
+        in_range("tolerance", self.tolerance, 0.0, 1.0e3, "0 to 1000 m")?;
+        in_range(
+            "substeps",
+            f64::from(self.substeps),
+            1.0,
+            f64::from(MAX_SUBSTEPS),
+            "1 to 1000",
+        )?;
+        in_range(
+            "relaxation",
+            self.relaxation,
+            1.0e-3,
+            2.0,
+            "greater than 0, at most 2",
+        )?;
+        Ok(())
+    }
+}
+
+/// Everything about a world that is not its particles and constraints.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldSettings {
+    /// Acceleration applied to every movable particle (m/s²).
+    pub gravity: DVec3,
+    /// Fraction of velocity lost per second, 0 (none) to 1 (all). The per-step factor
+    /// is derived from this and the step, so the physical damping does not depend on dt.
+    pub damping: f64,
+    pub solver: SolverSettings,
+}
+
+impl Default for WorldSettings {
+    fn default() -> Self {
+        Self {
+            gravity: DVec3::new(0.0, -9.81, 0.0),
+            damping: 0.0,
+            solver: SolverSettings::default(),
+        }
+    }
+}
+
+impl WorldSettings {
+    pub fn validate(&self) -> Result<(), PhysicsError> {
+        finite_vec("gravity", self.gravity)?;
+        in_range(
+            "gravity",
+            self.gravity.length(),
+            0.0,
+            1.0e4,
+            "|gravity| <= 1e4 m/s²",
+        )?;
+        in_range(
+            "damping",
+            self.damping,
+            0.0,
+            1.0,
+            "0 to 1 (fraction lost per second)",
+        )?;
+        self.solver.validate()
+    }
+}
+
+/// Refuses a step that is not a finite number in `[MIN_DT, MAX_DT]`.
+pub fn validate_dt(dt: f64) -> Result<f64, PhysicsError> {
+    in_range("dt", dt, MIN_DT, MAX_DT, "1e-6 s to 1 s")
+}

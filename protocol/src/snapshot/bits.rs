@@ -1,0 +1,237 @@
+//! A bit writer and reader for the bit-packed snapshot encoding: values of 1 to
+//! 32 bits, least significant bit first, packed into bytes. The reader never
+//! reads past its slice: running out is an error, not a panic.
+
+use crate::codec::ProtocolError;
+
+/// Where bits go: a [`BitWriter`], or a [`BitCounter`] that only counts them
+/// (the encoder sizes datagram parts with the same code that writes them).
+pub trait BitSink {
+    /// Writes the low `bits` bits of `value` (`bits` in 0..=32).
+    fn write(&mut self, value: u32, bits: u32);
+
+    fn write_bool(&mut self, value: bool) {
+        self.write(u32::from(value), 1);
+    }
+}
+
+/// Counts bits instead of writing them.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BitCounter {
+    pub bits: usize,
+}
+
+impl BitSink for BitCounter {
+    fn write(&mut self, _value: u32, bits: u32) {
+        self.bits += bits as usize;
+    }
+}
+
+/// Packs values of up to 32 bits into bytes.
+#[derive(Clone, Debug, Default)]
+pub struct BitWriter {
+    bytes: Vec<u8>,
+    scratch: u64,
+    scratch_bits: u32,
+}
+
+impl BitWriter {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Bits written so far.
+    pub fn bit_len(&self) -> usize {
+        self.bytes.len() * 8 + self.scratch_bits as usize
+    }
+
+    /// Appends every bit `other` wrote.
+    pub fn append(&mut self, other: &BitWriter) {
+        for &byte in &other.bytes {
+            self.write(u32::from(byte), 8);
+        }
+        self.write(other.scratch as u32, other.scratch_bits);
+    }
+
+    /// The bytes, the last one padded with zero bits.
+    pub fn finish(mut self) -> Vec<u8> {
+        if self.scratch_bits > 0 {
+            self.bytes.push(self.scratch as u8);
+        }
+        self.bytes
+    }
+}
+
+impl BitSink for BitWriter {
+    /// Higher bits of `value` than `bits` are ignored.
+    fn write(&mut self, value: u32, bits: u32) {
+        debug_assert!(bits <= 32, "at most 32 bits at a time");
+        if bits == 0 {
+            return;
+        }
+        let masked = u64::from(value) & ((1u64 << bits) - 1);
+        self.scratch |= masked << self.scratch_bits;
+        self.scratch_bits += bits;
+        while self.scratch_bits >= 8 {
+            self.bytes.push(self.scratch as u8);
+            self.scratch >>= 8;
+            self.scratch_bits -= 8;
+        }
+    }
+}
+
+/// Reads what a [`BitWriter`] wrote.
+#[derive(Clone, Debug)]
+pub struct BitReader<'a> {
+    bytes: &'a [u8],
+    /// The next bit to read, counted from the start.
+    position: usize,
+}
+
+impl<'a> BitReader<'a> {
+    pub fn new(bytes: &'a [u8]) -> Self {
+        Self { bytes, position: 0 }
+    }
+
+    /// Bits left to read (including the final byte's padding).
+    pub fn remaining(&self) -> usize {
+        (self.bytes.len() * 8).saturating_sub(self.position)
+    }
+
+    /// Reads `bits` bits (0..=32).
+    pub fn read(&mut self, bits: u32) -> Result<u32, ProtocolError> {
+        if bits > 32 {
+            return Err(malformed(format!("a field of {bits} bits")));
+        }
+        if bits as usize > self.remaining() {
+            return Err(malformed(format!(
+                "{bits} bits wanted at bit {}, {} left",
+                self.position,
+                self.remaining()
+            )));
+        }
+        let mut value = 0u64;
+        let mut got = 0u32;
+        while got < bits {
+            let byte = self.bytes[self.position / 8];
+            let offset = (self.position % 8) as u32;
+            let take = (8 - offset).min(bits - got);
+            let chunk = (u64::from(byte) >> offset) & ((1u64 << take) - 1);
+            value |= chunk << got;
+            got += take;
+            self.position += take as usize;
+        }
+        Ok(value as u32)
+    }
+
+    pub fn read_bool(&mut self) -> Result<bool, ProtocolError> {
+        Ok(self.read(1)? == 1)
+    }
+
+    /// Checks that only the zero padding of the last byte is left.
+    pub fn finish(self) -> Result<(), ProtocolError> {
+        let left = self.remaining();
+        if left >= 8 {
+            return Err(ProtocolError::Trailing {
+                what: "snapshot bits",
+                extra: left / 8,
+            });
+        }
+        Ok(())
+    }
+}
+
+fn malformed(reason: String) -> ProtocolError {
+    ProtocolError::Malformed {
+        what: "snapshot bits",
+        reason,
+    }
+}
+
+/// Maps signed to unsigned so that small magnitudes are small numbers:
+/// 0, -1, 1, -2, 2, … → 0, 1, 2, 3, 4, …
+pub fn zigzag(v: i64) -> u64 {
+    ((v << 1) ^ (v >> 63)) as u64
+}
+
+pub fn unzigzag(z: u64) -> i64 {
+    ((z >> 1) as i64) ^ -((z & 1) as i64)
+}
+
+/// Bits needed to hold `v` (0 for 0).
+pub fn bits_for(v: u64) -> u32 {
+    64 - v.leading_zeros()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn what_is_written_is_read_back(fields in proptest::collection::vec((any::<u32>(), 0u32..=32), 0..200)) {
+            let mut w = BitWriter::new();
+            for &(value, bits) in &fields {
+                w.write(value, bits);
+            }
+            let len = w.bit_len();
+            prop_assert_eq!(len, fields.iter().map(|&(_, b)| b as usize).sum::<usize>());
+            let bytes = w.finish();
+            prop_assert_eq!(bytes.len(), len.div_ceil(8));
+            let mut r = BitReader::new(&bytes);
+            for &(value, bits) in &fields {
+                let mask = if bits == 32 { u32::MAX } else { (1u32 << bits) - 1 };
+                prop_assert_eq!(r.read(bits).expect("in range"), value & mask);
+            }
+            prop_assert!(r.finish().is_ok());
+        }
+
+        #[test]
+        fn appended_bits_follow_on(a in (any::<u32>(), 0u32..=32), b in (any::<u32>(), 0u32..=32)) {
+            let mut first = BitWriter::new();
+            first.write(a.0, a.1);
+            let mut second = BitWriter::new();
+            second.write(b.0, b.1);
+            first.append(&second);
+            let mut whole = BitWriter::new();
+            whole.write(a.0, a.1);
+            whole.write(b.0, b.1);
+            prop_assert_eq!(first.finish(), whole.finish());
+        }
+
+        #[test]
+        fn zigzag_round_trips(v in any::<i64>()) {
+            prop_assert_eq!(unzigzag(zigzag(v)), v);
+        }
+    }
+
+    #[test]
+    fn reading_past_the_end_is_an_error() {
+        let mut r = BitReader::new(&[0xff]);
+        assert_eq!(r.read(5).expect("5 of 8 bits"), 0x1f);
+        assert!(r.read(4).is_err());
+        assert!(r.read(33).is_err());
+        assert_eq!(r.read(3).expect("the last 3"), 0x7);
+        assert!(r.read_bool().is_err());
+    }
+
+    #[test]
+    fn trailing_bytes_are_refused() {
+        let r = BitReader::new(&[0, 0]);
+        assert!(r.finish().is_err());
+    }
+
+    #[test]
+    fn small_magnitudes_zigzag_to_small_numbers() {
+        assert_eq!(
+            [0, -1, 1, -2, 2].map(zigzag),
+            [0, 1, 2, 3, 4],
+            "zigzag order"
+        );
+        assert_eq!(bits_for(0), 0);
+        assert_eq!(bits_for(1), 1);
+        assert_eq!(bits_for(255), 8);
+        assert_eq!(bits_for(256), 9);
+    }
+}

@@ -1,0 +1,78 @@
+//! Steps a built-in scene N times, for an instruction count of the engine on
+//! that scene (before and after an engine change) that does not depend on the
+//! machine's load:
+//!
+//! ```sh
+//! cargo build --release -p quiver-scene --example scene_steps
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null \
+//!   --toggle-collect='*scene_steps*run*' \
+//!   target/release/examples/scene_steps pyramid 300
+//! ```
+//!
+//! Prints an FNV-1a hash of the final positions, so two builds can be checked
+//! to compute the same bits, and one of every step's `StepReport` (iterations,
+//! largest violation, converged), so they can be checked to report the same.
+
+use std::hint::black_box;
+
+use quiver_physics::World;
+use quiver_scene::library;
+
+/// FNV-1a over `bytes`, continuing from `hash`.
+fn fnv1a(mut hash: u64, bytes: &[u8]) -> u64 {
+    for &byte in bytes {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    hash
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// Steps `world`; returns the hash of every step's report and the number of
+/// constraint iterations run.
+#[inline(never)]
+fn run(world: &mut World, steps: u64) -> (u64, u64) {
+    let (mut reports, mut iterations) = (FNV_OFFSET, 0);
+    for _ in 0..steps {
+        let report = black_box(world.step());
+        iterations += u64::from(report.iterations);
+        reports = fnv1a(reports, &report.iterations.to_le_bytes());
+        reports = fnv1a(reports, &report.max_violation.to_bits().to_le_bytes());
+        reports = fnv1a(reports, &[u8::from(report.converged)]);
+    }
+    (reports, iterations)
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let (Some(name), Some(Ok(steps))) = (args.next(), args.next().map(|a| a.parse::<u64>())) else {
+        eprintln!("usage: scene_steps SCENE STEPS");
+        std::process::exit(2);
+    };
+    let scene = match library::load_scene(&name) {
+        Ok(scene) => scene,
+        Err(error) => {
+            eprintln!("{error}");
+            std::process::exit(2);
+        }
+    };
+    let mut world = match scene.build() {
+        Ok(world) => world,
+        Err(error) => {
+            eprintln!("{error}");
+            std::process::exit(2);
+        }
+    };
+    let (reports, iterations) = run(&mut world, steps);
+    let mut hash = FNV_OFFSET;
+    for p in world.particles().positions() {
+        for v in [p.x, p.y, p.z] {
+            hash = fnv1a(hash, &v.to_bits().to_le_bytes());
+        }
+    }
+    println!(
+        "{name}: {steps} steps, {iterations} iterations, positions fnv1a {hash:#018x}, \
+         reports fnv1a {reports:#018x}"
+    );
+}

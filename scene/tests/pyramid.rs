@@ -1,0 +1,68 @@
+//! The 10-high pyramid of boxes (`scenes/pyramid.toml`) stands still.
+
+use quiver_physics::DVec3;
+use quiver_scene::library;
+
+/// Runs the pyramid for 5 s; returns (kinetic energy at the end, worst
+/// horizontal drift of a box centre, worst sink).
+fn settle() -> (f64, f64, f64) {
+    let scene = library::load_scene("pyramid").expect("loads");
+    let mut world = scene.build().expect("builds");
+    let boxes: Vec<_> = world.bodies().rigid_ids().collect();
+    assert_eq!(boxes.len(), 55, "a 10-high pyramid has 55 boxes");
+    let start: Vec<DVec3> = boxes
+        .iter()
+        .map(|&b| world.body_pose(b).expect("rigid").position)
+        .collect();
+    let mut worst_drift = 0.0f64;
+    for _ in 0..300 {
+        world.step();
+        for (k, &b) in boxes.iter().enumerate() {
+            let p = world.body_pose(b).expect("rigid").position;
+            let drift = ((p - start[k]) * DVec3::new(1.0, 0.0, 1.0)).length();
+            worst_drift = worst_drift.max(drift);
+        }
+    }
+    let kinetic = world.energy().kinetic;
+    let sink = boxes
+        .iter()
+        .zip(&start)
+        .map(|(&b, s)| s.y - world.body_pose(b).expect("rigid").position.y)
+        .fold(0.0f64, f64::max);
+    println!(
+        "pyramid after 5 s: kinetic {kinetic:.3e} J, worst drift {worst_drift:.4} m, worst sink {sink:.4} m"
+    );
+    (kinetic, worst_drift, sink)
+}
+
+/// A collapse guard, not the target: the pyramid stands (no box 5 cm out of
+/// place, none sunk 1 cm into another).
+#[test]
+fn pyramid_does_not_collapse_in_five_seconds() {
+    let (_, worst_drift, sink) = settle();
+    assert!(
+        worst_drift < 0.05,
+        "a box moved {worst_drift} m horizontally"
+    );
+    assert!(sink < 0.01, "a box sank {sink} m");
+}
+
+/// Without stack mass scaling a box drifted 8.8 mm (8 × 10); the scene's
+/// 8 × 5 with scaling keeps every box within 1 mm (measured 0.9 mm).
+#[test]
+fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
+    let (_, worst_drift, _) = settle();
+    assert!(
+        worst_drift < 0.005,
+        "a box moved {worst_drift} m horizontally"
+    );
+}
+
+/// Without stack mass scaling the boxes kept jittering (1.7e-2 J after 5 s at
+/// 8 × 10): Gauss-Seidel does not carry ten rows of weight to the ground; with
+/// the scene's scaling they rest (measured 7.9e-4 J).
+#[test]
+fn pyramid_comes_to_rest_within_five_seconds() {
+    let (kinetic, _, _) = settle();
+    assert!(kinetic < 1.0e-3, "kinetic energy {kinetic} J after 5 s");
+}
