@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 
-use quiver_physics::collision::Material;
+use quiver_physics::Material;
 use quiver_physics::{SolverSettings, StageClock, World, WorldSettings, builders};
 
 struct Clock(Instant);

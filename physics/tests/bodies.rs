@@ -1,8 +1,8 @@
 //! Rigid bodies made of particles: stacks, slopes, tumbling, poses.
 
 use glam::DQuat;
-use quiver_physics::collision::{Material, Shape};
 use quiver_physics::{DVec3, SolverSettings, World, WorldSettings};
+use quiver_physics::{Material, Shape};
 
 fn world(iterations: u32, substeps: u32) -> World {
     let settings = WorldSettings {

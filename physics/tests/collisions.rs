@@ -1,7 +1,7 @@
 //! Collisions: broad phase, contacts, static colliders, tunnelling.
 
-use quiver_physics::collision::{Material, Shape};
 use quiver_physics::{DVec3, ParticleDesc, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::{Material, Shape};
 
 fn world(iterations: u32) -> World {
     let settings = WorldSettings {

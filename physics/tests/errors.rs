@@ -220,7 +220,7 @@ fn other_non_finite_or_out_of_range_inputs_are_refused() -> TestResult {
 
 #[test]
 fn a_radius_can_be_changed_and_zero_takes_a_particle_out_of_collisions() {
-    use quiver_physics::collision::{Material, Shape};
+    use quiver_physics::{Material, Shape};
     let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("world");
     world
         .add_collider(

@@ -11,7 +11,7 @@ use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DQuat;
-use quiver_physics::collision::Material;
+use quiver_physics::Material;
 use quiver_physics::{DVec3, SolverSettings, World, WorldSettings, builders};
 use quiver_scene::library;
 
@@ -96,7 +96,7 @@ fn pyramid() -> (World, &'static str) {
     let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
     world
         .add_collider(
-            quiver_physics::collision::Shape::HalfSpace {
+            quiver_physics::Shape::HalfSpace {
                 point: DVec3::ZERO,
                 normal: DVec3::Y,
             },

@@ -119,7 +119,7 @@ impl Resolver<'_> {
         &self,
         path: &str,
         t: &BodyTable,
-        material: quiver_physics::collision::Material,
+        material: quiver_physics::Material,
     ) -> Result<BodySpec, SceneError> {
         // Required keys are present from here on; a missing one is reported, never unwrapped.
         let need = |key: &str| self.error(format!("{path}.{key}"), "missing");

@@ -11,7 +11,8 @@ use super::format_bodies::{
 use super::model_bodies::{AvatarShape, AvatarTemplate, SceneCollider};
 use super::resolve::Resolver;
 use super::values::vec3;
-use quiver_physics::collision::{CollisionSettings, Shape};
+use quiver_physics::Shape;
+use quiver_physics::collision::CollisionSettings;
 
 /// Most players an `[avatar]` may admit.
 pub const MAX_PLAYERS: u32 = 65_536;

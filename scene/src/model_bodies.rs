@@ -7,7 +7,7 @@ use quiver_physics::builders::{
     BalloonDesc, ClothDesc, CubesDesc, PileDesc, PyramidDesc, RagdollDesc, RopeDesc, SoftBoxDesc,
     SoftDesc,
 };
-use quiver_physics::collision::{Material, Shape};
+use quiver_physics::{Material, Shape};
 
 /// What a `[[body]]` builds: the builder and its description.
 #[derive(Clone, Debug, PartialEq)]

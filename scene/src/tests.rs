@@ -264,7 +264,7 @@ fn mixed_scene_uses_every_kind_and_a_spring() {
     let scene = library::load_scene("mixed").expect("mixed loads");
     let world = scene.build().expect("mixed builds");
     let kinds = world.constraints().kinds();
-    for kind in ConstraintKind::ALL {
+    for kind in ConstraintKind::all() {
         assert!(kinds.contains(&kind.name()), "mixed lacks {}", kind.name());
     }
     assert!(world.springs().is_some_and(|s| !s.is_empty()));

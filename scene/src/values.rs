@@ -6,7 +6,7 @@ use glam::{DQuat, DVec3, EulerRot};
 use super::SceneError;
 use super::format_bodies::MaterialTable;
 use super::resolve::{Resolver, what};
-use quiver_physics::collision::Material;
+use quiver_physics::Material;
 
 pub(super) fn vec3(v: [f64; 3]) -> DVec3 {
     DVec3::from_array(v)

@@ -1,8 +1,8 @@
 //! Balloons keep their volume while squashed under a box.
 
 use quiver_physics::builders::{self, BalloonDesc, SoftDesc};
-use quiver_physics::collision::{Material, Shape};
 use quiver_physics::{DVec3, ParticleId, SolverSettings, World, WorldSettings};
+use quiver_physics::{Material, Shape};
 use quiver_scene::library;
 
 /// The enclosed volume of a closed icosphere mesh over `particles`.

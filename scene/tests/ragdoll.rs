@@ -1,8 +1,8 @@
 //! A ragdoll dropped from 5 m never bends a joint past its limit.
 
 use quiver_physics::builders::{self, RagdollDesc};
-use quiver_physics::collision::{Material, Shape};
 use quiver_physics::{DVec3, SolverSettings, World, WorldSettings};
+use quiver_physics::{Material, Shape};
 
 fn angle_at(world: &World, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let _ = world;

@@ -5,7 +5,7 @@
 //! results), in one run. Beside them, what the dt-change correction
 //! (`World::set_dt`) costs on the same world.
 //!
-//! `cargo bench -p quiver-server --bench pay_for_use`
+//! `cargo bench -p quiver-tests --bench pay_for_use`
 
 use std::hint::black_box;
 

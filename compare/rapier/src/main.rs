@@ -21,7 +21,7 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use quiver_physics::collision::Material;
+use quiver_physics::Material;
 use quiver_physics::{DVec3, SolverSettings, World, WorldSettings, builders};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;

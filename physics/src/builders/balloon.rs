@@ -17,8 +17,8 @@ use glam::DVec3;
 
 use super::{Built, check_count, check_mass, name_body};
 use crate::bodies::BodyKind;
-use crate::collision::Material;
 use crate::error::{PhysicsError, finite_vec, in_range};
+use crate::material::Material;
 use crate::particles::{ParticleDesc, ParticleId};
 use crate::world::World;
 

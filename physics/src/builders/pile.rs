@@ -5,10 +5,10 @@ use glam::DVec3;
 
 use super::{Built, Jitter, check_count, check_mass, name_body};
 use crate::bodies::BodyKind;
-use crate::collision::{Material, Shape};
 use crate::error::{PhysicsError, in_range};
 use crate::particles::{ParticleDesc, ParticleId};
 use crate::world::World;
+use crate::{Material, Shape};
 
 /// An open box of static colliders: a floor at `y = 0` (a half-space) and four
 /// walls of `height`, enclosing `[-half_width, half_width]` in x and z.

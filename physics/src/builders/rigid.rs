@@ -7,8 +7,8 @@ use glam::{DQuat, DVec3};
 
 use super::{Built, body_particles, check_mass, name_body};
 use crate::bodies::{BodyId, BodyKind};
-use crate::collision::Material;
 use crate::error::{PhysicsError, finite_vec, in_range};
+use crate::material::Material;
 use crate::particles::ParticleDesc;
 use crate::world::World;
 

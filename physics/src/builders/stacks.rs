@@ -6,8 +6,8 @@ use glam::{DQuat, DVec3};
 
 use super::{Jitter, check_count, name_body};
 use crate::bodies::BodyId;
-use crate::collision::Material;
 use crate::error::{PhysicsError, finite_vec, in_range};
+use crate::material::Material;
 use crate::world::World;
 
 /// A 2D pyramid of cubes in the x–y plane: `levels` boxes in the bottom row,

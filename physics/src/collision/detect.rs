@@ -4,10 +4,10 @@
 
 use glam::DVec3;
 
-use super::contacts::{ContactSet, NewContact, Pair, StaticContact, StaticContactSet};
 use super::grid::SpatialHash;
-use super::material::Material;
 use crate::constraints::ConstraintStore;
+use crate::constraints::contact::{ContactSet, NewContact, Pair, StaticContact, StaticContactSet};
+use crate::material::Material;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 use crate::springs::SpringSet;
@@ -93,7 +93,7 @@ impl CollisionState {
             let faces = constraints
                 .face_contact
                 .get_or_insert_with(Default::default);
-            self.hull_owner = super::faces::build_hulls(faces, bodies, particles.len());
+            self.hull_owner = super::hulls::build_hulls(faces, bodies, particles.len());
         }
         if self.materials.is_empty() {
             self.materials.push(Material::default());
@@ -308,11 +308,11 @@ pub(crate) fn particle_contacts(
 pub(crate) fn face_contacts(
     particles: &Particles,
     state: &mut CollisionState,
-    faces: &mut super::faces::FaceContactSet,
+    faces: &mut crate::constraints::contact::FaceContactSet,
 ) {
     let mut grid = std::mem::take(&mut state.body_grid);
     let materials = |i: usize| state.material_of(i);
-    let search = super::faces::FaceSearch {
+    let search = super::hulls::FaceSearch {
         owner: &state.hull_owner,
         spheres: &state.members,
         materials: &materials,
@@ -320,6 +320,6 @@ pub(crate) fn face_contacts(
         up: state.up,
         stack_mass_scaling: state.settings.stack_mass_scaling,
     };
-    super::faces::detect(particles, faces, &search, &mut grid);
+    super::hulls::detect(particles, faces, &search, &mut grid);
     state.body_grid = grid;
 }

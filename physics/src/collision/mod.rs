@@ -1,15 +1,11 @@
-//! Collisions: a linear broad phase, sphere–sphere and sphere–static contacts
-//! with positional friction and restitution, and swept tests against static
-//! geometry so fast particles do not tunnel.
+//! Collision detection: a linear broad phase ([`grid`]) and the narrow phase
+//! that makes each substep's contacts ([`detect`]: sphere–sphere and
+//! sphere–static, with swept tests against static geometry so fast particles
+//! do not tunnel; [`hulls`]: points entering rigid hulls). The contacts are
+//! constraints, solved with the others (`constraints/contact/`).
 
-pub mod contacts;
 pub mod detect;
-pub mod faces;
 pub mod grid;
-mod local;
-pub mod material;
-pub mod shapes;
+pub mod hulls;
 
 pub use detect::CollisionSettings;
-pub use material::Material;
-pub use shapes::Shape;

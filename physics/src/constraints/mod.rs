@@ -9,8 +9,7 @@
 //! | volume | `volume.rs` | closed mesh keeps its volume (seed: uniform scale) |
 //! | pin | `pin.rs` | particle at a (movable) target |
 //! | plane | `plane.rs` | particle in a half-space `(p-q)·n >= r` |
-//! | contact, static_contact | `collision/contacts.rs` | made each substep by the collision stage |
-//! | face_contact | `collision/faces.rs` | points inside rigid hulls, made each substep |
+//! | contact, static_contact, face_contact | `contact/` | made each substep by the narrow phase (`collision/`) |
 //!
 //! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
 //! `Option` per kind) and a step visits only those present: `plan.rs` lists
@@ -18,6 +17,7 @@
 
 pub mod angle;
 pub mod coloring;
+pub mod contact;
 pub mod pair;
 pub mod pin;
 mod plan;
@@ -28,12 +28,11 @@ pub mod volume;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::collision::contacts::{ContactSet, StaticContactSet};
-use crate::collision::faces::FaceContactSet;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
 pub use angle::{AngleConstraint, AngleSet};
+pub use contact::{ContactSet, FaceContactSet, StaticContactSet};
 pub use pair::{AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
 pub use pin::{Pin, PinId, PinSet};
 pub use plane::{HalfSpace, PlaneId, PlaneSet};
@@ -42,11 +41,25 @@ pub use volume::{VolumeConstraint, VolumeSet};
 
 pub(crate) use plan::SweepPlan;
 
-/// The kinds of hard constraint, in the order an iteration solves them: shape
-/// constraints first, then pins, then half-spaces, so the last word in every
-/// iteration belongs to "do not go through the floor".
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+/// The kinds of constraint a scene can name, in the order an iteration solves
+/// them (the store's order, [`store_kinds`], without the contacts the
+/// collision stage makes).
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    strum::EnumIter,
+    strum::IntoStaticStr,
+)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum ConstraintKind {
     Distance,
     MinDistance,
@@ -60,31 +73,14 @@ pub enum ConstraintKind {
 }
 
 impl ConstraintKind {
-    pub const ALL: [ConstraintKind; 9] = [
-        ConstraintKind::Distance,
-        ConstraintKind::MinDistance,
-        ConstraintKind::MaxDistance,
-        ConstraintKind::Angle,
-        ConstraintKind::Coplanar,
-        ConstraintKind::Collinear,
-        ConstraintKind::Volume,
-        ConstraintKind::Pin,
-        ConstraintKind::Plane,
-    ];
+    /// Every kind, in solve order.
+    pub fn all() -> impl Iterator<Item = ConstraintKind> {
+        <Self as strum::IntoEnumIterator>::iter()
+    }
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
-        match self {
-            ConstraintKind::Distance => "distance",
-            ConstraintKind::MinDistance => "min_distance",
-            ConstraintKind::MaxDistance => "max_distance",
-            ConstraintKind::Angle => "angle",
-            ConstraintKind::Coplanar => "coplanar",
-            ConstraintKind::Collinear => "collinear",
-            ConstraintKind::Volume => "volume",
-            ConstraintKind::Pin => "pin",
-            ConstraintKind::Plane => "plane",
-        }
+        self.into()
     }
 }
 
@@ -191,54 +187,73 @@ impl Tally for Violation {
     }
 }
 
-/// The constraints of one world: an `Option` per kind, present only when used.
-#[derive(Debug, Default)]
-pub struct ConstraintStore {
-    pub distance: Option<PairSet<Rod>>,
-    pub min_distance: Option<PairSet<AtLeast>>,
-    pub max_distance: Option<PairSet<AtMost>>,
-    pub angle: Option<AngleSet>,
-    pub coplanar: Option<PointSetSet<Coplanar>>,
-    pub collinear: Option<PointSetSet<Collinear>>,
-    pub volume: Option<VolumeSet>,
-    pub contact: Option<ContactSet>,
-    pub face_contact: Option<FaceContactSet>,
-    pub static_contact: Option<StaticContactSet>,
-    pub pin: Option<PinSet>,
-    pub plane: Option<PlaneSet>,
+/// Every kind a [`ConstraintStore`] holds, in solve order: the one list the
+/// store, its iterators and the sweep plan (`plan.rs`) are made from. The pair
+/// kinds come first (the plan sweeps them as bare loops); then shape
+/// constraints, this substep's contacts, pins, and half-spaces last, so the
+/// last word in every iteration belongs to "do not go through the floor".
+macro_rules! store_kinds {
+    ($then:ident) => {
+        $then! {
+            pairs {
+                distance: Rod,
+                min_distance: AtLeast,
+                max_distance: AtMost,
+            }
+            others {
+                angle: Angle(AngleSet),
+                coplanar: Coplanar(PointSetSet<Coplanar>),
+                collinear: Collinear(PointSetSet<Collinear>),
+                volume: Volume(VolumeSet),
+                contact: Contact(ContactSet),
+                face_contact: FaceContact(FaceContactSet),
+                static_contact: StaticContact(StaticContactSet),
+                pin: Pin(PinSet),
+                plane: Plane(PlaneSet),
+            }
+        }
+    };
 }
+pub(crate) use store_kinds;
 
-macro_rules! each_set {
-    ($self:ident, $as:ident, $cast:ty) => {
-        [
-            $self.distance.$as().map(|s| s as $cast),
-            $self.min_distance.$as().map(|s| s as $cast),
-            $self.max_distance.$as().map(|s| s as $cast),
-            $self.angle.$as().map(|s| s as $cast),
-            $self.coplanar.$as().map(|s| s as $cast),
-            $self.collinear.$as().map(|s| s as $cast),
-            $self.volume.$as().map(|s| s as $cast),
-            $self.contact.$as().map(|s| s as $cast),
-            $self.face_contact.$as().map(|s| s as $cast),
-            $self.static_contact.$as().map(|s| s as $cast),
-            $self.pin.$as().map(|s| s as $cast),
-            $self.plane.$as().map(|s| s as $cast),
-        ]
-        .into_iter()
-        .flatten()
+macro_rules! define_store {
+    (
+        pairs { $($pair:ident: $rule:ty,)* }
+        others { $($other:ident: $variant:ident($set:ty),)* }
+    ) => {
+        /// The constraints of one world: an `Option` per kind, present only when used.
+        #[derive(Debug, Default)]
+        pub struct ConstraintStore {
+            $(pub $pair: Option<PairSet<$rule>>,)*
+            $(pub $other: Option<$set>,)*
+        }
+
+        impl ConstraintStore {
+            /// The kinds present, in solve order.
+            pub fn sets(&self) -> impl Iterator<Item = &dyn ConstraintSet> {
+                [
+                    $(self.$pair.as_ref().map(|s| s as &dyn ConstraintSet),)*
+                    $(self.$other.as_ref().map(|s| s as &dyn ConstraintSet),)*
+                ]
+                .into_iter()
+                .flatten()
+            }
+
+            pub fn sets_mut(&mut self) -> impl Iterator<Item = &mut dyn ConstraintSet> {
+                [
+                    $(self.$pair.as_mut().map(|s| s as &mut dyn ConstraintSet),)*
+                    $(self.$other.as_mut().map(|s| s as &mut dyn ConstraintSet),)*
+                ]
+                .into_iter()
+                .flatten()
+            }
+        }
     };
 }
 
+store_kinds!(define_store);
+
 impl ConstraintStore {
-    /// The kinds present, in solve order.
-    pub fn sets(&self) -> impl Iterator<Item = &dyn ConstraintSet> {
-        each_set!(self, as_ref, &dyn ConstraintSet)
-    }
-
-    pub fn sets_mut(&mut self) -> impl Iterator<Item = &mut dyn ConstraintSet> {
-        each_set!(self, as_mut, &mut dyn ConstraintSet)
-    }
-
     /// Runs `f` with the sweeps of one Gauss-Seidel iteration over the
     /// non-empty kinds, in solve order (`plan.rs`): planned once, for every
     /// iteration of a solve.

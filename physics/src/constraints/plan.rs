@@ -23,11 +23,10 @@ use glam::DVec3;
 
 use super::pair::{self, AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
 use super::{
-    AngleSet, Collinear, ConstraintSet, ConstraintStore, Coplanar, Largest, PinSet, PlaneSet,
-    PointSetSet, Tally, Untallied, VolumeSet,
+    AngleSet, Collinear, ConstraintSet, ConstraintStore, ContactSet, Coplanar, FaceContactSet,
+    Largest, PinSet, PlaneSet, PointSetSet, StaticContactSet, Tally, Untallied, VolumeSet,
+    store_kinds,
 };
-use crate::collision::contacts::{ContactSet, StaticContactSet};
-use crate::collision::faces::FaceContactSet;
 use crate::particles::Particles;
 
 /// How a pair kind is swept.
@@ -168,91 +167,61 @@ fn same_length<'m>(pos: &[DVec3], inv_mass: &'m [f64]) -> &'m [f64] {
     &inv_mass[..pos.len()]
 }
 
-/// How many kinds other than the pair kinds a store can hold.
-const OTHER_KINDS: usize = 9;
+macro_rules! define_plan {
+    (
+        pairs { $($pair:ident: $rule:ty,)* }
+        others { $($other:ident: $variant:ident($set:ty),)* }
+    ) => {
+        /// How many kinds other than the pair kinds a store can hold.
+        const OTHER_KINDS: usize = [$(stringify!($other)),*].len();
 
-/// A set other than the pair kinds, by its concrete type, so its sweep is a
-/// direct call.
-#[derive(Debug)]
-enum OtherSet<'a> {
-    Angle(&'a mut AngleSet),
-    Coplanar(&'a mut PointSetSet<Coplanar>),
-    Collinear(&'a mut PointSetSet<Collinear>),
-    Volume(&'a mut VolumeSet),
-    Contact(&'a mut ContactSet),
-    FaceContact(&'a mut FaceContactSet),
-    StaticContact(&'a mut StaticContactSet),
-    Pin(&'a mut PinSet),
-    Plane(&'a mut PlaneSet),
-}
-
-impl OtherSet<'_> {
-    #[inline(always)]
-    fn sweep<T: Tally>(&mut self, particles: &mut Particles, tally: &mut T) {
-        match self {
-            OtherSet::Angle(set) => tally.sweep(*set, particles),
-            OtherSet::Coplanar(set) => tally.sweep(*set, particles),
-            OtherSet::Collinear(set) => tally.sweep(*set, particles),
-            OtherSet::Volume(set) => tally.sweep(*set, particles),
-            OtherSet::Contact(set) => tally.sweep(*set, particles),
-            OtherSet::FaceContact(set) => tally.sweep(*set, particles),
-            OtherSet::StaticContact(set) => tally.sweep(*set, particles),
-            OtherSet::Pin(set) => tally.sweep(*set, particles),
-            OtherSet::Plane(set) => tally.sweep(*set, particles),
+        /// A set other than the pair kinds, by its concrete type, so its sweep
+        /// is a direct call.
+        #[derive(Debug)]
+        enum OtherSet<'a> {
+            $($variant(&'a mut $set),)*
         }
-    }
+
+        impl OtherSet<'_> {
+            #[inline(always)]
+            fn sweep<T: Tally>(&mut self, particles: &mut Particles, tally: &mut T) {
+                match self {
+                    $(OtherSet::$variant(set) => tally.sweep(*set, particles),)*
+                }
+            }
+        }
+
+        /// The sweeps of one iteration over a store's kinds, in solve order.
+        #[derive(Debug)]
+        pub(crate) struct SweepPlan<'a> {
+            $($pair: PairSweep<'a, $rule>,)*
+            /// The other non-empty sets, in solve order: `others[..others_len]`.
+            others: [Option<OtherSet<'a>>; OTHER_KINDS],
+            others_len: usize,
+        }
+
+        impl<'a> SweepPlan<'a> {
+            /// Plans the sweeps of `store`. Out of line, so the plan (a couple
+            /// of hundred bytes) is written in place rather than built and
+            /// copied twice a solve.
+            #[inline(never)]
+            pub(crate) fn of(store: &'a mut ConstraintStore) -> SweepPlan<'a> {
+                let ConstraintStore { $($pair,)* $($other,)* } = store;
+                let mut plan = SweepPlan {
+                    $($pair: PairSweep::of($pair.as_ref()),)*
+                    others: [const { None }; OTHER_KINDS],
+                    others_len: 0,
+                };
+                $(plan.other($other.as_mut(), OtherSet::$variant);)*
+                plan
+            }
+        }
+    };
 }
 
-/// The sweeps of one iteration over a store's kinds, in solve order.
-#[derive(Debug)]
-pub(crate) struct SweepPlan<'a> {
-    distance: PairSweep<'a, Rod>,
-    min_distance: PairSweep<'a, AtLeast>,
-    max_distance: PairSweep<'a, AtMost>,
-    /// The other non-empty sets, in solve order: `others[..others_len]`.
-    others: [Option<OtherSet<'a>>; OTHER_KINDS],
-    others_len: usize,
-}
+store_kinds!(define_plan);
 
 impl<'a> SweepPlan<'a> {
-    /// Plans the sweeps of `store`. Out of line, so the plan (a couple of
-    /// hundred bytes) is written in place: inlined, it was built and then
-    /// copied with `memcpy`, twice a solve.
-    #[inline(never)]
-    pub(crate) fn of(store: &'a mut ConstraintStore) -> SweepPlan<'a> {
-        let ConstraintStore {
-            distance,
-            min_distance,
-            max_distance,
-            angle,
-            coplanar,
-            collinear,
-            volume,
-            contact,
-            face_contact,
-            static_contact,
-            pin,
-            plane,
-        } = store;
-        let mut plan = SweepPlan {
-            distance: PairSweep::of(distance.as_ref()),
-            min_distance: PairSweep::of(min_distance.as_ref()),
-            max_distance: PairSweep::of(max_distance.as_ref()),
-            others: [const { None }; OTHER_KINDS],
-            others_len: 0,
-        };
-        plan.other(angle.as_mut(), OtherSet::Angle);
-        plan.other(coplanar.as_mut(), OtherSet::Coplanar);
-        plan.other(collinear.as_mut(), OtherSet::Collinear);
-        plan.other(volume.as_mut(), OtherSet::Volume);
-        plan.other(contact.as_mut(), OtherSet::Contact);
-        plan.other(face_contact.as_mut(), OtherSet::FaceContact);
-        plan.other(static_contact.as_mut(), OtherSet::StaticContact);
-        plan.other(pin.as_mut(), OtherSet::Pin);
-        plan.other(plane.as_mut(), OtherSet::Plane);
-        plan
-    }
-
     /// Lists `set` when it is present and not empty.
     #[inline(always)]
     fn other<S: ConstraintSet>(

@@ -7,8 +7,8 @@ use super::World;
 use crate::bodies::{
     Body, BodyId, BodyKind, BodySet, Face, Pose, RigidShape, centre_rest_shape, hull, pose,
 };
-use crate::collision::Material;
 use crate::error::{PhysicsError, in_range};
+use crate::material::Material;
 use crate::particles::{ParticleDesc, ParticleId};
 
 impl World {

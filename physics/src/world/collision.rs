@@ -1,10 +1,12 @@
 //! Static colliders, materials and collision groups.
 
 use super::World;
-use crate::collision::contacts::StaticContactSet;
-use crate::collision::{CollisionSettings, Material, Shape};
+use crate::collision::CollisionSettings;
+use crate::constraints::contact::StaticContactSet;
 use crate::error::{PhysicsError, in_range};
+use crate::material::Material;
 use crate::particles::ParticleId;
+use crate::shapes::Shape;
 
 /// A stable handle to a static collider.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -1,13 +1,6 @@
-//! Contacts, regenerated every substep by the collision stage and solved with
-//! the other constraints: sphere–sphere ("at least `r_a + r_b` apart", the
-//! seed's inequality) and sphere–static shape (the half-space rule along the
-//! shape's local normal), each with positional friction (see [`super::material`]).
-//!
-//! Friction needs the normal correction accumulated over the substep's
-//! iterations (`depth`): static friction holds while the tangential motion of
-//! the substep is below `μs · depth` and then cancels all of it (idempotent from
-//! one iteration to the next); kinetic friction removes `μk` times each
-//! iteration's own normal correction, so over the substep it removes `μk · depth`.
+//! Sphere–sphere contacts ("at least `r_a + r_b` apart", the seed's
+//! inequality, the rule of [`AtLeast`]) with positional friction
+//! ([`crate::material`]) and restitution.
 //!
 //! Sphere–sphere contacts are coloured chunk by chunk as the narrow phase makes
 //! them (`ContactBuilder`) and stored in solve order, what the sweep reads
@@ -17,10 +10,9 @@
 use glam::DVec3;
 
 use super::local::Local;
-use super::material::{Friction, Material};
-use super::shapes::Shape;
-use crate::constraints::ConstraintSet;
 use crate::constraints::coloring::{self, CHUNK};
+use crate::constraints::{AtLeast, ConstraintSet, PairRule};
+use crate::material::{Friction, Material};
 use crate::math::normalize_or;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -68,16 +60,6 @@ struct Bodies<'a> {
     position: &'a mut [DVec3],
     previous: &'a [DVec3],
     inv_mass: &'a [f64],
-}
-
-/// A sphere–static-shape contact.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StaticContact {
-    pub particle: u32,
-    pub collider: u32,
-    pub material: Material,
-    pub approach: f64,
-    pub depth: f64,
 }
 
 /// The sphere–sphere contacts of one substep, stored in solve order (a sweep
@@ -239,7 +221,9 @@ impl ContactSet {
         }
     }
 
-    /// Projects a contact whose particles are `a` and `b` in `bodies`.
+    /// Projects a contact whose particles are `a` and `b` in `bodies`: the
+    /// `min_distance` rule ([`AtLeast`]) with the pair's weights and friction.
+    /// The push is along the unit normal, which friction needs anyway.
     fn project(pair: &Pair, depth: &mut f64, [a, b]: [usize; 2], bodies: &mut Bodies<'_>) -> f64 {
         let (wa, wb) = (
             bodies.inv_mass[a] * pair.weight_scale[0],
@@ -250,7 +234,7 @@ impl ContactSet {
         let delta = position[a] - position[b];
         let length = delta.length();
         let error = length - pair.reach;
-        if error >= 0.0 || w == 0.0 {
+        if !AtLeast::active(error) || w == 0.0 {
             return 0.0;
         }
         let n = normalize_or(delta, DVec3::X);
@@ -262,7 +246,7 @@ impl ContactSet {
         let cancel = pair.friction.correction(relative, n, *depth, -error) / w;
         position[a] -= cancel * wa;
         position[b] += cancel * wb;
-        -error
+        AtLeast::violation(error)
     }
 
     /// After the solve: impacts with restitution bounce back at `e` times their
@@ -380,7 +364,7 @@ impl ConstraintSet for ContactSet {
             let (wa, wb) = (particles.inv_mass[a], particles.inv_mass[b]);
             let delta = particles.position[a] - particles.position[b];
             let error = delta.length() - self.pairs[k].reach;
-            if error >= 0.0 || wa + wb == 0.0 {
+            if !AtLeast::active(error) || wa + wb == 0.0 {
                 slot[0] = DVec3::ZERO;
                 slot[1] = DVec3::ZERO;
                 continue;
@@ -388,107 +372,17 @@ impl ConstraintSet for ContactSet {
             let push = normalize_or(delta, DVec3::X) * (-error / (wa + wb));
             slot[0] = push * wa;
             slot[1] = -push * wb;
-            largest = largest.max(-error);
+            largest = largest.max(AtLeast::violation(error));
         }
         largest
-    }
-}
-
-/// Static colliders and their contacts of one substep.
-#[derive(Debug, Default)]
-pub struct StaticContactSet {
-    pub(crate) colliders: Vec<(Shape, Material)>,
-    pub(crate) contacts: Vec<StaticContact>,
-}
-
-impl StaticContactSet {
-    pub fn colliders(&self) -> &[(Shape, Material)] {
-        &self.colliders
-    }
-
-    pub fn contacts(&self) -> &[StaticContact] {
-        &self.contacts
-    }
-
-    fn project(&self, index: usize, particles: &mut Particles) -> (f64, f64) {
-        let c = &self.contacts[index];
-        let i = c.particle as usize;
-        if particles.inv_mass[i] == 0.0 {
-            return (0.0, 0.0);
-        }
-        let shape = &self.colliders[c.collider as usize].0;
-        let (distance, n) = shape.distance(particles.position[i]);
-        let error = distance - particles.radius[i];
-        if error >= 0.0 {
-            return (0.0, 0.0);
-        }
-        particles.position[i] -= n * error;
-        let depth = c.depth - error;
-        let relative = particles.position[i] - particles.previous[i];
-        particles.position[i] -= c.material.friction_correction(relative, n, depth, -error);
-        (-error, depth)
-    }
-
-    pub(crate) fn restitution(&self, particles: &mut Particles, h: f64, threshold: f64) {
-        for c in &self.contacts {
-            let i = c.particle as usize;
-            if c.material.restitution <= 0.0
-                || c.approach > -threshold
-                || c.depth <= 0.0
-                || particles.inv_mass[i] == 0.0
-            {
-                continue;
-            }
-            let (_, n) = self.colliders[c.collider as usize]
-                .0
-                .distance(particles.position[i]);
-            let now = (particles.position[i] - particles.previous[i]).dot(n) / h;
-            let wanted = -c.material.restitution * c.approach;
-            particles.previous[i] -= n * ((wanted - now) * h);
-        }
-    }
-}
-
-impl ConstraintSet for StaticContactSet {
-    fn name(&self) -> &'static str {
-        "static_contact"
-    }
-    fn len(&self) -> usize {
-        self.contacts.len()
-    }
-    fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
-    fn project_all(&mut self, particles: &mut Particles) -> f64 {
-        let mut largest = 0.0f64;
-        for k in 0..self.contacts.len() {
-            let (violation, depth) = self.project(k, particles);
-            self.contacts[k].depth = depth.max(self.contacts[k].depth);
-            largest = largest.max(violation);
-        }
-        largest
-    }
-    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
-        let (violation, depth) = self.project(index, particles);
-        self.contacts[index].depth = depth.max(self.contacts[index].depth);
-        violation
-    }
-    fn violation(&self, index: usize, particles: &Particles) -> f64 {
-        let c = &self.contacts[index];
-        let i = c.particle as usize;
-        let (distance, _) = self.colliders[c.collider as usize]
-            .0
-            .distance(particles.position[i]);
-        (particles.radius[i] - distance).max(0.0)
-    }
-    fn is_local(&self) -> bool {
-        true
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use crate::collision::Material;
     use crate::constraints::ConstraintSet;
     use crate::constraints::coloring::{self, CHUNK};
+    use crate::material::Material;
     use crate::settings::ConstraintOrder;
     use crate::{World, WorldSettings, builders};
 
