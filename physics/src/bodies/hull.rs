@@ -51,8 +51,8 @@ pub fn convex_hull(points: &[DVec3]) -> Option<Vec<Face>> {
                 }
                 if !above && !below {
                     // Every point lies on this triple's plane: the set is flat
-                    // and has no hull with volume (it used to get faces facing
-                    // both ways, and a body with no inside).
+                    // and has no hull with volume (faces facing both ways
+                    // would make a body with no inside).
                     return None;
                 }
                 // A supporting plane: a face (coplanar points give overlapping

@@ -151,7 +151,8 @@ fn link_grid(
 /// A `width × height` grid of particles in the x-z plane at height `origin.y`,
 /// `spacing` apart, with structural (horizontal, vertical) and, when `shear`,
 /// diagonal distance constraints; `mass` per particle. Returns the particles
-/// row by row. (No bend rods: the historical cloth of the benchmarks.)
+/// row by row. No bend rods: the benchmarks' cloth, kept as the yardstick
+/// their figures are measured on.
 pub fn cloth(
     world: &mut World,
     origin: DVec3,

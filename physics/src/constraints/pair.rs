@@ -171,8 +171,8 @@ fn pair_correction<R: PairRule>(
 /// Projects `c` in place and adds its violation before to `tally` (at most 0
 /// when it is satisfied: then nothing moved). Both ends immovable: nothing
 /// moves, 0. Both positions are read before the immovable test, as a loop
-/// written by hand would: the same result, and the loop compiles without a
-/// padding instruction per constraint for the inequality kinds.
+/// written by hand would (PERF: the inequality kinds' loops then need no
+/// extra instruction per constraint).
 #[inline(always)]
 fn project_pair<R: PairRule, T: Tally>(
     c: &PairConstraint,

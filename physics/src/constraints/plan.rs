@@ -14,10 +14,9 @@
 //! trusses), a tolerance-0 solve is one out-of-line function looping over
 //! iterations and the loops of the pair kinds present ([`PairsInOrder::cascade`],
 //! one such function per combination of kinds): the shape of a solver written
-//! by hand for the scene, whose loops get the registers to themselves
-//! (inlined into the general solve, a pair loop came out one or two
-//! instructions longer per constraint; with an absent kind's empty loop kept
-//! in it, the rope loop's bound went to the stack).
+//! by hand for the scene. PERF: out of line and made for the kinds present,
+//! the loops get the registers to themselves; an absent kind's empty loop
+//! would hold a register the rope loop needs.
 
 use glam::DVec3;
 
