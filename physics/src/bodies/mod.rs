@@ -5,10 +5,12 @@
 //! after every step, as the best-fit rotation of its rest shape onto them.
 
 pub mod hull;
+pub mod overlap;
 pub mod pose;
 
 use glam::{DQuat, DVec3};
 
+pub use overlap::box_overlap;
 pub use pose::Pose;
 
 /// A stable handle to a body.
@@ -65,7 +67,7 @@ impl Face {
 pub struct RigidShape {
     /// Rest positions relative to the rest centre of mass, in body order.
     pub rest: Vec<DVec3>,
-    /// Hull faces (for face contacts), indices into the body's particles.
+    /// Hull faces (for hull contacts), indices into the body's particles.
     pub faces: Vec<Face>,
     /// Largest distance of a particle from the centre of mass.
     pub bound_radius: f64,
@@ -86,7 +88,7 @@ pub struct Body {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BodySet {
     pub(crate) bodies: Vec<Body>,
-    /// Indices of the rigid bodies, for the pose stage and face contacts.
+    /// Indices of the rigid bodies, for the pose stage and hull contacts.
     pub(crate) rigid: Vec<u32>,
 }
 

@@ -1,9 +1,9 @@
 //! Soft bodies: the shapes of the rigid and balloon builders with springs
 //! (forces, [`World::add_spring`]) instead of rods, so they wobble and give.
 //!
-//! Face contacts exist only for rigid bodies ([`World::add_rigid`]): a soft
-//! body collides through its particles' radii (with other particles, with the
-//! faces of rigid hulls) and with static colliders.
+//! Hull contacts exist only for rigid bodies ([`World::add_rigid`]): a soft
+//! body collides through its particles' radii (with other particles, with
+//! rigid hulls) and with static colliders.
 
 use glam::{DQuat, DVec3};
 

@@ -1,12 +1,16 @@
 //! Per-world collision state and contact generation, run once per substep after
 //! integration: swept tests against static colliders, then static contacts,
-//! then sphere–sphere contacts from the broad phase.
+//! rigid hulls' contacts (`hulls.rs`), then sphere–sphere contacts from the
+//! broad phase.
 
 use glam::DVec3;
 
 use super::grid::SpatialHash;
+use super::hulls::{Hulls, Search};
 use crate::constraints::ConstraintStore;
-use crate::constraints::contact::{ContactSet, NewContact, Pair, StaticContact, StaticContactSet};
+use crate::constraints::contact::{
+    BodyContactSet, ContactSet, NewContact, Pair, StaticContact, StaticContactSet,
+};
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -58,11 +62,10 @@ pub struct CollisionState {
     joined_start: Vec<u32>,
     joined: Vec<u32>,
     grid: SpatialHash,
-    body_grid: SpatialHash,
     /// The world's up (against gravity), for stack mass scaling.
     pub(crate) up: DVec3,
-    /// Per particle, the rigid hull it belongs to (`u32::MAX`: none).
-    hull_owner: Vec<u32>,
+    /// The rigid hulls and the static shapes they meet as shapes.
+    hulls: Hulls,
 }
 
 impl CollisionState {
@@ -86,14 +89,17 @@ impl CollisionState {
         springs: Option<&SpringSet>,
         bodies: &crate::bodies::BodySet,
     ) {
-        if bodies.rigid.is_empty() {
-            constraints.face_contact = None;
-            self.hull_owner.clear();
+        let colliders = constraints
+            .static_contact
+            .as_ref()
+            .map_or(&[][..], |s| s.colliders());
+        self.hulls.build(bodies, particles.len(), colliders);
+        if self.hulls.is_empty() {
+            constraints.body_contact = None;
         } else {
-            let faces = constraints
-                .face_contact
+            constraints
+                .body_contact
                 .get_or_insert_with(Default::default);
-            self.hull_owner = super::hulls::build_hulls(faces, bodies, particles.len());
         }
         if self.materials.is_empty() {
             self.materials.push(Material::default());
@@ -164,7 +170,11 @@ impl CollisionState {
 /// (continuous detection, so it cannot tunnel). A particle whose end point is
 /// inside a shape with the outward normal facing back along its motion is left
 /// to the contact: that keeps sliding contacts sliding.
-pub(crate) fn sweep_statics(particles: &mut Particles, statics: &StaticContactSet) {
+pub(crate) fn sweep_statics(
+    particles: &mut Particles,
+    statics: &StaticContactSet,
+    state: &CollisionState,
+) {
     if statics.colliders.is_empty() {
         return;
     }
@@ -185,6 +195,8 @@ pub(crate) fn sweep_statics(particles: &mut Particles, statics: &StaticContactSe
         let first = statics
             .colliders
             .iter()
+            // Hulls meet these shapes with speculative contacts of their own.
+            .filter(|(shape, _)| Hulls::meets_as_points(shape) || !state.hulls.owns(i))
             .filter(|(shape, _)| {
                 let (distance, normal) = shape.distance(to);
                 let recoverable = distance < radius && normal.dot(motion) <= 0.0;
@@ -209,8 +221,11 @@ pub(crate) fn static_contacts(
     let margin = state.settings.margin;
     for (k, (shape, material)) in statics.colliders.iter().enumerate() {
         let bounds = shape.bounds();
+        // Hulls meet planes, boxes and spheres as shapes (`hulls.rs`), not
+        // corner by corner.
+        let hull_points = Hulls::meets_as_points(shape);
         for i in 0..particles.len() {
-            if particles.inv_mass[i] == 0.0 {
+            if particles.inv_mass[i] == 0.0 || (!hull_points && state.hulls.owns(i)) {
                 continue;
             }
             let p = particles.position[i];
@@ -304,22 +319,26 @@ pub(crate) fn particle_contacts(
     state.grid = grid;
 }
 
-/// Face contacts between rigid hulls and the particles near them.
-pub(crate) fn face_contacts(
+/// Body contacts: rigid hulls against each other, static boxes and spheres,
+/// and free spheres.
+pub(crate) fn body_contacts(
     particles: &Particles,
     state: &mut CollisionState,
-    faces: &mut crate::constraints::contact::FaceContactSet,
+    contacts: &mut BodyContactSet,
+    h: f64,
 ) {
-    let mut grid = std::mem::take(&mut state.body_grid);
+    let mut hulls = std::mem::take(&mut state.hulls);
     let materials = |i: usize| state.material_of(i);
-    let search = super::hulls::FaceSearch {
-        owner: &state.hull_owner,
+    let same_group = |a: u32, b: u32| state.same_group(a, b);
+    let search = Search {
         spheres: &state.members,
         materials: &materials,
         margin: state.settings.margin,
         up: state.up,
         stack_mass_scaling: state.settings.stack_mass_scaling,
+        same_group: &same_group,
+        h,
     };
-    super::hulls::detect(particles, faces, &search, &mut grid);
-    state.body_grid = grid;
+    hulls.detect(particles, contacts, &search);
+    state.hulls = hulls;
 }

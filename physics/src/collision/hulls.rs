@@ -1,217 +1,620 @@
-//! The narrow phase for rigid hulls: which particles (corners of other rigid
-//! bodies, free spheres) are inside or about to enter a rigid body's hull, and
-//! through which face they came; the face contacts it makes are solved by
-//! `constraints/contact/face.rs`.
+//! The narrow phase of rigid hulls: every rigid body against every other
+//! near it (a separating-axis manifold of up to four points,
+//! [`polytope::manifold`]), against static boxes (the same test, the box's
+//! corners fixed) and static spheres, and free spheres against hulls (the
+//! hull's point nearest the sphere's centre). Each contact is a
+//! [`BodyContact`] between barycentric combinations of particles, solved by
+//! `constraints/contact/body.rs`.
 //!
-//! Edge–edge crossings of two boxes are not detected (only points in hulls); the
-//! face chosen is the one the particle was most outside of at the start of the
-//! substep (the one it came through).
+//! Contacts are found on the positions at the start of the substep (where the
+//! last solve left things, apart) and kept when the features could meet by
+//! its end: the reach of a pair is a small slop plus how far the particles of
+//! both moved in this substep's prediction. The solve then holds them apart
+//! at the predicted positions, so a body that would cross another in one
+//! substep is stopped at the surface it found first (speculative contacts:
+//! fast boxes do not tunnel through planks or each other). Two bodies made
+//! inside each other separate along the axis of least overlap.
 
 use glam::DVec3;
 
-use crate::constraints::contact::{FaceContact, FaceContactSet, Hull, face_plane};
+use super::grid::SpatialHash;
+use super::polytope::{self, Frame, Manifold, Topology, Weights};
+use crate::bodies::{BodySet, Face};
+use crate::constraints::contact::{BodyContact, BodyContactSet, Side};
 use crate::material::Material;
 use crate::particles::Particles;
+use crate::shapes::Shape;
 
-/// Signed distance of `p` (radius `r`) to each face; returns the face with
-/// the largest (least inside), and that distance.
-fn least_inside(hulls: &[Hull], hull: usize, pos: &[DVec3], p: DVec3, r: f64) -> (u16, f64) {
-    let mut best = (0u16, f64::NEG_INFINITY);
-    for (f, face) in hulls[hull].faces.iter().enumerate() {
-        let (n, c) = face_plane(pos, face);
-        let d = (p - c).dot(n) - r;
-        if d > best.1 {
-            best = (f as u16, d);
-        }
-    }
-    best
+/// A rigid body's hull: its particles (local vertex `k` is `particles[k]`)
+/// and the index of its topology.
+#[derive(Clone, Debug, PartialEq)]
+struct Hull {
+    particles: Vec<u32>,
+    topology: u32,
+    bound_radius: f64,
 }
 
-/// The face a particle came in through: among the faces it was (nearly) most
-/// outside of at the start of the substep, the one it approached fastest.
-/// Robust where a corner sits exactly on an edge of an aligned stack.
-fn entry_face(
-    hulls: &[Hull],
-    hull: usize,
-    pos: &[DVec3],
-    previous: &[DVec3],
-    i: usize,
-    r: f64,
-) -> u16 {
-    let planes: Vec<(f64, f64)> = hulls[hull]
-        .faces
-        .iter()
-        .map(|face| {
-            let (n, c) = face_plane(pos, face);
-            ((previous[i] - c).dot(n) - r, (pos[i] - c).dot(n) - r)
+/// A static collider the hulls meet as a shape: a box as a polytope of
+/// fixed corners, a sphere as its centre.
+#[derive(Clone, Debug, PartialEq)]
+enum Fixed {
+    Box {
+        vertices: Vec<DVec3>,
+        normals: Vec<DVec3>,
+        centres: Vec<DVec3>,
+        centre: DVec3,
+        bound: (DVec3, DVec3),
+        material: Material,
+    },
+    Sphere {
+        centre: DVec3,
+        radius: f64,
+        material: Material,
+    },
+    Plane {
+        point: DVec3,
+        normal: DVec3,
+        material: Material,
+    },
+}
+
+/// One substep's frames: every hull's vertices and face planes, flat.
+#[derive(Debug, Default)]
+struct Frames {
+    vertices: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    centres: Vec<DVec3>,
+    /// Per hull: start of its vertices, start of its faces.
+    starts: Vec<(u32, u32)>,
+    centre: Vec<DVec3>,
+    /// Per hull: the largest displacement of its particles this substep.
+    motion: Vec<f64>,
+}
+
+/// The hulls of a world and the static shapes they meet.
+#[derive(Debug, Default)]
+pub(crate) struct Hulls {
+    hulls: Vec<Hull>,
+    topologies: Vec<Topology>,
+    /// The box topology of static boxes.
+    box_topology: Option<Topology>,
+    fixed: Vec<Fixed>,
+    /// Per particle, the hull it belongs to (`u32::MAX`: none).
+    pub(crate) owner: Vec<u32>,
+    frames: Frames,
+    /// Per hull, its index among this substep's rigid bodies of the contact
+    /// set (`LOOSE` when it has an immovable particle).
+    rigid: Vec<u32>,
+    grid: SpatialHash,
+}
+
+/// The faces of a box whose corner `c` is at `(±x, ±y, ±z)` by the bits of `c`.
+pub(crate) fn box_faces() -> Vec<Face> {
+    vec![
+        Face::quad(0, 4, 6, 2),
+        Face::quad(1, 3, 7, 5),
+        Face::quad(0, 1, 5, 4),
+        Face::quad(2, 6, 7, 3),
+        Face::quad(0, 2, 3, 1),
+        Face::quad(4, 5, 7, 6),
+    ]
+}
+
+/// The corners of a box in the order of [`box_faces`].
+pub(crate) fn box_corners(centre: DVec3, rotation: glam::DQuat, half: DVec3) -> Vec<DVec3> {
+    (0..8)
+        .map(|c| {
+            let corner = DVec3::new(
+                if c & 1 == 0 { -1.0 } else { 1.0 },
+                if c & 2 == 0 { -1.0 } else { 1.0 },
+                if c & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            centre + rotation * (corner * half)
         })
-        .collect();
-    let most_outside = planes.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
-    let tolerance = 1.0e-6 + 0.01 * hulls[hull].bound_radius;
-    let mut best = (0u16, f64::NEG_INFINITY);
-    for (f, &(before, now)) in planes.iter().enumerate() {
-        if before >= most_outside - tolerance && before - now > best.1 {
-            best = (f as u16, before - now);
-        }
-    }
-    best.0
+        .collect()
 }
 
-/// Rebuilds the hulls from the world's rigid bodies; returns, per particle, the
-/// hull it belongs to (`u32::MAX` for none).
-pub(crate) fn build_hulls(
-    faces: &mut FaceContactSet,
-    bodies: &crate::bodies::BodySet,
-    particle_count: usize,
-) -> Vec<u32> {
-    let mut owner = vec![u32::MAX; particle_count];
-    faces.hulls.clear();
-    for id in bodies.rigid_ids() {
-        let Some(body) = bodies.get(id) else { continue };
-        let Some(rigid) = &body.rigid else { continue };
-        if rigid.faces.is_empty() {
-            continue;
-        }
-        let hull = faces.hulls.len() as u32;
-        for &p in &body.particles {
-            owner[p as usize] = hull;
-        }
-        faces.hulls.push(Hull {
-            particles: body.particles.clone(),
-            faces: rigid
-                .faces
-                .iter()
-                .map(|f| {
-                    let mut v = [0u32; 4];
-                    for (k, &local) in f.vertices().iter().enumerate() {
-                        v[k] = body.particles[local as usize];
-                    }
-                    (v, f.count)
-                })
-                .collect(),
-            bound_radius: rigid.bound_radius,
-        });
-    }
-    owner
-}
-
-/// Where the face-contact search looks and how it weighs.
-pub(crate) struct FaceSearch<'a> {
-    /// Per particle, its hull (`u32::MAX`: none).
-    pub owner: &'a [u32],
-    /// Particles with a radius (free ones are tested against hulls).
+/// What the search needs of the world besides the particles.
+pub(crate) struct Search<'a> {
+    /// Particles with a radius not in a hull: tested against hulls.
     pub spheres: &'a [u32],
     pub materials: &'a dyn Fn(usize) -> Material,
     pub margin: f64,
     pub up: DVec3,
     pub stack_mass_scaling: f64,
+    pub same_group: &'a dyn Fn(u32, u32) -> bool,
+    pub h: f64,
 }
 
-/// Face contacts of this substep: rigid corners and free spheres near a hull.
-pub(crate) fn detect(
-    particles: &Particles,
-    faces: &mut FaceContactSet,
-    search: &FaceSearch<'_>,
-    grid: &mut super::grid::SpatialHash,
-) {
-    let FaceSearch {
-        owner,
-        spheres,
-        materials,
-        margin,
-        up,
-        stack_mass_scaling,
-    } = *search;
-    faces.contacts.clear();
-    let pos = &particles.position;
-    // Entries: hulls first, then free spheres; each a centre and a radius.
-    let mut centres = Vec::with_capacity(faces.hulls.len() + spheres.len());
-    let mut radii = Vec::with_capacity(centres.capacity());
-    for hull in &faces.hulls {
-        let sum = hull.particles.iter().fold(DVec3::ZERO, |acc, &p| {
-            acc + (pos[p as usize] - pos[hull.particles[0] as usize])
+impl Hulls {
+    /// Rebuilds the hulls from the world's rigid bodies and the static
+    /// shapes they meet from `colliders`.
+    pub(crate) fn build(
+        &mut self,
+        bodies: &BodySet,
+        particle_count: usize,
+        colliders: &[(Shape, Material)],
+    ) {
+        self.owner = vec![u32::MAX; particle_count];
+        self.hulls.clear();
+        self.topologies.clear();
+        for id in bodies.rigid_ids() {
+            let Some(body) = bodies.get(id) else { continue };
+            let Some(rigid) = &body.rigid else { continue };
+            let Some(topology) = Topology::from_faces(&rigid.rest, &rigid.faces) else {
+                continue;
+            };
+            let index = match self.topologies.iter().position(|t| *t == topology) {
+                Some(k) => k,
+                None => {
+                    self.topologies.push(topology);
+                    self.topologies.len() - 1
+                }
+            };
+            let hull = self.hulls.len() as u32;
+            for &p in &body.particles {
+                self.owner[p as usize] = hull;
+            }
+            self.hulls.push(Hull {
+                particles: body.particles.clone(),
+                topology: index as u32,
+                bound_radius: rigid.bound_radius,
+            });
+        }
+        let unit = box_corners(DVec3::ZERO, glam::DQuat::IDENTITY, DVec3::ONE);
+        self.box_topology = Topology::from_faces(&unit, &box_faces());
+        self.fixed.clear();
+        for &(shape, material) in colliders {
+            match shape {
+                Shape::Box {
+                    center,
+                    rotation,
+                    half_extents,
+                } => {
+                    let Some(topology) = &self.box_topology else {
+                        continue;
+                    };
+                    let vertices = box_corners(center, rotation, half_extents);
+                    let (mut normals, mut centres) = (Vec::new(), Vec::new());
+                    let centre =
+                        polytope::face_planes(topology, &vertices, &mut normals, &mut centres);
+                    let bound = shape.bounds().unwrap_or((center, center));
+                    self.fixed.push(Fixed::Box {
+                        vertices,
+                        normals,
+                        centres,
+                        centre,
+                        bound,
+                        material,
+                    });
+                }
+                Shape::Sphere { center, radius } => self.fixed.push(Fixed::Sphere {
+                    centre: center,
+                    radius,
+                    material,
+                }),
+                Shape::HalfSpace { point, normal } => self.fixed.push(Fixed::Plane {
+                    point,
+                    normal,
+                    material,
+                }),
+                Shape::Capsule { .. } => {}
+            }
+        }
+    }
+
+    pub(crate) fn is_empty(&self) -> bool {
+        self.hulls.is_empty()
+    }
+
+    /// Whether particle `p` belongs to a hull.
+    pub(crate) fn owns(&self, p: usize) -> bool {
+        self.owner.get(p).is_some_and(|&h| h != u32::MAX)
+    }
+
+    /// Whether per-particle contacts of hull particles are made with `shape`
+    /// (the polytope queries cover the others).
+    pub(crate) fn meets_as_points(shape: &Shape) -> bool {
+        matches!(shape, Shape::Capsule { .. })
+    }
+
+    /// Every hull's frame at the start of the substep.
+    fn fill_frames(&mut self, particles: &Particles) {
+        let frames = &mut self.frames;
+        frames.vertices.clear();
+        frames.normals.clear();
+        frames.centres.clear();
+        frames.starts.clear();
+        frames.centre.clear();
+        frames.motion.clear();
+        for hull in &self.hulls {
+            let start = (frames.vertices.len() as u32, frames.normals.len() as u32);
+            frames.starts.push(start);
+            let mut motion = 0.0f64;
+            for &p in &hull.particles {
+                let p = p as usize;
+                frames.vertices.push(particles.previous[p]);
+                motion = motion.max((particles.position[p] - particles.previous[p]).length());
+            }
+            frames.motion.push(motion);
+            let vertices = &frames.vertices[start.0 as usize..];
+            let centre = polytope::face_planes(
+                &self.topologies[hull.topology as usize],
+                vertices,
+                &mut frames.normals,
+                &mut frames.centres,
+            );
+            frames.centre.push(centre);
+        }
+    }
+
+    fn frame(&self, hull: usize) -> Frame<'_> {
+        let f = &self.frames;
+        let (v, n) = f.starts[hull];
+        let topology = &self.topologies[self.hulls[hull].topology as usize];
+        let (v, n) = (v as usize, n as usize);
+        Frame {
+            topology,
+            vertices: &f.vertices[v..v + self.hulls[hull].particles.len()],
+            normals: &f.normals[n..n + topology.face_count()],
+            centres: &f.centres[n..n + topology.face_count()],
+            centre: f.centre[hull],
+        }
+    }
+
+    /// This substep's body contacts.
+    pub(crate) fn detect(
+        &mut self,
+        particles: &Particles,
+        contacts: &mut BodyContactSet,
+        search: &Search<'_>,
+    ) {
+        contacts.clear();
+        if self.hulls.is_empty() {
+            return;
+        }
+        self.fill_frames(particles);
+        self.rigid.clear();
+        for hull in &self.hulls {
+            self.rigid
+                .push(contacts.add_body(&hull.particles, particles));
+        }
+        let free: Vec<u32> = search
+            .spheres
+            .iter()
+            .copied()
+            .filter(|&s| !self.owns(s as usize))
+            .collect();
+        // Broad phase entries: hulls, then free spheres; each a centre and a
+        // radius grown by its motion this substep.
+        let mut centres = Vec::with_capacity(self.hulls.len() + free.len());
+        let mut radii = Vec::with_capacity(centres.capacity());
+        for (k, hull) in self.hulls.iter().enumerate() {
+            centres.push(self.frames.centre[k]);
+            radii.push(hull.bound_radius + self.frames.motion[k]);
+        }
+        for &s in &free {
+            let s = s as usize;
+            centres.push(particles.previous[s]);
+            radii.push(
+                particles.radius[s] + (particles.position[s] - particles.previous[s]).length(),
+            );
+        }
+        let hull_count = self.hulls.len();
+        let largest = radii.iter().copied().fold(0.0, f64::max);
+        let entries: Vec<u32> = (0..centres.len() as u32).collect();
+        let mut grid = std::mem::take(&mut self.grid);
+        grid.build(
+            &centres,
+            &entries,
+            2.0 * largest * (1.0 + search.margin) + 1.0e-6,
+        );
+        let mut found = Vec::new();
+        grid.for_each_pair(|[a, b], _| {
+            let (a, b) = (a as usize, b as usize);
+            if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + search.margin) {
+                return;
+            }
+            match (a < hull_count, b < hull_count) {
+                (true, true) => self.hull_pair(particles, a, b, search, &mut found),
+                (true, false) => {
+                    self.sphere_hull(particles, free[b - hull_count], a, search, &mut found)
+                }
+                (false, true) => {
+                    self.sphere_hull(particles, free[a - hull_count], b, search, &mut found)
+                }
+                (false, false) => {}
+            }
         });
-        centres.push(pos[hull.particles[0] as usize] + sum / hull.particles.len() as f64);
-        radii.push(hull.bound_radius);
+        self.grid = grid;
+        for hull in 0..hull_count {
+            self.hull_fixed(particles, hull, search, &mut found);
+        }
+        contacts.contacts = found;
     }
-    let free: Vec<u32> = spheres
-        .iter()
-        .copied()
-        .filter(|&s| owner[s as usize] == u32::MAX)
-        .collect();
-    for &s in &free {
-        centres.push(pos[s as usize]);
-        radii.push(particles.radius[s as usize]);
-    }
-    let hull_count = faces.hulls.len();
-    let largest = radii.iter().copied().fold(0.0, f64::max);
-    let entries: Vec<u32> = (0..centres.len() as u32).collect();
-    grid.build(&centres, &entries, 2.0 * largest * (1.0 + margin) + 1.0e-6);
-    let mut found = Vec::new();
-    // Stack mass scaling by the height of the two bodies' centres.
-    let scale = |from: DVec3, to: DVec3| -> [f64; 2] {
-        if stack_mass_scaling > 0.0 {
-            let rise = (from - to).dot(up) * 0.5 * stack_mass_scaling;
+
+    /// Stack mass scaling between bodies centred at `upper` and `lower`.
+    fn scale(search: &Search<'_>, upper: DVec3, lower: DVec3) -> [f64; 2] {
+        if search.stack_mass_scaling > 0.0 {
+            let rise = (upper - lower).dot(search.up) * 0.5 * search.stack_mass_scaling;
             [rise.exp(), (-rise).exp()]
         } else {
             [1.0, 1.0]
         }
-    };
-    let test = |point: u32, hull: usize, weight_scale: [f64; 2], found: &mut Vec<FaceContact>| {
-        let i = point as usize;
-        if particles.inv_mass[i] == 0.0
-            && faces.hulls[hull]
-                .particles
-                .iter()
-                .all(|&q| particles.inv_mass[q as usize] == 0.0)
-        {
+    }
+
+    fn movable(&self, particles: &Particles, hull: usize) -> bool {
+        self.hulls[hull]
+            .particles
+            .iter()
+            .any(|&p| particles.inv_mass[p as usize] > 0.0)
+    }
+
+    /// The slop a contact may be found within: a small fraction of the
+    /// smaller body.
+    fn slop(search: &Search<'_>, size: f64) -> f64 {
+        search.margin * 0.05 * size
+    }
+
+    fn side(&self, hull: usize, weights: &Weights) -> Side {
+        let particles = &self.hulls[hull].particles;
+        let mut side = Side {
+            count: weights.count,
+            body: self.rigid[hull],
+            ..Side::default()
+        };
+        for k in 0..weights.count as usize {
+            side.particles[k] = particles[weights.vertex[k] as usize];
+            side.weights[k] = weights.weight[k];
+        }
+        side
+    }
+
+    fn hull_pair(
+        &self,
+        particles: &Particles,
+        a: usize,
+        b: usize,
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        if !self.movable(particles, a) && !self.movable(particles, b) {
             return;
         }
-        let r = particles.radius[i];
-        let reach = margin * (0.05 * faces.hulls[hull].bound_radius + r);
-        let (_, now) = least_inside(&faces.hulls, hull, pos, pos[i], r);
-        if now >= reach {
+        let (first_a, first_b) = (self.hulls[a].particles[0], self.hulls[b].particles[0]);
+        if (search.same_group)(first_a, first_b) {
             return;
         }
-        let face = entry_face(&faces.hulls, hull, pos, &particles.previous, i, r);
-        let other = faces.hulls[hull].particles[0] as usize;
-        found.push(FaceContact {
-            particle: point,
-            hull: hull as u32,
-            face,
-            material: materials(i).combine(&materials(other)),
-            depth: 0.0,
-            weight_scale,
+        let size = self.hulls[a].bound_radius.min(self.hulls[b].bound_radius);
+        let reach = Self::slop(search, size) + self.frames.motion[a] + self.frames.motion[b];
+        let (fa, fb) = (self.frame(a), self.frame(b));
+        let Some(manifold) = polytope::manifold(&fa, &fb, reach, 0.01 * size) else {
+            return;
+        };
+        let material =
+            (search.materials)(first_a as usize).combine(&(search.materials)(first_b as usize));
+        let (lower, upper) = if manifold.first_is_lower {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        let weight_scale =
+            Self::scale(search, self.frames.centre[upper], self.frames.centre[lower]);
+        self.push_manifold(particles, &manifold, search.h, found, |point| {
+            (
+                self.side(upper, &point.upper),
+                self.side(lower, &point.lower),
+                DVec3::ZERO,
+                material,
+                weight_scale,
+            )
         });
-    };
-    grid.for_each_pair(|[a, b], _| {
-        let (a, b) = (a as usize, b as usize);
-        if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + margin) {
+    }
+
+    /// Pushes the manifold's points as contacts, their sides made by `sides`
+    /// (upper side, lower side, offset, material, weight scale).
+    fn push_manifold(
+        &self,
+        particles: &Particles,
+        manifold: &Manifold,
+        h: f64,
+        found: &mut Vec<BodyContact>,
+        sides: impl Fn(&polytope::ManifoldPoint) -> (Side, Side, DVec3, Material, [f64; 2]),
+    ) {
+        for point in manifold.points.iter().flatten() {
+            let (a, b, offset, material, weight_scale) = sides(point);
+            let mut contact = BodyContact {
+                a,
+                b,
+                normal: manifold.normal,
+                offset,
+                gap: 0.0,
+                material,
+                approach: 0.0,
+                depth: 0.0,
+                weight_scale,
+            };
+            contact.approach = BodyContactSet::normal_velocity(&contact, particles, h);
+            found.push(contact);
+        }
+    }
+
+    fn sphere_hull(
+        &self,
+        particles: &Particles,
+        sphere: u32,
+        hull: usize,
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        let s = sphere as usize;
+        if particles.inv_mass[s] == 0.0 && !self.movable(particles, hull) {
             return;
         }
-        match (a < hull_count, b < hull_count) {
-            (true, true) => {
-                for &p in &faces.hulls[a].particles {
-                    test(p, b, scale(centres[a], centres[b]), &mut found);
+        if (search.same_group)(sphere, self.hulls[hull].particles[0]) {
+            return;
+        }
+        let radius = particles.radius[s];
+        let frame = self.frame(hull);
+        let (weights, _, normal, distance) =
+            polytope::closest_to_point(&frame, particles.previous[s]);
+        let motion = (particles.position[s] - particles.previous[s]).length();
+        let size = self.hulls[hull].bound_radius.min(radius.max(1e-6));
+        let reach = Self::slop(search, size) + motion + self.frames.motion[hull];
+        if distance - radius >= reach {
+            return;
+        }
+        let first = self.hulls[hull].particles[0] as usize;
+        let mut contact = BodyContact {
+            a: Side::one(sphere),
+            b: self.side(hull, &weights),
+            normal,
+            offset: DVec3::ZERO,
+            gap: radius,
+            material: (search.materials)(s).combine(&(search.materials)(first)),
+            approach: 0.0,
+            depth: 0.0,
+            weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
+        };
+        contact.approach = BodyContactSet::normal_velocity(&contact, particles, search.h);
+        found.push(contact);
+    }
+
+    /// A hull against the static boxes and spheres.
+    fn hull_fixed(
+        &self,
+        particles: &Particles,
+        hull: usize,
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        if self.fixed.is_empty() || !self.movable(particles, hull) {
+            return;
+        }
+        let frame = self.frame(hull);
+        let grown = self.hulls[hull].bound_radius + self.frames.motion[hull];
+        let size = self.hulls[hull].bound_radius;
+        let reach = Self::slop(search, size) + self.frames.motion[hull];
+        let first = self.hulls[hull].particles[0] as usize;
+        for fixed in &self.fixed {
+            match fixed {
+                Fixed::Box {
+                    vertices,
+                    normals,
+                    centres,
+                    centre,
+                    bound,
+                    material,
+                } => {
+                    let (lo, hi) = *bound;
+                    let c = frame.centre;
+                    if (c - (lo - grown)).min_element() < 0.0
+                        || ((hi + grown) - c).min_element() < 0.0
+                    {
+                        continue;
+                    }
+                    let Some(topology) = &self.box_topology else {
+                        continue;
+                    };
+                    let fixed_frame = Frame {
+                        topology,
+                        vertices,
+                        normals,
+                        centres,
+                        centre: *centre,
+                    };
+                    let Some(manifold) =
+                        polytope::manifold(&frame, &fixed_frame, reach, 0.01 * size)
+                    else {
+                        continue;
+                    };
+                    let material = material.combine(&(search.materials)(first));
+                    let at = |w: &Weights| {
+                        (0..w.count as usize).fold(DVec3::ZERO, |acc, k| {
+                            acc + vertices[w.vertex[k] as usize] * w.weight[k]
+                        })
+                    };
+                    self.push_manifold(particles, &manifold, search.h, found, |point| {
+                        if manifold.first_is_lower {
+                            // The hull is below: the box's points are the fixed upper side.
+                            (
+                                Side::default(),
+                                self.side(hull, &point.lower),
+                                at(&point.upper),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        } else {
+                            (
+                                self.side(hull, &point.upper),
+                                Side::default(),
+                                -at(&point.lower),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        }
+                    });
                 }
-                for &p in &faces.hulls[b].particles {
-                    test(p, a, scale(centres[b], centres[a]), &mut found);
+                Fixed::Sphere {
+                    centre,
+                    radius,
+                    material,
+                } => {
+                    if (frame.centre - *centre).length() > grown + radius + reach {
+                        continue;
+                    }
+                    let (weights, _, normal, distance) =
+                        polytope::closest_to_point(&frame, *centre);
+                    if distance - radius >= reach {
+                        continue;
+                    }
+                    let mut contact = BodyContact {
+                        a: Side::default(),
+                        b: self.side(hull, &weights),
+                        normal,
+                        offset: *centre,
+                        gap: *radius,
+                        material: material.combine(&(search.materials)(first)),
+                        approach: 0.0,
+                        depth: 0.0,
+                        weight_scale: [1.0, 1.0],
+                    };
+                    contact.approach =
+                        BodyContactSet::normal_velocity(&contact, particles, search.h);
+                    found.push(contact);
+                }
+                Fixed::Plane {
+                    point,
+                    normal,
+                    material,
+                } => {
+                    let material = material.combine(&(search.materials)(first));
+                    for (k, v) in frame.vertices.iter().enumerate() {
+                        if (*v - *point).dot(*normal) >= reach {
+                            continue;
+                        }
+                        let weights = Weights {
+                            vertex: [k as u16, 0, 0],
+                            weight: [1.0, 0.0, 0.0],
+                            count: 1,
+                        };
+                        let mut contact = BodyContact {
+                            a: self.side(hull, &weights),
+                            b: Side::default(),
+                            normal: *normal,
+                            offset: -*point,
+                            gap: 0.0,
+                            material,
+                            approach: 0.0,
+                            depth: 0.0,
+                            weight_scale: [1.0, 1.0],
+                        };
+                        contact.approach =
+                            BodyContactSet::normal_velocity(&contact, particles, search.h);
+                        found.push(contact);
+                    }
                 }
             }
-            (true, false) => test(
-                free[b - hull_count],
-                a,
-                scale(centres[b], centres[a]),
-                &mut found,
-            ),
-            (false, true) => test(
-                free[a - hull_count],
-                b,
-                scale(centres[a], centres[b]),
-                &mut found,
-            ),
-            (false, false) => {}
         }
-    });
-    faces.contacts = found;
+    }
 }

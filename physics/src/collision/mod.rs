@@ -1,11 +1,13 @@
 //! Collision detection: a linear broad phase ([`grid`]) and the narrow phase
 //! that makes each substep's contacts ([`detect`]: sphere–sphere and
 //! sphere–static, with swept tests against static geometry so fast particles
-//! do not tunnel; [`hulls`]: points entering rigid hulls). The contacts are
+//! do not tunnel; [`hulls`]: rigid hulls against each other, static shapes
+//! and spheres, by the polytope queries of [`polytope`]). The contacts are
 //! constraints, solved with the others (`constraints/contact/`).
 
 pub mod detect;
 pub mod grid;
-pub mod hulls;
+pub(crate) mod hulls;
+pub(crate) mod polytope;
 
 pub use detect::CollisionSettings;

@@ -9,7 +9,7 @@
 //! | volume | `volume.rs` | closed mesh keeps its volume (seed: uniform scale) |
 //! | pin | `pin.rs` | particle at a (movable) target |
 //! | plane | `plane.rs` | particle in a half-space `(p-q)·n >= r` |
-//! | contact, static_contact, face_contact | `contact/` | made each substep by the narrow phase (`collision/`) |
+//! | contact, static_contact, body_contact | `contact/` | made each substep by the narrow phase (`collision/`) |
 //!
 //! A world holds only the kinds its scene uses ([`ConstraintStore`] keeps an
 //! `Option` per kind) and a step visits only those present: `plan.rs` lists
@@ -32,7 +32,7 @@ use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
 pub use angle::{AngleConstraint, AngleSet};
-pub use contact::{ContactSet, FaceContactSet, StaticContactSet};
+pub use contact::{BodyContactSet, ContactSet, StaticContactSet};
 pub use pair::{AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
 pub use pin::{Pin, PinId, PinSet};
 pub use plane::{HalfSpace, PlaneId, PlaneSet};
@@ -206,7 +206,7 @@ macro_rules! store_kinds {
                 collinear: Collinear(PointSetSet<Collinear>),
                 volume: Volume(VolumeSet),
                 contact: Contact(ContactSet),
-                face_contact: FaceContact(FaceContactSet),
+                body_contact: BodyContact(BodyContactSet),
                 static_contact: StaticContact(StaticContactSet),
                 pin: Pin(PinSet),
                 plane: Plane(PlaneSet),

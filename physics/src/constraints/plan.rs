@@ -22,7 +22,7 @@ use glam::DVec3;
 
 use super::pair::{self, AtLeast, AtMost, PairConstraint, PairRule, PairSet, Rod};
 use super::{
-    AngleSet, Collinear, ConstraintSet, ConstraintStore, ContactSet, Coplanar, FaceContactSet,
+    AngleSet, BodyContactSet, Collinear, ConstraintSet, ConstraintStore, ContactSet, Coplanar,
     Largest, PinSet, PlaneSet, PointSetSet, StaticContactSet, Tally, Untallied, VolumeSet,
     store_kinds,
 };

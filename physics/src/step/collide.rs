@@ -15,7 +15,7 @@ use crate::settings::ConstraintOrder;
 pub(crate) fn needed(state: &CollisionState, constraints: &ConstraintStore) -> bool {
     state.has_members()
         || constraints.static_contact.is_some()
-        || constraints.face_contact.is_some()
+        || constraints.body_contact.is_some()
 }
 
 /// Makes this substep's contacts; "up" is against `gravity`.
@@ -29,11 +29,11 @@ pub(crate) fn detect(
 ) {
     state.up = (-gravity).normalize_or(DVec3::Y);
     if let Some(statics) = &mut constraints.static_contact {
-        detect::sweep_statics(particles, statics);
+        detect::sweep_statics(particles, statics, state);
         detect::static_contacts(particles, state, statics, h);
     }
-    if let Some(faces) = &mut constraints.face_contact {
-        detect::face_contacts(particles, state, faces);
+    if let Some(bodies) = &mut constraints.body_contact {
+        detect::body_contacts(particles, state, bodies, h);
     }
     if state.has_members() {
         let contacts = constraints.contact.get_or_insert_with(Default::default);
@@ -54,5 +54,8 @@ pub(crate) fn restitution(
     }
     if let Some(statics) = &constraints.static_contact {
         statics.restitution(particles, h, threshold);
+    }
+    if let Some(bodies) = &constraints.body_contact {
+        bodies.restitution(particles, h, threshold);
     }
 }

@@ -146,13 +146,21 @@ impl World {
                 }
             }
         }
-        if let Some(faces) = &self.constraints.face_contact
-            && faces
+        if let Some(bodies) = &self.constraints.body_contact {
+            // Supported when pushed up by a contact: on side `a` with the
+            // normal up, or on side `b` with it down.
+            let pushed_up = |c: &crate::constraints::contact::BodyContact| {
+                let up_dot = c.normal.dot(up);
+                (c.a.weighted().any(|(p, _)| p == i as usize) && up_dot > threshold)
+                    || (c.b.weighted().any(|(p, _)| p == i as usize) && -up_dot > threshold)
+            };
+            if bodies
                 .contacts()
                 .iter()
-                .any(|c| c.particle == i && c.depth > 0.0)
-        {
-            return Ok(true);
+                .any(|c| c.depth > 0.0 && pushed_up(c))
+            {
+                return Ok(true);
+            }
         }
         Ok(false)
     }

@@ -44,7 +44,7 @@ pub fn max_penetration(world: &World) -> Option<f64> {
             .static_contact
             .as_ref()
             .map(|s| s as &dyn ConstraintSet),
-        store.face_contact.as_ref().map(|s| s as &dyn ConstraintSet),
+        store.body_contact.as_ref().map(|s| s as &dyn ConstraintSet),
         store.plane.as_ref().map(|s| s as &dyn ConstraintSet),
         store.min_distance.as_ref().map(|s| s as &dyn ConstraintSet),
     ];
@@ -63,7 +63,7 @@ pub fn collides(world: &World) -> bool {
     let c = world.constraints();
     c.contact.is_some()
         || c.static_contact.is_some()
-        || c.face_contact.is_some()
+        || c.body_contact.is_some()
         || c.plane.is_some()
         || c.min_distance.is_some()
         || world

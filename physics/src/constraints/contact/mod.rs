@@ -5,7 +5,8 @@
 //!
 //! - [`sphere`]: sphere–sphere, the seed's "at least `r_a + r_b` apart";
 //! - [`statics`]: a sphere against a static collider's surface;
-//! - [`face`]: a particle pushed out of a rigid hull through a face.
+//! - [`body`]: two features (vertices, edges, faces of rigid hulls, spheres,
+//!   static shapes) held apart along the normal the narrow phase found.
 //!
 //! Each contact keeps the normal correction accumulated over the substep's
 //! iterations (`depth`), which positional friction ([`crate::material`]) is
@@ -14,13 +15,12 @@
 //! iteration to the next); kinetic friction removes `μk` times each iteration's
 //! own normal correction, so over the substep it removes `μk · depth`.
 
-pub mod face;
+pub mod body;
 pub(crate) mod local;
 pub mod sphere;
 pub mod statics;
 
-pub(crate) use face::face_plane;
-pub use face::{FaceContact, FaceContactSet, Hull};
+pub use body::{BodyContact, BodyContactSet, Side};
 pub use sphere::{Contact, ContactSet, Contacts};
 pub(crate) use sphere::{NewContact, Pair};
 pub use statics::{StaticContact, StaticContactSet};

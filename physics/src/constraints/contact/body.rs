@@ -1,0 +1,507 @@
+//! Body contacts: two points, each a fixed combination of particles (a vertex,
+//! a point of an edge or of a face of a rigid hull, a sphere's centre) or a
+//! fixed point of static geometry, kept at least `gap` apart along the
+//! contact normal the narrow phase found (`collision/hulls.rs`).
+//!
+//! Derivation. With `x_a = Σ α_i p_i` and `x_b = Σ β_j q_j` (barycentric
+//! weights on the features the points lie on) and `n` the unit normal from
+//! `b` to `a`, the constraint is `C = (x_a - x_b + offset)·n - gap >= 0`, where
+//! `offset` carries a fixed point of static geometry (zero between two
+//! movable features). The normal is held for the substep: features turn
+//! little in one substep, and a fixed normal keeps the projection exact for
+//! translation.
+//!
+//! The correction is the seed's: the displacement of least mass-weighted
+//! square norm `Σ m_i |Δp_i|²` that makes `C = 0`. On a side that is loose
+//! particles (a sphere, a body that is not rigid) the displacements are free,
+//! giving `Δp_i = w_i α_i λ n` with `λ = -C / (Σ α_i² w_i + Σ β_j² w_j)`. On a
+//! side that is a rigid hull the body's own rods say its particles move as
+//! one, so the minimum is taken over the body's rigid motions: a translation
+//! `Δc` and a small turn `Δθ`, every particle moving by `Δc + Δθ × (p_i - c)`.
+//! That minimum is `Δc = λ n / M`, `Δθ = I⁻¹ (r × n) λ` with `r = x - c` and
+//! the side's inverse mass `1/M + (r × n)·I⁻¹(r × n)` in `λ`'s denominator:
+//! the whole body answers the contact at once, instead of the feature's two
+//! or three particles pushing into the rods that hold the rest. So one
+//! iteration already moves the body as far as a contact needs, the rods are
+//! left satisfied (to first order) rather than fought, and the normal
+//! correction each contact accumulates is the load it carries, not the rods'
+//! echo: what positional friction is measured against.
+//!
+//! Friction acts on the relative tangential motion of `x_a` and `x_b` over the
+//! substep, removed along its own direction with the same rule, and
+//! restitution on their relative normal velocity after the solve (on the
+//! previous positions). Every contact lists its particles explicitly
+//! ([`BodyContact::particles`]).
+
+use glam::{DMat3, DVec3};
+
+use crate::constraints::ConstraintSet;
+use crate::material::Material;
+use crate::particles::Particles;
+use crate::settings::ConstraintOrder;
+
+/// Most particles on one side of a body contact (a point of a triangle of a
+/// face: three vertices).
+pub const SIDE_POINTS: usize = 3;
+
+const FRICTION_PASSES: usize = 3;
+
+/// No rigid body: a side of loose particles.
+pub const LOOSE: u32 = u32::MAX;
+
+/// One side of a body contact: up to [`SIDE_POINTS`] particles and their
+/// barycentric weights (`count` of them used; none for static geometry), and
+/// the rigid body (an index into [`BodyContactSet`]'s rigid bodies) whose
+/// rigid motion answers it, or [`LOOSE`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Side {
+    pub particles: [u32; SIDE_POINTS],
+    pub weights: [f64; SIDE_POINTS],
+    pub count: u8,
+    pub body: u32,
+}
+
+impl Default for Side {
+    fn default() -> Self {
+        Self {
+            particles: [0; SIDE_POINTS],
+            weights: [0.0; SIDE_POINTS],
+            count: 0,
+            body: LOOSE,
+        }
+    }
+}
+
+impl Side {
+    /// A side of one loose particle, weight 1.
+    pub fn one(particle: u32) -> Self {
+        Self {
+            particles: [particle, 0, 0],
+            weights: [1.0, 0.0, 0.0],
+            count: 1,
+            body: LOOSE,
+        }
+    }
+
+    /// The used `(particle, weight)` pairs.
+    pub fn weighted(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        (0..self.count as usize).map(|k| (self.particles[k] as usize, self.weights[k]))
+    }
+
+    fn at(&self, position: &[DVec3]) -> DVec3 {
+        self.weighted()
+            .fold(DVec3::ZERO, |acc, (p, w)| acc + position[p] * w)
+    }
+
+    /// The side's displacement over the substep.
+    fn motion(&self, particles: &Particles, position: &[DVec3]) -> DVec3 {
+        self.weighted().fold(DVec3::ZERO, |acc, (p, w)| {
+            acc + (position[p] - particles.previous[p]) * w
+        })
+    }
+}
+
+/// A rigid body as the contact projection sees it: its particles, their
+/// masses, and its inverse mass and inverse inertia (about its centre, in
+/// world axes, taken when the substep's contacts were made).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct RigidBody {
+    /// `members[start..start + count]` of the set.
+    start: u32,
+    count: u32,
+    inv_mass: f64,
+    inv_inertia: DMat3,
+}
+
+/// A contact between two features.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyContact {
+    /// The side pushed along `+normal`.
+    pub a: Side,
+    /// The side pushed along `-normal`.
+    pub b: Side,
+    /// Unit normal from `b` to `a`, fixed for the substep.
+    pub normal: DVec3,
+    /// `x_a - x_b` gets this added: a fixed point of static geometry on
+    /// either side (zero between movable features).
+    pub offset: DVec3,
+    /// The distance to keep along the normal (radii of spheres).
+    pub gap: f64,
+    pub material: Material,
+    /// Normal speed of approach when the contact was made (m/s, negative = closing).
+    pub approach: f64,
+    /// Normal correction accumulated this substep (m).
+    pub depth: f64,
+    /// Factors on the inverse masses of side `a` and side `b` (stack mass
+    /// scaling by height); `[1, 1]` when off.
+    pub weight_scale: [f64; 2],
+}
+
+impl BodyContact {
+    /// Every particle the contact's points lie on (a rigid side moves the
+    /// rest of its body too: [`BodyContactSet::coupled`]).
+    pub fn particles(&self) -> impl Iterator<Item = u32> + '_ {
+        let a = &self.a.particles[..self.a.count as usize];
+        let b = &self.b.particles[..self.b.count as usize];
+        a.iter().chain(b).copied()
+    }
+
+    /// `C` now: negative when the features are closer than `gap`.
+    pub fn separation(&self, position: &[DVec3]) -> f64 {
+        (self.a.at(position) - self.b.at(position) + self.offset).dot(self.normal) - self.gap
+    }
+}
+
+/// How one side answers a correction along a direction: its inverse mass
+/// along it, and (rigid) the centre and the turn per unit of correction.
+#[derive(Clone, Copy, Debug)]
+struct Answer {
+    inverse_mass: f64,
+    /// The direction and the side's inverse-mass scale.
+    direction: DVec3,
+    scale: f64,
+    /// Rigid: the body, the centre it turns about and its turn per unit of
+    /// correction.
+    rigid: Option<(u32, DVec3, DVec3)>,
+}
+
+/// The body contacts of one substep, and the rigid bodies they move.
+#[derive(Debug, Default)]
+pub struct BodyContactSet {
+    pub(crate) contacts: Vec<BodyContact>,
+    pub(crate) bodies: Vec<RigidBody>,
+    /// The rigid bodies' particles, and their masses, flat.
+    pub(crate) members: Vec<u32>,
+    masses: Vec<f64>,
+    /// Each contact's normal correction in the current sweep.
+    step_depth: Vec<f64>,
+    /// Sweeps so far: they alternate direction, so no contact is always last.
+    sweeps: u32,
+}
+
+impl BodyContactSet {
+    pub fn contacts(&self) -> &[BodyContact] {
+        &self.contacts
+    }
+
+    /// Every particle contact `k` moves: its points' particles and, on a
+    /// rigid side, the whole body.
+    pub fn coupled(&self, k: usize) -> impl Iterator<Item = u32> + '_ {
+        let c = &self.contacts[k];
+        let side = |s: &Side| -> Vec<u32> {
+            match self.bodies.get(s.body as usize) {
+                Some(b) => self.members[b.start as usize..(b.start + b.count) as usize].to_vec(),
+                None => s.particles[..s.count as usize].to_vec(),
+            }
+        };
+        side(&c.a).into_iter().chain(side(&c.b))
+    }
+
+    /// Empties the set for a substep's contacts.
+    pub(crate) fn clear(&mut self) {
+        self.contacts.clear();
+        self.bodies.clear();
+        self.members.clear();
+        self.masses.clear();
+    }
+
+    /// Registers a rigid body of `particles` for this substep: its masses
+    /// and inertia from the positions now. Returns its index, or [`LOOSE`]
+    /// when a particle is immovable (then its sides stay loose).
+    pub(crate) fn add_body(&mut self, particles: &[u32], all: &Particles) -> u32 {
+        if particles.iter().any(|&p| all.inv_mass[p as usize] == 0.0) {
+            return LOOSE;
+        }
+        let start = self.members.len() as u32;
+        let mut total = 0.0;
+        let origin = all.position[particles[0] as usize];
+        let mut moment = DVec3::ZERO;
+        for &p in particles {
+            let m = 1.0 / all.inv_mass[p as usize];
+            self.members.push(p);
+            self.masses.push(m);
+            total += m;
+            moment += (all.position[p as usize] - origin) * m;
+        }
+        let centre = origin + moment / total;
+        let mut inertia = DMat3::ZERO;
+        for &p in particles {
+            let m = 1.0 / all.inv_mass[p as usize];
+            let r = all.position[p as usize] - centre;
+            inertia += (DMat3::IDENTITY * r.length_squared() - outer(r, r)) * m;
+        }
+        let inv_inertia = if inertia.determinant().abs() > 1e-300 {
+            inertia.inverse()
+        } else {
+            DMat3::ZERO
+        };
+        self.bodies.push(RigidBody {
+            start,
+            count: particles.len() as u32,
+            inv_mass: 1.0 / total,
+            inv_inertia,
+        });
+        (self.bodies.len() - 1) as u32
+    }
+
+    fn centre(&self, body: &RigidBody, position: &[DVec3]) -> DVec3 {
+        let range = body.start as usize..(body.start + body.count) as usize;
+        let origin = position[self.members[range.start] as usize];
+        let moment = self.members[range.clone()]
+            .iter()
+            .zip(&self.masses[range])
+            .fold(DVec3::ZERO, |acc, (&p, &m)| {
+                acc + (position[p as usize] - origin) * m
+            });
+        origin + moment * body.inv_mass
+    }
+
+    /// How `side` answers a correction along `direction` (unit).
+    fn answer(
+        &self,
+        side: &Side,
+        direction: DVec3,
+        position: &[DVec3],
+        inv_mass: &[f64],
+        scale: f64,
+    ) -> Answer {
+        match self.bodies.get(side.body as usize) {
+            Some(body) => {
+                let centre = self.centre(body, position);
+                let arm = (side.at(position) - centre).cross(direction);
+                let turn = body.inv_inertia * arm * scale;
+                Answer {
+                    inverse_mass: body.inv_mass * scale + arm.dot(turn),
+                    direction,
+                    scale,
+                    rigid: Some((side.body, centre, turn)),
+                }
+            }
+            None => Answer {
+                inverse_mass: side
+                    .weighted()
+                    .map(|(p, w)| w * w * inv_mass[p] * scale)
+                    .sum(),
+                direction,
+                scale,
+                rigid: None,
+            },
+        }
+    }
+
+    /// Moves `side` in `target` by a correction `lambda` as `answer` says;
+    /// a rigid side turns about `centre` (its centre in `target`).
+    fn shift(
+        &self,
+        side: &Side,
+        answer: &Answer,
+        target: &mut [DVec3],
+        inv_mass: &[f64],
+        lambda: f64,
+        centre: Option<DVec3>,
+    ) {
+        match answer.rigid {
+            None => {
+                for (p, w) in side.weighted() {
+                    target[p] += answer.direction * (w * inv_mass[p] * answer.scale * lambda);
+                }
+            }
+            Some((body, at, turn)) => {
+                let centre = centre.unwrap_or(at);
+                let body = &self.bodies[body as usize];
+                let translation = answer.direction * (body.inv_mass * answer.scale * lambda);
+                let rotation = turn * lambda;
+                for &p in &self.members[body.start as usize..(body.start + body.count) as usize] {
+                    let p = p as usize;
+                    target[p] += translation + rotation.cross(target[p] - centre);
+                }
+            }
+        }
+    }
+
+    /// The normal projection of contact `k`; returns the violation before it
+    /// (the correction it made).
+    fn push_apart(&mut self, k: usize, particles: &mut Particles) -> f64 {
+        let c = self.contacts[k];
+        let error = c.separation(&particles.position);
+        if error >= 0.0 {
+            return 0.0;
+        }
+        let [sa, sb] = c.weight_scale;
+        let n = c.normal;
+        let inv_mass = &particles.inv_mass;
+        let ra = self.answer(&c.a, n, &particles.position, inv_mass, sa);
+        let rb = self.answer(&c.b, -n, &particles.position, inv_mass, sb);
+        let denominator = ra.inverse_mass + rb.inverse_mass;
+        if denominator <= 0.0 {
+            return 0.0;
+        }
+        let lambda = -error / denominator;
+        self.shift(&c.a, &ra, &mut particles.position, inv_mass, lambda, None);
+        self.shift(&c.b, &rb, &mut particles.position, inv_mass, lambda, None);
+        self.contacts[k].depth -= error;
+        -error
+    }
+
+    /// The friction of contact `k` after a normal correction `step_depth`.
+    fn hold(&mut self, k: usize, step_depth: f64, particles: &mut Particles) {
+        let c = self.contacts[k];
+        if c.depth <= 0.0 {
+            return;
+        }
+        let relative =
+            c.a.motion(particles, &particles.position) - c.b.motion(particles, &particles.position);
+        let cancel = c
+            .material
+            .friction_correction(relative, c.normal, c.depth, step_depth);
+        let length = cancel.length();
+        if length <= 0.0 {
+            return;
+        }
+        let [sa, sb] = c.weight_scale;
+        let inv_mass = &particles.inv_mass;
+        let t = cancel / length;
+        let ta = self.answer(&c.a, -t, &particles.position, inv_mass, sa);
+        let tb = self.answer(&c.b, t, &particles.position, inv_mass, sb);
+        let w = ta.inverse_mass + tb.inverse_mass;
+        if w > 0.0 {
+            let lambda = length / w;
+            self.shift(&c.a, &ta, &mut particles.position, inv_mass, lambda, None);
+            self.shift(&c.b, &tb, &mut particles.position, inv_mass, lambda, None);
+        }
+    }
+
+    /// One projection of contact `k` with its friction; returns the violation before it.
+    fn project(&mut self, k: usize, particles: &mut Particles) -> f64 {
+        let step_depth = self.push_apart(k, particles);
+        self.hold(k, step_depth, particles);
+        step_depth
+    }
+
+    /// The relative normal velocity of contact `c`'s points over a substep `h`.
+    pub(crate) fn normal_velocity(c: &BodyContact, particles: &Particles, h: f64) -> f64 {
+        let position = &particles.position;
+        (c.a.motion(particles, position) - c.b.motion(particles, position)).dot(c.normal) / h
+    }
+
+    /// After the solve: impacts with restitution bounce back at `e` times
+    /// their approach speed (on previous positions, as the sphere contacts do).
+    pub(crate) fn restitution(&self, particles: &mut Particles, h: f64, threshold: f64) {
+        for c in &self.contacts {
+            if c.material.restitution <= 0.0 || c.approach > -threshold || c.depth <= 0.0 {
+                continue;
+            }
+            let [sa, sb] = c.weight_scale;
+            let n = c.normal;
+            let ra = self.answer(&c.a, n, &particles.position, &particles.inv_mass, sa);
+            let rb = self.answer(&c.b, -n, &particles.position, &particles.inv_mass, sb);
+            let denominator = ra.inverse_mass + rb.inverse_mass;
+            if denominator <= 0.0 {
+                continue;
+            }
+            let now = Self::normal_velocity(c, particles, h);
+            let wanted = -c.material.restitution * c.approach;
+            let lambda = (wanted - now) * h / denominator;
+            // Moving the previous positions back by `x` adds `x / h` of
+            // velocity; a rigid side's previous positions turn about their
+            // own centre.
+            for (side, answer) in [(&c.a, &ra), (&c.b, &rb)] {
+                let centre = self
+                    .bodies
+                    .get(side.body as usize)
+                    .map(|b| self.centre(b, &particles.previous));
+                self.shift(
+                    side,
+                    answer,
+                    &mut particles.previous,
+                    &particles.inv_mass,
+                    -lambda,
+                    centre,
+                );
+            }
+        }
+    }
+}
+
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+impl ConstraintSet for BodyContactSet {
+    fn name(&self) -> &'static str {
+        "body_contact"
+    }
+    fn len(&self) -> usize {
+        self.contacts.len()
+    }
+    fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
+    fn project_all(&mut self, particles: &mut Particles) -> f64 {
+        let mut largest = 0.0f64;
+        let count = self.contacts.len();
+        let forward = self.sweeps.is_multiple_of(2);
+        self.sweeps = self.sweeps.wrapping_add(1);
+        self.step_depth.clear();
+        self.step_depth.resize(count, 0.0);
+        for i in 0..count {
+            let k = if forward { i } else { count - 1 - i };
+            let d = self.push_apart(k, particles);
+            self.step_depth[k] = d;
+            largest = largest.max(d);
+        }
+        for pass in 0..FRICTION_PASSES {
+            for i in 0..count {
+                let k = if forward { i } else { count - 1 - i };
+                let d = if pass == 0 { self.step_depth[k] } else { 0.0 };
+                self.hold(k, d, particles);
+            }
+        }
+        largest
+    }
+    fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
+        self.project(index, particles)
+    }
+    fn violation(&self, index: usize, particles: &Particles) -> f64 {
+        (-self.contacts[index].separation(&particles.position)).max(0.0)
+    }
+    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+        for k in 0..self.contacts.len() {
+            out.extend(self.coupled(k));
+        }
+    }
+    fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
+        let mut largest = 0.0f64;
+        let mut offset = 0;
+        let mut moved = particles.position.clone();
+        for (k, c) in self.contacts.iter().enumerate() {
+            let coupled: Vec<u32> = self.coupled(k).collect();
+            let slots = &mut out[offset..offset + coupled.len()];
+            offset += coupled.len();
+            slots.iter_mut().for_each(|s| *s = DVec3::ZERO);
+            let error = c.separation(&particles.position);
+            if error >= 0.0 {
+                continue;
+            }
+            let [sa, sb] = c.weight_scale;
+            let (n, inv_mass) = (c.normal, &particles.inv_mass);
+            let ra = self.answer(&c.a, n, &particles.position, inv_mass, sa);
+            let rb = self.answer(&c.b, -n, &particles.position, inv_mass, sb);
+            let denominator = ra.inverse_mass + rb.inverse_mass;
+            if denominator <= 0.0 {
+                continue;
+            }
+            let lambda = -error / denominator;
+            // Each slot is its particle's displacement by this contact alone.
+            for &p in &coupled {
+                moved[p as usize] = particles.position[p as usize];
+            }
+            self.shift(&c.a, &ra, &mut moved, inv_mass, lambda, None);
+            self.shift(&c.b, &rb, &mut moved, inv_mass, lambda, None);
+            for (slot, &p) in slots.iter_mut().zip(&coupled) {
+                *slot = moved[p as usize] - particles.position[p as usize];
+                moved[p as usize] = particles.position[p as usize];
+            }
+            largest = largest.max(-error);
+        }
+        largest
+    }
+}
