@@ -14,12 +14,9 @@
 
 use std::time::Instant;
 
-use quiver_physics::{
-    DQuat, DVec3, Material, Shape, SolverSettings, World, WorldSettings, bodies::BodyId, builders,
-};
+use quiver_physics::bodies::{BodyId, box_overlap};
+use quiver_physics::{DVec3, Material, Shape, SolverSettings, World, WorldSettings, builders};
 
-/// The pile: 200 cubes of 0.2 m and 0.5 kg, 8 layers of 5 × 5 at 0.36 m
-/// pitch, jittered and turned at random (fixed seed), into a 2 m wide box.
 const PILE_BOXES: usize = 200;
 const PILE_SIZE: f64 = 0.2;
 const PILE_HALF_WIDTH: f64 = 1.0;
@@ -63,19 +60,6 @@ fn pyramid() -> World {
     world
 }
 
-/// A xorshift stream in [-0.5, 0.5).
-struct Stream(u64);
-
-impl Stream {
-    fn next(&mut self) -> f64 {
-        let s = &mut self.0;
-        *s ^= *s << 13;
-        *s ^= *s >> 7;
-        *s ^= *s << 17;
-        (*s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    }
-}
-
 fn box_pile() -> (World, Vec<BodyId>) {
     let settings = WorldSettings {
         solver: SolverSettings {
@@ -86,73 +70,35 @@ fn box_pile() -> (World, Vec<BodyId>) {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("settings");
-    builders::open_box(&mut world, PILE_HALF_WIDTH, PILE_WALL, Material::default())
-        .expect("open box");
-    let mut random = Stream(0x9E37_79B9_7F4A_7C15);
-    let pitch = 0.36;
-    let mut boxes = Vec::new();
-    for k in 0..PILE_BOXES {
-        let (i, j, layer) = (k % 5, (k / 5) % 5, k / 25);
-        let jitter = DVec3::new(random.next(), random.next(), random.next()) * 0.04;
-        let centre = DVec3::new(
-            (i as f64 - 2.0) * pitch,
-            0.5 + layer as f64 * pitch,
-            (j as f64 - 2.0) * pitch,
-        ) + jitter;
-        let axis = DVec3::new(random.next(), random.next(), random.next()).normalize_or(DVec3::X);
-        let rotation = DQuat::from_axis_angle(axis, (random.next() + 0.5) * std::f64::consts::PI);
-        boxes.push(
-            world
-                .add_box(
-                    centre,
-                    DVec3::splat(PILE_SIZE / 2.0),
-                    rotation,
-                    0.5,
-                    Material::default(),
-                )
-                .expect("box"),
-        );
-    }
+    let boxes = builders::box_pile(&mut world, &pile_desc(), None).expect("pile");
     (world, boxes)
 }
 
-/// How deep two cubes of half size `half` at `a` and `b` overlap: the
-/// smallest overlap of their projections over the 15 axes of the
-/// separating-axis test (0 when some axis separates them).
-fn cube_overlap(a: (DVec3, DQuat), b: (DVec3, DQuat), half: f64) -> f64 {
-    let axes_a = [a.1 * DVec3::X, a.1 * DVec3::Y, a.1 * DVec3::Z];
-    let axes_b = [b.1 * DVec3::X, b.1 * DVec3::Y, b.1 * DVec3::Z];
-    let mut axes: Vec<DVec3> = axes_a.iter().chain(&axes_b).copied().collect();
-    for u in axes_a {
-        for v in axes_b {
-            let c = u.cross(v);
-            if c.length() > 1e-9 {
-                axes.push(c.normalize());
-            }
-        }
+/// The pile: 200 cubes of 0.2 m and 0.5 kg into a 2 m wide box.
+fn pile_desc() -> builders::BoxPileDesc {
+    builders::BoxPileDesc {
+        count: PILE_BOXES,
+        size: PILE_SIZE,
+        mass: 0.5,
+        half_width: PILE_HALF_WIDTH,
+        wall_height: PILE_WALL,
+        seed: 7,
+        material: Material::default(),
     }
-    let radius =
-        |axes: &[DVec3; 3], n: DVec3| axes.iter().map(|e| e.dot(n).abs() * half).sum::<f64>();
-    axes.iter()
-        .map(|&n| radius(&axes_a, n) + radius(&axes_b, n) - (a.0 - b.0).dot(n).abs())
-        .fold(f64::INFINITY, f64::min)
-        .max(0.0)
 }
 
 /// The deepest overlap of any two boxes of the pile.
 fn deepest_overlap(world: &World, boxes: &[BodyId]) -> f64 {
-    let poses: Vec<(DVec3, DQuat)> = boxes
+    let poses: Vec<_> = boxes
         .iter()
-        .map(|&b| {
-            let p = world.body_pose(b).expect("rigid");
-            (p.position, p.orientation)
-        })
+        .map(|&b| world.body_pose(b).expect("rigid"))
         .collect();
+    let half = DVec3::splat(PILE_SIZE / 2.0);
     let mut worst = 0.0f64;
     for i in 0..poses.len() {
         for j in i + 1..poses.len() {
-            if (poses[i].0 - poses[j].0).length() < PILE_SIZE * 3f64.sqrt() {
-                worst = worst.max(cube_overlap(poses[i], poses[j], PILE_SIZE / 2.0));
+            if (poses[i].position - poses[j].position).length() < PILE_SIZE * 3f64.sqrt() {
+                worst = worst.max(box_overlap(&poses[i], half, &poses[j], half));
             }
         }
     }

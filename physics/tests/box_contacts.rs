@@ -4,7 +4,7 @@
 
 use glam::DQuat;
 use quiver_physics::bodies::{BodyId, box_overlap};
-use quiver_physics::{DVec3, Material, Shape, SolverSettings, World, WorldSettings};
+use quiver_physics::{DVec3, Material, ParticleId, Shape, SolverSettings, World, WorldSettings};
 
 fn world(iterations: u32, substeps: u32) -> World {
     let settings = WorldSettings {
@@ -102,4 +102,208 @@ fn offset_box_stays_on_top() {
     println!("offset 2 cm: deepest overlap {deepest:.5} m, upper box at {top}");
     assert!(deepest < 0.01, "overlap {deepest} m");
     assert!((top.y - 1.5).abs() < 0.01, "upper box at {top}");
+}
+
+#[test]
+fn stack_of_ten_each_turned_ten_degrees_stands_for_thirty_seconds() {
+    // The box-stack scene's 8 substeps × 5 iterations.
+    let mut w = world(5, 8);
+    let boxes: Vec<BodyId> = (0..10)
+        .map(|k| {
+            let yaw = DQuat::from_rotation_y((10.0 * k as f64).to_radians());
+            w.add_box(
+                DVec3::new(0.0, 0.25 + 0.5 * k as f64, 0.0),
+                DVec3::splat(0.25),
+                yaw,
+                1.0,
+                Material::default(),
+            )
+            .expect("box")
+        })
+        .collect();
+    let top = boxes[9];
+    let start = w.body_pose(top).expect("rigid").position;
+    let mut drift = 0.0f64;
+    for _ in 0..1800 {
+        w.step();
+        drift = drift.max((w.body_pose(top).expect("rigid").position - start).length());
+    }
+    println!("twisted stack: top box drift {drift:.5} m over 30 s");
+    assert!(drift < 0.02, "the top box drifted {drift} m");
+}
+
+#[test]
+fn two_hundred_boxes_poured_into_a_box_rest_apart() {
+    use quiver_physics::builders::{BoxPileDesc, box_pile};
+    let mut w = World::new(
+        WorldSettings {
+            solver: SolverSettings {
+                iterations: 4,
+                substeps: 4,
+                ..SolverSettings::default()
+            },
+            ..WorldSettings::default()
+        },
+        1.0 / 60.0,
+    )
+    .expect("world");
+    let (size, half_width) = (0.2, 1.0);
+    let desc = BoxPileDesc {
+        count: 200,
+        size,
+        mass: 0.5,
+        half_width,
+        wall_height: 4.0,
+        seed: 7,
+        material: Material::default(),
+    };
+    let boxes = box_pile(&mut w, &desc, None).expect("pile");
+    for _ in 0..600 {
+        w.step();
+    }
+    let half = DVec3::splat(size / 2.0);
+    let poses: Vec<_> = boxes
+        .iter()
+        .map(|&b| w.body_pose(b).expect("rigid"))
+        .collect();
+    let mut deepest = 0.0f64;
+    for i in 0..poses.len() {
+        for j in i + 1..poses.len() {
+            deepest = deepest.max(box_overlap(&poses[i], half, &poses[j], half));
+        }
+    }
+    let escaped = poses
+        .iter()
+        .filter(|p| {
+            let c = p.position;
+            !c.is_finite() || c.x.abs() > half_width || c.z.abs() > half_width || c.y < 0.0
+        })
+        .count();
+    let kinetic = w.energy().kinetic;
+    println!(
+        "box pile after 10 s: deepest overlap {deepest:.4} m, escaped {escaped}, kinetic {kinetic:.3e} J"
+    );
+    assert!(deepest < 0.02, "two boxes overlap by {deepest} m");
+    assert_eq!(escaped, 0, "{escaped} boxes left the box");
+    // 100 kg of boxes: 0.05 J is a mean speed of 3 cm/s.
+    assert!(kinetic < 0.05, "kinetic energy {kinetic} J after 10 s");
+}
+
+/// A 0.2 m box thrown at 30 m/s (half a metre per step at 60 Hz) at a
+/// 5 cm thick target, without gravity; returns how far past the target's
+/// far face the box's centre got (negative: it never passed it) and the
+/// deepest overlap.
+fn throw_at(target_half: DVec3, target_mass: f64) -> (f64, f64) {
+    let mut w = World::new(
+        WorldSettings {
+            gravity: DVec3::ZERO,
+            ..WorldSettings::default()
+        },
+        1.0 / 60.0,
+    )
+    .expect("world");
+    let half = DVec3::splat(0.1);
+    let target = w
+        .add_box(
+            DVec3::ZERO,
+            target_half,
+            DQuat::IDENTITY,
+            target_mass,
+            Material::default(),
+        )
+        .expect("target");
+    let thrown = w
+        .add_box(
+            DVec3::new(-2.0, 0.0, 0.0),
+            half,
+            DQuat::from_rotation_y(0.3),
+            1.0,
+            Material::default(),
+        )
+        .expect("box");
+    let corners: Vec<u32> = w.bodies().get(thrown).expect("body").particles.clone();
+    for p in corners {
+        w.set_velocity(ParticleId(p), DVec3::new(30.0, 0.0, 0.0))
+            .expect("velocity");
+    }
+    let (mut past, mut deepest) = (f64::NEG_INFINITY, 0.0f64);
+    for _ in 0..60 {
+        w.step();
+        let (pt, pb) = (
+            w.body_pose(target).expect("rigid"),
+            w.body_pose(thrown).expect("rigid"),
+        );
+        past = past.max(pb.position.x - (pt.position.x + target_half.x));
+        deepest = deepest.max(box_overlap(&pt, target_half, &pb, half));
+    }
+    (past, deepest)
+}
+
+#[test]
+fn a_box_at_thirty_metres_a_second_does_not_pass_a_five_centimetre_plank() {
+    // A free plank 5 cm thick, 1 m square, of 2 kg.
+    let (past, deepest) = throw_at(DVec3::new(0.025, 0.5, 0.5), 2.0);
+    println!(
+        "30 m/s box vs 5 cm plank: centre {past:.4} m past the plank's far face, deepest overlap {deepest:.4} m"
+    );
+    assert!(past < -0.05, "the box's centre got {past} m past the plank");
+    assert!(deepest < 0.01, "overlap {deepest} m");
+}
+
+#[test]
+fn a_box_at_thirty_metres_a_second_does_not_pass_another_box() {
+    let (past, deepest) = throw_at(DVec3::splat(0.1), 1.0);
+    println!(
+        "30 m/s box vs box: centre {past:.4} m past the other's far face, deepest overlap {deepest:.4} m"
+    );
+    assert!(
+        past < 0.0,
+        "the box's centre got {past} m past the other box"
+    );
+    assert!(deepest < 0.01, "overlap {deepest} m");
+}
+
+#[test]
+fn boxes_made_inside_each_other_separate_along_the_shallowest_axis() {
+    let mut w = World::new(
+        WorldSettings {
+            gravity: DVec3::ZERO,
+            ..WorldSettings::default()
+        },
+        1.0 / 60.0,
+    )
+    .expect("world");
+    // 1 m cubes 0.3 m apart in x, 0.1 m in y: 0.7 m of overlap along x,
+    // 0.9 m along y, 1 m along z.
+    let a = cube(&mut w, DVec3::ZERO, DQuat::IDENTITY);
+    let b = cube(&mut w, DVec3::new(0.3, 0.1, 0.0), DQuat::IDENTITY);
+    let half = DVec3::splat(0.5);
+    let mut steps = None;
+    for step in 1..=60 {
+        w.step();
+        let (pa, pb) = (
+            w.body_pose(a).expect("rigid"),
+            w.body_pose(b).expect("rigid"),
+        );
+        if steps.is_none() && box_overlap(&pa, half, &pb, half) < 1e-3 {
+            steps = Some(step);
+        }
+    }
+    let (pa, pb) = (
+        w.body_pose(a).expect("rigid"),
+        w.body_pose(b).expect("rigid"),
+    );
+    let apart = pb.position - pa.position;
+    println!("deep overlap: apart within {steps:?} steps, centres now {apart:.4} apart");
+    let steps = steps.expect("the boxes never separated");
+    assert!(steps <= 10, "separated only after {steps} steps");
+    assert!(apart.x >= 1.0 - 1e-3, "not apart along x: {apart}");
+    assert!(
+        apart.y.abs() < 0.2 && apart.z.abs() < 0.05,
+        "pushed off-axis: {apart}"
+    );
+    assert!(
+        box_overlap(&pa, half, &pb, half) < 1e-3,
+        "overlapping again at the end"
+    );
 }

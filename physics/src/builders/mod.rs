@@ -24,7 +24,7 @@ pub use ragdoll::{Joint, Ragdoll, RagdollDesc, ragdoll, ragdoll_particle_names};
 pub use rigid::{convex, sphere, tetrahedron};
 pub use rope::{Link, RopeDesc, rope, rope_body};
 pub use soft::{SoftBoxDesc, SoftDesc, soft_balloon, soft_box};
-pub use stacks::{CubesDesc, PyramidDesc, cubes, pyramid};
+pub use stacks::{BoxPileDesc, CubesDesc, PyramidDesc, box_pile, cubes, pyramid};
 
 use crate::bodies::BodyId;
 use crate::error::PhysicsError;

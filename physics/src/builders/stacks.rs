@@ -1,6 +1,7 @@
 //! Many rigid boxes at once: a pyramid (the classic stacking test: every box
-//! rests on two below it) and a grid of tumbling cubes (the scene of Glenn
-//! Fiedler's snapshot-compression articles).
+//! rests on two below it), a grid of tumbling cubes (the scene of Glenn
+//! Fiedler's snapshot-compression articles) and a pile of cubes poured into an
+//! open box at random orientations.
 
 use glam::{DQuat, DVec3};
 
@@ -129,6 +130,73 @@ pub fn cubes(
             desc.mass,
             desc.material,
         )?;
+        name_body(world, id, name.map(|n| format!("{n}[{k}]")));
+        boxes.push(id);
+    }
+    Ok(boxes)
+}
+
+/// Cubes poured into an open box: `count` cubes at random orientations (from
+/// `seed`) in a jittered lattice of layers above the floor, inside the box's
+/// walls, falling onto each other at every angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxPileDesc {
+    pub count: usize,
+    /// Edge length of each cube (m).
+    pub size: f64,
+    /// Mass of each cube (kg).
+    pub mass: f64,
+    /// The box encloses `[-half_width, half_width]` in x and z, centred on the origin.
+    pub half_width: f64,
+    pub wall_height: f64,
+    pub seed: u64,
+    pub material: Material,
+}
+
+/// Builds the open box and the cubes; returns the cubes, lowest layer first.
+/// With a `name`, cube `k` is `name[k]`.
+pub fn box_pile(
+    world: &mut World,
+    desc: &BoxPileDesc,
+    name: Option<&str>,
+) -> Result<Vec<BodyId>, PhysicsError> {
+    check_count("box pile count", desc.count, (1, 1 << 20), "1 to 1048576")?;
+    in_range("box pile size", desc.size, 1.0e-3, 1.0e3, "1e-3 to 1e3 m")?;
+    in_range(
+        "box pile wall height",
+        desc.wall_height,
+        1.0e-3,
+        1.0e5,
+        "1e-3 to 1e5 m",
+    )?;
+    // A turned cube needs a sphere of its half diagonal, and a little more.
+    let pitch = desc.size * 3f64.sqrt() * 1.05;
+    let per_row = ((2.0 * desc.half_width - desc.size * 0.2) / pitch).floor() as usize;
+    if per_row == 0 {
+        return Err(PhysicsError::InvalidConstraint {
+            kind: "box pile",
+            reason: format!(
+                "the box ({} m wide) is narrower than one turned cube ({pitch} m)",
+                2.0 * desc.half_width
+            ),
+        });
+    }
+    super::open_box(world, desc.half_width, desc.wall_height, desc.material)?;
+    let mut jitter = Jitter::new(desc.seed);
+    let half = DVec3::splat(desc.size / 2.0);
+    let mut boxes = Vec::with_capacity(desc.count);
+    for k in 0..desc.count {
+        let layer = k / (per_row * per_row);
+        let (i, j) = (
+            (k % (per_row * per_row)) % per_row,
+            (k % (per_row * per_row)) / per_row,
+        );
+        let across = |i: usize| (i as f64 - (per_row - 1) as f64 / 2.0) * pitch;
+        let wobble = DVec3::new(jitter.next(), jitter.next(), jitter.next()) * (0.04 * desc.size);
+        let centre = DVec3::new(across(i), pitch * (layer as f64 + 0.75), across(j)) + wobble;
+        let axis = DVec3::new(jitter.next(), jitter.next(), jitter.next()).normalize_or(DVec3::X);
+        let rotation = DQuat::from_axis_angle(axis, (jitter.next() + 0.5) * std::f64::consts::TAU);
+        let id = world.add_box(centre, half, rotation, desc.mass, desc.material)?;
         name_body(world, id, name.map(|n| format!("{n}[{k}]")));
         boxes.push(id);
     }

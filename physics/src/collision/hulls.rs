@@ -25,6 +25,10 @@ use crate::material::Material;
 use crate::particles::Particles;
 use crate::shapes::Shape;
 
+/// Overlap at the start of a substep beyond this fraction of the smaller
+/// body is separated before the solve, without adding velocity.
+const STABILIZE: f64 = 0.005;
+
 /// A rigid body's hull: its particles (local vertex `k` is `particles[k]`)
 /// and the index of its topology.
 #[derive(Clone, Debug, PartialEq)]
@@ -400,15 +404,21 @@ impl Hulls {
         };
         let weight_scale =
             Self::scale(search, self.frames.centre[upper], self.frames.centre[lower]);
-        self.push_manifold(particles, &manifold, search.h, found, |point| {
-            (
-                self.side(upper, &point.upper),
-                self.side(lower, &point.lower),
-                DVec3::ZERO,
-                material,
-                weight_scale,
-            )
-        });
+        self.push_manifold(
+            particles,
+            &manifold,
+            (search.h, STABILIZE * size),
+            found,
+            |point| {
+                (
+                    self.side(upper, &point.upper),
+                    self.side(lower, &point.lower),
+                    DVec3::ZERO,
+                    material,
+                    weight_scale,
+                )
+            },
+        );
     }
 
     /// Pushes the manifold's points as contacts, their sides made by `sides`
@@ -417,7 +427,7 @@ impl Hulls {
         &self,
         particles: &Particles,
         manifold: &Manifold,
-        h: f64,
+        (h, slop): (f64, f64),
         found: &mut Vec<BodyContact>,
         sides: impl Fn(&polytope::ManifoldPoint) -> (Side, Side, DVec3, Material, [f64; 2]),
     ) {
@@ -433,6 +443,7 @@ impl Hulls {
                 approach: 0.0,
                 depth: 0.0,
                 weight_scale,
+                slop,
             };
             contact.approach = BodyContactSet::normal_velocity(&contact, particles, h);
             found.push(contact);
@@ -475,6 +486,7 @@ impl Hulls {
             approach: 0.0,
             depth: 0.0,
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
+            slop: STABILIZE * size,
         };
         contact.approach = BodyContactSet::normal_velocity(&contact, particles, search.h);
         found.push(contact);
@@ -534,26 +546,32 @@ impl Hulls {
                             acc + vertices[w.vertex[k] as usize] * w.weight[k]
                         })
                     };
-                    self.push_manifold(particles, &manifold, search.h, found, |point| {
-                        if manifold.first_is_lower {
-                            // The hull is below: the box's points are the fixed upper side.
-                            (
-                                Side::default(),
-                                self.side(hull, &point.lower),
-                                at(&point.upper),
-                                material,
-                                [1.0, 1.0],
-                            )
-                        } else {
-                            (
-                                self.side(hull, &point.upper),
-                                Side::default(),
-                                -at(&point.lower),
-                                material,
-                                [1.0, 1.0],
-                            )
-                        }
-                    });
+                    self.push_manifold(
+                        particles,
+                        &manifold,
+                        (search.h, STABILIZE * size),
+                        found,
+                        |point| {
+                            if manifold.first_is_lower {
+                                // The hull is below: the box's points are the fixed upper side.
+                                (
+                                    Side::default(),
+                                    self.side(hull, &point.lower),
+                                    at(&point.upper),
+                                    material,
+                                    [1.0, 1.0],
+                                )
+                            } else {
+                                (
+                                    self.side(hull, &point.upper),
+                                    Side::default(),
+                                    -at(&point.lower),
+                                    material,
+                                    [1.0, 1.0],
+                                )
+                            }
+                        },
+                    );
                 }
                 Fixed::Sphere {
                     centre,
@@ -578,6 +596,7 @@ impl Hulls {
                         approach: 0.0,
                         depth: 0.0,
                         weight_scale: [1.0, 1.0],
+                        slop: STABILIZE * size,
                     };
                     contact.approach =
                         BodyContactSet::normal_velocity(&contact, particles, search.h);
@@ -608,6 +627,7 @@ impl Hulls {
                             approach: 0.0,
                             depth: 0.0,
                             weight_scale: [1.0, 1.0],
+                            slop: STABILIZE * size,
                         };
                         contact.approach =
                             BodyContactSet::normal_velocity(&contact, particles, search.h);

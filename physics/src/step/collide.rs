@@ -34,6 +34,7 @@ pub(crate) fn detect(
     }
     if let Some(bodies) = &mut constraints.body_contact {
         detect::body_contacts(particles, state, bodies, h);
+        bodies.stabilize(particles);
     }
     if state.has_members() {
         let contacts = constraints.contact.get_or_insert_with(Default::default);

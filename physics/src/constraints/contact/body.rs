@@ -135,6 +135,9 @@ pub struct BodyContact {
     /// Factors on the inverse masses of side `a` and side `b` (stack mass
     /// scaling by height); `[1, 1]` when off.
     pub weight_scale: [f64; 2],
+    /// Overlap at the start of the substep deeper than this (m) is separated
+    /// before the solve, without adding velocity ([`BodyContactSet::stabilize`]).
+    pub slop: f64,
 }
 
 impl BodyContact {
@@ -376,6 +379,57 @@ impl BodyContactSet {
         let step_depth = self.push_apart(k, particles);
         self.hold(k, step_depth, particles);
         step_depth
+    }
+
+    /// Before the solve: separates what already overlapped by more than the
+    /// contact's slop at the start of the substep (a scene that made two
+    /// bodies inside each other) by moving the previous positions and the
+    /// predicted ones alike, so the separation adds no velocity: the solve
+    /// that follows corrects only this substep's motion (Macklin et al. 2014,
+    /// §5, pre-stabilisation). One sweep: what remains goes at the next
+    /// substep. Shallower overlap, what resting contacts keep, is the solve's:
+    /// moving it this way would also slide the bodies unseen by friction,
+    /// which measures motion from the previous positions.
+    pub(crate) fn stabilize(&mut self, particles: &mut Particles) {
+        for k in 0..self.contacts.len() {
+            let c = self.contacts[k];
+            let error = c.separation(&particles.previous) + c.slop;
+            if error >= 0.0 {
+                continue;
+            }
+            let [sa, sb] = c.weight_scale;
+            let n = c.normal;
+            let ra = self.answer(&c.a, n, &particles.previous, &particles.inv_mass, sa);
+            let rb = self.answer(&c.b, -n, &particles.previous, &particles.inv_mass, sb);
+            let denominator = ra.inverse_mass + rb.inverse_mass;
+            if denominator <= 0.0 {
+                continue;
+            }
+            let lambda = -error / denominator;
+            for (side, answer) in [(&c.a, &ra), (&c.b, &rb)] {
+                let centre = self
+                    .bodies
+                    .get(side.body as usize)
+                    .map(|b| self.centre(b, &particles.position));
+                let inv_mass = &particles.inv_mass;
+                self.shift(
+                    side,
+                    answer,
+                    &mut particles.previous,
+                    inv_mass,
+                    lambda,
+                    None,
+                );
+                self.shift(
+                    side,
+                    answer,
+                    &mut particles.position,
+                    inv_mass,
+                    lambda,
+                    centre,
+                );
+            }
+        }
     }
 
     /// The relative normal velocity of contact `c`'s points over a substep `h`.
