@@ -1,5 +1,5 @@
 //! Rigid-box contacts, measured: the cost per step of the `pyramid` (55 boxes,
-//! the library scene's 8 × 5 with stack mass scaling 5.6) and of a pile of
+//! the library scene's 8 × 5 with stack mass scaling 2) and of a pile of
 //! 200 boxes at random orientations poured into an open box, and the pile's
 //! quality (the deepest overlap of any two boxes by a separating-axis test on
 //! their recovered poses, escapes, kinetic energy).
@@ -10,7 +10,8 @@
 //! interleaved by hand against another build.
 //!
 //! `cargo run --release -p quiver-physics --example box_contacts -- pile [--seconds S]`
-//! prints the pile's figures each second.
+//! prints the pile's figures each second; `-- pyramid [--seconds S]` the
+//! pyramid's drift (top box, worst box) and kinetic energy every 5 s.
 
 use std::time::Instant;
 
@@ -33,7 +34,7 @@ fn pyramid() -> World {
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("settings");
     let mut collision = *world.collision_settings();
-    collision.stack_mass_scaling = 5.6;
+    collision.stack_mass_scaling = 2.0;
     world.set_collision_settings(collision).expect("collision");
     world
         .add_collider(
@@ -166,6 +167,33 @@ fn main() {
                 );
             }
         }
-        _ => eprintln!("usage: box_contacts cost [--steps N] | pile [--seconds S]"),
+        Some("pyramid") => {
+            let seconds = number(&args, "--seconds", 60.0) as usize;
+            let mut world = pyramid();
+            let boxes: Vec<BodyId> = world.bodies().rigid_ids().collect();
+            let start: Vec<DVec3> = boxes
+                .iter()
+                .map(|&b| world.body_pose(b).expect("rigid").position)
+                .collect();
+            for second in 1..=seconds {
+                for _ in 0..60 {
+                    world.step();
+                }
+                let drift = |k: usize| {
+                    (world.body_pose(boxes[k]).expect("rigid").position - start[k]).length()
+                };
+                let worst = (0..boxes.len()).map(drift).fold(0.0, f64::max);
+                if second % 5 == 0 {
+                    println!(
+                        "t {second:>3} s: top box drift {:.4} m, worst box {worst:.4} m, kinetic {:.3e} J",
+                        drift(boxes.len() - 1),
+                        world.energy().kinetic
+                    );
+                }
+            }
+        }
+        _ => eprintln!(
+            "usage: box_contacts cost [--steps N] | pile [--seconds S] | pyramid [--seconds S]"
+        ),
     }
 }

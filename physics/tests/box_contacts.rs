@@ -104,30 +104,44 @@ fn offset_box_stays_on_top() {
     assert!((top.y - 1.5).abs() < 0.01, "upper box at {top}");
 }
 
+/// Ten 0.5 m boxes on the ground, box `k` turned `k × yaw_step` degrees
+/// about the vertical and of mass `mass(k)`; returns the top one.
+fn stack_of_ten(w: &mut World, yaw_step: f64, mass: impl Fn(usize) -> f64) -> BodyId {
+    let mut top = None;
+    for k in 0..10 {
+        let yaw = DQuat::from_rotation_y((yaw_step * k as f64).to_radians());
+        let centre = DVec3::new(0.0, 0.25 + 0.5 * k as f64, 0.0);
+        top = Some(
+            w.add_box(
+                centre,
+                DVec3::splat(0.25),
+                yaw,
+                mass(k),
+                Material::default(),
+            )
+            .expect("box"),
+        );
+    }
+    top.expect("ten boxes")
+}
+
+/// The farthest `body` gets from where it starts over `steps`.
+fn top_drift(w: &mut World, body: BodyId, steps: usize) -> f64 {
+    let start = w.body_pose(body).expect("rigid").position;
+    let mut drift = 0.0f64;
+    for _ in 0..steps {
+        w.step();
+        drift = drift.max((w.body_pose(body).expect("rigid").position - start).length());
+    }
+    drift
+}
+
 #[test]
 fn stack_of_ten_each_turned_ten_degrees_stands_for_thirty_seconds() {
     // The box-stack scene's 8 substeps × 5 iterations.
     let mut w = world(5, 8);
-    let boxes: Vec<BodyId> = (0..10)
-        .map(|k| {
-            let yaw = DQuat::from_rotation_y((10.0 * k as f64).to_radians());
-            w.add_box(
-                DVec3::new(0.0, 0.25 + 0.5 * k as f64, 0.0),
-                DVec3::splat(0.25),
-                yaw,
-                1.0,
-                Material::default(),
-            )
-            .expect("box")
-        })
-        .collect();
-    let top = boxes[9];
-    let start = w.body_pose(top).expect("rigid").position;
-    let mut drift = 0.0f64;
-    for _ in 0..1800 {
-        w.step();
-        drift = drift.max((w.body_pose(top).expect("rigid").position - start).length());
-    }
+    let top = stack_of_ten(&mut w, 10.0, |_| 1.0);
+    let drift = top_drift(&mut w, top, 1800);
     println!("twisted stack: top box drift {drift:.5} m over 30 s");
     assert!(drift < 0.02, "the top box drifted {drift} m");
 }
@@ -306,4 +320,78 @@ fn boxes_made_inside_each_other_separate_along_the_shallowest_axis() {
         box_overlap(&pa, half, &pb, half) < 1e-3,
         "overlapping again at the end"
     );
+}
+
+/// How far a box resting on a slope of `degrees` (μs 0.6, μk 0.48) moves in
+/// its second second, at `iterations` per step.
+fn slide_speed(iterations: u32, degrees: f64) -> f64 {
+    let mut w = World::new(
+        WorldSettings {
+            solver: SolverSettings {
+                iterations,
+                ..SolverSettings::default()
+            },
+            ..WorldSettings::default()
+        },
+        1.0 / 60.0,
+    )
+    .expect("world");
+    let material = Material {
+        static_friction: 0.6,
+        kinetic_friction: 0.48,
+        restitution: 0.0,
+    };
+    let tilt = DQuat::from_rotation_z(degrees.to_radians());
+    let normal = tilt * DVec3::Y;
+    w.add_collider(
+        Shape::HalfSpace {
+            point: DVec3::ZERO,
+            normal,
+        },
+        material,
+    )
+    .expect("slope");
+    let b = w
+        .add_box(normal * 0.25, DVec3::splat(0.25), tilt, 1.0, material)
+        .expect("box");
+    for _ in 0..60 {
+        w.step();
+    }
+    let start = w.body_pose(b).expect("rigid").position;
+    for _ in 0..60 {
+        w.step();
+    }
+    (w.body_pose(b).expect("rigid").position - start).length()
+}
+
+#[test]
+fn box_friction_holds_to_atan_mu_at_any_iteration_count() {
+    // atan 0.6 = 31.0°: within 10% the box holds at 28° and slides at 34°.
+    for iterations in [1, 2, 5, 10, 20] {
+        let (held, slid) = (slide_speed(iterations, 28.0), slide_speed(iterations, 34.0));
+        println!("{iterations:>2} iterations: {held:.4} m/s at 28°, {slid:.3} m/s at 34°");
+        assert!(
+            held < 0.1,
+            "{iterations} iterations: slides at {held} m/s at 28°"
+        );
+        assert!(
+            slid > 1.0,
+            "{iterations} iterations: only {slid} m/s at 34°"
+        );
+    }
+}
+
+#[test]
+fn heavy_on_light_stack_stands_for_a_minute() {
+    // Ten boxes of 1 to 10 kg from the bottom up, the box-stack scene's 8 × 5
+    // with the pyramid's stack mass scaling (without it: 8.8 mm, 0.08 J of
+    // jitter).
+    let mut w = world(5, 8);
+    let mut collision = *w.collision_settings();
+    collision.stack_mass_scaling = 2.0;
+    w.set_collision_settings(collision).expect("scaling");
+    let top = stack_of_ten(&mut w, 0.0, |k| (k + 1) as f64);
+    let drift = top_drift(&mut w, top, 3600);
+    println!("heavy on light: top box drift {drift:.5} m over 60 s");
+    assert!(drift < 0.01, "the top box drifted {drift} m");
 }

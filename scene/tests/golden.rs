@@ -16,7 +16,7 @@ use quiver_physics::DVec3;
 use quiver_scene::library;
 
 /// `box-stack` after 300 steps of 1/60 s.
-const GOLDEN: u64 = 0x6db6_b40b_6b6a_b742;
+const GOLDEN: u64 = 0xe08e_ea6f_8ae7_2c43;
 
 fn fnv1a(positions: &[DVec3]) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;

@@ -47,8 +47,8 @@ fn pyramid_does_not_collapse_in_five_seconds() {
     assert!(sink < 0.01, "a box sank {sink} m");
 }
 
-/// Without stack mass scaling a box drifted 8.8 mm (8 × 10); the scene's
-/// 8 × 5 with scaling keeps every box within 1 mm (measured 0.9 mm).
+/// The scene's 8 × 5 with stack mass scaling keeps every box within 5 mm
+/// over 5 s (measured 0.9 mm).
 #[test]
 fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
     let (_, worst_drift, _) = settle();
@@ -58,11 +58,28 @@ fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
     );
 }
 
-/// Without stack mass scaling the boxes kept jittering (1.7e-2 J after 5 s at
-/// 8 × 10): Gauss-Seidel does not carry ten rows of weight to the ground; with
-/// the scene's scaling they rest (measured 7.9e-4 J).
+/// Without stack mass scaling the boxes keep jittering (6.9e-3 J): a few
+/// Gauss-Seidel iterations do not carry ten rows of weight to the ground;
+/// with the scene's scaling they rest (measured 6.8e-5 J).
 #[test]
 fn pyramid_comes_to_rest_within_five_seconds() {
     let (kinetic, _, _) = settle();
     assert!(kinetic < 1.0e-3, "kinetic energy {kinetic} J after 5 s");
+}
+
+/// The pyramid stands a minute: its top box stays within 1 cm (measured
+/// 4.0 mm with the scene's stack mass scaling 2).
+#[test]
+fn pyramid_stands_for_a_minute() {
+    let scene = library::load_scene("pyramid").expect("loads");
+    let mut world = scene.build().expect("builds");
+    let top = world.bodies().rigid_ids().last().expect("boxes");
+    let start = world.body_pose(top).expect("rigid").position;
+    let mut drift = 0.0f64;
+    for _ in 0..3600 {
+        world.step();
+        drift = drift.max((world.body_pose(top).expect("rigid").position - start).length());
+    }
+    println!("pyramid over 60 s: top box drift {drift:.4} m");
+    assert!(drift < 0.01, "the top box drifted {drift} m");
 }

@@ -64,6 +64,8 @@ pub struct CollisionState {
     grid: SpatialHash,
     /// The world's up (against gravity), for stack mass scaling.
     pub(crate) up: DVec3,
+    /// The magnitude of gravity (m/s²).
+    pub(crate) gravity: f64,
     /// The rigid hulls and the static shapes they meet as shapes.
     hulls: Hulls,
 }
@@ -338,6 +340,8 @@ pub(crate) fn body_contacts(
         stack_mass_scaling: state.settings.stack_mass_scaling,
         same_group: &same_group,
         h,
+        // A resting body's predicted motion holds one substep of gravity.
+        sticking: 0.01 + 1.5 * state.gravity * h,
     };
     hulls.detect(particles, contacts, &search);
     state.hulls = hulls;

@@ -128,6 +128,8 @@ pub(crate) struct Search<'a> {
     pub stack_mass_scaling: f64,
     pub same_group: &'a dyn Fn(u32, u32) -> bool,
     pub h: f64,
+    /// Below this tangential speed (m/s) a new contact sticks.
+    pub sticking: f64,
 }
 
 impl Hulls {
@@ -407,7 +409,7 @@ impl Hulls {
         self.push_manifold(
             particles,
             &manifold,
-            (search.h, STABILIZE * size),
+            (search.h, STABILIZE * size, search.sticking),
             found,
             |point| {
                 (
@@ -427,10 +429,11 @@ impl Hulls {
         &self,
         particles: &Particles,
         manifold: &Manifold,
-        (h, slop): (f64, f64),
+        (h, slop, sticking): (f64, f64, f64),
         found: &mut Vec<BodyContact>,
         sides: impl Fn(&polytope::ManifoldPoint) -> (Side, Side, DVec3, Material, [f64; 2]),
     ) {
+        let first = found.len();
         for point in manifold.points.iter().flatten() {
             let (a, b, offset, material, weight_scale) = sides(point);
             let mut contact = BodyContact {
@@ -442,12 +445,17 @@ impl Hulls {
                 material,
                 approach: 0.0,
                 depth: 0.0,
+                normal_impulse: 0.0,
+                tangent_impulse: DVec3::ZERO,
+                friction_limit: 0.0,
+                patch: [0, 0],
                 weight_scale,
                 slop,
             };
-            contact.approach = BodyContactSet::normal_velocity(&contact, particles, h);
+            BodyContactSet::start(&mut contact, particles, h, sticking);
             found.push(contact);
         }
+        close_patch(found, first);
     }
 
     fn sphere_hull(
@@ -485,10 +493,14 @@ impl Hulls {
             material: (search.materials)(s).combine(&(search.materials)(first)),
             approach: 0.0,
             depth: 0.0,
+            normal_impulse: 0.0,
+            tangent_impulse: DVec3::ZERO,
+            friction_limit: 0.0,
+            patch: [0, 0],
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
             slop: STABILIZE * size,
         };
-        contact.approach = BodyContactSet::normal_velocity(&contact, particles, search.h);
+        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
         found.push(contact);
     }
 
@@ -549,7 +561,7 @@ impl Hulls {
                     self.push_manifold(
                         particles,
                         &manifold,
-                        (search.h, STABILIZE * size),
+                        (search.h, STABILIZE * size, search.sticking),
                         found,
                         |point| {
                             if manifold.first_is_lower {
@@ -595,11 +607,14 @@ impl Hulls {
                         material: material.combine(&(search.materials)(first)),
                         approach: 0.0,
                         depth: 0.0,
+                        normal_impulse: 0.0,
+                        tangent_impulse: DVec3::ZERO,
+                        friction_limit: 0.0,
+                        patch: [0, 0],
                         weight_scale: [1.0, 1.0],
                         slop: STABILIZE * size,
                     };
-                    contact.approach =
-                        BodyContactSet::normal_velocity(&contact, particles, search.h);
+                    BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
                     found.push(contact);
                 }
                 Fixed::Plane {
@@ -608,6 +623,7 @@ impl Hulls {
                     material,
                 } => {
                     let material = material.combine(&(search.materials)(first));
+                    let patch = found.len();
                     for (k, v) in frame.vertices.iter().enumerate() {
                         if (*v - *point).dot(*normal) >= reach {
                             continue;
@@ -626,15 +642,27 @@ impl Hulls {
                             material,
                             approach: 0.0,
                             depth: 0.0,
+                            normal_impulse: 0.0,
+                            tangent_impulse: DVec3::ZERO,
+                            friction_limit: 0.0,
+                            patch: [0, 0],
                             weight_scale: [1.0, 1.0],
                             slop: STABILIZE * size,
                         };
-                        contact.approach =
-                            BodyContactSet::normal_velocity(&contact, particles, search.h);
+                        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
                         found.push(contact);
                     }
+                    close_patch(found, patch);
                 }
             }
         }
+    }
+}
+
+/// Marks `found[first..]` as the contacts of one manifold.
+fn close_patch(found: &mut [BodyContact], first: usize) {
+    let count = (found.len() - first) as u32;
+    for c in &mut found[first..] {
+        c.patch = [first as u32, count];
     }
 }

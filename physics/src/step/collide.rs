@@ -28,6 +28,7 @@ pub(crate) fn detect(
     h: f64,
 ) {
     state.up = (-gravity).normalize_or(DVec3::Y);
+    state.gravity = gravity.length();
     if let Some(statics) = &mut constraints.static_contact {
         detect::sweep_statics(particles, statics, state);
         detect::static_contacts(particles, state, statics, h);

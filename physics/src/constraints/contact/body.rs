@@ -45,6 +45,7 @@ use crate::settings::ConstraintOrder;
 pub const SIDE_POINTS: usize = 3;
 
 const FRICTION_PASSES: usize = 3;
+const PATCH_FROM: u32 = 1;
 
 /// No rigid body: a side of loose particles.
 pub const LOOSE: u32 = u32::MAX;
@@ -132,6 +133,18 @@ pub struct BodyContact {
     pub approach: f64,
     /// Normal correction accumulated this substep (m).
     pub depth: f64,
+    /// The normal correction's multiplier accumulated this substep
+    /// (`Σ λ`, kg·m: an impulse times the substep), the load friction holds against.
+    pub normal_impulse: f64,
+    /// The tangential multiplier friction holds (kg·m), within
+    /// `friction_limit × normal_impulse`.
+    pub tangent_impulse: DVec3,
+    /// `μs` when the contact was made sticking, `μk` when sliding.
+    pub friction_limit: f64,
+    /// The contacts of one manifold (`[first, count]` in the set; count 0
+    /// for a contact alone): friction holds against their mean load, which a
+    /// few iterations give where they do not yet give each point's share.
+    pub patch: [u32; 2],
     /// Factors on the inverse masses of side `a` and side `b` (stack mass
     /// scaling by height); `[1, 1]` when off.
     pub weight_scale: [f64; 2],
@@ -176,8 +189,6 @@ pub struct BodyContactSet {
     /// The rigid bodies' particles, and their masses, flat.
     pub(crate) members: Vec<u32>,
     masses: Vec<f64>,
-    /// Each contact's normal correction in the current sweep.
-    step_depth: Vec<f64>,
     /// Sweeps so far: they alternate direction, so no contact is always last.
     sweeps: u32,
 }
@@ -343,42 +354,74 @@ impl BodyContactSet {
         self.shift(&c.a, &ra, &mut particles.position, inv_mass, lambda, None);
         self.shift(&c.b, &rb, &mut particles.position, inv_mass, lambda, None);
         self.contacts[k].depth -= error;
+        self.contacts[k].normal_impulse += lambda;
         -error
     }
 
-    /// The friction of contact `k` after a normal correction `step_depth`.
-    fn hold(&mut self, k: usize, step_depth: f64, particles: &mut Particles) {
+    /// The friction of contact `k`: Coulomb's cone on the accumulated
+    /// multipliers, as projected Gauss-Seidel clamps accumulated impulses.
+    fn hold(&mut self, k: usize, particles: &mut Particles) {
         let c = self.contacts[k];
-        if c.depth <= 0.0 {
+        let [first, count] = c.patch;
+        let load = if count > PATCH_FROM {
+            // The mean over the points that carry load.
+            let patch = &self.contacts[first as usize..(first + count) as usize];
+            let mean = |f: fn(&BodyContact) -> f64| {
+                let (sum, n) = patch
+                    .iter()
+                    .map(f)
+                    .filter(|&l| l > 0.0)
+                    .fold((0.0, 0u32), |(s, n), l| (s + l, n + 1));
+                if n > 0 { sum / f64::from(n) } else { 0.0 }
+            };
+            mean(|c| c.normal_impulse)
+        } else {
+            c.normal_impulse
+        };
+        if load <= 0.0 || c.depth <= 0.0 {
             return;
         }
         let relative =
             c.a.motion(particles, &particles.position) - c.b.motion(particles, &particles.position);
-        let cancel = c
-            .material
-            .friction_correction(relative, c.normal, c.depth, step_depth);
-        let length = cancel.length();
-        if length <= 0.0 {
-            return;
-        }
+        let tangential = relative - c.normal * relative.dot(c.normal);
+        let length = tangential.length();
         let [sa, sb] = c.weight_scale;
         let inv_mass = &particles.inv_mass;
-        let t = cancel / length;
-        let ta = self.answer(&c.a, -t, &particles.position, inv_mass, sa);
-        let tb = self.answer(&c.b, t, &particles.position, inv_mass, sb);
-        let w = ta.inverse_mass + tb.inverse_mass;
-        if w > 0.0 {
-            let lambda = length / w;
-            self.shift(&c.a, &ta, &mut particles.position, inv_mass, lambda, None);
-            self.shift(&c.b, &tb, &mut particles.position, inv_mass, lambda, None);
+        // The impulse that would stop the tangential motion, added to what
+        // this contact already holds, within the friction cone of its load.
+        let mut wanted = c.tangent_impulse;
+        if length > 0.0 {
+            let t = tangential / length;
+            let ta = self.answer(&c.a, -t, &particles.position, inv_mass, sa);
+            let tb = self.answer(&c.b, t, &particles.position, inv_mass, sb);
+            let w = ta.inverse_mass + tb.inverse_mass;
+            if w > 0.0 {
+                wanted -= t * (length / w);
+            }
         }
+        let size = wanted.length();
+        let limit = c.friction_limit * load;
+        if size > limit {
+            wanted *= limit / size;
+        }
+        let change = wanted - c.tangent_impulse;
+        let amount = change.length();
+        if amount <= 0.0 {
+            return;
+        }
+        self.contacts[k].tangent_impulse = wanted;
+        let d = change / amount;
+        let da = self.answer(&c.a, d, &particles.position, inv_mass, sa);
+        let db = self.answer(&c.b, -d, &particles.position, inv_mass, sb);
+        self.shift(&c.a, &da, &mut particles.position, inv_mass, amount, None);
+        self.shift(&c.b, &db, &mut particles.position, inv_mass, amount, None);
     }
 
     /// One projection of contact `k` with its friction; returns the violation before it.
     fn project(&mut self, k: usize, particles: &mut Particles) -> f64 {
-        let step_depth = self.push_apart(k, particles);
-        self.hold(k, step_depth, particles);
-        step_depth
+        let violation = self.push_apart(k, particles);
+        self.hold(k, particles);
+        violation
     }
 
     /// Before the solve: separates what already overlapped by more than the
@@ -438,6 +481,23 @@ impl BodyContactSet {
         (c.a.motion(particles, position) - c.b.motion(particles, position)).dot(c.normal) / h
     }
 
+    /// Sets a new contact's approach speed and whether it slides: its points
+    /// move apart tangentially faster than `sticking` (m/s, which covers what
+    /// one substep of gravity adds to a body at rest). A sliding contact's
+    /// friction holds within `μk` of its load, a sticking one's within `μs`.
+    pub(crate) fn start(c: &mut BodyContact, particles: &Particles, h: f64, sticking: f64) {
+        let position = &particles.position;
+        let relative = (c.a.motion(particles, position) - c.b.motion(particles, position)) / h;
+        c.approach = relative.dot(c.normal);
+        let tangential = (relative - c.normal * c.approach).length();
+        let friction = c.material.friction();
+        c.friction_limit = if tangential > sticking {
+            friction.kinetic_friction
+        } else {
+            friction.static_friction
+        };
+    }
+
     /// After the solve: impacts with restitution bounce back at `e` times
     /// their approach speed (on previous positions, as the sphere contacts do).
     pub(crate) fn restitution(&self, particles: &mut Particles, h: f64, threshold: f64) {
@@ -494,19 +554,14 @@ impl ConstraintSet for BodyContactSet {
         let count = self.contacts.len();
         let forward = self.sweeps.is_multiple_of(2);
         self.sweeps = self.sweeps.wrapping_add(1);
-        self.step_depth.clear();
-        self.step_depth.resize(count, 0.0);
         for i in 0..count {
             let k = if forward { i } else { count - 1 - i };
-            let d = self.push_apart(k, particles);
-            self.step_depth[k] = d;
-            largest = largest.max(d);
+            largest = largest.max(self.push_apart(k, particles));
         }
-        for pass in 0..FRICTION_PASSES {
+        for _ in 0..FRICTION_PASSES {
             for i in 0..count {
                 let k = if forward { i } else { count - 1 - i };
-                let d = if pass == 0 { self.step_depth[k] } else { 0.0 };
-                self.hold(k, d, particles);
+                self.hold(k, particles);
             }
         }
         largest
