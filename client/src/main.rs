@@ -1,7 +1,10 @@
 //! `quiver-client`: bots and load tests against a Quiver server.
 //!
-//! - `quiver-client bot --server ADDR --cert-sha256 HEX --count N --duration SECS`
-//! - `quiver-client load --server ADDR --cert-sha256 HEX --bots N --ramp PER_SEC --duration SECS`
+//! - `quiver-client bot --server ADDR --cert-sha256 HEX --count N --duration 30s`
+//! - `quiver-client load --server ADDR --cert-sha256 HEX --bots N --ramp PER_SEC --duration 30s`
+//!
+//! Durations take a unit (`30s`, `500ms`, `1m`) or are a bare number of
+//! seconds; percentages take a `%` ([`quiver_flags`]).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -62,9 +65,9 @@ struct AttackArgs {
     /// Connection attempts with a forged token.
     #[arg(long, default_value_t = 100)]
     bad_tokens: usize,
-    /// Seconds to wait before the attack.
-    #[arg(long, default_value_t = 0.0)]
-    after: f64,
+    /// How long to wait before the attack (`8`, `8s`, `500ms`).
+    #[arg(long, default_value = "0", value_parser = quiver_flags::duration)]
+    after: Duration,
     #[arg(long, default_value_t = 1)]
     seed: u64,
 }
@@ -112,9 +115,9 @@ struct BotArgs {
     connect: ConnectArgs,
     #[arg(long, default_value_t = 1)]
     count: usize,
-    /// Seconds each bot plays.
-    #[arg(long, default_value_t = 30.0)]
-    duration: f64,
+    /// How long each bot plays (`30`, `30s`, `2m`).
+    #[arg(long, default_value = "30", value_parser = quiver_flags::duration)]
+    duration: Duration,
 }
 
 #[derive(Args, Debug)]
@@ -126,18 +129,19 @@ struct LoadArgs {
     /// Bots started per second (0: all at once).
     #[arg(long, default_value_t = 50.0)]
     ramp: f64,
-    /// Seconds each bot plays once connected.
-    #[arg(long, default_value_t = 30.0)]
-    duration: f64,
-    /// Fail when more snapshots than this are lost (e.g. 1%).
-    #[arg(long, value_parser = swarm::parse_percent)]
+    /// How long each bot plays once connected (`30`, `30s`, `2m`).
+    #[arg(long, default_value = "30", value_parser = quiver_flags::duration)]
+    duration: Duration,
+    /// Fail when more snapshots than this are lost (a percentage: 1%).
+    #[arg(long, value_parser = quiver_flags::percent)]
     max_loss: Option<f64>,
-    /// Fail when the RTT's p99 is over this (e.g. 50ms).
-    #[arg(long, value_parser = swarm::parse_duration_ms)]
-    max_rtt_p99: Option<f64>,
-    /// Fail when the server's tick p99 (its worst one-second window) is over this.
-    #[arg(long, value_parser = swarm::parse_duration_ms)]
-    max_tick_p99: Option<f64>,
+    /// Fail when the RTT's p99 is over this (with a unit: 50ms).
+    #[arg(long, value_parser = quiver_flags::duration_with_unit)]
+    max_rtt_p99: Option<Duration>,
+    /// Fail when the server's tick p99 (its worst one-second window) is over
+    /// this (with a unit: 10ms).
+    #[arg(long, value_parser = quiver_flags::duration_with_unit)]
+    max_tick_p99: Option<Duration>,
     /// No progress bar (logs and CI).
     #[arg(long)]
     quiet: bool,
@@ -148,9 +152,9 @@ struct LoadArgs {
     /// Under load, this many connection attempts with a forged token.
     #[arg(long, default_value_t = 0)]
     attack_bad_tokens: usize,
-    /// Seconds after the start when the attack begins.
-    #[arg(long, default_value_t = 5.0)]
-    attack_after: f64,
+    /// When after the start the attack begins (`5`, `5s`, at most 1h).
+    #[arg(long, default_value = "5", value_parser = quiver_flags::duration)]
+    attack_after: Duration,
 }
 
 fn parse_scope(text: &str) -> Result<PredictionScope, String> {
@@ -170,11 +174,19 @@ fn check_count(what: &str, n: usize) -> Result<()> {
     Ok(())
 }
 
-fn check_seconds(what: &str, s: f64) -> Result<Duration> {
-    if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
-        bail!("--{what} {s} must be a number of seconds in (0, 86400]");
+fn check_duration(what: &str, d: Duration) -> Result<Duration> {
+    if d.is_zero() || d > Duration::from_secs(86_400) {
+        bail!(
+            "--{what} {} must be more than 0 and at most a day",
+            humantime::format_duration(d)
+        );
     }
-    Ok(Duration::from_secs_f64(s))
+    Ok(d)
+}
+
+/// A duration in milliseconds, for the gates.
+fn millis(d: Duration) -> f64 {
+    d.as_nanos() as f64 / 1e6
 }
 
 fn swarm_config(
@@ -332,7 +344,7 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Bot(args) => {
             check_count("count", args.count)?;
-            let duration = check_seconds("duration", args.duration)?;
+            let duration = check_duration("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.count, 0.0, duration)?;
             let (report, _) = runtime.block_on(run(config, true, None))?;
             print!("{}", report.table());
@@ -347,11 +359,11 @@ fn main() -> Result<()> {
         }
         Command::Load(args) => {
             check_count("bots", args.bots)?;
-            let duration = check_seconds("duration", args.duration)?;
+            let duration = check_duration("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.bots, args.ramp, duration)?;
             let attack = (args.attack_garbage > 0 || args.attack_bad_tokens > 0).then(|| {
                 (
-                    Duration::from_secs_f64(args.attack_after.clamp(0.0, 3600.0)),
+                    args.attack_after.min(Duration::from_secs(3600)),
                     AttackConfig {
                         server: config.server,
                         pin: config.pin.clone(),
@@ -372,8 +384,8 @@ fn main() -> Result<()> {
             write_report(&args.connect.report, &report)?;
             let gates = Thresholds {
                 max_loss: args.max_loss,
-                max_rtt_p99_ms: args.max_rtt_p99,
-                max_server_tick_p99_ms: args.max_tick_p99,
+                max_rtt_p99_ms: args.max_rtt_p99.map(millis),
+                max_server_tick_p99_ms: args.max_tick_p99.map(millis),
             };
             let broken = gates.violations(&report);
             if !broken.is_empty() {
@@ -394,10 +406,10 @@ fn main() -> Result<()> {
                 bad_token: "forged-token".into(),
                 seed: args.seed,
             };
-            let after = if args.after == 0.0 {
+            let after = if args.after.is_zero() {
                 Duration::ZERO
             } else {
-                check_seconds("after", args.after)?
+                check_duration("after", args.after)?
             };
             let outcome = runtime.block_on(async move {
                 tokio::time::sleep(after).await;

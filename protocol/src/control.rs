@@ -22,7 +22,8 @@ pub enum ClientControl {
     Hello {
         version: u32,
         name: String,
-        /// A connect token (see the hardening issue); `None` on open servers.
+        /// A connect token ([`crate::token`]), which a server with a secret
+        /// requires; `None` on open servers.
         token: Option<String>,
     },
     /// An operator's command; honoured only from an admin session.

@@ -16,7 +16,7 @@ pub fn of(der: &[u8]) -> Fingerprint {
 
 /// Lower-case hex, 64 characters, no separators.
 pub fn to_hex(fingerprint: &Fingerprint) -> String {
-    fingerprint.iter().map(|b| format!("{b:02x}")).collect()
+    hex::encode(fingerprint)
 }
 
 /// Parses 64 hex digits, either case; `:` and spaces between them are ignored
@@ -36,17 +36,19 @@ pub fn parse(text: &str) -> Result<Fingerprint, ProtocolError> {
             digits.len()
         )));
     }
-    let value = |d: u8| -> Result<u8, ProtocolError> {
-        (d as char)
-            .to_digit(16)
-            .map(|v| v as u8)
-            .ok_or_else(|| invalid(format!("`{}` is not a hex digit", d as char)))
-    };
     let mut out = [0u8; 32];
-    for (i, pair) in digits.chunks_exact(2).enumerate() {
-        out[i] = value(pair[0])? << 4 | value(pair[1])?;
-    }
+    hex::decode_to_slice(&digits, &mut out).map_err(|e| invalid(hex_error(&e)))?;
     Ok(out)
+}
+
+/// A hex decoding error in the words of the protocol's other text errors
+/// (fingerprints and connect tokens say them the same way).
+pub(crate) fn hex_error(error: &hex::FromHexError) -> String {
+    match error {
+        hex::FromHexError::InvalidHexCharacter { c, .. } => format!("`{c}` is not a hex digit"),
+        hex::FromHexError::OddLength => "odd number of hex digits".into(),
+        other => other.to_string(),
+    }
 }
 
 #[cfg(test)]

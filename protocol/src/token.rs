@@ -15,6 +15,7 @@ use sha2::Sha256;
 
 use crate::codec;
 use crate::control::{MAX_NAME, MAX_TOKEN};
+use crate::fingerprint;
 
 type HmacSha256 = Hmac<Sha256>;
 
@@ -101,7 +102,7 @@ pub fn issue(claims: &TokenClaims, secret: &TokenSecret) -> Result<String, Token
     let mut mac = secret.mac();
     mac.update(&bytes);
     bytes.extend_from_slice(&mac.finalize().into_bytes());
-    Ok(to_hex(&bytes))
+    Ok(hex::encode(bytes))
 }
 
 /// Checks a token's text: signature first, then layout, then expiry at `now`
@@ -141,25 +142,8 @@ pub fn verify(text: &str, secret: &TokenSecret, now: u64) -> Result<VerifiedToke
     Ok(VerifiedToken { claims, mac: kept })
 }
 
-fn to_hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 fn from_hex(text: &str) -> Result<Vec<u8>, TokenError> {
-    let text = text.trim();
-    if !text.len().is_multiple_of(2) {
-        return Err(TokenError::Malformed("odd number of hex digits".into()));
-    }
-    let digit = |d: u8| {
-        (d as char)
-            .to_digit(16)
-            .map(|v| v as u8)
-            .ok_or_else(|| TokenError::Malformed(format!("`{}` is not a hex digit", d as char)))
-    };
-    text.as_bytes()
-        .chunks_exact(2)
-        .map(|pair| Ok(digit(pair[0])? << 4 | digit(pair[1])?))
-        .collect()
+    hex::decode(text.trim()).map_err(|e| TokenError::Malformed(fingerprint::hex_error(&e)))
 }
 
 #[cfg(test)]

@@ -1,20 +1,18 @@
 //! Quiver's server: the `quiver-server` binary's commands as a library, so
 //! that each command is a function that tests can call.
 //!
-//! - [`auth`]: connect tokens (who may join);
 //! - [`core`]: the authoritative server as a sans-IO state machine;
 //! - [`net`]: the thin tokio + quinn driver around it;
-//! - [`serve`] and [`config`]: the `serve` command's settings (flags, file);
-//! - [`simulate`]: run a scene headless and write the trajectory as CSV;
-//! - [`state_file`]: `--state-file`, the world saved for a restart;
-//! - [`tradeoff`]: sweep the solver knobs and measure cost against accuracy.
+//! - [`cli`]: what the commands read and write besides the network: the
+//!   `serve` settings (flags, config file), the state file, the secret files
+//!   and connect tokens;
+//! - [`tools`]: the offline commands (`simulate`, `tradeoff`), which use the
+//!   engine and the scenes but nothing of `core` or `net`.
+//!
+//! Each module uses only those above it in this list (`cli` drives `net`
+//! and `core`), so there is no circle among them.
 
-pub mod auth;
-pub mod config;
+pub mod cli;
 pub mod core;
 pub mod net;
-pub mod schedule;
-pub mod serve;
-pub mod simulate;
-pub mod state_file;
-pub mod tradeoff;
+pub mod tools;

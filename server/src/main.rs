@@ -1,5 +1,6 @@
-//! `quiver-server`: the authoritative server (`serve`, the default) and its
-//! offline tools (`simulate`, `tradeoff`).
+//! `quiver-server`: the authoritative server (`serve`, the default), its
+//! helpers (`token`, `state-dump`) and its offline tools (`simulate`,
+//! `tradeoff`). A thin dispatcher: each command is a library function.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
@@ -8,12 +9,12 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use quiver_protocol::fingerprint;
-use quiver_server::auth::{self, TokenArgs};
+use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
+use quiver_server::cli::token::{self, TokenArgs};
+use quiver_server::cli::{secrets, state_file};
 use quiver_server::net::commands;
-use quiver_server::serve::{self, ServeArgs, ServeSettings};
-use quiver_server::simulate::{self, SimulateArgs};
-use quiver_server::state_file;
-use quiver_server::tradeoff::{self, TradeoffArgs};
+use quiver_server::tools::simulate::{self, SimulateArgs};
+use quiver_server::tools::tradeoff::{self, TradeoffArgs};
 use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
 
@@ -164,14 +165,14 @@ fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
 }
 
 fn run_token(args: &TokenArgs) -> anyhow::Result<()> {
-    let secret = auth::load_secret(&args.secret_file)?;
+    let secret = secrets::load_secret(&args.secret_file)?;
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .context("the system clock is before 1970")?
         .as_secs();
     let mut nonce = [0u8; 16];
     getrandom::fill(&mut nonce).map_err(|e| anyhow::anyhow!("no random bytes: {e}"))?;
-    let token = auth::issue_token(args, &secret, now, nonce)?;
+    let token = token::issue_token(args, &secret, now, nonce)?;
     println!("{token}");
     Ok(())
 }

@@ -11,8 +11,9 @@ use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl}
 use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_protocol::token::{self, TokenClaims, TokenSecret};
 use quiver_scene::Scene;
-use quiver_server::auth::Authenticator;
-use quiver_server::core::{ClientId, RateLimits, ServerConfig, ServerCore, Transmit};
+use quiver_server::core::{
+    Authenticator, ClientId, RateLimits, ServerConfig, ServerCore, Transmit,
+};
 
 const FLOOR_SCENE: &str = r#"
 [world]

@@ -4,7 +4,7 @@
 use std::process::Command;
 
 use clap::Parser;
-use quiver_server::tradeoff::{self, Report, TradeoffArgs};
+use quiver_server::tools::tradeoff::{self, Report, TradeoffArgs};
 use quiver_tests::scratch_dir;
 
 /// The subcommand's flags, parsed as the binary parses them.

@@ -26,6 +26,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use quiver_physics::World;
+use quiver_server::tools::median;
 
 use quiver_tests::bare_rope::{self, BareRope};
 
@@ -52,11 +53,6 @@ fn run_bare(bare: &mut BareRope, steps: u64) {
 /// Steps per timed trial.
 const TRIAL_STEPS: u64 = 1_000;
 
-fn median(mut samples: Vec<f64>) -> f64 {
-    samples.sort_by(f64::total_cmp);
-    samples[samples.len() / 2]
-}
-
 /// Interleaved trials of both paths; prints medians (µs per step) and ratio.
 fn time_both(world: &mut World, bare: &mut BareRope, trials: u64) {
     let (mut engine_us, mut bare_us) = (Vec::new(), Vec::new());
@@ -73,7 +69,7 @@ fn time_both(world: &mut World, bare: &mut BareRope, trials: u64) {
             }
         }
     }
-    let (engine, bare) = (median(engine_us), median(bare_us));
+    let (engine, bare) = (median(&mut engine_us), median(&mut bare_us));
     println!(
         "{trials} interleaved trials of {TRIAL_STEPS} steps: engine {engine:.3} µs/step, \
          bare {bare:.3} µs/step, engine / bare {:.3}",

@@ -23,7 +23,7 @@ use crate::core::{
 use crate::net::{CertPin, ConnectOptions, Connection, NetError, connection::client_endpoint};
 
 pub use report::Report;
-pub use thresholds::{Thresholds, parse_duration_ms, parse_percent};
+pub use thresholds::Thresholds;
 
 /// What to run.
 #[derive(Clone, Debug)]

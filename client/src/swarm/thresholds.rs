@@ -1,4 +1,5 @@
-//! Pass/fail gates for a load test (`--max-loss 1%`, `--max-rtt-p99 50ms`).
+//! Pass/fail gates for a load test (`--max-loss 1%`, `--max-rtt-p99 50ms`;
+//! the flags are read by `quiver_flags`).
 
 use super::Report;
 
@@ -51,51 +52,9 @@ impl Thresholds {
     }
 }
 
-/// `1%`, `0.5%` or a plain fraction `0.01`.
-pub fn parse_percent(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let value = match t.strip_suffix('%') {
-        Some(p) => p.trim().parse::<f64>().map(|v| v / 100.0),
-        None => t.parse::<f64>(),
-    }
-    .map_err(|_| format!("`{text}` is not a percentage (like 1% or 0.01)"))?;
-    if !(0.0..=1.0).contains(&value) {
-        return Err(format!("`{text}` is not between 0% and 100%"));
-    }
-    Ok(value)
-}
-
-/// `50ms`, `0.05s`, or plain milliseconds `50`.
-pub fn parse_duration_ms(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let parsed = if let Some(ms) = t.strip_suffix("ms") {
-        ms.trim().parse::<f64>()
-    } else if let Some(s) = t.strip_suffix('s') {
-        s.trim().parse::<f64>().map(|v| v * 1e3)
-    } else {
-        t.parse::<f64>()
-    };
-    match parsed {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("`{text}` is not a duration (like 50ms or 0.05s)")),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn limits_parse_with_units_and_refuse_nonsense() {
-        assert_eq!(parse_percent("1%"), Ok(0.01));
-        assert_eq!(parse_percent("0.02"), Ok(0.02));
-        assert!(parse_percent("150%").is_err());
-        assert!(parse_percent("lots").expect_err("bad").contains("lots"));
-        assert_eq!(parse_duration_ms("50ms"), Ok(50.0));
-        assert_eq!(parse_duration_ms("0.5s"), Ok(500.0));
-        assert_eq!(parse_duration_ms("20"), Ok(20.0));
-        assert!(parse_duration_ms("-3ms").is_err());
-    }
 
     #[test]
     fn a_broken_limit_is_named() {

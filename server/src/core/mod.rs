@@ -7,121 +7,63 @@
 //! - [`ServerCore::tick`]: run the fixed steps that are due, send snapshots;
 //! - [`ServerCore::poll_transmit`]: the next thing to send;
 //! - [`ServerCore::next_deadline`]: when to call `tick` again.
+//!
+//! [`ServerCore`] is a dispatcher over parts that own their state and the
+//! methods on it, so each piece of state is found with everything that
+//! touches it:
+//!
+//! - [`Simulation`](simulation): the world, the avatar pool, the tick and its rate;
+//! - [`Sessions`](sessions): every connection's [`Session`](session), by id;
+//! - [`Admission`](admission): who may join (the admin token, the [`Authenticator`](auth));
+//! - [`Snapshots`](snapshots): when a snapshot is due and who gets what
+//!   ([`snapshot`], [`selective`], [`priority`], [`interest`]);
+//! - [`TickLoad`](load): what steps cost, and the adaptive tick rate;
+//! - [`Outbox`](outbox): what waits for the driver; [`Counters`](counters): what happened.
 
+mod admission;
+pub mod auth;
 mod avatars;
 pub mod clock;
 pub mod config;
-mod hello;
+mod counters;
 mod interest;
 pub mod limits;
+mod load;
+mod outbox;
 mod persist;
 mod priority;
 mod selective;
 mod session;
+mod sessions;
+mod simulation;
 mod snapshot;
-mod stepping;
+mod snapshots;
 
-use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
 use quiver_physics::World;
 use quiver_protocol::ProtocolError;
 use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
-use quiver_protocol::datagram::{self, ClientDatagram};
-use quiver_protocol::describe::SceneDescription;
 use quiver_protocol::stats::Histogram;
 
-use crate::auth::Authenticator;
+use admission::{Admission, Hello, Refusal};
+use load::{Rates, TickLoad};
+use outbox::Outbox;
+use session::Received;
+use sessions::Sessions;
+use simulation::Simulation;
+use snapshots::Snapshots;
 
+pub use auth::{AuthError, Authenticator};
 pub use avatars::AvatarPool;
 pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
+pub use counters::Counters;
 pub use limits::RateLimits;
+pub use outbox::Transmit;
 pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
 pub use snapshot::capture as capture_snapshot;
-use snapshot::{SnapshotLayout, SnapshotRing};
-
-/// Something for the driver to send.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Transmit {
-    /// An unreliable datagram (snapshot parts after the first are shared by
-    /// every client: clones of one `Bytes`).
-    Datagram {
-        client: ClientId,
-        bytes: bytes::Bytes,
-    },
-    /// A framed control message for the client's reliable stream.
-    Control { client: ClientId, frame: Vec<u8> },
-    /// Close the connection after flushing its stream; `reason` is human-readable.
-    Close { client: ClientId, reason: String },
-}
-
-/// What the server has seen, for operators and tests.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Counters {
-    pub joins: u64,
-    pub leaves: u64,
-    pub refused: u64,
-    pub timeouts: u64,
-    pub datagrams_received: u64,
-    pub datagrams_malformed: u64,
-    pub datagrams_unexpected: u64,
-    pub control_malformed: u64,
-    pub inputs_applied: u64,
-    pub snapshot_datagrams: u64,
-    pub ticks: u64,
-    pub tick_rate_changes: u64,
-    /// `Hello` refusals by the connect-token check.
-    pub tokens_missing: u64,
-    pub tokens_invalid: u64,
-    pub tokens_expired: u64,
-    pub tokens_reused: u64,
-    pub client_id_in_use: u64,
-    /// Admin commands from sessions without the admin token.
-    pub admin_refused: u64,
-    /// Inputs dropped for a movement that is not finite or absurd.
-    pub inputs_invalid: u64,
-    /// Connections closed for flooding past a rate limit.
-    pub flood_kicks: u64,
-    /// Connections closed for sending too many malformed datagrams.
-    pub garbage_kicks: u64,
-    /// Connections closed for not completing `Hello` in time.
-    pub hello_timeouts: u64,
-    /// Snapshots the codec refused (a bug if ever non-zero): not sent.
-    pub snapshots_unencodable: u64,
-}
-
-impl Counters {
-    /// Every counter by name, for the operator's `status`.
-    pub fn named(&self) -> [(&'static str, u64); 23] {
-        [
-            ("joins", self.joins),
-            ("leaves", self.leaves),
-            ("refused", self.refused),
-            ("timeouts", self.timeouts),
-            ("datagrams_received", self.datagrams_received),
-            ("datagrams_malformed", self.datagrams_malformed),
-            ("datagrams_unexpected", self.datagrams_unexpected),
-            ("control_malformed", self.control_malformed),
-            ("inputs_applied", self.inputs_applied),
-            ("snapshot_datagrams", self.snapshot_datagrams),
-            ("ticks", self.ticks),
-            ("tick_rate_changes", self.tick_rate_changes),
-            ("tokens_missing", self.tokens_missing),
-            ("tokens_invalid", self.tokens_invalid),
-            ("tokens_expired", self.tokens_expired),
-            ("tokens_reused", self.tokens_reused),
-            ("client_id_in_use", self.client_id_in_use),
-            ("admin_refused", self.admin_refused),
-            ("inputs_invalid", self.inputs_invalid),
-            ("flood_kicks", self.flood_kicks),
-            ("garbage_kicks", self.garbage_kicks),
-            ("hello_timeouts", self.hello_timeouts),
-            ("snapshots_unencodable", self.snapshots_unencodable),
-        ]
-    }
-}
 
 /// Errors building a server.
 #[derive(Debug, thiserror::Error)]
@@ -138,34 +80,13 @@ pub enum ServerError {
 #[derive(Debug)]
 pub struct ServerCore {
     config: ServerConfig,
-    world: World,
-    scene_source: String,
-    description: SceneDescription,
-    /// The scene's particles come first; the avatars follow.
-    scene_particles: usize,
-    avatars: AvatarPool,
-    sessions: BTreeMap<ClientId, Session>,
-    next_client: ClientId,
-    tick_hz: u32,
-    tick: u64,
-    clock: TickClock,
-    next_snapshot_time: f64,
-    layout: SnapshotLayout,
-    /// Recent snapshots, the baselines of clients' deltas.
-    ring: SnapshotRing,
-    outbox: VecDeque<Transmit>,
+    sim: Simulation,
+    sessions: Sessions,
+    admission: Admission,
+    snapshots: Snapshots,
+    load: TickLoad,
+    outbox: Outbox,
     counters: Counters,
-    /// Tick cost (ms) since the last stats message, and over the whole run.
-    tick_ms: Histogram,
-    tick_ms_total: Histogram,
-    recent_tick_ms: VecDeque<f64>,
-    last_stats: Duration,
-    calm_windows: u32,
-    admin_token: Option<String>,
-    /// Connect tokens required when set (see [`crate::auth`]).
-    auth: Option<Authenticator>,
-    /// Wall-clock time (unix seconds) as the driver last told it.
-    unix_time: Option<u64>,
 }
 
 impl ServerCore {
@@ -174,73 +95,54 @@ impl ServerCore {
     pub fn new(
         config: ServerConfig,
         scene_source: String,
-        mut world: World,
+        world: World,
     ) -> Result<Self, ServerError> {
         config.validate()?;
-        world.set_dt(1.0 / f64::from(config.tick_hz))?;
-        let scene_particles = world.particle_count();
-        let avatars = AvatarPool::new(&mut world, config.max_clients, &config.avatar)?;
-        let description = SceneDescription::of(&world);
-        let layout = SnapshotLayout::of(&world);
+        let sim = Simulation::new(&config, scene_source, world)?;
+        let snapshots = Snapshots::new(sim.world());
         Ok(Self {
-            tick_hz: config.tick_hz,
-            clock: TickClock::new(config.tick_hz),
             config,
-            world,
-            scene_source,
-            description,
-            scene_particles,
-            avatars,
-            sessions: BTreeMap::new(),
-            next_client: 1,
-            tick: 0,
-            next_snapshot_time: 0.0,
-            layout,
-            ring: SnapshotRing::default(),
-            outbox: VecDeque::new(),
+            sim,
+            sessions: Sessions::default(),
+            admission: Admission::default(),
+            snapshots,
+            load: TickLoad::default(),
+            outbox: Outbox::default(),
             counters: Counters::default(),
-            tick_ms: Histogram::default(),
-            tick_ms_total: Histogram::default(),
-            recent_tick_ms: VecDeque::new(),
-            last_stats: Duration::ZERO,
-            calm_windows: 0,
-            admin_token: None,
-            auth: None,
-            unix_time: None,
         })
     }
 
     /// Sessions presenting this token in `Hello` may send admin commands (and
     /// need no connect token).
     pub fn set_admin_token(&mut self, token: Option<String>) {
-        self.admin_token = token;
+        self.admission.set_admin_token(token);
     }
 
     /// With an authenticator, `Hello` needs a valid connect token.
     pub fn set_authenticator(&mut self, auth: Option<Authenticator>) {
-        self.auth = auth;
+        self.admission.set_authenticator(auth);
     }
 
     pub fn requires_token(&self) -> bool {
-        self.auth.is_some()
+        self.admission.requires_token()
     }
 
     /// The wall-clock time (unix seconds) that tokens' expiry is judged by;
     /// the driver sets it before handing in stream bytes.
     pub fn set_unix_time(&mut self, unix_secs: u64) {
-        self.unix_time = Some(unix_secs);
+        self.admission.set_unix_time(unix_secs);
     }
 
     pub fn world(&self) -> &World {
-        &self.world
+        self.sim.world()
     }
 
     pub fn tick_count(&self) -> u64 {
-        self.tick
+        self.sim.tick()
     }
 
     pub fn tick_hz(&self) -> u32 {
-        self.tick_hz
+        self.sim.tick_hz()
     }
 
     pub fn max_clients(&self) -> usize {
@@ -253,130 +155,96 @@ impl ServerCore {
 
     /// Tick cost in milliseconds over the whole run.
     pub fn tick_ms_total(&self) -> &Histogram {
-        &self.tick_ms_total
+        self.load.total_ms()
     }
 
     pub fn session(&self, client: ClientId) -> Option<&Session> {
-        self.sessions.get(&client)
+        self.sessions.get(client)
     }
 
     pub fn players(&self) -> usize {
-        self.sessions
-            .values()
-            .filter(|s| s.phase == Phase::Playing)
-            .count()
+        self.sessions.players()
     }
 
     pub fn clients(&self) -> impl Iterator<Item = ClientId> + '_ {
-        self.sessions.keys().copied()
+        self.sessions.ids()
     }
 
     /// A transport connection opened; returns its id. `max_datagram` is the
     /// largest datagram the path takes (quinn's `max_datagram_size`).
     pub fn connect(&mut self, now: Duration, max_datagram: usize) -> ClientId {
-        let id = self.next_client;
-        self.next_client = self.next_client.wrapping_add(1).max(1);
-        self.sessions
-            .insert(id, Session::new(id, now, max_datagram, self.config.limits));
-        id
+        self.sessions.open(now, max_datagram, self.config.limits)
     }
 
     /// The path's datagram limit changed.
     pub fn set_max_datagram(&mut self, client: ClientId, max_datagram: usize) {
-        if let Some(s) = self.sessions.get_mut(&client) {
+        if let Some(s) = self.sessions.get_mut(client) {
             s.max_datagram = max_datagram;
         }
     }
 
     /// The transport connection is gone (closed by either side, or lost).
     pub fn disconnect(&mut self, client: ClientId) {
-        if let Some(session) = self.sessions.remove(&client) {
-            if let (Some(auth), Some(id)) = (&mut self.auth, session.token_client_id) {
-                auth.release(id, client);
-            }
-            if let Some(avatar) = session.avatar {
-                // Parking cannot fail for a particle the pool made.
-                let _ = self.avatars.release(&mut self.world, avatar);
-            }
-            if session.phase == Phase::Playing {
-                self.counters.leaves += 1;
-            }
+        let Some(session) = self.sessions.remove(client) else {
+            return;
+        };
+        self.admission.release(session.token_client_id, client);
+        if let Some(avatar) = session.avatar {
+            self.sim.release_avatar(avatar);
+        }
+        if session.phase == Phase::Playing {
+            self.counters.leaves += 1;
         }
     }
 
     /// Sends `Kick { reason }` and closes.
     pub fn kick(&mut self, client: ClientId, reason: &str) {
-        if !self.sessions.contains_key(&client) {
+        if !self.sessions.contains(client) {
             return;
         }
-        self.send_control(
-            client,
-            &ServerControl::Kick {
-                reason: reason.to_string(),
-            },
-        );
-        self.outbox.push_back(Transmit::Close {
-            client,
+        let kick = ServerControl::Kick {
             reason: reason.to_string(),
-        });
+        };
+        self.outbox.control(client, &kick);
+        self.outbox.close(client, reason);
         self.disconnect(client);
     }
 
     /// Tells every client `Bye` and closes them all (shutdown).
     pub fn shutdown(&mut self, reason: &str) {
-        let clients: Vec<ClientId> = self.sessions.keys().copied().collect();
+        let bye = ServerControl::Bye {
+            reason: reason.to_string(),
+        };
+        let clients: Vec<ClientId> = self.sessions.ids().collect();
         for client in clients {
-            self.send_control(
-                client,
-                &ServerControl::Bye {
-                    reason: reason.to_string(),
-                },
-            );
-            self.outbox.push_back(Transmit::Close {
-                client,
-                reason: reason.to_string(),
-            });
+            self.outbox.control(client, &bye);
+            self.outbox.close(client, reason);
             self.disconnect(client);
         }
     }
 
     /// Bytes received on a client's control stream.
     pub fn handle_stream_bytes(&mut self, now: Duration, client: ClientId, bytes: &[u8]) {
-        let mut frames = Vec::new();
-        let mut failure = None;
-        match self.sessions.get_mut(&client) {
-            None => return,
-            Some(session) => {
-                session.last_heard = now;
-                if let Err(overrun) = session.limits.stream(now, bytes.len()) {
-                    self.counters.flood_kicks += 1;
-                    self.kick(client, &overrun.to_string());
-                    return;
-                }
-                session.decoder.push(bytes);
-                loop {
-                    match session.decoder.next_frame() {
-                        Ok(Some(frame)) => frames.push(frame),
-                        Ok(None) => break,
-                        Err(e) => {
-                            failure = Some(e);
-                            break;
-                        }
-                    }
-                }
+        let Some(session) = self.sessions.get_mut(client) else {
+            return;
+        };
+        let received = match session.receive_stream(now, bytes) {
+            Ok(received) => received,
+            Err(overrun) => {
+                self.counters.flood_kicks += 1;
+                return self.kick(client, &overrun.to_string());
             }
-        }
-        for frame in frames {
+        };
+        for frame in received.frames {
             match control::decode_client(&frame) {
                 Ok(message) => self.handle_control(now, client, message),
                 Err(e) => {
                     self.counters.control_malformed += 1;
-                    self.kick(client, &format!("bad control message: {e}"));
-                    return;
+                    return self.kick(client, &format!("bad control message: {e}"));
                 }
             }
         }
-        if let Some(e) = failure {
+        if let Some(e) = received.broken {
             self.counters.control_malformed += 1;
             self.kick(client, &format!("bad control stream: {e}"));
         }
@@ -384,7 +252,7 @@ impl ServerCore {
 
     /// One decoded control message.
     pub fn handle_control(&mut self, now: Duration, client: ClientId, message: ClientControl) {
-        let Some(session) = self.sessions.get_mut(&client) else {
+        let Some(session) = self.sessions.get_mut(client) else {
             return;
         };
         session.last_heard = now;
@@ -393,35 +261,72 @@ impl ServerCore {
                 version,
                 name,
                 token,
-            } => self.hello(client, version, name, token),
-            ClientControl::Admin(command) => {
-                if !self.sessions.get(&client).is_some_and(|s| s.admin) {
-                    self.counters.admin_refused += 1;
-                    self.kick(client, "admin commands need an admin token");
-                    return;
-                }
-                match command {
-                    AdminCommand::SetTickRate { hz } => {
-                        if let Err(reason) = self.set_tick_rate(hz) {
-                            self.send_control(client, &ServerControl::Kick { reason });
-                        }
-                    }
-                    AdminCommand::Kick {
-                        client: target,
-                        reason,
-                    } => self.kick(target, &reason),
-                }
-            }
+            } => self.hello(
+                client,
+                Hello {
+                    version,
+                    name,
+                    token,
+                },
+            ),
+            ClientControl::Admin(command) => self.admin(client, command),
             ClientControl::Ping { nonce } => {
-                self.send_control(client, &ServerControl::Pong { nonce });
+                self.outbox.control(client, &ServerControl::Pong { nonce });
             }
             ClientControl::Bye => {
-                self.outbox.push_back(Transmit::Close {
-                    client,
-                    reason: "client said bye".into(),
-                });
+                self.outbox.close(client, "client said bye");
                 self.disconnect(client);
             }
+        }
+    }
+
+    /// Admits `client` (an avatar and the `Welcome`) or kicks it with the reason.
+    fn hello(&mut self, client: ClientId, hello: Hello) {
+        let entry =
+            match self
+                .admission
+                .admit(client, hello, &self.sessions, self.config.max_clients)
+            {
+                Ok(entry) => entry,
+                Err(refusal) => return self.refuse(client, &refusal),
+            };
+        if let Some(session) = self.sessions.get_mut(client) {
+            // Set now so that every way out below releases the client id.
+            session.token_client_id = entry.token_client_id;
+        }
+        let Some(avatar) = self.sim.claim_avatar(&self.config.avatar) else {
+            return self.refuse(client, &Refusal::NoAvatar);
+        };
+        if let Some(session) = self.sessions.get_mut(client) {
+            session.join(entry, avatar);
+        }
+        self.counters.joins += 1;
+        let welcome = self.sim.welcome(client, avatar, &self.config);
+        self.outbox
+            .control(client, &ServerControl::Welcome(welcome));
+    }
+
+    fn refuse(&mut self, client: ClientId, refusal: &Refusal) {
+        refusal.count(&mut self.counters);
+        self.kick(client, &refusal.to_string());
+    }
+
+    /// An admin command, honoured only from a session with the admin token.
+    fn admin(&mut self, client: ClientId, command: AdminCommand) {
+        if !self.sessions.get(client).is_some_and(|s| s.admin) {
+            self.counters.admin_refused += 1;
+            return self.kick(client, "admin commands need an admin token");
+        }
+        match command {
+            AdminCommand::SetTickRate { hz } => {
+                if let Err(reason) = self.set_tick_rate(hz) {
+                    self.outbox.control(client, &ServerControl::Kick { reason });
+                }
+            }
+            AdminCommand::Kick {
+                client: target,
+                reason,
+            } => self.kick(target, &reason),
         }
     }
 
@@ -429,35 +334,23 @@ impl ServerCore {
     /// connection's budgets, decoded (or counted malformed and dropped).
     pub fn handle_datagram(&mut self, now: Duration, client: ClientId, bytes: &[u8]) {
         self.counters.datagrams_received += 1;
-        let tick = self.tick;
-        let Some(session) = self.sessions.get_mut(&client) else {
+        let tick = self.sim.tick();
+        let Some(session) = self.sessions.get_mut(client) else {
             return;
         };
-        session.last_heard = now;
-        if let Err(overrun) = session.limits.datagram(now, bytes.len()) {
-            self.counters.flood_kicks += 1;
-            self.kick(client, &overrun.to_string());
-            return;
-        }
-        if session.phase != Phase::Playing {
-            self.counters.datagrams_unexpected += 1;
-            return;
-        }
-        match datagram::decode_client(bytes) {
-            Ok(ClientDatagram::Input {
-                inputs,
-                ack_snapshot_tick,
-            }) => {
-                session.ack_snapshot_tick =
-                    session.ack_snapshot_tick.max(ack_snapshot_tick.min(tick));
-                self.counters.inputs_invalid += session.receive_inputs(&inputs, tick);
+        let c = &mut self.counters;
+        match session.receive_datagram(now, bytes, tick) {
+            Received::Inputs { invalid } => c.inputs_invalid += invalid,
+            Received::Unexpected => c.datagrams_unexpected += 1,
+            Received::Flood(overrun) => {
+                c.flood_kicks += 1;
+                self.kick(client, &overrun.to_string());
             }
-            Err(_) => {
-                self.counters.datagrams_malformed += 1;
-                if let Err(overrun) = session.limits.malformed(now) {
-                    self.counters.garbage_kicks += 1;
-                    self.kick(client, &overrun.to_string());
-                }
+            Received::Malformed(None) => c.datagrams_malformed += 1,
+            Received::Malformed(Some(overrun)) => {
+                c.datagrams_malformed += 1;
+                c.garbage_kicks += 1;
+                self.kick(client, &overrun.to_string());
             }
         }
     }
@@ -469,55 +362,141 @@ impl ServerCore {
         self.change_tick_rate(hz)?;
         self.config.tick_hz = hz;
         self.config.min_tick_hz = self.config.min_tick_hz.min(hz);
-        self.calm_windows = 0;
+        self.load.rate_chosen();
         Ok(())
     }
 
-    /// Changes the tick rate through `World::set_dt` (velocities kept) and tells
-    /// every client.
+    /// Changes the tick rate (velocities kept) and tells every client.
     fn change_tick_rate(&mut self, hz: u32) -> Result<(), String> {
-        if !(1..=1000).contains(&hz) {
-            return Err(format!("tick rate {hz} Hz is not in 1..=1000"));
-        }
-        if hz == self.tick_hz {
+        let Some(dt) = self.sim.set_rate(hz)? else {
             return Ok(());
-        }
-        let dt = 1.0 / f64::from(hz);
-        self.world.set_dt(dt).map_err(|e| e.to_string())?;
-        self.tick_hz = hz;
-        self.clock.set_rate(hz);
+        };
         self.counters.tick_rate_changes += 1;
-        self.recent_tick_ms.clear();
+        self.load.rate_changed();
         let message = ServerControl::TickRate {
             tick_hz: hz,
             dt,
-            tick: self.tick,
+            tick: self.sim.tick(),
         };
-        let clients: Vec<ClientId> = self.sessions.keys().copied().collect();
-        for client in clients {
-            self.send_control(client, &message);
+        for client in self.sessions.ids() {
+            self.outbox.control(client, &message);
         }
+        Ok(())
+    }
+
+    /// Runs the steps due at `now` and queues what they produce. Returns the
+    /// number of steps run (the driver times the call and reports it with
+    /// [`ServerCore::record_tick_time`]).
+    pub fn tick(&mut self, now: Duration) -> u32 {
+        self.expire_idle(now);
+        self.expire_unwelcomed(now);
+        let steps = self.sim.steps_due(now, self.config.max_catch_up);
+        for _ in 0..steps {
+            self.step_once();
+        }
+        if self.load.stats_due(now, self.config.stats_interval) {
+            self.send_stats();
+        }
+        steps
+    }
+
+    /// Runs exactly one step now, regardless of time (tests and benchmarks),
+    /// and sends a snapshot if one is due.
+    pub fn step_once(&mut self) {
+        let spec = &self.config.avatar.spec;
+        self.counters.inputs_applied += self.sim.step(self.sessions.playing_mut(), spec);
+        self.counters.ticks += 1;
+        let world = self.sim.world();
+        if self.snapshots.due(world.time(), self.config.snapshot_hz) {
+            let sent = self.snapshots.send(
+                world,
+                self.sim.tick(),
+                &mut self.sessions,
+                &self.config,
+                &mut self.outbox,
+            );
+            self.counters.snapshot_datagrams += sent.datagrams;
+            self.counters.snapshots_unencodable += sent.unencodable;
+        }
+    }
+
+    /// Drops sessions not heard from within `idle_timeout`.
+    fn expire_idle(&mut self, now: Duration) {
+        let timeout = self.config.idle_timeout;
+        for client in self.sessions.silent(now, timeout) {
+            self.counters.timeouts += 1;
+            let reason = format!("no traffic for {} s", timeout.as_secs_f64());
+            self.kick(client, &reason);
+        }
+    }
+
+    /// Closes connections still without a `Welcome` `hello_timeout` after
+    /// they opened.
+    fn expire_unwelcomed(&mut self, now: Duration) {
+        let timeout = self.config.hello_timeout;
+        for client in self.sessions.unwelcomed(now, timeout) {
+            self.counters.hello_timeouts += 1;
+            let reason = format!("no Hello within {} s", timeout.as_secs_f64());
+            self.kick(client, &reason);
+        }
+    }
+
+    /// This period's step cost to every player.
+    fn send_stats(&mut self) {
+        let (tick_ms_p50, tick_ms_p99) = self.load.take_period();
+        let message = ServerControl::Stats {
+            tick_ms_p50,
+            tick_ms_p99,
+            clients: self.sessions.players() as u32,
+        };
+        for session in self.sessions.playing() {
+            self.outbox.control(session.id, &message);
+        }
+    }
+
+    /// Reports how long the last `tick` call took for the steps it ran; with
+    /// `adaptive_tick_rate`, the rate follows the load ([`load`]).
+    pub fn record_tick_time(&mut self, elapsed: Duration, steps: u32) {
+        let rates = Rates {
+            adaptive: self.config.adaptive_tick_rate,
+            configured: self.config.tick_hz,
+            floor: self.config.min_tick_hz,
+            current: self.sim.tick_hz(),
+        };
+        if let Some(hz) = self.load.record(elapsed, steps, rates) {
+            // A refused rate leaves the current one.
+            let _ = self.change_tick_rate(hz);
+        }
+    }
+
+    /// The world as it is now, for the state file.
+    pub fn save_state(&self) -> SavedState {
+        self.sim.save_state()
+    }
+
+    /// Goes on from `saved` (before any client joined): the tick rate, the
+    /// tick, the world's clock and every scene particle's motion, exactly.
+    /// The configured rate stays this start's: when the saved rate is lower
+    /// (an operator's or the adaptive rate's choice), the adaptive tick rate
+    /// raises it back once ticks are calm.
+    pub fn resume(&mut self, saved: &SavedState) -> Result<(), ResumeError> {
+        saved.check(self.sim.scene_source(), self.sim.scene_particles())?;
+        // The previous positions were taken at the saved rate's `dt`: set it
+        // first, then put them back untouched.
+        self.change_tick_rate(saved.tick_hz)
+            .map_err(|_| ResumeError::TickRate(saved.tick_hz))?;
+        self.sim.restore(saved)?;
+        self.snapshots.resume_at(saved.time);
         Ok(())
     }
 
     /// The next queued transmission.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.outbox.pop_front()
+        self.outbox.pop()
     }
 
     /// When `tick` should next be called.
     pub fn next_deadline(&self) -> Option<Duration> {
-        self.clock.next_due()
-    }
-
-    fn send_control(&mut self, client: ClientId, message: &ServerControl) {
-        // Encoding our own message type cannot fail short of a 16 MiB scene.
-        match control::encode_frame(message) {
-            Ok(frame) => self.outbox.push_back(Transmit::Control { client, frame }),
-            Err(e) => self.outbox.push_back(Transmit::Close {
-                client,
-                reason: format!("server could not encode a message: {e}"),
-            }),
-        }
+        self.sim.next_due()
     }
 }

@@ -1,13 +1,12 @@
-//! The world as saved for a restart ([`SavedState`]), taken from and put back
-//! into a [`ServerCore`]. Only the scene's own particles are saved: avatars
-//! belong to sessions, and a restarted server has none (they stay parked).
+//! The world as saved for a restart ([`SavedState`]): taken from and put
+//! back into the [`Simulation`](super::simulation::Simulation) by
+//! [`ServerCore::save_state`](super::ServerCore::save_state) and
+//! [`ServerCore::resume`](super::ServerCore::resume). Only the scene's own
+//! particles are saved: avatars belong to sessions, and a restarted server
+//! has none (they stay parked).
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-
-use quiver_physics::DVec3;
-
-use super::ServerCore;
 
 /// Bumped when the layout of [`SavedState`] changes.
 pub const STATE_FORMAT: u32 = 1;
@@ -53,10 +52,6 @@ pub fn scene_digest(source: &str) -> [u8; 32] {
     Sha256::digest(source.as_bytes()).into()
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 impl SavedState {
     /// A digest of every saved value's bits, to compare two states at a glance.
     pub fn digest(&self) -> String {
@@ -72,67 +67,28 @@ impl SavedState {
                 hash.update(c.to_bits().to_le_bytes());
             }
         }
-        hex(&hash.finalize())
-    }
-}
-
-impl ServerCore {
-    /// The world as it is now, for the state file.
-    pub fn save_state(&self) -> SavedState {
-        let particles = self.world.particles();
-        let n = self.scene_particles;
-        let to_array = |p: &DVec3| p.to_array();
-        SavedState {
-            format: STATE_FORMAT,
-            scene_sha256: scene_digest(&self.scene_source),
-            tick: self.tick,
-            tick_hz: self.tick_hz,
-            time: self.world.time(),
-            steps: self.world.step_count(),
-            positions: particles.positions()[..n].iter().map(to_array).collect(),
-            previous: particles.previous_positions()[..n]
-                .iter()
-                .map(to_array)
-                .collect(),
-        }
+        hex::encode(hash.finalize())
     }
 
-    /// Goes on from `saved` (before any client joined): the tick rate, the
-    /// tick, the world's clock and every scene particle's motion, exactly.
-    /// The configured rate stays this start's: when the saved rate is lower
-    /// (an operator's or the adaptive rate's choice), the adaptive tick rate
-    /// raises it back once ticks are calm, through `World::set_dt`.
-    pub fn resume(&mut self, saved: &SavedState) -> Result<(), ResumeError> {
-        if saved.format != STATE_FORMAT {
-            return Err(ResumeError::Format {
-                found: saved.format,
-            });
+    /// Whether this state fits a server running `scene_source`, whose scene
+    /// has `scene_particles` particles.
+    pub fn check(&self, scene_source: &str, scene_particles: usize) -> Result<(), ResumeError> {
+        if self.format != STATE_FORMAT {
+            return Err(ResumeError::Format { found: self.format });
         }
-        let running = scene_digest(&self.scene_source);
-        if saved.scene_sha256 != running {
+        let running = scene_digest(scene_source);
+        if self.scene_sha256 != running {
             return Err(ResumeError::Scene {
-                saved: hex(&saved.scene_sha256),
-                running: hex(&running),
+                saved: hex::encode(self.scene_sha256),
+                running: hex::encode(running),
             });
         }
-        if saved.positions.len() != self.scene_particles
-            || saved.previous.len() != self.scene_particles
-        {
+        if self.positions.len() != scene_particles || self.previous.len() != scene_particles {
             return Err(ResumeError::Particles {
-                saved: saved.positions.len(),
-                running: self.scene_particles,
+                saved: self.positions.len(),
+                running: scene_particles,
             });
         }
-        // The previous positions were taken at the saved rate's `dt`: set it
-        // first, then put them back untouched.
-        self.change_tick_rate(saved.tick_hz)
-            .map_err(|_| ResumeError::TickRate(saved.tick_hz))?;
-        let positions: Vec<DVec3> = saved.positions.iter().map(|&p| DVec3::from(p)).collect();
-        let previous: Vec<DVec3> = saved.previous.iter().map(|&p| DVec3::from(p)).collect();
-        self.world
-            .restore_motion(&positions, &previous, saved.time, saved.steps)?;
-        self.tick = saved.tick;
-        self.next_snapshot_time = saved.time;
         Ok(())
     }
 }

@@ -1,16 +1,18 @@
-//! One connected client, from connection to close.
+//! One connected client, from connection to close: what it has sent (its
+//! control stream's frames, its inputs by tick) checked against its budgets,
+//! and what it holds of the world.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
 use quiver_physics::ParticleId;
+use quiver_protocol::ProtocolError;
+use quiver_protocol::avatar::AvatarControl;
 use quiver_protocol::control::MAX_CLIENT_CONTROL_FRAME;
-use quiver_protocol::datagram::Input;
+use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_protocol::framing::FrameDecoder;
 
-use quiver_protocol::avatar::AvatarControl;
-
-use super::limits::{RateLimits, SessionLimits};
+use super::limits::{Overrun, RateLimits, SessionLimits};
 use super::priority::ClientView;
 
 /// Inputs further ahead of the server than this many ticks are ignored.
@@ -70,6 +72,37 @@ pub struct Session {
     pub limits: SessionLimits,
 }
 
+/// What a batch of control-stream bytes held.
+#[derive(Debug, Default)]
+pub struct StreamFrames {
+    /// Every whole frame, in order.
+    pub frames: Vec<Vec<u8>>,
+    /// The stream is broken after those frames.
+    pub broken: Option<ProtocolError>,
+}
+
+/// What became of one datagram.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Received {
+    /// Inputs filed; this many were dropped as implausible.
+    Inputs { invalid: u64 },
+    /// Over the connection's budget: it is to be closed.
+    Flood(Overrun),
+    /// A datagram before `Welcome`: dropped.
+    Unexpected,
+    /// It did not decode; with `Some`, one too many of those.
+    Malformed(Option<Overrun>),
+}
+
+/// A welcomed session's identity, as `Hello` established it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Entry {
+    pub name: String,
+    pub admin: bool,
+    /// The client id its connect token admitted (servers with a secret).
+    pub token_client_id: Option<u64>,
+}
+
 impl Session {
     pub fn new(id: ClientId, now: Duration, max_datagram: usize, limits: RateLimits) -> Self {
         Self {
@@ -92,6 +125,62 @@ impl Session {
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),
         }
+    }
+
+    /// Bytes of the control stream at `now`: counted against the byte
+    /// budget (an overrun is returned and nothing is read), then split into
+    /// frames.
+    pub fn receive_stream(&mut self, now: Duration, bytes: &[u8]) -> Result<StreamFrames, Overrun> {
+        self.last_heard = now;
+        self.limits.stream(now, bytes.len())?;
+        self.decoder.push(bytes);
+        let mut received = StreamFrames::default();
+        loop {
+            match self.decoder.next_frame() {
+                Ok(Some(frame)) => received.frames.push(frame),
+                Ok(None) => break,
+                Err(e) => {
+                    received.broken = Some(e);
+                    break;
+                }
+            }
+        }
+        Ok(received)
+    }
+
+    /// One datagram at `now`, when the server is at `server_tick`: counted
+    /// against the budgets, then decoded and its inputs filed.
+    pub fn receive_datagram(&mut self, now: Duration, bytes: &[u8], server_tick: u64) -> Received {
+        self.last_heard = now;
+        if let Err(overrun) = self.limits.datagram(now, bytes.len()) {
+            return Received::Flood(overrun);
+        }
+        if self.phase != Phase::Playing {
+            return Received::Unexpected;
+        }
+        match datagram::decode_client(bytes) {
+            Ok(ClientDatagram::Input {
+                inputs,
+                ack_snapshot_tick,
+            }) => {
+                self.ack_snapshot_tick = self
+                    .ack_snapshot_tick
+                    .max(ack_snapshot_tick.min(server_tick));
+                Received::Inputs {
+                    invalid: self.receive_inputs(&inputs, server_tick),
+                }
+            }
+            Err(_) => Received::Malformed(self.limits.malformed(now).err()),
+        }
+    }
+
+    /// Welcomed as `entry`, playing `avatar`.
+    pub fn join(&mut self, entry: Entry, avatar: ParticleId) {
+        self.phase = Phase::Playing;
+        self.name = entry.name;
+        self.admin = entry.admin;
+        self.token_client_id = entry.token_client_id;
+        self.avatar = Some(avatar);
     }
 
     /// Files received inputs (newest first, repeated across datagrams):

@@ -113,3 +113,20 @@ impl SnapshotRing {
 pub fn capture(world: &World) -> SnapshotBody {
     SnapshotLayout::of(world).capture(world)
 }
+
+/// One captured snapshot as it is sent.
+#[derive(Clone, Copy, Debug)]
+pub struct Capture<'a> {
+    pub tick: u64,
+    /// The world's time at that tick.
+    pub time: f64,
+    pub state: &'a SnapshotBody,
+}
+
+/// What sending one snapshot did, for the counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Sent {
+    pub datagrams: u64,
+    /// Encodings the codec refused: those clients got nothing this time.
+    pub unencodable: u64,
+}

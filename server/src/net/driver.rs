@@ -6,7 +6,6 @@
 use std::collections::HashMap;
 use std::future::Future;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -21,7 +20,7 @@ use super::NetError;
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::tls::{self, Identity};
-use crate::core::{ClientId, ServerCore, Transmit};
+use crate::core::{ClientId, SavedState, ServerCore, Transmit};
 
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
@@ -39,6 +38,24 @@ pub struct RunSummary {
     pub tick_ms_p99: f64,
 }
 
+/// Writes a saved world away, on a blocking thread: what `--state-file`
+/// plugs in, so that the driver knows nothing of files.
+pub type SaveState = Arc<dyn Fn(&SavedState) + Send + Sync>;
+
+/// How often to save, and how.
+struct Saving {
+    every: Duration,
+    save: SaveState,
+}
+
+impl std::fmt::Debug for Saving {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Saving")
+            .field("every", &self.every)
+            .finish_non_exhaustive()
+    }
+}
+
 struct Peer {
     conn: ConnId,
     handle: ConnHandle,
@@ -52,8 +69,8 @@ pub struct Server {
     core: ServerCore,
     fingerprint: Fingerprint,
     max_connections: usize,
-    /// `--state-file` and how often to save it.
-    state_file: Option<(PathBuf, Duration)>,
+    /// Saving the world (`--state-file`).
+    saving: Option<Saving>,
 }
 
 /// The QUIC transport settings of every server connection: one
@@ -90,13 +107,13 @@ impl Server {
             core,
             fingerprint: identity.fingerprint(),
             max_connections,
-            state_file: None,
+            saving: None,
         })
     }
 
-    /// Saves the world to `path` every `every` and when stopping.
-    pub fn save_state_to(&mut self, path: PathBuf, every: Duration) {
-        self.state_file = Some((path, every));
+    /// Saves the world with `save` every `every` and when stopping.
+    pub fn save_state_every(&mut self, every: Duration, save: SaveState) {
+        self.saving = Some(Saving { every, save });
     }
 
     /// The address actually bound.
@@ -134,7 +151,7 @@ impl Server {
             closing: Vec::new(),
         };
         tokio::pin!(shutdown);
-        let save_every = self.state_file.as_ref().map(|(_, every)| *every);
+        let save_every = self.saving.as_ref().map(|s| s.every);
         let mut save_timer = tokio::time::interval(save_every.unwrap_or(Duration::from_secs(3600)));
         save_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         // The first tick is immediate: a fresh start has nothing new to save.
@@ -159,19 +176,19 @@ impl Server {
                 _ = save_timer.tick(), if save_every.is_some() => {
                     // One save at a time; a slow disk skips a save, never stalls the tick.
                     if saving.as_ref().is_none_or(JoinHandle::is_finished)
-                        && let Some((path, _)) = &self.state_file
+                        && let Some(s) = &self.saving
                     {
-                        saving = Some(save_in_background(path.clone(), &driver.core));
+                        saving = Some(save_in_background(&s.save, &driver.core));
                     }
                 }
             }
             driver.route();
         };
-        if let Some((path, _)) = &self.state_file {
+        if let Some(s) = &self.saving {
             if let Some(previous) = saving.take() {
                 let _ = previous.await;
             }
-            let _ = save_in_background(path.clone(), &driver.core).await;
+            let _ = save_in_background(&s.save, &driver.core).await;
         }
         tracing::info!("{reason}: saying bye to {} clients", driver.peers.len());
         driver.core.shutdown(reason);
@@ -187,19 +204,12 @@ impl Server {
     }
 }
 
-/// Captures the world now and writes it on a blocking thread (write, fsync,
-/// rename), logging the outcome.
-fn save_in_background(path: PathBuf, core: &ServerCore) -> JoinHandle<()> {
+/// Captures the world now and saves it on a blocking thread (a file write
+/// and fsync must not hold up the tick).
+fn save_in_background(save: &SaveState, core: &ServerCore) -> JoinHandle<()> {
     let state = core.save_state();
-    tokio::task::spawn_blocking(move || match crate::state_file::save(&path, &state) {
-        Ok(()) => tracing::info!(
-            tick = state.tick,
-            state_sha256 = state.digest(),
-            "state saved to {}",
-            path.display()
-        ),
-        Err(e) => tracing::error!("{e}"),
-    })
+    let save = Arc::clone(save);
+    tokio::task::spawn_blocking(move || save(&state))
 }
 
 /// Accepts connections, refusing those beyond the limit before the handshake.

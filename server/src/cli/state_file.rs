@@ -98,12 +98,7 @@ pub fn load(path: &Path) -> Result<Option<SavedState>, StateFileError> {
 /// with every coordinate's exact bits.
 pub fn dump(state: &SavedState, out: &mut impl Write) -> std::io::Result<()> {
     writeln!(out, "format: {}", state.format)?;
-    let scene: String = state
-        .scene_sha256
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
-    writeln!(out, "scene-sha256: {scene}")?;
+    writeln!(out, "scene-sha256: {}", hex::encode(state.scene_sha256))?;
     writeln!(out, "tick: {}", state.tick)?;
     writeln!(out, "tick-hz: {}", state.tick_hz)?;
     writeln!(out, "time: {:?}", state.time)?;

@@ -105,8 +105,8 @@ pub fn cheapest_meeting(rows: &[Row], targets: &Targets) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tradeoff::grid::Setting;
-    use crate::tradeoff::measure::Instability;
+    use crate::tools::tradeoff::grid::Setting;
+    use crate::tools::tradeoff::measure::Instability;
     use quiver_physics::SolverKind;
 
     fn row(cost: f64, error: f64, unstable: bool) -> Row {

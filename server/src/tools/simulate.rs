@@ -10,7 +10,7 @@ use anyhow::Context;
 use quiver_physics::{SolverKind, World};
 use quiver_scene::{Scene, library};
 
-use crate::schedule::DtSchedule;
+use super::schedule::DtSchedule;
 
 /// The CSV header, exactly.
 pub const CSV_HEADER: &str = "step,time,particle,x,y,z";

@@ -193,23 +193,6 @@ pub fn parse_length(text: &str) -> Result<f64, String> {
     Ok(value * scale)
 }
 
-/// A ratio: `1%` or `0.01`.
-pub fn parse_ratio(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let (number, scale) = match t.strip_suffix('%') {
-        Some(n) => (n, 0.01),
-        None => (t, 1.0),
-    };
-    let value: f64 = number
-        .trim()
-        .parse()
-        .map_err(|e| format!("ratio `{text}` (e.g. 1% or 0.01): {e}"))?;
-    if !(value >= 0.0) || !value.is_finite() {
-        return Err(format!("ratio `{text}` must be a finite number >= 0"));
-    }
-    Ok(value * scale)
-}
-
 /// `FROM:TO`, two steps (`60hz:30hz`).
 pub fn parse_dt_pair(text: &str) -> Result<(f64, f64), String> {
     let (from, to) = text
@@ -235,14 +218,11 @@ mod tests {
     }
 
     #[test]
-    fn lengths_and_ratios() {
+    fn lengths() {
         assert_eq!(parse_length("1cm"), Ok(0.01));
         assert_eq!(parse_length("5mm"), Ok(0.005));
         assert_eq!(parse_length("0.2"), Ok(0.2));
         assert!(parse_length("-1cm").is_err());
-        assert_eq!(parse_ratio("1%"), Ok(0.01));
-        assert_eq!(parse_ratio("0.05"), Ok(0.05));
-        assert!(parse_ratio("x%").is_err());
     }
 
     #[test]

@@ -2,16 +2,19 @@
 //! config file over defaults, the scene, the server core, and the QUIC driver.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Duration;
 
 use quiver_scene::{AvatarShape, Scene, SceneError, library};
 
-use crate::auth::{self, Authenticator, SecretFileError};
-use crate::config::{ConfigFileError, FileSettings};
-use crate::core::{RateLimits, ResumeError, ServerConfig, ServerCore, ServerError};
+use super::config::{ConfigFileError, FileSettings};
+use super::secrets::{self, SecretFileError};
+use super::state_file::{self, StateFileError};
+use crate::core::{
+    Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
+};
 use crate::net::{Identity, NetError, Server};
-use crate::state_file::{self, StateFileError};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -63,13 +66,13 @@ pub struct ServeArgs {
     /// Bytes per second a connection may send before it is closed [default: 65536]
     #[arg(long, value_name = "N")]
     pub max_bytes_per_sec: Option<u32>,
-    /// Save the world here on shutdown and every --save-every seconds, and
-    /// resume from it on start
+    /// Save the world here on shutdown and every --save-every, and resume
+    /// from it on start
     #[arg(long, value_name = "FILE")]
     pub state_file: Option<PathBuf>,
-    /// Seconds between saves of --state-file [default: 30]
-    #[arg(long, value_name = "SECS")]
-    pub save_every: Option<u64>,
+    /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
+    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
+    pub save_every: Option<Duration>,
 }
 
 /// The settings in force.
@@ -190,11 +193,10 @@ impl ServeSettings {
             insecure_open: args.insecure_open || file.insecure_open.unwrap_or(false),
             limits,
             state_file: args.state_file.clone().or(file.state_file),
-            save_every: Duration::from_secs(
-                args.save_every
-                    .or(file.save_every)
-                    .unwrap_or(DEFAULT_SAVE_EVERY_SECS),
-            ),
+            save_every: args
+                .save_every
+                .or(file.save_every.map(Duration::from_secs))
+                .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
         })
     }
 
@@ -253,10 +255,10 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
     let world = scene.build()?;
     let mut core = ServerCore::new(config, text, world)?;
     if let Some(path) = &settings.auth_secret_file {
-        core.set_authenticator(Some(Authenticator::new(auth::load_secret(path)?)));
+        core.set_authenticator(Some(Authenticator::new(secrets::load_secret(path)?)));
     }
     if let Some(path) = &settings.admin_token_file {
-        core.set_admin_token(Some(auth::load_admin_token(path)?));
+        core.set_admin_token(Some(secrets::load_admin_token(path)?));
     }
     Ok(core)
 }
@@ -285,7 +287,7 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     if settings.is_open_to_the_network() && !settings.insecure_open {
         return Err(ServeError::OpenBind(settings.bind));
     }
-    if settings.save_every.is_zero() {
+    if settings.save_every < Duration::from_secs(1) {
         return Err(ServeError::SaveEvery);
     }
     let mut core = build_core(settings)?;
@@ -305,11 +307,27 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     let identity = Identity::load_or_create(&settings.data_dir)?;
     let mut server = Server::bind(settings.bind, core, &identity)?;
     if let Some(path) = &settings.state_file {
-        server.save_state_to(path.clone(), settings.save_every);
+        let path = path.clone();
+        let save = move |state: &SavedState| save_and_log(&path, state);
+        server.save_state_every(settings.save_every, Arc::new(save));
     }
     Ok(Started {
         server,
         identity,
         resumed,
     })
+}
+
+/// Writes `state` to the state file at `path`, logging the outcome (the
+/// server goes on either way: a failed save is retried at the next one).
+fn save_and_log(path: &Path, state: &SavedState) {
+    match state_file::save(path, state) {
+        Ok(()) => tracing::info!(
+            tick = state.tick,
+            state_sha256 = state.digest(),
+            "state saved to {}",
+            path.display()
+        ),
+        Err(e) => tracing::error!("{e}"),
+    }
 }

@@ -68,8 +68,8 @@ pub struct TradeoffArgs {
     #[arg(long, value_delimiter = ',', value_parser = grid::parse_length,
           default_values = ["0"])]
     pub tolerance: Vec<f64>,
-    /// Simulated seconds per run.
-    #[arg(long, default_value_t = 10.0)]
+    /// Simulated time per run (`10`, `10s`, `500ms`).
+    #[arg(long, default_value = "10", value_parser = quiver_flags::seconds)]
     pub seconds: f64,
     /// Timing runs per setting; the median is reported.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..100))]
@@ -87,8 +87,8 @@ pub struct TradeoffArgs {
     /// Name the cheapest setting whose RMS position error is at most this (1cm, 5mm, 0.01).
     #[arg(long, value_parser = grid::parse_length)]
     pub target_error: Option<f64>,
-    /// Name the cheapest setting whose largest stretch is at most this (1%, 0.01).
-    #[arg(long, value_parser = grid::parse_ratio)]
+    /// Name the cheapest setting whose largest stretch is at most this (1%, 0.5%).
+    #[arg(long, value_parser = quiver_flags::percent)]
     pub target_stretch: Option<f64>,
     /// Write the rows as CSV here.
     #[arg(long)]

@@ -3,13 +3,12 @@
 //! core: the wall-clock time (unix seconds) is an argument.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
 
-use quiver_protocol::token::{self, MAC_LEN, MAX_TTL_SECS, TokenClaims, TokenError, TokenSecret};
+use quiver_protocol::token::{self, MAC_LEN, TokenError, TokenSecret};
 
-use crate::core::ClientId;
+use super::session::ClientId;
 
-/// Why a `Hello` was refused; the text is the `Kick` reason.
+/// Why a connect token did not admit a `Hello`; the text is the `Kick` reason.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum AuthError {
     #[error("this server needs a connect token")]
@@ -102,93 +101,6 @@ impl Authenticator {
     pub fn used_tokens(&self) -> usize {
         self.used.len()
     }
-}
-
-/// A secret or admin-token file that cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum SecretFileError {
-    #[error("cannot read {}: {source}", path.display())]
-    Read {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{}: {reason}", path.display())]
-    Invalid { path: PathBuf, reason: String },
-}
-
-/// The token secret in `path`: its bytes as they are (e.g. `head -c 32
-/// /dev/urandom > secret`), at least 32 of them.
-pub fn load_secret(path: &Path) -> Result<TokenSecret, SecretFileError> {
-    let bytes = std::fs::read(path).map_err(|source| SecretFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    TokenSecret::new(bytes).map_err(|e| SecretFileError::Invalid {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })
-}
-
-/// Shortest admin token accepted (bytes, after trimming the line end).
-pub const MIN_ADMIN_TOKEN: usize = 16;
-
-/// The admin token in `path`: its text without surrounding whitespace.
-pub fn load_admin_token(path: &Path) -> Result<String, SecretFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SecretFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let token = text.trim();
-    if token.len() < MIN_ADMIN_TOKEN {
-        return Err(SecretFileError::Invalid {
-            path: path.to_path_buf(),
-            reason: format!(
-                "the admin token is {} bytes; at least {MIN_ADMIN_TOKEN} are needed",
-                token.len()
-            ),
-        });
-    }
-    Ok(token.to_string())
-}
-
-/// `quiver-server token`: sign a connect token.
-#[derive(Clone, Debug, clap::Args)]
-pub struct TokenArgs {
-    /// The secret shared with the server (`--auth-secret-file`)
-    #[arg(long, value_name = "FILE")]
-    pub secret_file: PathBuf,
-    /// The player's id; one session per id at a time
-    #[arg(long, value_name = "N")]
-    pub client_id: u64,
-    /// Seconds the token stays valid (at most one day)
-    #[arg(long, value_name = "SECS", default_value_t = 300)]
-    pub ttl: u64,
-    /// The name the player must join with [default: any]
-    #[arg(long, value_name = "NAME", default_value = "")]
-    pub name: String,
-}
-
-/// The token `args` ask for, issued at `now` (unix seconds) with `nonce`.
-pub fn issue_token(
-    args: &TokenArgs,
-    secret: &TokenSecret,
-    now: u64,
-    nonce: [u8; 16],
-) -> Result<String, TokenError> {
-    if !(1..=MAX_TTL_SECS).contains(&args.ttl) {
-        return Err(TokenError::Invalid(format!(
-            "--ttl {} is not in 1..={MAX_TTL_SECS} seconds",
-            args.ttl
-        )));
-    }
-    let claims = TokenClaims {
-        client_id: args.client_id,
-        name: args.name.clone(),
-        expires: now.saturating_add(args.ttl),
-        nonce,
-    };
-    token::issue(&claims, secret)
 }
 
 #[cfg(test)]

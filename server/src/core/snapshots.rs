@@ -1,0 +1,138 @@
+//! Sending snapshots: when one is due, and how each playing client gets it.
+//!
+//! One is captured every `1 / snapshot_hz` of world time and kept in a ring
+//! of baselines. Without a budget or an interest radius every client gets
+//! the whole world, as a delta against the newest snapshot it acknowledged
+//! (if still held) or in full, and clients with the same baseline and
+//! datagram size share one encoding; otherwise each client gets its own
+//! choice ([`super::selective`]).
+
+use std::sync::Arc;
+
+use bytes::Bytes;
+use quiver_physics::World;
+use quiver_protocol::datagram::EncodedSnapshot;
+
+use super::config::ServerConfig;
+use super::outbox::Outbox;
+use super::selective;
+use super::sessions::Sessions;
+use super::snapshot::{Capture, Sent, SnapshotLayout, SnapshotRing};
+
+/// The snapshot state of a server: the layout it captures with, the ring of
+/// baselines and when the next snapshot is due (world time).
+#[derive(Debug)]
+pub struct Snapshots {
+    layout: SnapshotLayout,
+    /// Recent snapshots, the baselines of clients' deltas.
+    ring: SnapshotRing,
+    next_time: f64,
+}
+
+impl Snapshots {
+    pub fn new(world: &World) -> Self {
+        Self {
+            layout: SnapshotLayout::of(world),
+            ring: SnapshotRing::default(),
+            next_time: 0.0,
+        }
+    }
+
+    /// Whether a snapshot is due at world time `time`; if so, the next one
+    /// is `1 / snapshot_hz` later.
+    pub fn due(&mut self, time: f64, snapshot_hz: u32) -> bool {
+        if time + 1e-9 >= self.next_time {
+            self.next_time = time + 1.0 / f64::from(snapshot_hz);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// A resumed world at `time`: its first snapshot is due then.
+    pub fn resume_at(&mut self, time: f64) {
+        self.next_time = time;
+    }
+
+    /// Captures `world` at `tick` and queues a snapshot for every playing
+    /// client, as a delta against the newest snapshot it acknowledged (if
+    /// still held) or in full; the capture joins the ring of baselines.
+    pub fn send(
+        &mut self,
+        world: &World,
+        tick: u64,
+        sessions: &mut Sessions,
+        config: &ServerConfig,
+        outbox: &mut Outbox,
+    ) -> Sent {
+        let state = Arc::new(self.layout.capture(world));
+        let capture = Capture {
+            tick,
+            time: world.time(),
+            state: &state,
+        };
+        let sent = if config.selective_snapshots() {
+            selective::send(capture, self.ring.sequence(), config, sessions, outbox)
+        } else {
+            send_shared(capture, &self.ring, sessions, outbox)
+        };
+        self.ring.push(tick, state);
+        sent
+    }
+}
+
+/// Every playing client gets the whole of `capture`; clients with the same
+/// baseline and datagram size share one encoding.
+fn send_shared(
+    capture: Capture<'_>,
+    ring: &SnapshotRing,
+    sessions: &mut Sessions,
+    outbox: &mut Outbox,
+) -> Sent {
+    let mut sent = Sent::default();
+    let mut encoded: Vec<(usize, u64, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
+    for session in sessions.playing_mut() {
+        let size = session.max_datagram;
+        // Parts after the first are byte-identical for every client with the
+        // same baseline and size (the ack travels in part 0): sent as views
+        // of one buffer.
+        let baseline = ring
+            .get(session.ack_snapshot_tick)
+            .map(|b| (session.ack_snapshot_tick, b));
+        let baseline_tick = baseline.map_or(0, |(t, _)| t);
+        let index = match encoded
+            .iter()
+            .position(|(s, b, _, _)| *s == size && *b == baseline_tick)
+        {
+            Some(i) => i,
+            None => {
+                let Ok(snapshot) = EncodedSnapshot::encode(
+                    capture.tick,
+                    capture.time,
+                    capture.state,
+                    baseline.map(|(t, b)| (t, &**b)),
+                    size,
+                ) else {
+                    sent.unencodable += 1;
+                    continue;
+                };
+                let common = (1..snapshot.parts.len())
+                    .filter_map(|part| snapshot.datagram(part, 0).ok())
+                    .map(Bytes::from)
+                    .collect();
+                encoded.push((size, baseline_tick, snapshot, common));
+                encoded.len() - 1
+            }
+        };
+        let (_, _, snapshot, common) = &encoded[index];
+        if let Ok(first) = snapshot.datagram(0, session.last_applied) {
+            outbox.datagram(session.id, Bytes::from(first));
+            sent.datagrams += 1;
+        }
+        for bytes in common {
+            outbox.datagram(session.id, bytes.clone());
+            sent.datagrams += 1;
+        }
+    }
+    sent
+}
