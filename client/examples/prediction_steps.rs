@@ -41,11 +41,10 @@ fn main() -> anyhow::Result<()> {
     };
     let source =
         library::builtin(library::DEFAULT).ok_or_else(|| anyhow::anyhow!("no default scene"))?;
-    let scene_particles = Scene::from_str(source, "playground")?
-        .build()?
-        .particle_count() as u32;
+    let scene = Scene::from_str(source, "playground")?;
+    let scene_particles = scene.build()?.particle_count() as u32;
     let mut predictor = Predictor::new(
-        source,
+        scene.static_only().build()?,
         1.0 / 60.0,
         scene_particles,
         AvatarSpec::default(),

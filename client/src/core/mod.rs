@@ -3,69 +3,55 @@
 //! [`ClientCore::view`] is what a renderer draws. No sockets, no clock: the
 //! driver hands in bytes and `now`.
 //!
+//! [`ClientCore`] dispatches to parts that own their state:
+//!
+//! - [`pings`]: round-trip probes;
+//! - [`lead`]: the inputs sent and how far ahead of the server they go;
+//! - [`welcome`]: what a `Welcome` starts (the server's scene built once);
 //! - [`timesync`]: the server's clock, tick and the round-trip time;
-//! - [`interpolation`]: the jitter buffer and remote bodies at `server time - delay`;
-//! - [`prediction`]: the own avatar ahead of the server, rewind and replay;
-//! - [`correction`]: the visible correction, smoothed;
-//! - [`metrics`]: what a bot or load test reports.
+//! - [`snapshots`] and [`interpolation`]: the jitter buffer and remote
+//!   bodies at `server time - delay`;
+//! - [`own_avatar`]: the own avatar predicted ([`prediction`], rewind and
+//!   replay, within a [`replay_budget`]), shown with a smoothed [`correction`];
+//! - [`update`]: what a frame takes and gives; [`outbox`]: what waits for
+//!   the driver; [`metrics`]: what a bot or load test reports.
 
 pub mod correction;
 pub mod interpolation;
+mod lead;
 pub mod metrics;
+mod outbox;
+mod own_avatar;
+mod pings;
 pub mod prediction;
 pub mod replay_budget;
 mod snapshots;
 pub mod timesync;
 mod update;
+mod welcome;
 
-use std::collections::VecDeque;
 use std::time::Duration;
 
+use quiver_physics::DVec3;
 use quiver_protocol::control::{self, ClientControl, ServerControl, Welcome};
-use quiver_protocol::datagram::{self, ClientDatagram, INPUT_HISTORY, Input, ServerDatagram};
+use quiver_protocol::datagram::{self, ServerDatagram};
 use quiver_protocol::framing::FrameDecoder;
+use quiver_protocol::snapshot::quantize;
 use quiver_protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
+
+use lead::InputLead;
+use outbox::Outbox;
+use own_avatar::OwnAvatar;
+use pings::Pings;
 
 pub use correction::{Correction, SmoothingConfig};
 pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};
 pub use metrics::ClientMetrics;
+pub use outbox::{ClientEvent, ClientTransmit, MAX_EVENTS};
 pub use prediction::{PredictionScope, Predictor, Reconciled};
 pub use snapshots::{ReceivedSnapshot, SnapshotBuffer, SnapshotRefused};
 pub use timesync::TimeSync;
 pub use update::{Controls, View, snapshot_spacing};
-
-/// Something for the driver to send.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ClientTransmit {
-    Control(Vec<u8>),
-    Datagram(Vec<u8>),
-    Close(String),
-}
-
-/// Something that happened, for the driver's user (polled with
-/// [`ClientCore::poll_event`]). At most [`MAX_EVENTS`] wait; older ones are
-/// dropped when nobody polls.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ClientEvent {
-    /// Joined: the `Welcome` is in [`ClientCore::welcome`].
-    Welcome { client_id: u32, avatar: u32 },
-    /// The server changed its tick rate.
-    TickRate { tick_hz: u32, dt: f64, tick: u64 },
-    /// The server's tick-time statistics.
-    Stats {
-        tick_ms_p50: f64,
-        tick_ms_p99: f64,
-        clients: u32,
-    },
-    /// A snapshot part arrived; `complete` once all of that tick's parts have.
-    /// The state is in [`ClientCore::snapshots`].
-    Snapshot { tick: u64, complete: bool },
-    /// The session ended: kicked, told bye, left, or the transport is gone.
-    Closed { reason: String },
-}
-
-/// Events kept for a driver that does not poll them.
-pub const MAX_EVENTS: usize = 1024;
 
 /// Where the session is.
 #[derive(Clone, Debug, PartialEq)]
@@ -122,39 +108,25 @@ pub struct ClientCore {
     welcome: Option<Welcome>,
     tick_hz: u32,
     dt: f64,
+    options: ClientOptions,
     decoder: FrameDecoder,
-    outbox: VecDeque<ClientTransmit>,
-    snapshots: SnapshotBuffer,
-    next_sequence: u32,
-    history: VecDeque<Input>,
+    outbox: Outbox,
     counters: ClientCounters,
+    metrics: ClientMetrics,
     /// The server's own tick time, from its stats messages (ms).
     pub server_tick_ms: Option<(f64, f64)>,
     last_heard: Duration,
-    events: VecDeque<ClientEvent>,
-    options: ClientOptions,
+    last_update: Option<Duration>,
+    pings: Pings,
+    inputs: InputLead,
+    snapshots: SnapshotBuffer,
+    /// Once playing: the server's clock, the jitter buffer, and the own
+    /// avatar predicted (with prediction on and the scene built here).
     sync: Option<TimeSync>,
     interpolator: Option<Interpolator>,
-    predictor: Option<Predictor>,
-    pings: VecDeque<(u64, Duration)>,
-    next_ping: Duration,
-    next_nonce: u64,
-    last_update: Option<Duration>,
-    metrics: ClientMetrics,
-    /// The newest tick an input was sent for.
-    input_tick: u64,
-    /// Inputs sent, oldest first, for replay and late-input checks.
-    sent: VecDeque<Input>,
-    /// Input lead added after late inputs (s).
-    late_extra: f64,
+    own: Option<OwnAvatar>,
     /// Particles of the scene itself; the server's avatars come after them.
     scene_particles: Option<u32>,
-    /// How far past its last predicted tick the avatar is shown (s).
-    predicted_ahead: f64,
-    /// The input lead in use (s).
-    lead: Option<f64>,
-    /// How many ticks reconciliations may still replay.
-    replay_budget: replay_budget::ReplayBudget,
 }
 
 impl ClientCore {
@@ -175,31 +147,21 @@ impl ClientCore {
             welcome: None,
             tick_hz: 0,
             dt: 0.0,
+            options,
             decoder: FrameDecoder::new(MAX_CONTROL_FRAME),
-            outbox: VecDeque::new(),
-            snapshots: SnapshotBuffer::default(),
-            next_sequence: 1,
-            history: VecDeque::new(),
+            outbox: Outbox::default(),
             counters: ClientCounters::default(),
+            metrics: ClientMetrics::default(),
             server_tick_ms: None,
             last_heard: now,
-            events: VecDeque::new(),
-            options,
+            last_update: None,
+            pings: Pings::new(now),
+            inputs: InputLead::default(),
+            snapshots: SnapshotBuffer::default(),
             sync: None,
             interpolator: None,
-            predictor: None,
-            pings: VecDeque::new(),
-            next_ping: now,
-            next_nonce: 1,
-            last_update: None,
-            metrics: ClientMetrics::default(),
-            input_tick: 0,
-            sent: VecDeque::new(),
-            late_extra: 0.0,
+            own: None,
             scene_particles: None,
-            predicted_ahead: 0.0,
-            lead: None,
-            replay_budget: replay_budget::ReplayBudget::default(),
         };
         client.send_control(&ClientControl::Hello {
             version: PROTOCOL_VERSION,
@@ -271,17 +233,7 @@ impl ClientCore {
 
     fn handle_control(&mut self, now: Duration, message: ServerControl) {
         match message {
-            ServerControl::Welcome(welcome) => {
-                self.tick_hz = welcome.tick_hz;
-                self.dt = welcome.dt;
-                self.start_playing(&welcome);
-                self.push_event(ClientEvent::Welcome {
-                    client_id: welcome.client_id,
-                    avatar: welcome.avatar,
-                });
-                self.welcome = Some(welcome);
-                self.phase = ClientPhase::Playing;
-            }
+            ServerControl::Welcome(welcome) => self.start_playing(welcome),
             ServerControl::TickRate { tick_hz, dt, tick } => {
                 self.tick_hz = tick_hz;
                 self.dt = dt;
@@ -289,10 +241,11 @@ impl ClientCore {
                 if let Some(sync) = &mut self.sync {
                     sync.on_tick_rate(tick, dt);
                 }
-                if let Some(predictor) = &mut self.predictor {
-                    predictor.set_dt(dt);
+                if let Some(own) = &mut self.own {
+                    own.set_dt(dt);
                 }
-                self.push_event(ClientEvent::TickRate { tick_hz, dt, tick });
+                self.outbox
+                    .event(ClientEvent::TickRate { tick_hz, dt, tick });
             }
             ServerControl::Stats {
                 tick_ms_p50,
@@ -305,45 +258,91 @@ impl ClientCore {
                     self.metrics.server_tick_ms_p99_max =
                         self.metrics.server_tick_ms_p99_max.max(tick_ms_p99);
                 }
-                self.push_event(ClientEvent::Stats {
+                self.outbox.event(ClientEvent::Stats {
                     tick_ms_p50,
                     tick_ms_p99,
                     clients,
                 });
             }
-            ServerControl::Pong { nonce } => self.pong(now, nonce),
+            ServerControl::Pong { nonce } => {
+                if let Some(rtt) = self.pings.answer(now, nonce) {
+                    self.metrics.rtt_ms.record(rtt.as_secs_f64() * 1e3);
+                    if let Some(sync) = &mut self.sync {
+                        sync.on_rtt(now, rtt);
+                    }
+                }
+            }
             ServerControl::Kick { reason } => self.close(format!("kicked: {reason}")),
             ServerControl::Bye { reason } => self.close(format!("server closed: {reason}")),
         }
     }
 
-    /// One datagram from the server.
+    /// Joined: the clock, the jitter buffer and the prediction start from
+    /// `welcome` ([`welcome::start`]).
+    fn start_playing(&mut self, welcome: Welcome) {
+        self.tick_hz = welcome.tick_hz;
+        self.dt = welcome.dt;
+        let started = welcome::start(&welcome, self.options.prediction, self.options.smoothing);
+        self.sync = Some(started.sync);
+        self.interpolator = Some(started.interpolator);
+        self.metrics.playing_since = Some(self.last_heard);
+        self.inputs.start(welcome.tick);
+        self.scene_particles = started.scene_particles;
+        match started.own {
+            Some(Ok(own)) => self.own = Some(own),
+            Some(Err(e)) => {
+                tracing::warn!("prediction off: {e}");
+                self.metrics.prediction_unavailable = Some(e.to_string());
+            }
+            None => {}
+        }
+        self.outbox.event(ClientEvent::Welcome {
+            client_id: welcome.client_id,
+            avatar: welcome.avatar,
+        });
+        self.welcome = Some(welcome);
+        self.phase = ClientPhase::Playing;
+    }
+
+    /// One datagram from the server: a snapshot part into the buffer; a new
+    /// tick's first part moves the clock and the jitter buffer, part 0 says
+    /// which input the server applied, and the prediction reconciles.
     pub fn handle_datagram(&mut self, now: Duration, bytes: &[u8]) {
         self.last_heard = now;
         self.metrics.bytes_down += bytes.len() as u64;
-        match datagram::decode_server(bytes) {
-            Ok(ServerDatagram::Snapshot { header, payload }) => {
-                self.counters.snapshot_datagrams += 1;
-                self.metrics.snapshot_bytes_down += bytes.len() as u64;
-                let tick = header.tick;
-                let time = header.time;
-                let first_part = (header.part == 0).then_some(header.ack_input);
-                let first_of_tick = self.snapshots.get(tick).is_none();
-                let complete = self.snapshots.insert(now, header, &payload);
-                if complete {
-                    self.counters.snapshots_complete += 1;
-                }
-                if first_of_tick && self.snapshots.get(tick).is_some() {
-                    self.on_new_snapshot(now, tick, time);
-                }
-                if let Some(ack) = first_part {
-                    self.check_ack(tick, ack);
-                }
-                self.reconcile(now, tick);
-                self.push_event(ClientEvent::Snapshot { tick, complete });
-            }
-            Err(_) => self.counters.datagrams_malformed += 1,
+        let Ok(ServerDatagram::Snapshot { header, payload }) = datagram::decode_server(bytes)
+        else {
+            self.counters.datagrams_malformed += 1;
+            return;
+        };
+        self.counters.snapshot_datagrams += 1;
+        self.metrics.snapshot_bytes_down += bytes.len() as u64;
+        let tick = header.tick;
+        let time = header.time;
+        let first_part = (header.part == 0).then_some(header.ack_input);
+        let first_of_tick = self.snapshots.get(tick).is_none();
+        let complete = self.snapshots.insert(now, header, &payload);
+        if complete {
+            self.counters.snapshots_complete += 1;
         }
+        if first_of_tick && self.snapshots.get(tick).is_some() {
+            if let Some(sync) = &mut self.sync {
+                sync.on_snapshot(now, tick, time);
+            }
+            if let Some(interpolator) = &mut self.interpolator {
+                interpolator.on_snapshot(now, time);
+            }
+            self.metrics.on_new_snapshot(now, time);
+        }
+        if let Some(ack) = first_part
+            && self.inputs.check_ack(tick, ack)
+        {
+            self.metrics.inputs_late += 1;
+        }
+        if let (Some(own), Some(snapshot)) = (&mut self.own, self.snapshots.get(tick)) {
+            own.reconcile(now, snapshot, self.options.replay_speed, &mut self.metrics);
+        }
+        self.outbox.event(ClientEvent::Snapshot { tick, complete });
     }
 
     /// Queues this tick's input (the newest first, with the last few again).
@@ -355,32 +354,61 @@ impl ClientCore {
         jump: bool,
         grab: bool,
     ) -> Result<u32, ProtocolError> {
-        let sequence = self.next_sequence;
-        self.next_sequence = self.next_sequence.wrapping_add(1).max(1);
-        let input = Input {
-            sequence,
-            tick,
-            movement,
-            jump,
-            grab,
-        };
-        self.history.push_front(input);
-        self.remember_sent(input);
-        self.history.truncate(INPUT_HISTORY);
-        let bytes = datagram::encode_client(&ClientDatagram::Input {
-            inputs: self.history.iter().copied().collect(),
-            ack_snapshot_tick: self.snapshots.ack_tick(),
-        })?;
+        let input = self.inputs.file(tick, movement, jump, grab);
+        let bytes = self.inputs.datagram(self.snapshots.ack_tick())?;
         self.metrics.bytes_up += bytes.len() as u64;
-        self.outbox.push_back(ClientTransmit::Datagram(bytes));
+        self.outbox.send(ClientTransmit::Datagram(bytes));
         self.counters.inputs_sent += 1;
-        Ok(sequence)
+        Ok(input.sequence)
+    }
+
+    /// The frame's work at `now`: probe the round trip when due, send the
+    /// inputs of every server tick that became due (with `controls`) and
+    /// predict them. Call it at least at the tick rate.
+    pub fn update(&mut self, now: Duration, controls: Controls) {
+        let elapsed = self
+            .last_update
+            .map_or(0.0, |t| now.saturating_sub(t).as_secs_f64());
+        self.last_update = Some(now);
+        if matches!(self.phase, ClientPhase::Closed(_)) {
+            return;
+        }
+        if let Some(nonce) = self.pings.due(now, self.options.ping_interval) {
+            self.send_control(&ClientControl::Ping { nonce });
+        }
+        if self.phase != ClientPhase::Playing {
+            return;
+        }
+        if let Some(own) = &mut self.own {
+            own.advance_correction(elapsed);
+        }
+        let Some(sync) = &self.sync else { return };
+        let jitter = sync.jitter(interpolation::JITTER_QUANTILE);
+        if let Some(interpolator) = &mut self.interpolator {
+            interpolator.adapt(now, jitter);
+        }
+        let margin = self.options.input_margin;
+        let Some(target) = self.inputs.aim(sync, now, jitter, margin, elapsed) else {
+            return;
+        };
+        while let Some(tick) = self.inputs.next_due(target) {
+            if self
+                .send_input(tick, controls.movement, controls.jump, controls.grab)
+                .is_err()
+            {
+                break;
+            }
+            self.inputs.sent_up_to(tick);
+        }
+        if let Some(own) = &mut self.own {
+            own.step_to(target, controls, elapsed, &self.inputs);
+        }
     }
 
     /// Says `Bye` and closes.
     pub fn leave(&mut self) {
         self.send_control(&ClientControl::Bye);
-        self.outbox.push_back(ClientTransmit::Close("bye".into()));
+        self.outbox.send(ClientTransmit::Close("bye".into()));
         self.close("left".into());
     }
 
@@ -392,23 +420,7 @@ impl ClientCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<ClientEvent> {
-        self.events.pop_front()
-    }
-
-    fn push_event(&mut self, event: ClientEvent) {
-        if self.events.len() >= MAX_EVENTS {
-            self.events.pop_front();
-        }
-        self.events.push_back(event);
-    }
-
-    /// Enters `Closed` once: the first reason is kept and announced.
-    fn close(&mut self, reason: String) {
-        if matches!(self.phase, ClientPhase::Closed(_)) {
-            return;
-        }
-        self.phase = ClientPhase::Closed(reason.clone());
-        self.push_event(ClientEvent::Closed { reason });
+        self.outbox.next_event()
     }
 
     /// Sends an admin command (the server honours it only with an admin token).
@@ -417,14 +429,113 @@ impl ClientCore {
     }
 
     pub fn poll_transmit(&mut self) -> Option<ClientTransmit> {
-        self.outbox.pop_front()
+        self.outbox.next_transmit()
+    }
+
+    /// How far ahead of the newest snapshot inputs are sent and the avatar
+    /// predicted (s): a round trip, the jitter and a margin.
+    pub fn input_lead(&self) -> Option<f64> {
+        self.inputs.lead()
+    }
+
+    /// The server time remote state is shown at, for local time `now`.
+    pub fn render_time(&self, now: Duration) -> Option<f64> {
+        let arrival = self.sync.as_ref()?.arrival_time(now)?;
+        Some(arrival - self.interpolator.as_ref().map_or(0.0, Interpolator::delay))
+    }
+
+    /// The interpolation delay (s), once playing.
+    pub fn interpolation_delay(&self) -> Option<f64> {
+        self.interpolator.as_ref().map(Interpolator::delay)
+    }
+
+    pub fn time_sync(&self) -> Option<&TimeSync> {
+        self.sync.as_ref()
+    }
+
+    pub fn predictor(&self) -> Option<&Predictor> {
+        self.own.as_ref().map(OwnAvatar::predictor)
+    }
+
+    /// The server's particle index of this player's avatar.
+    pub fn avatar_index(&self) -> Option<u32> {
+        self.welcome.as_ref().map(|w| w.avatar)
+    }
+
+    /// The own avatar as shown at `now`: predicted when prediction runs,
+    /// else interpolated like everything else.
+    pub fn avatar_view(&self, now: Duration) -> Option<RenderedParticle> {
+        let index = self.avatar_index()?;
+        if let Some(shown) = self
+            .own
+            .as_ref()
+            .and_then(|own| own.shown(index, &self.inputs))
+        {
+            return Some(shown);
+        }
+        interpolation::particle_at(&self.snapshots, self.render_time(now)?, index)
+    }
+
+    /// Free particle `index` (not the own avatar) as shown at `now`.
+    pub fn particle_view(&self, now: Duration, index: u32) -> Option<RenderedParticle> {
+        interpolation::particle_at(&self.snapshots, self.render_time(now)?, index)
+    }
+
+    /// Rigid body `id` as shown at `now`.
+    pub fn body_view(&self, now: Duration, id: u32) -> Option<RenderedBody> {
+        interpolation::body_at(&self.snapshots, self.render_time(now)?, id)
+    }
+
+    /// Everything as shown at `now`.
+    pub fn view(&self, now: Duration) -> View {
+        let Some(render_time) = self.render_time(now) else {
+            return View::default();
+        };
+        let own = self.avatar_index();
+        View {
+            render_time,
+            delay: self.interpolation_delay().unwrap_or(0.0),
+            bodies: interpolation::bodies_at(&self.snapshots, render_time),
+            particles: interpolation::particles_at(&self.snapshots, render_time)
+                .into_iter()
+                .filter(|p| Some(p.index) != own)
+                .collect(),
+            avatar: self.avatar_view(now),
+        }
+    }
+
+    /// Positions of the other players' avatars in the newest snapshot
+    /// (particles past the scene's own).
+    pub fn other_avatars(&self) -> Vec<(u32, DVec3)> {
+        let (Some(welcome), Some(newest), Some(first_avatar)) = (
+            self.welcome.as_ref(),
+            self.snapshots.newest(),
+            self.scene_particles,
+        ) else {
+            return Vec::new();
+        };
+        newest
+            .particles
+            .values()
+            .filter(|p| p.index >= first_avatar && p.index != welcome.avatar)
+            .map(|p| (p.index, quantize::position_from(p.position)))
+            .collect()
+    }
+
+    /// Enters `Closed` once: the first reason is kept and announced.
+    fn close(&mut self, reason: String) {
+        if matches!(self.phase, ClientPhase::Closed(_)) {
+            return;
+        }
+        self.phase = ClientPhase::Closed(reason.clone());
+        self.outbox.event(ClientEvent::Closed { reason });
     }
 
     fn send_control(&mut self, message: &ClientControl) {
         match control::encode_frame(message) {
             Ok(frame) => {
                 self.metrics.bytes_up += frame.len() as u64;
-                self.outbox.push_back(ClientTransmit::Control(frame));
+                self.outbox.send(ClientTransmit::Control(frame));
             }
             Err(e) => self.fail(&format!("could not encode a control message: {e}")),
         }
@@ -432,7 +543,6 @@ impl ClientCore {
 
     fn fail(&mut self, reason: &str) {
         self.close(reason.to_string());
-        self.outbox
-            .push_back(ClientTransmit::Close(reason.to_string()));
+        self.outbox.send(ClientTransmit::Close(reason.to_string()));
     }
 }

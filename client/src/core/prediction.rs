@@ -1,7 +1,8 @@
 //! Client-side prediction of the player's own avatar.
 //!
 //! The client builds the server's scene from the `Welcome` with the server's
-//! engine (`quiver-physics`), adds its own avatar, and steps it ahead of the
+//! engine (`quiver-physics`; see [`super::welcome`]), adds its own avatar to
+//! that world, and steps it ahead of the
 //! server: every input is applied at once, for the server tick at which it
 //! will arrive. When a snapshot of tick `T` arrives, the world is rewound to
 //! the server's state at `T` (both sides use the quantised numbers) and the
@@ -23,7 +24,6 @@ use quiver_physics::{DVec3, ParticleDesc, ParticleId, World};
 use quiver_protocol::avatar::{self, AvatarControl, AvatarSpec};
 use quiver_protocol::datagram::Input;
 use quiver_protocol::snapshot::quantize;
-use quiver_scene::Scene;
 
 use super::correction::{Correction, SmoothingConfig};
 use super::snapshots::ReceivedSnapshot;
@@ -142,23 +142,19 @@ pub struct Predictor {
 }
 
 impl Predictor {
-    /// The prediction world for `scene_source` at step `dt`, with the avatar
-    /// that is particle `server_avatar` in the server's snapshots, where the
+    /// Predicts in `world` (the server's scene built whole for
+    /// [`PredictionScope::Scene`], its static part for
+    /// [`PredictionScope::Players`]) at step `dt`, with the avatar that is
+    /// particle `server_avatar` in the server's snapshots, where the
     /// particles from `first_player` on are players.
     pub fn new(
-        scene_source: &str,
+        mut world: World,
         dt: f64,
         server_avatar: u32,
         spec: AvatarSpec,
         scope: PredictionScope,
         first_player: u32,
     ) -> Result<Self, PredictionError> {
-        let scene = Scene::from_str(scene_source, "the server's scene")?;
-        let scene = match scope {
-            PredictionScope::Scene => scene,
-            PredictionScope::Players => scene.static_only(),
-        };
-        let mut world = scene.build()?;
         world.set_dt(dt)?;
         let avatar = world
             .add_particle(ParticleDesc::new(DVec3::ZERO, spec.mass).with_radius(spec.radius))?;

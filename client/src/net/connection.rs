@@ -17,7 +17,7 @@ use quiver_protocol::control::AdminCommand;
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
-use super::NetError;
+use super::error::NetError;
 use super::verify::{self, CertPin};
 use crate::core::{ClientCore, ClientEvent, ClientOptions, ClientTransmit, Controls};
 

@@ -6,37 +6,9 @@
 //! - [`connection`]: [`Connection`], the async API (events, inputs, leave).
 
 pub mod connection;
+mod error;
 pub mod verify;
 
 pub use connection::{ConnectOptions, Connection};
+pub use error::NetError;
 pub use verify::CertPin;
-
-/// Everything that can go wrong connecting or talking to a server.
-#[derive(Debug, thiserror::Error)]
-pub enum NetError {
-    #[error("TLS setup: {0}")]
-    Tls(#[from] rustls::Error),
-    #[error("QUIC setup: {0}")]
-    Quic(String),
-    #[error("cannot open a local UDP socket: {0}")]
-    Socket(#[source] std::io::Error),
-    #[error("cannot connect to {addr}: {reason}")]
-    Connect {
-        addr: std::net::SocketAddr,
-        reason: String,
-    },
-    #[error("connection failed: {0}")]
-    Connection(#[from] quinn::ConnectionError),
-    #[error("the server does not take datagrams")]
-    NoDatagrams,
-    #[error("cannot read the certificate {path}: {source}")]
-    CertFile {
-        path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error(transparent)]
-    Protocol(#[from] quiver_protocol::ProtocolError),
-    #[error("the connection is closed")]
-    Closed,
-}

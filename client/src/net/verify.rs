@@ -14,7 +14,7 @@ use rustls::crypto::CryptoProvider;
 use rustls::pki_types::{CertificateDer, ServerName, UnixTime};
 use rustls::{CertificateError, DigitallySignedStruct, SignatureScheme};
 
-use super::NetError;
+use super::error::NetError;
 
 /// Which certificate the server must present.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -22,7 +22,7 @@ use crate::core::{
 };
 use crate::net::{CertPin, ConnectOptions, Connection, NetError, connection::client_endpoint};
 
-pub use report::Report;
+pub use report::{BotOutcome, Report};
 pub use thresholds::Thresholds;
 
 /// What to run.
@@ -56,24 +56,6 @@ pub struct Live {
     pub snapshots: AtomicU64,
     /// The newest RTT sample of any bot (µs).
     pub rtt_us: AtomicU64,
-}
-
-/// How one bot's session went.
-#[derive(Clone, Debug)]
-pub struct BotOutcome {
-    pub name: String,
-    /// The connection and `Welcome` succeeded.
-    pub connected: bool,
-    /// It ended before its time (the reason).
-    pub dropped: Option<String>,
-    pub connect_error: Option<String>,
-    pub played: Duration,
-    pub metrics: ClientMetrics,
-    pub counters: ClientCounters,
-    /// Server time between snapshots, from the `Welcome`.
-    pub snapshot_spacing: f64,
-    /// Datagrams dropped on arrival while the bot was too far behind.
-    pub datagrams_shed: u64,
 }
 
 /// Runs the swarm until every bot finished (its duration, or a failure).

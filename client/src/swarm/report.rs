@@ -5,11 +5,31 @@
 //! `bytes_down_per_s`, `bytes_up_per_s` (per client, mean), `corrections`
 //! (`{count, p99_m}`), `server_tick_ms` (`{p50, p99}`); the rest are extras.
 
+use std::time::Duration;
+
 use serde::Serialize;
 
 use quiver_protocol::stats::Histogram;
 
-use super::BotOutcome;
+use crate::core::{ClientCounters, ClientMetrics};
+
+/// How one bot's session went.
+#[derive(Clone, Debug)]
+pub struct BotOutcome {
+    pub name: String,
+    /// The connection and `Welcome` succeeded.
+    pub connected: bool,
+    /// It ended before its time (the reason).
+    pub dropped: Option<String>,
+    pub connect_error: Option<String>,
+    pub played: Duration,
+    pub metrics: ClientMetrics,
+    pub counters: ClientCounters,
+    /// Server time between snapshots, from the `Welcome`.
+    pub snapshot_spacing: f64,
+    /// Datagrams dropped on arrival while the bot was too far behind.
+    pub datagrams_shed: u64,
+}
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Spread {

@@ -1,7 +1,7 @@
 //! Pass/fail gates for a load test (`--max-loss 1%`, `--max-rtt-p99 50ms`;
 //! the flags are read by `quiver_flags`).
 
-use super::Report;
+use super::report::Report;
 
 /// Limits a run must hold; `None` is no limit.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

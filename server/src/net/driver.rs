@@ -16,9 +16,9 @@ use tokio::sync::{Semaphore, mpsc};
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
-use super::NetError;
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
+use super::error::NetError;
 use super::tls::{self, Identity};
 use crate::core::{ClientId, SavedState, ServerCore, Transmit};
 

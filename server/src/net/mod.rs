@@ -11,30 +11,10 @@
 pub mod commands;
 pub mod connection;
 pub mod driver;
+mod error;
 pub mod tls;
-
-use std::path::PathBuf;
 
 pub use commands::{OperatorCommand, OperatorRequest};
 pub use driver::{RunSummary, Server};
+pub use error::NetError;
 pub use tls::Identity;
-
-/// Everything the driver can fail at.
-#[derive(Debug, thiserror::Error)]
-pub enum NetError {
-    #[error("cannot {what} {}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        what: &'static str,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("certificate: {0}")]
-    Certificate(String),
-    #[error("cannot listen on {addr}: {source}")]
-    Bind {
-        addr: std::net::SocketAddr,
-        #[source]
-        source: std::io::Error,
-    },
-}

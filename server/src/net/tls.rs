@@ -13,7 +13,7 @@ use quiver_protocol::fingerprint::{self, Fingerprint};
 use rustls::crypto::CryptoProvider;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer, PrivatePkcs8KeyDer};
 
-use super::NetError;
+use super::error::NetError;
 
 pub const CERT_FILE: &str = "cert.der";
 pub const KEY_FILE: &str = "key.der";

@@ -1,0 +1,188 @@
+//! The input lead: how far ahead of the server's clock this client sends its
+//! inputs, and the inputs it sent.
+//!
+//! An input must reach the server before its tick runs: it is sent for the
+//! tick at the newest snapshot's time plus a whole round trip (down to here,
+//! back up), plus the jitter, a margin, and an extra that grows each time
+//! the server reports it applied an older input than the one sent for a
+//! tick (a late input) and decays while none are. The lead follows that
+//! wanted figure slowly (the predicted clock runs a little faster or
+//! slower), so a new round-trip or jitter figure never moves the avatar in
+//! time.
+//!
+//! The inputs sent are kept once, oldest first: the newest
+//! [`INPUT_HISTORY`] of them go in every input datagram (newest first, so a
+//! lost datagram costs nothing), and all of them are what prediction replays
+//! and late inputs are judged by.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use quiver_protocol::ProtocolError;
+use quiver_protocol::datagram::{self, ClientDatagram, INPUT_HISTORY, Input};
+
+use super::interpolation;
+use super::timesync::TimeSync;
+
+/// Most ticks one `update` sends or predicts to catch up; beyond it the
+/// client skips ahead (after a stall) instead of spiralling.
+pub const MAX_CATCH_UP: u64 = 16;
+/// The most inputs run ahead of the newest snapshot (s): past it a stalled or
+/// overloaded client would replay ever more ticks per snapshot.
+pub const MAX_LEAD: f64 = 0.4;
+/// Sent inputs kept for replay.
+const MAX_SENT: usize = 256;
+/// How fast the input lead may grow (seconds per second); it shrinks at
+/// [`interpolation::MAX_WARP`].
+const LEAD_GROWTH: f64 = 0.1;
+/// Extra input lead added per late input, and its ceiling (s).
+const LATE_STEP: f64 = 0.004;
+const MAX_LATE_EXTRA: f64 = 0.1;
+
+#[derive(Debug)]
+pub struct InputLead {
+    next_sequence: u32,
+    /// Inputs sent, oldest first.
+    sent: VecDeque<Input>,
+    /// The newest tick an input was sent for on the way to a frame's target.
+    input_tick: u64,
+    /// Input lead added after late inputs (s).
+    late_extra: f64,
+    /// The input lead in use (s).
+    lead: Option<f64>,
+    /// How far past its last predicted tick the avatar is shown (s).
+    predicted_ahead: f64,
+}
+
+impl Default for InputLead {
+    fn default() -> Self {
+        Self {
+            next_sequence: 1,
+            sent: VecDeque::new(),
+            input_tick: 0,
+            late_extra: 0.0,
+            lead: None,
+            predicted_ahead: 0.0,
+        }
+    }
+}
+
+impl InputLead {
+    /// Play starts at the `Welcome`'s `tick`: inputs go from the next one.
+    pub fn start(&mut self, tick: u64) {
+        self.input_tick = tick;
+    }
+
+    /// A new input for `tick`, numbered and kept.
+    pub fn file(&mut self, tick: u64, movement: [f32; 3], jump: bool, grab: bool) -> Input {
+        let sequence = self.next_sequence;
+        self.next_sequence = self.next_sequence.wrapping_add(1).max(1);
+        let input = Input {
+            sequence,
+            tick,
+            movement,
+            jump,
+            grab,
+        };
+        self.sent.push_back(input);
+        while self.sent.len() > MAX_SENT {
+            self.sent.pop_front();
+        }
+        input
+    }
+
+    /// The input datagram: the newest inputs, newest first, and the newest
+    /// snapshot tick acknowledged.
+    pub fn datagram(&self, ack_snapshot_tick: u64) -> Result<Vec<u8>, ProtocolError> {
+        datagram::encode_client(&ClientDatagram::Input {
+            inputs: self
+                .sent
+                .iter()
+                .rev()
+                .take(INPUT_HISTORY)
+                .copied()
+                .collect(),
+            ack_snapshot_tick,
+        })
+    }
+
+    /// The first input sent for `tick`.
+    pub fn input_for(&self, tick: u64) -> Option<Input> {
+        self.sent.iter().find(|i| i.tick == tick).copied()
+    }
+
+    /// Part 0 of snapshot `tick` says the server applied input `ack_input`
+    /// last: whether the one this client sent for that tick was late (then
+    /// the lead grows a step; otherwise the extra decays).
+    pub fn check_ack(&mut self, tick: u64, ack_input: u32) -> bool {
+        if ack_input == 0 {
+            return false;
+        }
+        let late = self.input_for(tick).is_some_and(|i| i.sequence > ack_input);
+        if late {
+            self.late_extra = (self.late_extra + LATE_STEP).min(MAX_LATE_EXTRA);
+        } else {
+            self.late_extra = (self.late_extra - LATE_STEP / 64.0).max(0.0);
+        }
+        late
+    }
+
+    /// This frame's lead at `now`, `elapsed` after the last frame, with the
+    /// snapshot lateness `jitter` and a `margin` (s): the tick inputs are
+    /// due up to. `None` until the clock is synced.
+    pub fn aim(
+        &mut self,
+        sync: &TimeSync,
+        now: Duration,
+        jitter: f64,
+        margin: f64,
+        elapsed: f64,
+    ) -> Option<u64> {
+        let arrival = sync.arrival_time(now)?;
+        let wanted = (sync.rtt() + jitter.max(sync.dt()) + margin + self.late_extra).min(MAX_LEAD);
+        let lead = match self.lead {
+            None => wanted,
+            Some(lead) => {
+                let grow = elapsed * LEAD_GROWTH;
+                let shrink = elapsed * interpolation::MAX_WARP;
+                lead + (wanted - lead).clamp(-shrink, grow)
+            }
+        };
+        self.lead = Some(lead);
+        let exact = sync.tick_at(arrival + lead).max(0.0);
+        // Ticks are whole; frames are not. The avatar is shown this far past
+        // its last predicted tick (extrapolated with its velocity), so its
+        // motion is smooth at any frame rate.
+        self.predicted_ahead = (exact - exact.floor()) * sync.dt();
+        Some(exact.floor() as u64)
+    }
+
+    /// The next tick to send an input for on the way to `target`, after a
+    /// stall no more than [`MAX_CATCH_UP`] behind it.
+    pub fn next_due(&mut self, target: u64) -> Option<u64> {
+        if target > self.input_tick + MAX_CATCH_UP {
+            self.input_tick = target - 1;
+        }
+        (self.input_tick < target).then_some(self.input_tick + 1)
+    }
+
+    /// The input for `tick` (from [`InputLead::next_due`]) went out.
+    pub fn sent_up_to(&mut self, tick: u64) {
+        self.input_tick = tick;
+    }
+
+    /// How far past `predicted_tick` the avatar is shown (s): the frame's
+    /// fraction of a tick once the prediction has caught up with the inputs.
+    pub fn shown_ahead(&self, predicted_tick: u64) -> f64 {
+        if predicted_tick >= self.input_tick {
+            self.predicted_ahead
+        } else {
+            0.0
+        }
+    }
+
+    /// The lead in use (s), once playing and synced.
+    pub fn lead(&self) -> Option<f64> {
+        self.lead
+    }
+}
