@@ -4,9 +4,10 @@
 //! - durations: a number with a unit (`2s`, `500ms`, `1m`, `1h 30m`, as
 //!   `humantime` reads them) or a bare number of seconds (`30`, `0.5`), so
 //!   that commands written before units were accepted still mean the same;
-//! - durations that must carry a unit ([`duration_with_unit`]), for flags
-//!   where a bare number used to mean milliseconds: read as seconds it would
-//!   silently loosen a limit a thousand times, so it is refused instead;
+//! - durations that must carry a unit ([`duration_with_unit`]), for limits
+//!   counted in milliseconds (`--max-rtt-p99 50ms`): a bare `50` read as
+//!   seconds would loosen the limit a thousand times without a word, so it
+//!   is refused;
 //! - percentages (`1%`, `0.5%`): the `%` is required. A bare `1` could be
 //!   read as 1% or as the fraction 1 (100%); a pass/fail gate that picks the
 //!   other reading passes everything, so a bare number is refused with the

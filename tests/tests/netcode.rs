@@ -1,5 +1,5 @@
-//! Netcode quality with the ground truth known (in-memory harness): the
-//! issue's link of 100 ms RTT, 20 ms jitter and 5% loss.
+//! Netcode quality with the ground truth known (in-memory harness), on a bad
+//! link (`QualityConfig::default()`): 100 ms RTT, 20 ms jitter and 5% loss.
 
 use quiver_tests::netcode::{QualityConfig, measure};
 
