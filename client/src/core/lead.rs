@@ -186,3 +186,56 @@ impl InputLead {
         self.lead
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decoded_inputs(bytes: &[u8]) -> Vec<Input> {
+        match datagram::decode_client(bytes).expect("our own datagram") {
+            ClientDatagram::Input { inputs, .. } => inputs,
+        }
+    }
+
+    #[test]
+    fn the_datagram_repeats_the_newest_inputs_newest_first() {
+        let mut lead = InputLead::default();
+        for tick in 1..=20 {
+            lead.file(tick, [0.0; 3], false, false);
+        }
+        let inputs = decoded_inputs(&lead.datagram(7).expect("encodes"));
+        let ticks: Vec<u64> = inputs.iter().map(|i| i.tick).collect();
+        let expected: Vec<u64> = (1..=20).rev().take(INPUT_HISTORY).collect();
+        assert_eq!(ticks, expected);
+        assert_eq!(inputs[0].sequence, 20);
+        // Every input sent is still there for replay.
+        assert_eq!(lead.input_for(1).map(|i| i.sequence), Some(1));
+    }
+
+    #[test]
+    fn an_input_applied_after_its_tick_is_late() {
+        let mut lead = InputLead::default();
+        lead.file(9, [0.0; 3], false, false);
+        let sent = lead.file(10, [1.0, 0.0, 0.0], false, false);
+        assert!(!lead.check_ack(10, 0), "no ack says nothing");
+        assert!(!lead.check_ack(10, sent.sequence), "applied in time");
+        assert!(
+            lead.check_ack(10, sent.sequence - 1),
+            "an older one was applied"
+        );
+        assert!(!lead.check_ack(11, 1), "no input was sent for tick 11");
+    }
+
+    #[test]
+    fn after_a_stall_inputs_resume_near_the_target() {
+        let mut lead = InputLead::default();
+        lead.start(5);
+        assert_eq!(lead.next_due(7), Some(6));
+        lead.sent_up_to(6);
+        assert_eq!(lead.next_due(7), Some(7));
+        lead.sent_up_to(7);
+        assert_eq!(lead.next_due(7), None);
+        // Far behind: only the target's own tick is still worth sending.
+        assert_eq!(lead.next_due(1000), Some(1000));
+    }
+}

@@ -53,3 +53,28 @@ impl Pings {
         Some(now.saturating_sub(sent))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ms(v: u64) -> Duration {
+        Duration::from_millis(v)
+    }
+
+    #[test]
+    fn a_pong_times_its_ping_and_forgets_older_ones() {
+        let mut pings = Pings::new(ms(0));
+        let interval = ms(500);
+        let first = pings.due(ms(0), interval).expect("due at once");
+        assert_eq!(pings.due(ms(499), interval), None);
+        let second = pings.due(ms(500), interval).expect("due again");
+        assert_eq!(pings.answer(ms(540), second), Some(ms(40)));
+        assert_eq!(
+            pings.answer(ms(600), first),
+            None,
+            "dropped with the newer answer"
+        );
+        assert_eq!(pings.answer(ms(600), 99), None, "never sent");
+    }
+}

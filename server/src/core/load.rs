@@ -109,3 +109,48 @@ impl TickLoad {
         &self.total_ms
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rates(current: u32) -> Rates {
+        Rates {
+            adaptive: true,
+            configured: 60,
+            floor: 15,
+            current,
+        }
+    }
+
+    /// A window of steps costing `ms` each at `current` Hz.
+    fn window(load: &mut TickLoad, ms: f64, current: u32) -> Option<u32> {
+        let step = Duration::from_secs_f64(ms / 1e3);
+        (0..LOAD_WINDOW)
+            .map(|_| load.record(step, 1, rates(current)))
+            .last()
+            .flatten()
+    }
+
+    #[test]
+    fn slow_windows_lower_the_rate_and_calm_ones_raise_it_back() {
+        let mut load = TickLoad::default();
+        assert_eq!(window(&mut load, 20.0, 60), Some(45), "over 90% of 16.7 ms");
+        assert_eq!(window(&mut load, 20.0, 15), None, "not below the floor");
+        assert_eq!(window(&mut load, 1.0, 45), None);
+        assert_eq!(window(&mut load, 1.0, 45), None);
+        assert_eq!(
+            window(&mut load, 1.0, 45),
+            Some(60),
+            "the third calm window"
+        );
+        assert_eq!(window(&mut load, 1.0, 60), None, "at the configured rate");
+        let fixed = Rates {
+            adaptive: false,
+            ..rates(60)
+        };
+        let step = Duration::from_millis(50);
+        assert!((0..LOAD_WINDOW).all(|_| load.record(step, 1, fixed).is_none()));
+        assert_eq!(load.total_ms().count(), 7 * LOAD_WINDOW as u64);
+    }
+}

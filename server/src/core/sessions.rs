@@ -92,3 +92,31 @@ impl Sessions {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn playing_is_the_welcomed_sessions_and_quiet_ones_are_found() {
+        let mut sessions = Sessions::default();
+        let limits = RateLimits::default();
+        let a = sessions.open(Duration::ZERO, 1200, limits);
+        let b = sessions.open(Duration::from_secs(3), 1200, limits);
+        assert_eq!((a, b), (1, 2));
+        if let Some(s) = sessions.get_mut(b) {
+            s.phase = Phase::Playing;
+        }
+        let playing: Vec<ClientId> = sessions.playing().map(|s| s.id).collect();
+        assert_eq!(playing, vec![b]);
+        assert_eq!(sessions.players(), 1);
+        let timeout = Duration::from_secs(5);
+        assert_eq!(sessions.silent(Duration::from_secs(6), timeout), vec![a]);
+        assert_eq!(
+            sessions.unwelcomed(Duration::from_secs(9), timeout),
+            vec![a]
+        );
+        assert!(sessions.remove(a).is_some());
+        assert_eq!(sessions.ids().collect::<Vec<_>>(), vec![b]);
+    }
+}
