@@ -30,10 +30,9 @@ struct Samples {
     solve: Vec<f64>,
 }
 
+/// The median of timed samples.
 fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    quiver_physics::stats::median(&mut values.to_vec())
 }
 
 fn settled_pile(balls: usize) -> World {

@@ -15,12 +15,8 @@ use quiver_physics::{ConstraintOrder, SolverKind};
 #[path = "../benches/support/cloth.rs"]
 mod support;
 
+use quiver_physics::stats::median;
 use support::{ITERATIONS, SIDE, bare_sweep, cloth_world};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let trials: usize = std::env::args()
@@ -69,7 +65,7 @@ fn main() {
         black_box(&pos);
         plain_rate.push(projections / start.elapsed().as_secs_f64());
     }
-    let ratios: Vec<f64> = engine_rate
+    let mut ratios: Vec<f64> = engine_rate
         .iter()
         .zip(&bare_rate)
         .map(|(e, b)| e / b)
@@ -79,22 +75,22 @@ fn main() {
     );
     println!(
         "engine step (batched Gauss-Seidel): {:>7.1} M projections/s (median)",
-        median(engine_rate) / 1e6
+        median(&mut engine_rate) / 1e6
     );
     println!(
         "engine relax (sweeps only):         {:>7.1} M projections/s (median)",
-        median(relax_rate) / 1e6
+        median(&mut relax_rate) / 1e6
     );
     println!(
         "bare loop, batched order:           {:>7.1} M projections/s (median)",
-        median(bare_rate) / 1e6
+        median(&mut bare_rate) / 1e6
     );
     println!(
         "bare loop, plain order:             {:>7.1} M projections/s (median)",
-        median(plain_rate) / 1e6
+        median(&mut plain_rate) / 1e6
     );
     println!(
         "engine / bare batched:              {:>7.2} (median of per-trial ratios)",
-        median(ratios)
+        median(&mut ratios)
     );
 }

@@ -23,6 +23,7 @@ pub mod rng;
 mod settings;
 pub mod shapes;
 mod springs;
+pub mod stats;
 pub mod step;
 mod world;
 

@@ -26,7 +26,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use quiver_physics::World;
-use quiver_server::tools::median;
+use quiver_physics::stats::median;
 
 use quiver_tests::bare_rope::{self, BareRope};
 

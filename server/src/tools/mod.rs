@@ -8,6 +8,3 @@
 pub mod schedule;
 pub mod simulate;
 pub mod tradeoff;
-
-/// The median of a set of timings, for every measurement that reports one.
-pub use tradeoff::measure::median;

@@ -72,7 +72,7 @@ pub fn measure_setting(
         .into_iter()
         .map(|d| d.as_secs_f64() / run.steps.max(1) as f64)
         .collect();
-    let step_seconds = measure::median(&mut per_step);
+    let step_seconds = quiver_physics::stats::median(&mut per_step);
     Ok(Row {
         setting: *setting,
         steps: run.steps,
