@@ -90,6 +90,7 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             server,
             identity,
             resumed,
+            http,
         } = serve::start(&settings)?;
         let addr = server.local_addr()?;
         let hex = fingerprint::to_hex(&server.fingerprint());
@@ -115,6 +116,16 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         writeln!(stdout, "listening: {addr}")?;
         writeln!(stdout, "certificate: {cert}")?;
         writeln!(stdout, "cert-sha256: {hex}")?;
+        let (stop_http, http_stopped) = tokio::sync::oneshot::channel::<()>();
+        let http = match http {
+            Some(endpoint) => {
+                writeln!(stdout, "http: {}", endpoint.local_addr())?;
+                Some(endpoint.spawn(async {
+                    let _ = http_stopped.await;
+                })?)
+            }
+            None => None,
+        };
         if let Some(r) = &resumed {
             writeln!(
                 stdout,
@@ -126,6 +137,10 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         let (requests, commands_rx) = mpsc::channel(16);
         commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
         let summary = server.run(commands_rx, shutdown).await;
+        drop(stop_http);
+        if let Some(http) = http {
+            let _ = tokio::time::timeout(std::time::Duration::from_secs(2), http).await;
+        }
         tracing::info!(
             ticks = summary.ticks,
             joins = summary.joins,

@@ -37,6 +37,8 @@ pub struct FileSettings {
     pub max_bytes_per_sec: Option<u32>,
     pub state_file: Option<PathBuf>,
     pub save_every: Option<u64>,
+    pub http: Option<SocketAddr>,
+    pub http_token_file: Option<PathBuf>,
 }
 
 impl FileSettings {

@@ -14,7 +14,7 @@ use super::state_file::{self, StateFileError};
 use crate::core::{
     Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
 };
-use crate::net::{Identity, NetError, Server};
+use crate::net::{HttpEndpoint, Identity, NetError, Server};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -73,6 +73,14 @@ pub struct ServeArgs {
     /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
     #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
     pub save_every: Option<Duration>,
+    /// Serve /healthz, /readyz and /metrics over HTTP here (off unless given;
+    /// loopback unless the server is open to the network or --http-token-file)
+    #[arg(long, value_name = "ADDR")]
+    pub http: Option<SocketAddr>,
+    /// HTTP requests other than /healthz and /readyz must carry
+    /// `Authorization: Bearer` and the token in this file
+    #[arg(long, value_name = "FILE")]
+    pub http_token_file: Option<PathBuf>,
 }
 
 /// The settings in force.
@@ -92,6 +100,8 @@ pub struct ServeSettings {
     pub limits: RateLimits,
     pub state_file: Option<PathBuf>,
     pub save_every: Duration,
+    pub http: Option<SocketAddr>,
+    pub http_token_file: Option<PathBuf>,
 }
 
 /// Seconds between saves of the state file unless set.
@@ -101,6 +111,21 @@ impl ServeSettings {
     /// Anyone may join a server reachable from elsewhere.
     pub fn is_open_to_the_network(&self) -> bool {
         self.auth_secret_file.is_none() && !self.bind.ip().is_loopback()
+    }
+
+    /// `--http` on another address than loopback needs the players' port to
+    /// be on the network too, or a token for HTTP.
+    fn check_http(&self) -> Result<(), ServeError> {
+        match self.http {
+            Some(http)
+                if !http.ip().is_loopback()
+                    && self.bind.ip().is_loopback()
+                    && self.http_token_file.is_none() =>
+            {
+                Err(ServeError::OpenHttp(http))
+            }
+            _ => Ok(()),
+        }
     }
 }
 
@@ -137,6 +162,11 @@ pub enum ServeError {
     },
     #[error("--save-every must be at least 1 second")]
     SaveEvery,
+    #[error(
+        "--http {0} is not a loopback address but the server only listens on loopback: \
+         give --http-token-file, or bind --http to 127.0.0.1"
+    )]
+    OpenHttp(SocketAddr),
 }
 
 impl ServeSettings {
@@ -197,6 +227,8 @@ impl ServeSettings {
                 .save_every
                 .or(file.save_every.map(Duration::from_secs))
                 .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
+            http: args.http.or(file.http),
+            http_token_file: args.http_token_file.clone().or(file.http_token_file),
         })
     }
 
@@ -278,6 +310,9 @@ pub struct Started {
     pub server: Server,
     pub identity: Identity,
     pub resumed: Option<Resumed>,
+    /// The HTTP endpoint, bound, when `--http` was given: add routes, then
+    /// [`HttpEndpoint::spawn`] it.
+    pub http: Option<HttpEndpoint>,
 }
 
 /// Everything up to listening: settings checked, identity loaded or made,
@@ -290,6 +325,7 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     if settings.save_every < Duration::from_secs(1) {
         return Err(ServeError::SaveEvery);
     }
+    settings.check_http()?;
     let mut core = build_core(settings)?;
     let mut resumed = None;
     if let Some(path) = &settings.state_file
@@ -311,10 +347,21 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
         let save = move |state: &SavedState| save_and_log(&path, state);
         server.save_state_every(settings.save_every, Arc::new(save));
     }
+    let http = match settings.http {
+        Some(addr) => {
+            let endpoint = HttpEndpoint::bind(addr, &server.telemetry())?;
+            Some(match &settings.http_token_file {
+                Some(path) => endpoint.require_token(secrets::load_admin_token(path)?),
+                None => endpoint,
+            })
+        }
+        None => None,
+    };
     Ok(Started {
         server,
         identity,
         resumed,
+        http,
     })
 }
 

@@ -54,6 +54,7 @@ use sessions::Sessions;
 use simulation::Simulation;
 use snapshots::Snapshots;
 
+pub(crate) use admission::constant_time_eq;
 pub use auth::{AuthError, Authenticator};
 pub use avatars::AvatarPool;
 pub use clock::TickClock;

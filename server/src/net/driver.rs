@@ -2,6 +2,8 @@
 //! order of priority, the shutdown signal, the tick timer (`next_deadline`),
 //! operator commands and connection events; after each, everything the core
 //! queued is routed to its connection. Time is `Instant::now() - start`.
+//! After each tick the driver publishes the core's state ([`Telemetry`]) for
+//! the HTTP endpoint, which never touches the core itself.
 
 use std::collections::HashMap;
 use std::future::Future;
@@ -19,6 +21,7 @@ use tokio::time::Instant;
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
+use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
 use crate::core::{ClientId, SavedState, ServerCore, Transmit};
 
@@ -71,6 +74,7 @@ pub struct Server {
     max_connections: usize,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
+    telemetry: Telemetry,
 }
 
 /// The QUIC transport settings of every server connection: one
@@ -102,12 +106,14 @@ impl Server {
             })
             .map_err(|source| NetError::Bind { addr, source })?;
         let max_connections = core.max_clients() + EXTRA_CONNECTIONS;
+        let telemetry = Telemetry::new(core.max_clients());
         Ok(Self {
             endpoint,
             core,
             fingerprint: identity.fingerprint(),
             max_connections,
             saving: None,
+            telemetry,
         })
     }
 
@@ -127,6 +133,11 @@ impl Server {
 
     pub fn fingerprint(&self) -> Fingerprint {
         self.fingerprint
+    }
+
+    /// What the tick loop publishes (for the HTTP endpoint).
+    pub fn telemetry(&self) -> Telemetry {
+        self.telemetry.clone()
     }
 
     /// Serves until `shutdown` completes or a `quit` command: then every
@@ -149,6 +160,8 @@ impl Server {
             peers: HashMap::new(),
             by_conn: HashMap::new(),
             closing: Vec::new(),
+            telemetry: self.telemetry.clone(),
+            sent: Sent::default(),
         };
         tokio::pin!(shutdown);
         let save_every = self.saving.as_ref().map(|s| s.every);
@@ -184,6 +197,7 @@ impl Server {
             }
             driver.route();
         };
+        self.telemetry.stop_accepting();
         if let Some(s) = &self.saving {
             if let Some(previous) = saving.take() {
                 let _ = previous.await;
@@ -245,6 +259,15 @@ struct Driver {
     by_conn: HashMap<ConnId, ClientId>,
     /// Writers of closed connections still flushing (awaited at shutdown).
     closing: Vec<JoinHandle<()>>,
+    telemetry: Telemetry,
+    sent: Sent,
+}
+
+/// Snapshot datagrams and bytes handed to QUIC.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sent {
+    datagrams: u64,
+    bytes: u64,
 }
 
 impl Driver {
@@ -262,7 +285,11 @@ impl Driver {
     fn tick(&mut self) {
         let began = std::time::Instant::now();
         let steps = self.core.tick(self.now());
-        self.core.record_tick_time(began.elapsed(), steps);
+        let elapsed = began.elapsed();
+        self.core.record_tick_time(elapsed, steps);
+        self.telemetry.observe_tick(elapsed);
+        let sent = (self.sent.datagrams, self.sent.bytes);
+        self.telemetry.publish(&self.core, self.peers.len(), sent);
         if steps > 0 {
             // Path MTU discovery can grow (or a path change shrink) the limit.
             for (&client, peer) in &mut self.peers {
@@ -417,8 +444,12 @@ impl Driver {
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
+        let len = bytes.len() as u64;
         match peer.handle.quic.send_datagram(bytes) {
-            Ok(()) => {}
+            Ok(()) => {
+                self.sent.datagrams += 1;
+                self.sent.bytes += len;
+            }
             Err(SendDatagramError::TooLarge) => {
                 let size = peer.handle.quic.max_datagram_size().unwrap_or(0);
                 peer.max_datagram = size;

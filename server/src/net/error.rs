@@ -14,6 +14,12 @@ pub enum NetError {
     },
     #[error("certificate: {0}")]
     Certificate(String),
+    #[error("cannot serve HTTP on {addr}: {source}")]
+    HttpBind {
+        addr: std::net::SocketAddr,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("cannot listen on {addr}: {source}")]
     Bind {
         addr: std::net::SocketAddr,

@@ -6,15 +6,22 @@
 //! - [`connection`]: a task per connection (handshake, control stream, datagrams);
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
-//! - [`commands`]: operator commands from standard input.
+//! - [`commands`]: operator commands from standard input;
+//! - [`telemetry`]: what the tick loop publishes for readers outside it;
+//! - [`http`]: the HTTP endpoint (`--http`): health, readiness, metrics, and
+//!   the router other modules add routes to.
 
 pub mod commands;
 pub mod connection;
 pub mod driver;
 mod error;
+pub mod http;
+pub mod telemetry;
 pub mod tls;
 
 pub use commands::{OperatorCommand, OperatorRequest};
 pub use driver::{RunSummary, Server};
 pub use error::NetError;
+pub use http::HttpEndpoint;
+pub use telemetry::{Published, Telemetry};
 pub use tls::Identity;
