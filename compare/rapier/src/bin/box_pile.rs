@@ -3,9 +3,10 @@
 //! `builders::box_pile`, seed 7, the poses copied into rapier) poured into an
 //! open box 2 m wide (a floor half-space and four walls, the same cuboids in
 //! rapier), gravity 9.81 m/s², dt 1/60 s, friction 0.5, no restitution, no
-//! damping. Quiver runs 4 substeps × 4 iterations, rapier its default 4
-//! solver iterations (4 substeps of one PGS iteration); rapier's bodies may
-//! not sleep and CCD is off. Both on one thread.
+//! damping. Quiver runs 4 substeps × 4 iterations and rapier its default 4
+//! solver iterations (4 substeps of one PGS iteration) unless told otherwise,
+//! so the two can be compared at equal penetration as well as at equal
+//! settings; rapier's bodies may not sleep and CCD is off. Both on one thread.
 //!
 //! One untimed run of each engine measures, every step, the deepest overlap
 //! of any two boxes, by one separating-axis test on the poses both engines
@@ -15,11 +16,12 @@
 //! steps (the pour, the impacts, the settling); the figure printed is the
 //! median of the repeats.
 //!
-//! `cargo run --release --manifest-path compare/rapier/Cargo.toml --bin box_pile -- [--steps 600] [--repeats 5] [--quiver-iterations 4]`
+//! `cargo run --release --manifest-path compare/rapier/Cargo.toml --bin box_pile -- [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4]`
 
 use std::time::Instant;
 
 use quiver_physics::bodies::{BodyId, Pose, box_overlap};
+use quiver_physics::stats::median;
 use quiver_physics::{DQuat, DVec3, Material, SolverSettings, World, WorldSettings, builders};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;
@@ -37,6 +39,8 @@ struct Options {
     steps: usize,
     repeats: usize,
     quiver_iterations: u32,
+    quiver_substeps: u32,
+    rapier_iterations: usize,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -44,6 +48,8 @@ fn parse_args() -> Result<Options, String> {
         steps: 600,
         repeats: 5,
         quiver_iterations: 4,
+        quiver_substeps: 4,
+        rapier_iterations: 4,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -59,9 +65,11 @@ fn parse_args() -> Result<Options, String> {
             "--quiver-iterations" => {
                 options.quiver_iterations = number("--quiver-iterations")? as u32
             }
+            "--quiver-substeps" => options.quiver_substeps = number("--quiver-substeps")? as u32,
+            "--rapier-iterations" => options.rapier_iterations = number("--rapier-iterations")?,
             other => {
                 return Err(format!(
-                    "unknown argument {other}; usage: [--steps 600] [--repeats 5] [--quiver-iterations 4]"
+                    "unknown argument {other}; usage: [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4]"
                 ));
             }
         }
@@ -69,11 +77,11 @@ fn parse_args() -> Result<Options, String> {
     Ok(options)
 }
 
-fn quiver_world(iterations: u32) -> (World, Vec<BodyId>) {
+fn quiver_world(iterations: u32, substeps: u32) -> (World, Vec<BodyId>) {
     let settings = WorldSettings {
         solver: SolverSettings {
             iterations,
-            substeps: 4,
+            substeps,
             ..SolverSettings::default()
         },
         ..WorldSettings::default()
@@ -103,11 +111,12 @@ fn vector(v: DVec3) -> Vector {
 
 /// The same scene in rapier: the cubes where Quiver's builder put them, the
 /// floor as a half-space, the walls as `open_box`'s cuboids.
-fn rapier_world() -> (PhysicsWorld, Vec<RigidBodyHandle>) {
-    let (reference, boxes) = quiver_world(4);
+fn rapier_world(iterations: usize) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
+    let (reference, boxes) = quiver_world(4, 4);
     let mut world = PhysicsWorld::new();
     world.gravity = vector(reference.settings().gravity);
     world.integration_parameters.dt = DT as Real;
+    world.integration_parameters.num_solver_iterations = iterations;
     let ground = world.insert_body(RigidBodyBuilder::fixed());
     world.insert_collider(
         ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Y)).friction(FRICTION as Real),
@@ -216,11 +225,11 @@ enum Which {
 fn build(which: Which, options: &Options) -> Box<dyn Engine> {
     match which {
         Which::Quiver => {
-            let (world, boxes) = quiver_world(options.quiver_iterations);
+            let (world, boxes) = quiver_world(options.quiver_iterations, options.quiver_substeps);
             Box::new(Quiver(world, boxes))
         }
         Which::Rapier => {
-            let (world, handles) = rapier_world();
+            let (world, handles) = rapier_world(options.rapier_iterations);
             Box::new(Rapier(world, handles))
         }
     }
@@ -274,16 +283,6 @@ fn timed_run(which: Which, options: &Options) -> f64 {
     elapsed * 1.0e3 / options.steps as f64
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 fn main() {
     let options = match parse_args() {
         Ok(o) => o,
@@ -294,11 +293,13 @@ fn main() {
     };
     println!(
         "scene: {COUNT} cubes of {SIZE} m, {MASS} kg, into a {} m wide box, dt 1/60 s, {} steps, \
-         {} repeats; quiver 4 substeps x {} iterations, rapier 4 iterations, no sleeping",
+         {} repeats; quiver {} substeps x {} iterations, rapier {} iterations, no sleeping",
         2.0 * HALF_WIDTH,
         options.steps,
         options.repeats,
-        options.quiver_iterations
+        options.quiver_substeps,
+        options.quiver_iterations,
+        options.rapier_iterations
     );
     let engines = [Which::Quiver, Which::Rapier];
     let qualities: Vec<_> = engines.iter().map(|&e| quality(e, &options)).collect();
@@ -320,7 +321,7 @@ fn main() {
         println!(
             "{:<8} {:>9.3} {:>9.3} {:>9.3} {:>13.2} mm {:>13.2} mm {:>8} {:>7.3} m",
             format!("{engine:?}"),
-            median(t.clone()),
+            median(&mut t.clone()),
             t.iter().copied().fold(f64::INFINITY, f64::min),
             t.iter().copied().fold(0.0, f64::max),
             during * 1e3,
@@ -329,10 +330,10 @@ fn main() {
             height
         );
     }
-    let pairwise: Vec<f64> = times[1].iter().zip(&times[0]).map(|(r, q)| r / q).collect();
+    let mut pairwise: Vec<f64> = times[1].iter().zip(&times[0]).map(|(r, q)| r / q).collect();
     println!(
         "ratio rapier3d / quiver: {:.2} (medians), {:.2} (median of the side-by-side repeats)",
-        median(times[1].clone()) / median(times[0].clone()),
-        median(pairwise)
+        median(&mut times[1].clone()) / median(&mut times[0].clone()),
+        median(&mut pairwise)
     );
 }
