@@ -38,6 +38,14 @@ pub struct RopeDesc {
     pub pin_start: bool,
     /// Makes the last particle immovable.
     pub pin_end: bool,
+    /// Long-range attachments (Kim, Chentanez and Müller 2012): every
+    /// particle is also kept within its rest path length of each pinned end
+    /// (a [`World::add_max_distance`] from the pin). Gauss-Seidel carries a
+    /// load along a chain one link per iteration, so a weight much heavier
+    /// than the links stretches it; an attachment holds the weight from the
+    /// immovable pin in one projection, whatever the mass ratio. Off by
+    /// default: a rope pinned taut at both ends then cannot sag at all.
+    pub long_range: bool,
 }
 
 impl RopeDesc {
@@ -53,6 +61,7 @@ impl RopeDesc {
             slack: 0.0,
             pin_start: false,
             pin_end: false,
+            long_range: false,
         }
     }
 }
@@ -99,6 +108,20 @@ pub fn rope_body(
                 world.add_max_distance(pair[0], pair[1], Some(spacing * (1.0 + desc.slack)))?
             }
         };
+    }
+    if desc.long_range {
+        let link = match desc.link {
+            Link::Rod => spacing,
+            Link::Chain => spacing * (1.0 + desc.slack),
+        };
+        for (pin, pinned_here) in [(0, desc.pin_start), (count - 1, desc.pin_end)] {
+            if !pinned_here {
+                continue;
+            }
+            for i in (0..count).filter(|&i| !pinned(i)) {
+                world.add_max_distance(ids[pin], ids[i], Some(link * pin.abs_diff(i) as f64))?;
+            }
+        }
     }
     let kind = match desc.link {
         Link::Rod => BodyKind::Rope,
