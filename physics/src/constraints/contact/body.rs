@@ -270,6 +270,14 @@ impl BodyContactSet {
         origin + moment * body.inv_mass
     }
 
+    /// Where a rigid `side` sits on its body in `position`: the body's centre
+    /// and the side's point (`None` for a loose side).
+    fn lever(&self, side: &Side, position: &[DVec3]) -> Option<(DVec3, DVec3)> {
+        self.bodies
+            .get(side.body as usize)
+            .map(|body| (self.centre(body, position), side.at(position)))
+    }
+
     /// How `side` answers a correction along `direction` (unit).
     fn answer(
         &self,
@@ -279,10 +287,23 @@ impl BodyContactSet {
         inv_mass: &[f64],
         scale: f64,
     ) -> Answer {
-        match self.bodies.get(side.body as usize) {
-            Some(body) => {
-                let centre = self.centre(body, position);
-                let arm = (side.at(position) - centre).cross(direction);
+        self.answer_about(side, self.lever(side, position), direction, inv_mass, scale)
+    }
+
+    /// [`Self::answer`] with the side's [`Self::lever`] already found.
+    // PERF: friction asks twice per contact (to measure, then to move) on
+    // the same positions; the centre is a sum over the body's particles.
+    fn answer_about(
+        &self,
+        side: &Side,
+        lever: Option<(DVec3, DVec3)>,
+        direction: DVec3,
+        inv_mass: &[f64],
+        scale: f64,
+    ) -> Answer {
+        match (lever, self.bodies.get(side.body as usize)) {
+            (Some((centre, point)), Some(body)) => {
+                let arm = (point - centre).cross(direction);
                 let turn = body.inv_inertia * arm * scale;
                 Answer {
                     inverse_mass: body.inv_mass * scale + arm.dot(turn),
@@ -291,7 +312,7 @@ impl BodyContactSet {
                     rigid: Some((side.body, centre, turn)),
                 }
             }
-            None => Answer {
+            _ => Answer {
                 inverse_mass: side
                     .weighted()
                     .map(|(p, w)| w * w * inv_mass[p] * scale)
@@ -390,10 +411,18 @@ impl BodyContactSet {
         // The impulse that would stop the tangential motion, added to what
         // this contact already holds, within the friction cone of its load.
         let mut wanted = c.tangent_impulse;
+        let levers_now = |set: &Self| {
+            (
+                set.lever(&c.a, &particles.position),
+                set.lever(&c.b, &particles.position),
+            )
+        };
+        let mut levers = None;
         if length > 0.0 {
+            let levers = *levers.insert(levers_now(self));
             let t = tangential / length;
-            let ta = self.answer(&c.a, -t, &particles.position, inv_mass, sa);
-            let tb = self.answer(&c.b, t, &particles.position, inv_mass, sb);
+            let ta = self.answer_about(&c.a, levers.0, -t, inv_mass, sa);
+            let tb = self.answer_about(&c.b, levers.1, t, inv_mass, sb);
             let w = ta.inverse_mass + tb.inverse_mass;
             if w > 0.0 {
                 wanted -= t * (length / w);
@@ -409,10 +438,11 @@ impl BodyContactSet {
         if amount <= 0.0 {
             return;
         }
+        let levers = levers.unwrap_or_else(|| levers_now(self));
         self.contacts[k].tangent_impulse = wanted;
         let d = change / amount;
-        let da = self.answer(&c.a, d, &particles.position, inv_mass, sa);
-        let db = self.answer(&c.b, -d, &particles.position, inv_mass, sb);
+        let da = self.answer_about(&c.a, levers.0, d, inv_mass, sa);
+        let db = self.answer_about(&c.b, levers.1, -d, inv_mass, sb);
         self.shift(&c.a, &da, &mut particles.position, inv_mass, amount, None);
         self.shift(&c.b, &db, &mut particles.position, inv_mass, amount, None);
     }
