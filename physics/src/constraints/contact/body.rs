@@ -189,6 +189,13 @@ pub struct BodyContactSet {
     /// The rigid bodies' particles, and their masses, flat.
     pub(crate) members: Vec<u32>,
     masses: Vec<f64>,
+    /// Each rigid body's centre in the current positions, while a sweep of
+    /// [`ConstraintSet::project_all`] keeps it (`centres_live`).
+    // PERF: a contact's answer needs its bodies' centres, a sum over their
+    // particles; within a sweep only this set moves them, and a correction
+    // moves a centre by exactly its translation (the turn is about it).
+    centres: Vec<DVec3>,
+    centres_live: bool,
     /// Sweeps so far: they alternate direction, so no contact is always last.
     sweeps: u32,
 }
@@ -273,9 +280,14 @@ impl BodyContactSet {
     /// Where a rigid `side` sits on its body in `position`: the body's centre
     /// and the side's point (`None` for a loose side).
     fn lever(&self, side: &Side, position: &[DVec3]) -> Option<(DVec3, DVec3)> {
-        self.bodies
-            .get(side.body as usize)
-            .map(|body| (self.centre(body, position), side.at(position)))
+        self.bodies.get(side.body as usize).map(|body| {
+            let centre = if self.centres_live {
+                self.centres[side.body as usize]
+            } else {
+                self.centre(body, position)
+            };
+            (centre, side.at(position))
+        })
     }
 
     /// How `side` answers a correction along `direction` (unit).
@@ -354,6 +366,22 @@ impl BodyContactSet {
         }
     }
 
+    /// [`Self::shift`] of the current positions, keeping a live centre.
+    fn apply(&mut self, side: &Side, answer: &Answer, particles: &mut Particles, lambda: f64) {
+        self.shift(
+            side,
+            answer,
+            &mut particles.position,
+            &particles.inv_mass,
+            lambda,
+            None,
+        );
+        if let (true, Some((body, _, _))) = (self.centres_live, answer.rigid) {
+            let inv_mass = self.bodies[body as usize].inv_mass;
+            self.centres[body as usize] += answer.direction * (inv_mass * answer.scale * lambda);
+        }
+    }
+
     /// The normal projection of contact `k`; returns the violation before it
     /// (the correction it made).
     fn push_apart(&mut self, k: usize, particles: &mut Particles) -> f64 {
@@ -372,8 +400,8 @@ impl BodyContactSet {
             return 0.0;
         }
         let lambda = -error / denominator;
-        self.shift(&c.a, &ra, &mut particles.position, inv_mass, lambda, None);
-        self.shift(&c.b, &rb, &mut particles.position, inv_mass, lambda, None);
+        self.apply(&c.a, &ra, particles, lambda);
+        self.apply(&c.b, &rb, particles, lambda);
         self.contacts[k].depth -= error;
         self.contacts[k].normal_impulse += lambda;
         -error
@@ -443,8 +471,8 @@ impl BodyContactSet {
         let d = change / amount;
         let da = self.answer_about(&c.a, levers.0, d, inv_mass, sa);
         let db = self.answer_about(&c.b, levers.1, -d, inv_mass, sb);
-        self.shift(&c.a, &da, &mut particles.position, inv_mass, amount, None);
-        self.shift(&c.b, &db, &mut particles.position, inv_mass, amount, None);
+        self.apply(&c.a, &da, particles, amount);
+        self.apply(&c.b, &db, particles, amount);
     }
 
     /// One projection of contact `k` with its friction; returns the violation before it.
@@ -584,6 +612,16 @@ impl ConstraintSet for BodyContactSet {
         let count = self.contacts.len();
         let forward = self.sweeps.is_multiple_of(2);
         self.sweeps = self.sweeps.wrapping_add(1);
+        // Other kinds moved the bodies since the last sweep.
+        let mut centres = std::mem::take(&mut self.centres);
+        centres.clear();
+        centres.extend(
+            self.bodies
+                .iter()
+                .map(|b| self.centre(b, &particles.position)),
+        );
+        self.centres = centres;
+        self.centres_live = true;
         for i in 0..count {
             let k = if forward { i } else { count - 1 - i };
             largest = largest.max(self.push_apart(k, particles));
@@ -594,6 +632,7 @@ impl ConstraintSet for BodyContactSet {
                 self.hold(k, particles);
             }
         }
+        self.centres_live = false;
         largest
     }
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
