@@ -395,3 +395,60 @@ fn heavy_on_light_stack_stands_for_a_minute() {
     println!("heavy on light: top box drift {drift:.5} m over 60 s");
     assert!(drift < 0.01, "the top box drifted {drift} m");
 }
+
+/// How deep a capsule (axis `a`–`b`, `radius`) reaches into a box of half
+/// extents `half` at `pose`: the radius less the least distance from 200
+/// points of the axis to the box (negative inside).
+fn capsule_depth(
+    pose: &quiver_physics::bodies::Pose,
+    half: DVec3,
+    a: DVec3,
+    b: DVec3,
+    radius: f64,
+) -> f64 {
+    let to_box = pose.orientation.inverse();
+    (0..=200)
+        .map(|k| {
+            let p = to_box * (a.lerp(b, f64::from(k) / 200.0) - pose.position);
+            let q = p.abs() - half;
+            q.max(DVec3::ZERO).length() + q.max_element().min(0.0)
+        })
+        .map(|distance| radius - distance)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn a_box_on_a_capsule_rests_on_it_at_every_yaw() {
+    // A 0.2 m-radius log 3 m long, 0.2 m above the ground; a 1 m box dropped
+    // on it from 1.2 m, turned about the vertical.
+    let (a, b, radius) = (DVec3::new(-1.5, 0.4, 0.0), DVec3::new(1.5, 0.4, 0.0), 0.2);
+    let half = DVec3::splat(0.5);
+    // Level and centred, then tumbling (tilted about all axes) off centre.
+    let drops = [0.0f64, 30.0, 45.0, 80.0]
+        .map(|yaw| (yaw, DQuat::from_rotation_y(yaw.to_radians()), DVec3::ZERO))
+        .into_iter()
+        .chain([(
+            -1.0,
+            DQuat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, 0.2),
+            DVec3::new(0.9, 0.3, 0.2),
+        )]);
+    for (yaw, rotation, offset) in drops {
+        let mut w = world(10, 1);
+        w.add_collider(Shape::Capsule { a, b, radius }, Material::default())
+            .expect("capsule");
+        let body = cube(&mut w, DVec3::new(0.0, 1.2, 0.0) + offset, rotation);
+        let mut deepest = 0.0f64;
+        for _ in 0..240 {
+            w.step();
+            let pose = w.body_pose(body).expect("rigid");
+            deepest = deepest.max(capsule_depth(&pose, half, a, b, radius));
+        }
+        let top = w.body_pose(body).expect("rigid").position;
+        println!(
+            "capsule, yaw {yaw:>3}° (-1: tumbling): deepest overlap {deepest:.5} m, box at {top}"
+        );
+        assert!(deepest < 0.01, "yaw {yaw}: overlap {deepest} m");
+        // Resting across the log or tipped off it onto the ground, never in it.
+        assert!(top.y > 0.45, "yaw {yaw}: box at {top}");
+    }
+}

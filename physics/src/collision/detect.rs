@@ -198,7 +198,7 @@ pub(crate) fn sweep_statics(
             .colliders
             .iter()
             // Hulls meet these shapes with speculative contacts of their own.
-            .filter(|(shape, _)| Hulls::meets_as_points(shape) || !state.hulls.owns(i))
+            .filter(|_| !state.hulls.owns(i))
             .filter(|(shape, _)| {
                 let (distance, normal) = shape.distance(to);
                 let recoverable = distance < radius && normal.dot(motion) <= 0.0;
@@ -223,11 +223,10 @@ pub(crate) fn static_contacts(
     let margin = state.settings.margin;
     for (k, (shape, material)) in statics.colliders.iter().enumerate() {
         let bounds = shape.bounds();
-        // Hulls meet planes, boxes and spheres as shapes (`hulls.rs`), not
-        // corner by corner.
-        let hull_points = Hulls::meets_as_points(shape);
+        // Hulls meet every static shape as a shape (`hulls.rs`), not corner
+        // by corner.
         for i in 0..particles.len() {
-            if particles.inv_mass[i] == 0.0 || (!hull_points && state.hulls.owns(i)) {
+            if particles.inv_mass[i] == 0.0 || state.hulls.owns(i) {
                 continue;
             }
             let p = particles.position[i];

@@ -23,7 +23,7 @@ use crate::bodies::{BodySet, Face};
 use crate::constraints::contact::{BodyContact, BodyContactSet, Side};
 use crate::material::Material;
 use crate::particles::Particles;
-use crate::shapes::Shape;
+use crate::shapes::{Shape, closest_on_segment};
 
 /// Overlap at the start of a substep beyond this fraction of the smaller
 /// body is separated before the solve, without adding velocity.
@@ -58,6 +58,12 @@ enum Fixed {
     Plane {
         point: DVec3,
         normal: DVec3,
+        material: Material,
+    },
+    Capsule {
+        a: DVec3,
+        b: DVec3,
+        radius: f64,
         material: Material,
     },
 }
@@ -204,7 +210,12 @@ impl Hulls {
                     normal,
                     material,
                 }),
-                Shape::Capsule { .. } => {}
+                Shape::Capsule { a, b, radius } => self.fixed.push(Fixed::Capsule {
+                    a,
+                    b,
+                    radius,
+                    material,
+                }),
             }
         }
     }
@@ -216,12 +227,6 @@ impl Hulls {
     /// Whether particle `p` belongs to a hull.
     pub(crate) fn owns(&self, p: usize) -> bool {
         self.owner.get(p).is_some_and(|&h| h != u32::MAX)
-    }
-
-    /// Whether per-particle contacts of hull particles are made with `shape`
-    /// (the polytope queries cover the others).
-    pub(crate) fn meets_as_points(shape: &Shape) -> bool {
-        matches!(shape, Shape::Capsule { .. })
     }
 
     /// Every hull's frame at the start of the substep.
@@ -504,7 +509,44 @@ impl Hulls {
         found.push(contact);
     }
 
-    /// A hull against the static boxes and spheres.
+    /// A hull against a static ball `(centre, radius, material)`: one
+    /// contact at the hull's point nearest the centre, when within `reach`.
+    fn ball_hull(
+        &self,
+        particles: &Particles,
+        frame: &Frame<'_>,
+        hull: usize,
+        (centre, radius, material): (DVec3, f64, Material),
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        let size = self.hulls[hull].bound_radius;
+        let reach = Self::slop(search, size) + self.frames.motion[hull];
+        let (weights, _, normal, distance) = polytope::closest_to_point(frame, centre);
+        if distance - radius >= reach {
+            return;
+        }
+        let mut contact = BodyContact {
+            a: Side::default(),
+            b: self.side(hull, &weights),
+            normal,
+            offset: centre,
+            gap: radius,
+            material,
+            approach: 0.0,
+            depth: 0.0,
+            normal_impulse: 0.0,
+            tangent_impulse: DVec3::ZERO,
+            friction_limit: 0.0,
+            patch: [0, 0],
+            weight_scale: [1.0, 1.0],
+            slop: STABILIZE * size,
+        };
+        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
+        found.push(contact);
+    }
+
+    /// A hull against the static boxes, spheres, planes and capsules.
     fn hull_fixed(
         &self,
         particles: &Particles,
@@ -593,29 +635,27 @@ impl Hulls {
                     if (frame.centre - *centre).length() > grown + radius + reach {
                         continue;
                     }
-                    let (weights, _, normal, distance) =
-                        polytope::closest_to_point(&frame, *centre);
-                    if distance - radius >= reach {
+                    let material = material.combine(&(search.materials)(first));
+                    let ball = (*centre, *radius, material);
+                    self.ball_hull(particles, &frame, hull, ball, search, found);
+                }
+                Fixed::Capsule {
+                    a,
+                    b,
+                    radius,
+                    material,
+                } => {
+                    let axis = closest_on_segment(*a, *b, frame.centre);
+                    if (frame.centre - axis).length() > grown + radius + reach {
                         continue;
                     }
-                    let mut contact = BodyContact {
-                        a: Side::default(),
-                        b: self.side(hull, &weights),
-                        normal,
-                        offset: *centre,
-                        gap: *radius,
-                        material: material.combine(&(search.materials)(first)),
-                        approach: 0.0,
-                        depth: 0.0,
-                        normal_impulse: 0.0,
-                        tangent_impulse: DVec3::ZERO,
-                        friction_limit: 0.0,
-                        patch: [0, 0],
-                        weight_scale: [1.0, 1.0],
-                        slop: STABILIZE * size,
-                    };
-                    BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
-                    found.push(contact);
+                    let material = material.combine(&(search.materials)(first));
+                    let patch = found.len();
+                    for centre in capsule_points(&frame, *a, *b) {
+                        let ball = (centre, *radius, material);
+                        self.ball_hull(particles, &frame, hull, ball, search, found);
+                    }
+                    close_patch(found, patch);
                 }
                 Fixed::Plane {
                     point,
@@ -657,6 +697,45 @@ impl Hulls {
             }
         }
     }
+}
+
+/// Points spread over the stretch of a capsule's axis that a hull spans.
+const CAPSULE_SPAN_POINTS: usize = 5;
+
+/// Where a capsule's axis `a`–`b` meets a hull as balls: the axis point
+/// nearest the hull (alternating nearest points, which converge for two
+/// convex sets while they are apart), and points spread over the stretch of
+/// axis the hull spans, so a hull lying along a capsule rests on a line of
+/// support, and one that has sunk into it (where the alternation finds a
+/// point inside, not the deepest) is pushed out along that line.
+fn capsule_points(frame: &Frame<'_>, a: DVec3, b: DVec3) -> Vec<DVec3> {
+    let mut nearest = closest_on_segment(a, b, frame.centre);
+    for _ in 0..4 {
+        let (_, on_hull, _, _) = polytope::closest_to_point(frame, nearest);
+        nearest = closest_on_segment(a, b, on_hull);
+    }
+    let mut points = vec![nearest];
+    let axis = b - a;
+    let length = axis.length_squared();
+    if length > 0.0 {
+        let along = |v: &DVec3| (*v - a).dot(axis) / length;
+        let (lo, hi) = frame
+            .vertices
+            .iter()
+            .map(along)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+                (lo.min(t), hi.max(t))
+            });
+        let (lo, hi) = (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0));
+        for k in 0..CAPSULE_SPAN_POINTS {
+            let t = lo + (hi - lo) * k as f64 / (CAPSULE_SPAN_POINTS - 1) as f64;
+            let p = a + axis * t;
+            if (p - nearest).length() > 1e-9 {
+                points.push(p);
+            }
+        }
+    }
+    points
 }
 
 /// Marks `found[first..]` as the contacts of one manifold.
