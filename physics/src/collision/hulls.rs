@@ -448,14 +448,9 @@ impl Hulls {
                 offset,
                 gap: 0.0,
                 material,
-                approach: 0.0,
-                depth: 0.0,
-                normal_impulse: 0.0,
-                tangent_impulse: DVec3::ZERO,
-                friction_limit: 0.0,
-                patch: [0, 0],
                 weight_scale,
                 slop,
+                ..BodyContact::unsolved()
             };
             BodyContactSet::start(&mut contact, particles, h, sticking);
             found.push(contact);
@@ -496,14 +491,9 @@ impl Hulls {
             offset: DVec3::ZERO,
             gap: radius,
             material: (search.materials)(s).combine(&(search.materials)(first)),
-            approach: 0.0,
-            depth: 0.0,
-            normal_impulse: 0.0,
-            tangent_impulse: DVec3::ZERO,
-            friction_limit: 0.0,
-            patch: [0, 0],
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
             slop: STABILIZE * size,
+            ..BodyContact::unsolved()
         };
         BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
         found.push(contact);
@@ -533,14 +523,9 @@ impl Hulls {
             offset: centre,
             gap: radius,
             material,
-            approach: 0.0,
-            depth: 0.0,
-            normal_impulse: 0.0,
-            tangent_impulse: DVec3::ZERO,
-            friction_limit: 0.0,
-            patch: [0, 0],
             weight_scale: [1.0, 1.0],
             slop: STABILIZE * size,
+            ..BodyContact::unsolved()
         };
         BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
         found.push(contact);
@@ -680,14 +665,9 @@ impl Hulls {
                             offset: -*point,
                             gap: 0.0,
                             material,
-                            approach: 0.0,
-                            depth: 0.0,
-                            normal_impulse: 0.0,
-                            tangent_impulse: DVec3::ZERO,
-                            friction_limit: 0.0,
-                            patch: [0, 0],
                             weight_scale: [1.0, 1.0],
                             slop: STABILIZE * size,
+                            ..BodyContact::unsolved()
                         };
                         BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
                         found.push(contact);

@@ -154,6 +154,27 @@ pub struct BodyContact {
 }
 
 impl BodyContact {
+    /// A contact with nothing found or solved yet, for the narrow phase to
+    /// fill in.
+    pub(crate) fn unsolved() -> Self {
+        Self {
+            a: Side::default(),
+            b: Side::default(),
+            normal: DVec3::ZERO,
+            offset: DVec3::ZERO,
+            gap: 0.0,
+            material: Material::default(),
+            approach: 0.0,
+            depth: 0.0,
+            normal_impulse: 0.0,
+            tangent_impulse: DVec3::ZERO,
+            friction_limit: 0.0,
+            patch: [0, 0],
+            weight_scale: [1.0, 1.0],
+            slop: 0.0,
+        }
+    }
+
     /// Every particle the contact's points lie on (a rigid side moves the
     /// rest of its body too: [`BodyContactSet::coupled`]).
     pub fn particles(&self) -> impl Iterator<Item = u32> + '_ {
