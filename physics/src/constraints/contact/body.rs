@@ -28,9 +28,16 @@
 //! echo: what positional friction is measured against.
 //!
 //! Friction acts on the relative tangential motion of `x_a` and `x_b` over the
-//! substep, removed along its own direction with the same rule, and
-//! restitution on their relative normal velocity after the solve (on the
-//! previous positions). Every contact lists its particles explicitly
+//! substep, removed along its own direction with the same rule. As projected
+//! Gauss-Seidel clamps accumulated impulses, each contact keeps the sums of
+//! its normal and tangential multipliers over the substep and clamps the
+//! tangential sum to the friction cone of the normal one (its manifold's mean,
+//! which a few iterations give before they give each point its share; `μs`
+//! for a contact made sticking, `μk` for one made sliding): the friction is
+//! measured against the load the contact carries, not against one
+//! iteration's correction, so where a box starts to slide does not depend on
+//! the iteration count. Restitution acts on the relative normal velocity
+//! after the solve (on the previous positions). Every contact lists its particles explicitly
 //! ([`BodyContact::particles`]).
 
 use glam::{DMat3, DVec3};
