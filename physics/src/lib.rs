@@ -30,7 +30,9 @@ pub use error::PhysicsError;
 pub use glam::{DQuat, DVec3};
 pub use material::Material;
 pub use particles::{MAX_COORDINATE, ParticleDesc, ParticleId, Particles};
-pub use settings::{ConstraintOrder, SolverKind, SolverSettings, WorldSettings, validate_dt};
+pub use settings::{
+    ConstraintOrder, DtCorrection, SolverKind, SolverSettings, WorldSettings, validate_dt,
+};
 pub use shapes::Shape;
 pub use springs::{SpringDesc, SpringId};
 pub use step::{StageClock, StageTimings, StepReport};

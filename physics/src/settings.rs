@@ -37,6 +37,23 @@ pub enum ConstraintOrder {
     MostViolatedFirst,
 }
 
+/// How [`crate::World::set_dt`] (and a change of substeps) rewrites the
+/// previous positions when the integration step changes from `h` to `h'`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DtCorrection {
+    /// The seed's correction plus the second-order term:
+    /// `p_old' = p_now - (p_now - p_old) h'/h + a h' (h' - h) / 2`, with `a` the
+    /// acceleration the integrator applied in the last substep. A particle under
+    /// a constant acceleration keeps its exact trajectory across any change.
+    #[default]
+    Trajectory,
+    /// The seed's correction alone, `p_old' = p_now (h - h')/h + p_old h'/h`:
+    /// keeps the mean velocity of the last step, so under an acceleration `a`
+    /// each change adds a velocity error of `a (h' - h) / 2`.
+    Seed,
+}
+
 /// The knobs that trade speed for accuracy.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolverSettings {
@@ -103,6 +120,9 @@ pub struct WorldSettings {
     /// is derived from this and the step, so the physical damping does not depend on dt.
     pub damping: f64,
     pub solver: SolverSettings,
+    /// How a change of step rewrites the position history.
+    #[serde(default)]
+    pub dt_correction: DtCorrection,
 }
 
 impl Default for WorldSettings {
@@ -111,6 +131,7 @@ impl Default for WorldSettings {
             gravity: DVec3::new(0.0, -9.81, 0.0),
             damping: 0.0,
             solver: SolverSettings::default(),
+            dt_correction: DtCorrection::default(),
         }
     }
 }

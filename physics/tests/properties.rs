@@ -115,6 +115,7 @@ proptest! {
             gravity: DVec3::new(0.0, -9.81, 0.0),
             damping,
             solver,
+            ..WorldSettings::default()
         };
         let mut world = World::new(settings, dt).expect("valid settings");
         for (p, m, v) in &particles {

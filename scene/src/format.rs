@@ -5,7 +5,7 @@
 use serde::Deserialize;
 
 use quiver_physics::constraints::ConstraintKind;
-use quiver_physics::{ConstraintOrder, SolverKind};
+use quiver_physics::{ConstraintOrder, DtCorrection, SolverKind};
 
 /// The whole file.
 #[derive(Debug, Default, Deserialize)]
@@ -42,6 +42,7 @@ pub(crate) struct WorldTable {
     pub solver: Option<SolverKind>,
     pub order: Option<ConstraintOrder>,
     pub relaxation: Option<f64>,
+    pub dt_correction: Option<DtCorrection>,
 }
 
 /// `[[particle]]`.

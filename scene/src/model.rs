@@ -126,10 +126,8 @@ impl Scene {
 
     /// The same scene stepped with `solver` at `dt`, refused like
     /// [`quiver_physics::World::set_solver`] and [`quiver_physics::World::set_dt`]. For tools that
-    /// compare steps (`quiver-server tradeoff`): building at the step, rather
-    /// than building and then calling `set_dt`, gives every particle the history
-    /// made for its own `h` (exact free fall from the first step), where the
-    /// dt-change correction keeps the start velocity only to `O(g Δh)`.
+    /// compare steps (`quiver-server tradeoff`): every particle's history is
+    /// made for its own `h` from the start, whatever the world's `dt_correction`.
     pub fn with_stepping(&self, solver: SolverSettings, dt: f64) -> Result<Scene, PhysicsError> {
         solver.validate()?;
         let mut scene = self.clone();

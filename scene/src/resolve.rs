@@ -105,6 +105,9 @@ fn world_settings(world: &WorldTable, source: &str) -> Result<(WorldSettings, f6
     if let Some(damping) = world.damping {
         settings.damping = damping;
     }
+    if let Some(correction) = world.dt_correction {
+        settings.dt_correction = correction;
+    }
     let solver = &mut settings.solver;
     if let Some(v) = world.iterations {
         solver.iterations = v;

@@ -63,6 +63,7 @@ damping = 0.25
 solver = "jacobi"
 order = "most-violated-first"
 relaxation = 1.5
+dt_correction = "seed"
 "#,
         "w.toml",
     )
@@ -79,6 +80,7 @@ relaxation = 1.5
     assert_eq!(s.solver.solver, SolverKind::Jacobi);
     assert_eq!(s.solver.order, ConstraintOrder::MostViolatedFirst);
     assert_eq!(s.solver.relaxation, 1.5);
+    assert_eq!(s.dt_correction, quiver_physics::DtCorrection::Seed);
     let world = scene.build().expect("builds");
     assert_eq!(world.dt(), 0.01);
     assert_eq!(world.settings(), s);

@@ -61,6 +61,15 @@ fn unknown_keys_are_named() {
 }
 
 #[test]
+fn an_unknown_dt_correction_is_named() {
+    assert_error(
+        "[world]\ndt_correction = \"exact\"\n",
+        "world.dt_correction",
+        "unknown variant `exact`, expected `trajectory` or `seed`",
+    );
+}
+
+#[test]
 fn unknown_kind_is_named() {
     assert_error(
         &with_particles("[[constraint]]\nkind = \"hinge\"\na = 0\nb = 1\n"),

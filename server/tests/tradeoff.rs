@@ -218,29 +218,36 @@ fn bad_flags_are_refused_by_name() {
 }
 
 #[test]
-fn a_world_built_at_its_step_falls_exactly_where_a_switched_one_does_not() {
-    // Why the sweep builds each setting's world with `Scene::with_stepping`
-    // instead of building at the scene's 60 Hz and calling `set_dt`.
+fn a_world_built_at_its_step_falls_as_a_switched_one_does() {
+    // The sweep builds each setting's world with `Scene::with_stepping`; a
+    // world switched with `set_dt` falls the same, except with the seed's
+    // correction alone.
     let text = "[world]\ndt = 0.016666666666666666\n[[particle]]\nposition = [0.0, 100.0, 0.0]\nmass = 1.0\n";
-    let scene = quiver_scene::Scene::from_str(text, "free-fall").expect("valid scene");
     let h = 1.0 / 240.0;
-    let mut built = scene
-        .with_stepping(scene.settings().solver, h)
-        .expect("valid step")
-        .build()
-        .expect("builds");
-    let mut switched = scene.build().expect("builds");
-    switched.set_dt(h).expect("valid step");
-    for _ in 0..240 {
-        built.step();
-        switched.step();
-    }
+    let fall = |text: &str| {
+        let scene = quiver_scene::Scene::from_str(text, "free-fall").expect("valid scene");
+        let mut built = scene
+            .with_stepping(scene.settings().solver, h)
+            .expect("valid step")
+            .build()
+            .expect("builds");
+        let mut switched = scene.build().expect("builds");
+        switched.set_dt(h).expect("valid step");
+        for _ in 0..240 {
+            built.step();
+            switched.step();
+        }
+        let y = |w: &quiver_physics::World| w.particles().positions()[0].y;
+        (y(&built), y(&switched), scene)
+    };
     let exact = 100.0 - 0.5 * 9.81 * 1.0f64.powi(2);
-    let y = |w: &quiver_physics::World| w.particles().positions()[0].y;
-    assert!((y(&built) - exact).abs() < 1e-9, "{}", y(&built));
-    // The switched world keeps the start velocity of a 60 Hz history:
+    let (built, switched, scene) = fall(text);
+    assert!((built - exact).abs() < 1e-9, "{built}");
+    assert!((switched - exact).abs() < 1e-9, "{switched}");
+    // The seed's formula keeps the start velocity of a 60 Hz history:
     // g (1/60 - 1/240) / 2 = 6.1 cm/s too slow downwards, 6.1 cm after 1 s.
-    let off = y(&switched) - exact;
+    let (_, seed, _) = fall(&text.replace("[world]\n", "[world]\ndt_correction = \"seed\"\n"));
+    let off = seed - exact;
     assert!((off - 0.5 * 9.81 * (1.0 / 60.0 - h)).abs() < 1e-6, "{off}");
     assert!(scene.with_stepping(scene.settings().solver, 0.0).is_err());
 }

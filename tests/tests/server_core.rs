@@ -249,10 +249,10 @@ fn a_tick_rate_change_is_announced_and_keeps_every_velocity() {
         send_inputs(h, [1.0, 0.0, 0.3])
     });
     let avatar = ParticleId(h.peers[0].core.welcome().expect("welcomed").avatar);
-    let before = h.server.world().velocity(avatar).expect("avatar");
+    let before = h.server.world().velocity_now(avatar).expect("avatar");
     assert!(before.length() > 1.0, "the avatar is moving: {before}");
     h.server.set_tick_rate(30).expect("valid rate");
-    let after = h.server.world().velocity(avatar).expect("avatar");
+    let after = h.server.world().velocity_now(avatar).expect("avatar");
     assert!(
         (after - before).length() < 1e-9 * before.length(),
         "{before} -> {after}"
@@ -277,12 +277,12 @@ fn an_overloaded_server_lowers_its_tick_rate_and_raises_it_back_when_load_falls(
     h.run(Duration::from_millis(300), STEP, |_| {});
     let avatar = ParticleId(h.peers[0].core.welcome().expect("welcomed").avatar);
     // A minute of 20 ms ticks against a 16.7 ms budget: the rate must fall.
-    let before = h.server.world().velocity(avatar).expect("avatar");
+    let before = h.server.world().velocity_now(avatar).expect("avatar");
     for _ in 0..60 {
         h.server.record_tick_time(Duration::from_millis(20), 1);
     }
     assert_eq!(h.server.tick_hz(), 45, "60 Hz lowered by a quarter");
-    let after = h.server.world().velocity(avatar).expect("avatar");
+    let after = h.server.world().velocity_now(avatar).expect("avatar");
     assert!(
         (after - before).length() <= 1e-9 * before.length().max(1.0),
         "{before} -> {after}"

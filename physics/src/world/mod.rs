@@ -4,6 +4,7 @@
 mod bodies;
 mod build;
 mod collision;
+mod dt_change;
 mod state;
 
 use glam::DVec3;
@@ -13,21 +14,22 @@ use crate::collision::detect::CollisionState;
 use crate::constraints::ConstraintStore;
 use crate::error::PhysicsError;
 use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
-use crate::settings::{SolverSettings, WorldSettings, validate_dt};
+use crate::settings::{WorldSettings, validate_dt};
 use crate::springs::SpringSet;
 use crate::step::{
     self, JacobiLayout, StageClock, StageTimings, StepReport, collide, forces, integrate,
 };
 
 pub use collision::ColliderId;
+use dt_change::Applied;
 pub use state::Energy;
 
 /// A particle world stepped at a fixed `dt`.
 ///
 /// Velocity is implicit in `(position, previous)`: `v = (p - p_old) / h` with
 /// `h = dt / substeps`. Only [`World::set_dt`] and [`World::set_solver`] change
-/// `h`, and both rewrite every previous position with the seed's correction so
-/// that no velocity changes.
+/// `h`, and both rewrite every previous position (`dt_change.rs`) so that the
+/// motion goes on as it was.
 #[derive(Debug)]
 pub struct World {
     pub(crate) particles: Particles,
@@ -44,6 +46,8 @@ pub struct World {
     /// Solve orders, Jacobi layout and spring clamps are valid.
     prepared: bool,
     accel: Vec<DVec3>,
+    /// What the integrator applied in the last substep, for the dt change.
+    applied: Applied,
     jacobi: JacobiLayout,
     /// `(damping, h, (1 - damping)^h)` of the last step: the velocity factor,
     /// recomputed (a `powf`) only when damping or the substep changes.
@@ -68,6 +72,7 @@ impl World {
             steps: 0,
             prepared: false,
             accel: Vec::new(),
+            applied: Applied::Uniform(settings.gravity),
             jacobi: JacobiLayout::default(),
             keep: (f64::NAN, f64::NAN, f64::NAN),
         })
@@ -131,31 +136,6 @@ impl World {
         Ok(id)
     }
 
-    /// Changes the step. Every previous position is rewritten with the seed's
-    /// correction, `p_old' = p_now (dt - dt') / dt + p_old dt' / dt` (here for the
-    /// substep `h`), so every velocity `(p_now - p_old) / h` and position is kept.
-    pub fn set_dt(&mut self, dt: f64) -> Result<(), PhysicsError> {
-        validate_dt(dt)?;
-        let old_h = self.substep_dt();
-        self.dt = dt;
-        self.rescale_history(old_h, self.substep_dt());
-        Ok(())
-    }
-
-    /// Changes iterations, tolerance, substeps, solver or order. A change of
-    /// substeps changes `h` and goes through the same correction as [`World::set_dt`].
-    pub fn set_solver(&mut self, solver: SolverSettings) -> Result<(), PhysicsError> {
-        solver.validate()?;
-        let old_h = self.substep_dt();
-        let reorder = solver.order != self.settings.solver.order;
-        self.settings.solver = solver;
-        self.rescale_history(old_h, self.substep_dt());
-        if reorder {
-            self.invalidate();
-        }
-        Ok(())
-    }
-
     pub fn set_gravity(&mut self, gravity: DVec3) -> Result<(), PhysicsError> {
         let mut settings = self.settings;
         settings.gravity = gravity;
@@ -170,23 +150,6 @@ impl World {
         settings.validate()?;
         self.settings = settings;
         Ok(())
-    }
-
-    /// `p_old' = p_now - (p_now - p_old) · h'/h`: the seed's formula rearranged,
-    /// `p_now (h - h')/h + p_old h'/h`, with one subtraction of nearby values.
-    fn rescale_history(&mut self, old_h: f64, new_h: f64) {
-        if old_h == new_h {
-            return;
-        }
-        let ratio = new_h / old_h;
-        let Particles {
-            position, previous, ..
-        } = &mut self.particles;
-        for (old, &now) in previous.iter_mut().zip(position.iter()) {
-            *old = now - (now - *old) * ratio;
-        }
-        // Spring clamps depend on h.
-        self.prepared = false;
     }
 
     /// Marks solve orders and derived data stale; rebuilt before the next solve.
@@ -254,6 +217,11 @@ impl World {
                     &mut self.accel,
                 )
             });
+            self.applied = if has_accel {
+                Applied::PerParticle
+            } else {
+                Applied::Uniform(gravity)
+            };
             step::timed(clock, &mut timings.integrate_ns, || {
                 let accel = has_accel.then_some(self.accel.as_slice());
                 integrate::verlet(&mut self.particles, h, keep, gravity, accel);

@@ -16,6 +16,7 @@ pub fn world_with(gravity: DVec3, damping: f64, solver: SolverSettings, dt: f64)
         gravity,
         damping,
         solver,
+        ..WorldSettings::default()
     };
     World::new(settings, dt).expect("valid test settings")
 }

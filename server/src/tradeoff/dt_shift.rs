@@ -229,8 +229,9 @@ mod tests {
         for _ in 0..20 {
             corrected.step();
         }
+        let before = corrected.velocities_now();
         corrected.set_dt(old_dt * 2.0).expect("valid dt");
-        for (v, b) in corrected.velocities().iter().zip(&before) {
+        for (v, b) in corrected.velocities_now().iter().zip(&before) {
             assert!((*v - *b).length() < 1e-9);
         }
     }
