@@ -18,8 +18,9 @@ pub enum SolverKind {
     /// Projections in cascade, each seeing the ones before it (the seed's method).
     #[default]
     GaussSeidel,
-    /// All projections computed from the same positions, averaged per particle and
-    /// applied together (scaled by `relaxation`); parallel over constraints.
+    /// All projections computed from the same positions and applied together,
+    /// each constraint's scaled by `relaxation` over the most active corrections
+    /// on any of its particles (momentum kept); parallel over constraints.
     Jacobi,
 }
 
@@ -66,7 +67,8 @@ pub struct SolverSettings {
     pub substeps: u32,
     pub solver: SolverKind,
     pub order: ConstraintOrder,
-    /// Jacobi only: the averaged correction is scaled by this (1 = plain average).
+    /// Jacobi only: the global relaxation factor; each constraint's correction is
+    /// scaled by this over the most active corrections on any of its particles.
     pub relaxation: f64,
 }
 

@@ -73,8 +73,9 @@ fn jacobi_converges_as_iterations_grow() -> TestResult {
         );
         previous = v;
     }
-    // Measured: 3.4e-4 m left of the initial 0.03 m (Jacobi converges slowly
-    // along a chain: averaging halves each interior particle's step).
+    // Measured: 5.0e-4 m left of the initial 0.03 m (Jacobi converges slowly
+    // along a chain: each rod's corrections are halved, as its particles
+    // have two rods each).
     assert!(previous < 1.0e-3, "1024 Jacobi iterations leave {previous}");
     Ok(())
 }

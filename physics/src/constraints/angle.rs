@@ -28,7 +28,7 @@
 use glam::DVec3;
 
 use super::coloring::{self, Batches};
-use super::{ConstraintKind, ConstraintSet};
+use super::{ConstraintKind, ConstraintSet, JacobiSlots};
 use crate::math::DIRECTION_EPSILON;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -241,10 +241,10 @@ impl ConstraintSet for AngleSet {
             &particles.position,
         )
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for &i in &self.batches.order {
             let c = &self.items[i as usize];
-            out.extend([c.a, c.b, c.c]);
+            out.push([c.a, c.b, c.c]);
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {

@@ -125,17 +125,35 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
             .fold(0.0, f64::max)
     }
     /// True when each constraint moves one particle only (pins, half-spaces): the
-    /// Jacobi solver projects these in place after the averaged update.
+    /// Jacobi solver projects these in place after the joint update.
     fn is_local(&self) -> bool {
         false
     }
-    /// Jacobi layout: appends the particle index of each correction slot.
-    /// Local kinds have none.
-    fn jacobi_slots(&self, _out: &mut Vec<u32>) {}
+    /// Jacobi layout: pushes each constraint's correction slots (the particle
+    /// of each), constraint by constraint in solve order. Local kinds have none.
+    fn jacobi_slots(&self, _out: &mut JacobiSlots) {}
     /// Jacobi: writes every slot's displacement, all computed from the same
-    /// positions; returns the largest violation met. Local kinds have none.
+    /// positions, each constraint's mass-weighted (equal and opposite);
+    /// returns the largest violation met. Local kinds have none.
     fn jacobi_corrections(&self, _particles: &Particles, _out: &mut [DVec3]) -> f64 {
         0.0
+    }
+}
+
+/// The Jacobi solver's slots: one per particle a constraint moves, and where
+/// each constraint's slots end, so its corrections can be scaled together
+/// (`step/jacobi.rs`).
+#[derive(Debug, Default)]
+pub struct JacobiSlots {
+    pub(crate) particles: Vec<u32>,
+    pub(crate) ends: Vec<u32>,
+}
+
+impl JacobiSlots {
+    /// Appends one constraint's slots, in the order it writes its corrections.
+    pub fn push(&mut self, particles: impl IntoIterator<Item = u32>) {
+        self.particles.extend(particles);
+        self.ends.push(self.particles.len() as u32);
     }
 }
 

@@ -21,7 +21,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::coloring::{self, Batches};
-use super::{ConstraintKind, ConstraintSet, Largest, Tally, Untallied, Violation};
+use super::{ConstraintKind, ConstraintSet, JacobiSlots, Largest, Tally, Untallied, Violation};
 use crate::math::DIRECTION_EPSILON;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -428,10 +428,9 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
         }
     }
 
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for c in &self.solve {
-            out.push(c.a);
-            out.push(c.b);
+            out.push([c.a, c.b]);
         }
     }
 

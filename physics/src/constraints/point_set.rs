@@ -22,7 +22,7 @@ use std::marker::PhantomData;
 use glam::{DMat3, DVec3};
 
 use super::coloring::{self, Batches};
-use super::{ConstraintKind, ConstraintSet};
+use super::{ConstraintKind, ConstraintSet, JacobiSlots};
 use crate::math::{normalize_or, symmetric_eigen};
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -278,9 +278,9 @@ impl<K: PointSetKind> ConstraintSet for PointSetSet<K> {
         let mut d = vec![DVec3::ZERO; self.members_of(index).len()];
         self.compute(index, particles, &mut d)
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for &i in &self.batches.order {
-            out.extend_from_slice(self.members_of(i as usize));
+            out.push(self.members_of(i as usize).iter().copied());
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {

@@ -21,7 +21,7 @@
 use glam::DVec3;
 
 use super::coloring::{self, Batches};
-use super::{ConstraintKind, ConstraintSet};
+use super::{ConstraintKind, ConstraintSet, JacobiSlots};
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
 
@@ -218,9 +218,13 @@ impl ConstraintSet for VolumeSet {
         let mut d = vec![DVec3::ZERO; item.members.1 as usize];
         self.displacements(&item, particles, &mut d)
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for &i in &self.batches.order {
-            out.extend_from_slice(range(&self.members, self.items[i as usize].members));
+            out.push(
+                range(&self.members, self.items[i as usize].members)
+                    .iter()
+                    .copied(),
+            );
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {

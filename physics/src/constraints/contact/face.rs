@@ -15,7 +15,7 @@
 
 use glam::DVec3;
 
-use crate::constraints::ConstraintSet;
+use crate::constraints::{ConstraintSet, JacobiSlots};
 use crate::material::Material;
 use crate::math::normalize_or;
 use crate::particles::Particles;
@@ -187,11 +187,10 @@ impl ConstraintSet for FaceContactSet {
         let i = c.particle as usize;
         (particles.radius[i] - (particles.position[i] - centre).dot(n)).max(0.0)
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for c in &self.contacts {
-            out.push(c.particle);
             let face = &self.hulls[c.hull as usize].faces[c.face as usize];
-            out.extend_from_slice(&face.0[..face.1 as usize]);
+            out.push(std::iter::once(c.particle).chain(face.0[..face.1 as usize].iter().copied()));
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {

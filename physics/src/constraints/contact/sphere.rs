@@ -11,7 +11,7 @@ use glam::DVec3;
 
 use super::local::Local;
 use crate::constraints::coloring::{self, CHUNK};
-use crate::constraints::{AtLeast, ConstraintSet, PairRule};
+use crate::constraints::{AtLeast, ConstraintSet, JacobiSlots, PairRule};
 use crate::material::{Friction, Material};
 use crate::math::normalize_or;
 use crate::particles::Particles;
@@ -352,9 +352,9 @@ impl ConstraintSet for ContactSet {
         let length = (particles.position[a as usize] - particles.position[b as usize]).length();
         (self.pairs[index].reach - length).max(0.0)
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for k in 0..self.pairs.len() {
-            out.extend(self.ends(k));
+            out.push(self.ends(k));
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
