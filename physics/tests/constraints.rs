@@ -295,3 +295,64 @@ fn two_immovable_particles_make_an_equality_do_nothing() -> TestResult {
     assert!(world.max_violation() > 0.5, "the rod stays violated");
     Ok(())
 }
+
+/// The volume of the world's constraint `index`.
+fn volume_of(world: &World, index: usize) -> f64 {
+    let volumes = world.constraints().volume.as_ref().expect("a volume");
+    volumes.volume(index, world.particles())
+}
+
+/// A flat (zero-volume) set has no scale that restores it, but its volume
+/// gradient still points out of the plane: a flat tetrahedron and an
+/// octahedron squashed flat (its two apexes in one point) inflate to their
+/// rest volume in one step, and keep their momentum doing it.
+#[test]
+fn a_degenerate_volume_inflates() -> TestResult {
+    let mut world = still_world(DT);
+    let flat_tet = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0)];
+    let tet = add_all(&mut world, &flat_tet, &[1.0, 2.0, 1.0, 0.5]);
+    world.add_volume(&tet, &[], &[], Some(0.1))?;
+    // ±X, ±Y, +Z, -Z with both Z apexes at the centre.
+    let squashed = [
+        DVec3::X,
+        -DVec3::X,
+        DVec3::Y,
+        -DVec3::Y,
+        DVec3::ZERO,
+        DVec3::ZERO,
+    ];
+    let octa = add_all(&mut world, &squashed, &[1.0, 1.0, 2.0, 2.0, 1.0, 3.0]);
+    let [px, nx, py, ny, pz, nz] = [0, 1, 2, 3, 4, 5].map(|k| octa[k]);
+    let faces = [
+        [px, py, pz],
+        [py, nx, pz],
+        [nx, ny, pz],
+        [ny, px, pz],
+        [py, px, nz],
+        [nx, py, nz],
+        [ny, nx, nz],
+        [px, ny, nz],
+    ];
+    let rest = 4.0 / 3.0;
+    world.add_volume(&octa, &faces, &[], Some(rest))?;
+    assert_eq!(volume_of(&world, 0), 0.0);
+    assert_eq!(volume_of(&world, 1), 0.0);
+    world.step();
+    let (tet_volume, octa_volume) = (volume_of(&world, 0), volume_of(&world, 1));
+    assert!(
+        (tet_volume - 0.1).abs() < 1.0e-9,
+        "tetrahedron {tet_volume}"
+    );
+    assert!(
+        (octa_volume - rest).abs() < 1.0e-9 * rest,
+        "octahedron {octa_volume}"
+    );
+    let masses = [1.0, 1.0, 2.0, 2.0, 1.0, 3.0];
+    let centre: DVec3 = octa
+        .iter()
+        .zip(masses)
+        .map(|(&id, m)| world.position(id).map(|p| p * m))
+        .sum::<Result<DVec3, _>>()?;
+    assert!(centre.length() < 1.0e-12, "centre of mass moved {centre:?}");
+    Ok(())
+}

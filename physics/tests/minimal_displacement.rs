@@ -2,13 +2,13 @@
 //! `argmin Σ m_i |d_i|²` subject to the constraint), checked with unequal masses
 //! against an independent numeric minimiser (a Lagrange-Newton KKT solve with
 //! numeric gradients, or a brute-force search over planes and lines) and
-//! against random feasible perturbations. Volume follows the seed's uniform
-//! scaling instead; that rule is checked exactly.
+//! against random feasible perturbations. Volume moves along the mass-weighted
+//! gradient to the exact rest volume: the minimal displacement to first order.
 
 mod common;
 
 use common::{
-    Rng, Scalar, TestResult, add_all, angle_at, kkt_minimum, max_diff, positions,
+    Rng, Scalar, TestResult, add_all, angle_at, kkt_minimum, max_diff, numeric_gradient, positions,
     project_unweighted, still_world, tetra_volume, weighted_cost,
 };
 use quiver_physics::{DVec3, ParticleId, World};
@@ -309,7 +309,7 @@ fn collinear_projection_is_the_weighted_least_squares_line() -> TestResult {
 }
 
 #[test]
-fn volume_scales_uniformly_about_the_weighted_barycenter() -> TestResult {
+fn volume_moves_along_the_weighted_gradient_to_the_rest_volume() -> TestResult {
     let p = [
         DVec3::new(0.0, 0.0, 0.0),
         DVec3::new(1.0, 0.1, 0.0),
@@ -318,24 +318,36 @@ fn volume_scales_uniformly_about_the_weighted_barycenter() -> TestResult {
     ];
     let masses = [1.0, 3.0, 0.5, 7.0];
     let volume = tetra_volume(p[0], p[1], p[2], p[3]);
-    for target in [volume * 3.0, volume * 0.4] {
+    let v = |x: &[DVec3]| tetra_volume(x[0], x[1], x[2], x[3]);
+    let gradient = numeric_gradient(&v, &p);
+    // (target, how far above the minimal displacement's cost the result may be)
+    for (target, above) in [(1.01, 1.0e-3), (0.99, 1.0e-3), (3.0, 0.5), (0.4, 0.5)] {
+        let target = volume * target;
         let x = project_once(&p, &masses, |w, ids| {
             w.add_volume(ids, &[], &[], Some(target))?;
             Ok(())
         })?;
-        let c = centroid(&p, &masses);
-        let s = (target / volume).cbrt();
-        for (q, y) in p.iter().zip(&x) {
-            let expected = c + (*q - c) * s;
-            assert!((*y - expected).length() < 1.0e-14, "{y:?} vs {expected:?}");
-        }
-        let after = tetra_volume(x[0], x[1], x[2], x[3]);
+        let after = v(&x);
         assert!((after - target).abs() < 1.0e-12 * target, "volume {after}");
+        for i in 0..4 {
+            let (d, along) = (x[i] - p[i], gradient[i] / masses[i]);
+            assert!(
+                d.cross(along).length() < 1.0e-9 * d.length() * along.length(),
+                "particle {i} moved {d:?}, not along {along:?}"
+            );
+        }
         let momentum: DVec3 = (0..4).map(|i| (x[i] - p[i]) * masses[i]).sum();
         let moved: f64 = (0..4).map(|i| (x[i] - p[i]).length() * masses[i]).sum();
         assert!(
             momentum.length() < 1.0e-14 * moved.max(1.0),
             "momentum {momentum:?}"
+        );
+        let c = |x: &[DVec3]| v(x) - target;
+        let best = weighted_cost(&p, &kkt_minimum(&c, &p, &masses), &masses);
+        let cost = weighted_cost(&p, &x, &masses);
+        assert!(
+            cost >= best * (1.0 - 1.0e-9) && cost <= best * (1.0 + above),
+            "cost {cost} against the minimum {best}"
         );
     }
     Ok(())

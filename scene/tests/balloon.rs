@@ -1,7 +1,8 @@
-//! Balloons keep their volume while squashed under a box.
+//! Balloons keep their volume while squashed under a box or a heavy plate,
+//! send nothing flying when crushed, and take their shape back when freed.
 
 use quiver_physics::builders::{self, BalloonDesc, SoftDesc};
-use quiver_physics::{DVec3, ParticleId, SolverSettings, World, WorldSettings};
+use quiver_physics::{DQuat, DVec3, ParticleId, SolverSettings, World, WorldSettings};
 use quiver_physics::{Material, Shape};
 use quiver_scene::library;
 
@@ -63,12 +64,163 @@ fn balloon_scene_keeps_its_volume_under_the_box() {
     );
 }
 
-/// Target not reached yet: a spring-skinned balloon (springs are clamped to
-/// `ω h <= 1`, so a 0.5 kg skin is very soft at 240 Hz) with a volume
-/// constraint blows up once loaded, by a 5 kg ball here or a 2–5 kg box
-/// (measured: the top flies off within a second of contact). Unloaded, it rests.
+/// An empty world with a ground plane at y = 0.
+fn on_the_ground(settings: WorldSettings, dt: f64) -> World {
+    let mut world = World::new(settings, dt).expect("world");
+    world
+        .add_collider(
+            Shape::HalfSpace {
+                point: DVec3::ZERO,
+                normal: DVec3::Y,
+            },
+            Material::default(),
+        )
+        .expect("ground");
+    world
+}
+
+/// The library balloon (at the `balloon` scene's settings) settled on the
+/// ground for 2 s, then a 1.2 m square plate of `mass` kg whose underside is
+/// `gap` m above the top of its skin particles. Returns the world, the
+/// balloon's particles and the plate's.
+fn balloon_under_a_plate(mass: f64, gap: f64) -> (World, Vec<ParticleId>, Vec<ParticleId>) {
+    let scene = library::load_scene("balloon").expect("loads");
+    let mut world = on_the_ground(*scene.settings(), scene.dt());
+    let desc = BalloonDesc {
+        pressure: 0.9,
+        slack: 0.1,
+        ..BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5)
+    };
+    let balloon = builders::balloon(&mut world, &desc, None).expect("balloon");
+    for _ in 0..120 {
+        world.step();
+    }
+    let skin = world.particles().radii()[balloon.particles[0].index()];
+    let top = balloon
+        .particles
+        .iter()
+        .map(|&p| world.position(p).expect("particle").y + skin)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = world.particle_count();
+    let half = DVec3::new(0.6, 0.05, 0.6);
+    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
+    world
+        .add_box(centre, half, DQuat::IDENTITY, mass, Material::default())
+        .expect("plate");
+    let plate = (first..world.particle_count())
+        .map(|i| ParticleId(i as u32))
+        .collect();
+    (world, balloon.particles, plate)
+}
+
+/// The rest volume of the world's one volume constraint.
+fn rest_volume(world: &World) -> f64 {
+    let volumes = world.constraints().volume.as_ref().expect("a balloon");
+    volumes.constraints()[0].rest_volume
+}
+
+fn fastest(world: &World, particles: &[ParticleId]) -> f64 {
+    particles
+        .iter()
+        .map(|&p| world.velocity(p).expect("particle").length())
+        .fold(0.0, f64::max)
+}
+
+/// What 3 s under a plate of `mass` kg dropped from `gap` m did: the fastest
+/// skin particle and the fastest plate particle (m/s), the volume's worst
+/// relative error after the first second, and the volume (a fraction of the
+/// rest volume) 1 s after the plate is lifted away.
+struct Crush {
+    skin: f64,
+    plate: f64,
+    worst: f64,
+    freed: f64,
+}
+
+fn crush(mass: f64, gap: f64) -> Crush {
+    let (mut world, balloon, plate) = balloon_under_a_plate(mass, gap);
+    let rest = rest_volume(&world);
+    let (mut skin, mut weight, mut worst) = (0.0f64, 0.0f64, 0.0f64);
+    for step in 0..180 {
+        world.step();
+        skin = skin.max(fastest(&world, &balloon));
+        weight = weight.max(fastest(&world, &plate));
+        if step >= 60 {
+            worst = worst.max((volume(&world, &balloon, 2) / rest - 1.0).abs());
+        }
+    }
+    for &p in &plate {
+        let lifted = world.position(p).expect("plate") + DVec3::Y * 5.0;
+        world.teleport(p, lifted).expect("lift");
+        world.set_mass(p, 0.0).expect("hold the plate up there");
+    }
+    for _ in 0..60 {
+        world.step();
+    }
+    let freed = volume(&world, &balloon, 2) / rest;
+    println!(
+        "{mass} kg from {gap} m: skin at most {skin:.3} m/s, plate {weight:.3} m/s, volume off by \
+         at most {:.2}% after the first second; lifted off, {:.2}% of its volume after 1 s",
+        100.0 * worst,
+        100.0 * freed
+    );
+    Crush {
+        skin,
+        plate: weight,
+        worst,
+        freed,
+    }
+}
+
+/// A 20 kg plate dropped from 1 cm onto the 0.5 kg balloon and a 50 kg one
+/// laid on it: the volume holds within 1%, nothing is thrown off (the skin's
+/// fastest particle stays within a few times the plate's speed), and once
+/// the plate is lifted off the balloon takes its volume back.
 #[test]
-#[ignore = "target not reached: the loaded soft balloon blows up (see the doc comment)"]
+fn a_crushed_balloon_holds_its_volume_and_reinflates() {
+    for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
+        let c = crush(mass, gap);
+        assert!(
+            c.worst < 0.01,
+            "{mass} kg: volume off by {:.2}%",
+            100.0 * c.worst
+        );
+        assert!(
+            (c.freed - 1.0).abs() < 0.01,
+            "{mass} kg: re-inflated to {:.2}%",
+            100.0 * c.freed
+        );
+        assert!(
+            c.skin < 5.0 * c.plate,
+            "{mass} kg: skin {} m/s, plate {} m/s",
+            c.skin,
+            c.plate
+        );
+    }
+}
+
+/// Target not reached yet: no skin particle faster than the plate. Under the
+/// resting plate the skin particles pinched at the rim of the contact jitter
+/// at 3-4x the plate's landing speed (see the printed figures).
+#[test]
+#[ignore = "target not reached: pinched skin particles jitter faster than the plate (see the doc comment)"]
+fn a_crushed_balloon_never_outruns_the_plate() {
+    for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
+        let c = crush(mass, gap);
+        assert!(
+            c.skin <= c.plate,
+            "{mass} kg: skin {} m/s, plate {} m/s",
+            c.skin,
+            c.plate
+        );
+    }
+}
+
+/// A spring-skinned balloon (springs are clamped to `ω h <= 1`, so a 0.5 kg
+/// skin is very soft at 240 Hz) holds its volume under a 5 kg ball: the
+/// volume constraint pushes along the surface normals, so a soft skin is not
+/// scaled into the ball and the ground.
+#[test]
 fn soft_balloon_keeps_its_volume_under_a_weight() {
     let settings = WorldSettings {
         damping: 0.1,
@@ -79,16 +231,7 @@ fn soft_balloon_keeps_its_volume_under_a_weight() {
         },
         ..WorldSettings::default()
     };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("world");
-    world
-        .add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("ground");
+    let mut world = on_the_ground(settings, 1.0 / 60.0);
     let desc = BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5);
     let soft = SoftDesc {
         stiffness: 200.0,

@@ -1,6 +1,6 @@
 //! Balloons: a closed triangle mesh (an icosphere) whose edges are skin links
-//! and whose enclosed volume is held by a volume constraint (the seed's uniform
-//! scaling about the barycentre), the gas: its rest volume is
+//! and whose enclosed volume is held by a volume constraint, the gas (it pushes
+//! along the surface normals, as a gas does): its rest volume is
 //! `pressure × initial volume`.
 //!
 //! The skin of [`balloon`] is inextensible fabric: max_distance links that can

@@ -5,6 +5,7 @@ use glam::DVec3;
 
 use super::World;
 use crate::constraints::plane::PlaneTargets;
+use crate::constraints::volume;
 use crate::constraints::{
     AngleConstraint, AngleSet, ConstraintId, ConstraintKind, HalfSpace, PairConstraint, PairSet,
     Pin, PinId, PinSet, PlaneId, PlaneSet, PointSetSet, VolumeSet,
@@ -332,14 +333,16 @@ impl World {
                     "give `triangles` (a closed mesh) or `tetrahedra`; without them the particles must be exactly 4",
                 ));
             }
-            tets.push([members[0], members[1], members[2], members[3]]);
+            // One tetrahedron, wound so that its volume is not negative.
+            let [a, b, c, d] = [0, 1, 2, 3].map(|k| members[k]);
+            let wound = volume::mesh_volume(&self.particles.position, a, &[], &[[a, b, c, d]]);
+            tets.push(if wound < 0.0 {
+                [a, c, b, d]
+            } else {
+                [a, b, c, d]
+            });
         }
-        let current = crate::constraints::volume::mesh_volume(
-            &self.particles.position,
-            members[0],
-            &tris,
-            &tets,
-        );
+        let current = volume::mesh_volume(&self.particles.position, members[0], &tris, &tets);
         let rest = match rest_volume {
             Some(v) => finite("rest volume", v)?,
             None => current,
