@@ -2,16 +2,19 @@
 //! config file over defaults, the scene, the server core, and the QUIC driver.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Duration;
 
 use quiver_scene::{AvatarShape, Scene, SceneError, library};
 
-use crate::auth::{self, Authenticator, SecretFileError};
-use crate::config::{ConfigFileError, FileSettings};
-use crate::core::{RateLimits, ResumeError, ServerConfig, ServerCore, ServerError};
-use crate::net::{Identity, NetError, Server};
-use crate::state_file::{self, StateFileError};
+use super::config::{ConfigFileError, FileSettings};
+use super::secrets::{self, SecretFileError};
+use super::state_file::{self, StateFileError};
+use crate::core::{
+    Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
+};
+use crate::net::{HttpEndpoint, Identity, NetError, Server};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -63,13 +66,21 @@ pub struct ServeArgs {
     /// Bytes per second a connection may send before it is closed [default: 65536]
     #[arg(long, value_name = "N")]
     pub max_bytes_per_sec: Option<u32>,
-    /// Save the world here on shutdown and every --save-every seconds, and
-    /// resume from it on start
+    /// Save the world here on shutdown and every --save-every, and resume
+    /// from it on start
     #[arg(long, value_name = "FILE")]
     pub state_file: Option<PathBuf>,
-    /// Seconds between saves of --state-file [default: 30]
-    #[arg(long, value_name = "SECS")]
-    pub save_every: Option<u64>,
+    /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
+    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
+    pub save_every: Option<Duration>,
+    /// Serve /healthz, /readyz and /metrics over HTTP here (off unless given;
+    /// loopback unless the server is open to the network or --http-token-file)
+    #[arg(long, value_name = "ADDR")]
+    pub http: Option<SocketAddr>,
+    /// HTTP requests other than /healthz and /readyz must carry
+    /// `Authorization: Bearer` and the token in this file
+    #[arg(long, value_name = "FILE")]
+    pub http_token_file: Option<PathBuf>,
 }
 
 /// The settings in force.
@@ -89,6 +100,8 @@ pub struct ServeSettings {
     pub limits: RateLimits,
     pub state_file: Option<PathBuf>,
     pub save_every: Duration,
+    pub http: Option<SocketAddr>,
+    pub http_token_file: Option<PathBuf>,
 }
 
 /// Seconds between saves of the state file unless set.
@@ -98,6 +111,21 @@ impl ServeSettings {
     /// Anyone may join a server reachable from elsewhere.
     pub fn is_open_to_the_network(&self) -> bool {
         self.auth_secret_file.is_none() && !self.bind.ip().is_loopback()
+    }
+
+    /// `--http` on another address than loopback needs the players' port to
+    /// be on the network too, or a token for HTTP.
+    fn check_http(&self) -> Result<(), ServeError> {
+        match self.http {
+            Some(http)
+                if !http.ip().is_loopback()
+                    && self.bind.ip().is_loopback()
+                    && self.http_token_file.is_none() =>
+            {
+                Err(ServeError::OpenHttp(http))
+            }
+            _ => Ok(()),
+        }
     }
 }
 
@@ -134,6 +162,11 @@ pub enum ServeError {
     },
     #[error("--save-every must be at least 1 second")]
     SaveEvery,
+    #[error(
+        "--http {0} is not a loopback address but the server only listens on loopback: \
+         give --http-token-file, or bind --http to 127.0.0.1"
+    )]
+    OpenHttp(SocketAddr),
 }
 
 impl ServeSettings {
@@ -190,11 +223,12 @@ impl ServeSettings {
             insecure_open: args.insecure_open || file.insecure_open.unwrap_or(false),
             limits,
             state_file: args.state_file.clone().or(file.state_file),
-            save_every: Duration::from_secs(
-                args.save_every
-                    .or(file.save_every)
-                    .unwrap_or(DEFAULT_SAVE_EVERY_SECS),
-            ),
+            save_every: args
+                .save_every
+                .or(file.save_every.map(Duration::from_secs))
+                .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
+            http: args.http.or(file.http),
+            http_token_file: args.http_token_file.clone().or(file.http_token_file),
         })
     }
 
@@ -253,10 +287,10 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
     let world = scene.build()?;
     let mut core = ServerCore::new(config, text, world)?;
     if let Some(path) = &settings.auth_secret_file {
-        core.set_authenticator(Some(Authenticator::new(auth::load_secret(path)?)));
+        core.set_authenticator(Some(Authenticator::new(secrets::load_secret(path)?)));
     }
     if let Some(path) = &settings.admin_token_file {
-        core.set_admin_token(Some(auth::load_admin_token(path)?));
+        core.set_admin_token(Some(secrets::load_admin_token(path)?));
     }
     Ok(core)
 }
@@ -276,6 +310,9 @@ pub struct Started {
     pub server: Server,
     pub identity: Identity,
     pub resumed: Option<Resumed>,
+    /// The HTTP endpoint, bound, when `--http` was given: add routes, then
+    /// [`HttpEndpoint::spawn`] it.
+    pub http: Option<HttpEndpoint>,
 }
 
 /// Everything up to listening: settings checked, identity loaded or made,
@@ -285,9 +322,10 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     if settings.is_open_to_the_network() && !settings.insecure_open {
         return Err(ServeError::OpenBind(settings.bind));
     }
-    if settings.save_every.is_zero() {
+    if settings.save_every < Duration::from_secs(1) {
         return Err(ServeError::SaveEvery);
     }
+    settings.check_http()?;
     let mut core = build_core(settings)?;
     let mut resumed = None;
     if let Some(path) = &settings.state_file
@@ -305,11 +343,38 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     let identity = Identity::load_or_create(&settings.data_dir)?;
     let mut server = Server::bind(settings.bind, core, &identity)?;
     if let Some(path) = &settings.state_file {
-        server.save_state_to(path.clone(), settings.save_every);
+        let path = path.clone();
+        let save = move |state: &SavedState| save_and_log(&path, state);
+        server.save_state_every(settings.save_every, Arc::new(save));
     }
+    let http = match settings.http {
+        Some(addr) => {
+            let endpoint = HttpEndpoint::bind(addr, &server.telemetry())?;
+            Some(match &settings.http_token_file {
+                Some(path) => endpoint.require_token(secrets::load_admin_token(path)?),
+                None => endpoint,
+            })
+        }
+        None => None,
+    };
     Ok(Started {
         server,
         identity,
         resumed,
+        http,
     })
+}
+
+/// Writes `state` to the state file at `path`, logging the outcome (the
+/// server goes on either way: a failed save is retried at the next one).
+fn save_and_log(path: &Path, state: &SavedState) {
+    match state_file::save(path, state) {
+        Ok(()) => tracing::info!(
+            tick = state.tick,
+            state_sha256 = state.digest(),
+            "state saved to {}",
+            path.display()
+        ),
+        Err(e) => tracing::error!("{e}"),
+    }
 }
