@@ -138,9 +138,11 @@ pub struct Simulation {
 /// Loads the scene and applies the flags.
 pub fn prepare(args: &SimulateArgs) -> anyhow::Result<Simulation> {
     let start = Instant::now();
-    let scene = library::load_scene(&args.scene).context("cannot load the scene")?;
-    let mut world = scene.build().context("cannot build the scene")?;
-    apply_flags(&mut world, args)?;
+    let scene = stepped(
+        library::load_scene(&args.scene).context("cannot load the scene")?,
+        args,
+    )?;
+    let world = scene.build().context("cannot build the scene")?;
     Ok(Simulation {
         scene,
         world,
@@ -211,31 +213,31 @@ impl Simulation {
     }
 }
 
-/// `--iterations`, `--substeps`, `--solver` then `--dt`, each refused by name.
-fn apply_flags(world: &mut World, args: &SimulateArgs) -> anyhow::Result<()> {
-    let mut solver = world.settings().solver;
+/// The scene with `--iterations`, `--substeps`, `--solver` and `--dt`, each
+/// refused by name. The world is then built at that step, so every
+/// particle's starting history is made for it: changing the step of a built
+/// world would run it through the dt-change correction before its first step.
+fn stepped(scene: Scene, args: &SimulateArgs) -> anyhow::Result<Scene> {
+    let mut solver = scene.settings().solver;
+    let dt = args.dt.unwrap_or(scene.dt());
     if let Some(iterations) = args.iterations {
         solver.iterations = iterations;
-        world
-            .set_solver(solver)
+        solver
+            .validate()
             .with_context(|| format!("invalid --iterations {iterations}"))?;
     }
     if let Some(substeps) = args.substeps {
         solver.substeps = substeps;
-        world
-            .set_solver(solver)
+        solver
+            .validate()
             .with_context(|| format!("invalid --substeps {substeps}"))?;
     }
     if let Some(kind) = args.solver {
         solver.solver = kind;
-        world.set_solver(solver).context("invalid --solver")?;
     }
-    if let Some(dt) = args.dt {
-        world
-            .set_dt(dt)
-            .with_context(|| format!("invalid --dt {dt}"))?;
-    }
-    Ok(())
+    scene
+        .with_stepping(solver, dt)
+        .with_context(|| format!("invalid --dt {dt}"))
 }
 
 /// One row per particle at the world's current step; returns the rows written.
@@ -316,6 +318,47 @@ mod tests {
         assert!((summary.simulated_time - 0.04).abs() < 1e-12);
         let steps: Vec<u64> = rows(&text).iter().map(|r| r.0).collect();
         assert_eq!(steps, vec![0, 0, 2, 2, 4, 4]);
+    }
+
+    /// A scene file of one particle falling from rest at `y = 0`, stepped at
+    /// `world` (TOML lines of the `[world]` table), in the temp directory.
+    fn free_fall_scene(tag: &str, world: &str) -> PathBuf {
+        let path =
+            std::env::temp_dir().join(format!("quiver-simulate-{tag}-{}.toml", std::process::id()));
+        let text = format!("[world]\n{world}\n[[particle]]\nposition = [0, 0, 0]\nmass = 1\n");
+        std::fs::write(&path, text).expect("temp scene");
+        path
+    }
+
+    /// `--dt` and `--substeps` build the world at that step: the run is bit
+    /// for bit the scene with that step in its file, and a free fall is on
+    /// the closed form `-g t² / 2` (a built world switched to `--dt 0.1`
+    /// started 2.45 m off it after 6 s).
+    #[test]
+    fn dt_and_substeps_flags_build_the_world_at_that_step() {
+        let plain = free_fall_scene("plain", "");
+        let written = free_fall_scene("written", "dt = 0.1\nsubsteps = 10");
+        let mut flagged = args(&plain.display().to_string(), 60);
+        flagged.dt = Some(0.1);
+        flagged.substeps = Some(10);
+        let (_, from_flags) = run_to_text(&flagged);
+        let (_, from_file) = run_to_text(&args(&written.display().to_string(), 60));
+        assert_eq!(from_flags, from_file);
+        for substeps in [1, 10] {
+            flagged.substeps = Some(substeps);
+            let (summary, text) = run_to_text(&flagged);
+            let last = rows(&text).pop().expect("rows");
+            let t = summary.simulated_time;
+            let exact = -0.5 * 9.81 * t * t;
+            assert!(
+                (last.3[1] - exact).abs() < 1e-9,
+                "{substeps} substeps: y {} after {t} s, closed form {exact}",
+                last.3[1]
+            );
+        }
+        for path in [plain, written] {
+            std::fs::remove_file(path).expect("temp scene");
+        }
     }
 
     #[test]
