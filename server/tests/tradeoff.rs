@@ -142,16 +142,22 @@ fn dt_change_correction_keeps_velocities_the_uncorrected_change_does_not() {
         "--dt-shift=60hz:30hz",
     ]);
     let (_, rows) = r.shift.as_ref().expect("the experiment ran");
-    let (with, without) = (&rows[0], &rows[1]);
-    assert_eq!(with.velocity_jump, 0.0);
-    assert_eq!(with.energy_jump, 0.0);
-    assert_eq!(with.velocity_error_before, without.velocity_error_before);
-    assert!(without.velocity_jump > 0.1, "{without:?}");
+    let (exact, seed, none) = (&rows[0], &rows[1], &rows[2]);
+    assert!(exact.velocity_jump < 1e-12, "{exact:?}");
+    // The seed's formula: g (h' - h) / 2 = 0.082 m/s on each movable link.
     assert!(
-        without.energy_jump < 0.0,
+        seed.velocity_jump > 0.05 && seed.velocity_jump < 0.082,
+        "{seed:?}"
+    );
+    for row in [seed, none] {
+        assert_eq!(exact.velocity_error_before, row.velocity_error_before);
+    }
+    assert!(none.velocity_jump > 0.1, "{none:?}");
+    assert!(
+        none.energy_jump < 0.0,
         "half the velocity: less kinetic energy"
     );
-    assert!(without.velocity_error_after > with.velocity_error_after);
+    assert!(none.velocity_error_after > exact.velocity_error_after);
 }
 
 #[test]

@@ -55,6 +55,12 @@ impl World {
         Ok(())
     }
 
+    /// How later changes of step rewrite the history (the module doc); the
+    /// motion so far is not touched.
+    pub fn set_dt_correction(&mut self, correction: DtCorrection) {
+        self.settings.dt_correction = correction;
+    }
+
     /// Changes iterations, tolerance, substeps, solver or order. A change of
     /// substeps changes `h` and goes through the same correction as [`World::set_dt`].
     pub fn set_solver(&mut self, solver: SolverSettings) -> Result<(), PhysicsError> {

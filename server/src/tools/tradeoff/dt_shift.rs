@@ -1,15 +1,22 @@
 //! What the dt-change correction saves (`--dt-shift FROM:TO`): the scene runs at
-//! FROM, switches to TO half-way, and runs on; once with the seed's correction
-//! (`World::set_dt`), once keeping the position history as it was (what an
-//! engine without the correction does: every implicit velocity `(p - p_old) / h`
-//! is scaled by `h_old / h_new`). Both are compared with the reference at the
-//! same times: velocities just before the change and one step after it,
-//! positions at the end.
+//! FROM, switches to TO half-way, and runs on; with the exact correction
+//! (`dt_correction = trajectory`, the default), with the seed's formula alone
+//! (`dt_correction = seed`), and keeping the position history as it was (what
+//! an engine without a correction does: every implicit velocity
+//! `(p - p_old) / h` is scaled by `h_old / h_new`). Each is compared with the
+//! reference trajectory at the same times: velocities just before the change
+//! and one step after it, positions at the end.
+//!
+//! Velocities are [`World::velocities_now`] (`v + a h / 2`, the velocity at
+//! the instant), in the run and in the reference alike. The mean velocity of
+//! the last step, `(p - p_old) / h`, is what the seed's formula preserves, so
+//! measured with it the seed's change would look free; it is not: under
+//! gravity it adds `a (h' - h) / 2`.
 
 use std::io::{self, Write};
 
 use anyhow::Context;
-use quiver_physics::{DVec3, ParticleId, World};
+use quiver_physics::{DVec3, DtCorrection, ParticleId, World};
 use quiver_scene::Scene;
 
 use super::grid::Setting;
@@ -42,10 +49,12 @@ pub struct ShiftRow {
     pub velocity_error_before: f64,
     /// The same one step (at the new dt) after the change.
     pub velocity_error_after: f64,
-    /// RMS change of the particles' velocities made by the change of step
-    /// itself, before any step at the new dt (m/s): physically zero.
+    /// RMS change of the particles' velocities (`velocities_now`) made by the
+    /// change of step itself, before any step at the new dt (m/s): physically
+    /// zero.
     pub velocity_jump: f64,
-    /// Mechanical energy right after the change minus right before (J).
+    /// Mechanical energy (kinetic from `velocities_now`) right after the
+    /// change minus right before (J): physically zero.
     pub energy_jump: f64,
     /// RMS position error at the end (m).
     pub end_error: f64,
@@ -108,13 +117,28 @@ fn reference_states(
             w.step();
         }
         now = t;
-        states.push((w.particles().positions().to_vec(), w.velocities()));
+        states.push((w.particles().positions().to_vec(), w.velocities_now()));
     }
     Ok(states)
 }
 
+/// Mechanical energy with the kinetic part from [`World::velocities_now`]
+/// (`World::energy` takes the last step's mean velocity, which the seed's
+/// formula keeps and the exact correction does not).
+fn energy_now(world: &World) -> f64 {
+    let energy = world.energy();
+    let kinetic: f64 = world
+        .velocities_now()
+        .iter()
+        .zip(world.particles().inverse_masses())
+        .filter(|(_, w)| **w > 0.0)
+        .map(|(v, w)| 0.5 * v.length_squared() / w)
+        .sum();
+    energy.total() - energy.kinetic + kinetic
+}
+
 fn rms_velocity_error(world: &World, reference: &[DVec3]) -> f64 {
-    position_error(&world.velocities(), reference).0
+    position_error(&world.velocities_now(), reference).0
 }
 
 /// Runs the experiment with the scene's own substeps, iterations and solver.
@@ -134,24 +158,33 @@ pub fn run(
         tolerance: solver.tolerance,
     };
     let mut rows = Vec::new();
-    for (label, corrected) in [
-        ("with the correction (World::set_dt)", true),
-        ("without it (history kept)", false),
+    for (label, correction) in [
+        (
+            "exact (dt_correction = trajectory)",
+            Some(DtCorrection::Trajectory),
+        ),
+        (
+            "seed's formula (dt_correction = seed)",
+            Some(DtCorrection::Seed),
+        ),
+        ("none (history kept)", None),
     ] {
         let mut world = measure::build(scene, &setting)?;
         for _ in 0..plan.before {
             world.step();
         }
         let velocity_error_before = rms_velocity_error(&world, &reference[0].1);
-        let energy_before = world.energy().total();
-        let velocities_before = world.velocities();
-        if corrected {
-            world.set_dt(plan.to).context("dt change")?;
-        } else {
-            set_dt_keeping_history(&mut world, plan.to)?;
+        let energy_before = energy_now(&world);
+        let velocities_before = world.velocities_now();
+        match correction {
+            Some(correction) => {
+                world.set_dt_correction(correction);
+                world.set_dt(plan.to).context("dt change")?;
+            }
+            None => set_dt_keeping_history(&mut world, plan.to)?,
         }
-        let energy_jump = world.energy().total() - energy_before;
-        let velocity_jump = position_error(&world.velocities(), &velocities_before).0;
+        let energy_jump = energy_now(&world) - energy_before;
+        let velocity_jump = position_error(&world.velocities_now(), &velocities_before).0;
         world.step();
         let velocity_error_after = rms_velocity_error(&world, &reference[1].1);
         for _ in 1..plan.after {
@@ -180,13 +213,13 @@ pub fn write_table(out: &mut impl Write, plan: &ShiftPlan, rows: &[ShiftRow]) ->
     )?;
     writeln!(
         out,
-        "{:<38} {:>14} {:>14} {:>14} {:>14} {:>14}",
+        "{:<40} {:>14} {:>14} {:>14} {:>14} {:>14}",
         "dt change", "v jump m/s", "energy jump J", "v err before", "v err after", "end rms err m"
     )?;
     for row in rows {
         writeln!(
             out,
-            "{:<38} {:>14.4e} {:>+14.4e} {:>14.4e} {:>14.4e} {:>14.4e}",
+            "{:<40} {:>14.4e} {:>+14.4e} {:>14.4e} {:>14.4e} {:>14.4e}",
             row.label,
             row.velocity_jump,
             row.energy_jump,
@@ -210,6 +243,39 @@ mod tests {
         assert!((t - 1.0).abs() < 1e-12);
         assert!((after - (1.0 + 1.0 / 30.0)).abs() < 1e-12);
         assert!((end - 2.0).abs() < 1e-12);
+    }
+
+    /// A free fall switched from 60 to 6 Hz: the exact correction keeps the
+    /// velocity and stays on the reference, the seed's formula jumps by
+    /// `g (h' - h) / 2` (0.736 m/s), and the table says so.
+    #[test]
+    fn a_free_fall_shift_is_measured_against_the_trajectory() {
+        let scene = Scene::from_str(
+            "[world]\n[[particle]]\nposition = [0, 0, 0]\nmass = 1\n",
+            "free fall",
+        )
+        .expect("scene");
+        let plan = ShiftPlan::new(1.0 / 60.0, 1.0 / 6.0, 2.0);
+        let config = ReferenceConfig {
+            dt: 1.0 / 600.0,
+            iterations: 1,
+        };
+        let rows = run(&scene, &plan, &config).expect("runs");
+        let (exact, seed) = (&rows[0], &rows[1]);
+        assert!(exact.velocity_jump < 1e-9, "{exact:?}");
+        assert!(exact.energy_jump.abs() < 1e-9, "{exact:?}");
+        assert!(exact.velocity_error_after < 1e-6, "{exact:?}");
+        assert!(exact.end_error < 1e-6, "{exact:?}");
+        let expected = 0.5 * 9.81 * (1.0 / 6.0 - 1.0 / 60.0);
+        assert!(
+            (seed.velocity_jump - expected).abs() < 1e-9,
+            "{seed:?}, expected {expected}"
+        );
+        assert!(seed.end_error > 0.1, "{seed:?}");
+        let mut table = Vec::new();
+        write_table(&mut table, &plan, &rows).expect("writes");
+        let table = String::from_utf8(table).expect("UTF-8");
+        assert!(table.contains("7.3575e-1"), "{table}");
     }
 
     #[test]
