@@ -16,7 +16,7 @@ use quiver_physics::builders::{
 };
 
 /// Keys every body takes.
-const COMMON: &[&str] = &["name", "material", "velocity"];
+pub(crate) const COMMON: &[&str] = &["name", "material", "velocity", "angular_velocity"];
 
 /// The keys each body kind takes besides `kind` and [`COMMON`]: (required, optional).
 fn keys_of(kind: BodyKindName) -> (&'static [&'static str], &'static [&'static str]) {
@@ -111,8 +111,27 @@ impl Resolver<'_> {
             name: self.body_name(&path, t.name.as_ref())?,
             material,
             velocity: t.velocity.map(vec3),
+            angular_velocity: self.angular_velocity(&path, t.angular_velocity)?,
             spec,
         })
+    }
+
+    /// `angular_velocity = [x, y, z]` (rad/s), finite.
+    fn angular_velocity(
+        &self,
+        path: &str,
+        value: Option<[f64; 3]>,
+    ) -> Result<Option<DVec3>, SceneError> {
+        let Some(w) = value.map(vec3) else {
+            return Ok(None);
+        };
+        if !w.is_finite() {
+            return Err(self.error(
+                format!("{path}.angular_velocity"),
+                format!("angular velocity {w} must be finite"),
+            ));
+        }
+        Ok(Some(w))
     }
 
     fn body_spec(

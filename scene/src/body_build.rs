@@ -4,10 +4,10 @@
 use super::SceneError;
 use super::model_bodies::{BodySpec, SceneBody};
 use super::resolve::what;
-use quiver_physics::ParticleId;
 use quiver_physics::PhysicsError;
 use quiver_physics::World;
 use quiver_physics::builders;
+use quiver_physics::{DVec3, ParticleId};
 
 /// The key of a `[[body]]` to blame for a builder's refusal (by the refused
 /// value's name, or the kind of constraint refused); `None`: the table as a whole.
@@ -138,13 +138,38 @@ fn build_body(world: &mut World, body: &SceneBody) -> Result<Vec<ParticleId>, Ph
     let made: Vec<ParticleId> = (first..world.particle_count())
         .map(|i| ParticleId(i as u32))
         .collect();
+    let spin = body
+        .angular_velocity
+        .map(|w| (w, movable_centre(world, &made)));
     for &p in &made {
         world.set_material(p, material)?;
-        if let Some(v) = body.velocity {
+        let mut v = body.velocity;
+        if let Some((w, centre)) = spin {
+            let r = world.position(p)? - centre;
+            v = Some(v.unwrap_or(DVec3::ZERO) + w.cross(r));
+        }
+        if let Some(v) = v {
             world.set_velocity(p, v)?;
         }
     }
     Ok(made)
+}
+
+/// The mass-weighted centre of the movable ones among `particles` (the
+/// origin when none is movable: then nothing spins).
+fn movable_centre(world: &World, particles: &[ParticleId]) -> DVec3 {
+    let (p, w) = (
+        world.particles().positions(),
+        world.particles().inverse_masses(),
+    );
+    let (sum, mass) = particles
+        .iter()
+        .map(|id| id.index())
+        .filter(|&i| w[i] > 0.0)
+        .fold((DVec3::ZERO, 0.0), |(s, m), i| {
+            (s + p[i] / w[i], m + 1.0 / w[i])
+        });
+    if mass > 0.0 { sum / mass } else { DVec3::ZERO }
 }
 
 /// Adds the scene's collision settings, colliders and bodies to `world`.

@@ -86,6 +86,7 @@ pub(crate) struct BodyTable {
     pub mass: Option<f64>,
     pub material: Option<MaterialTable>,
     pub velocity: Option<[f64; 3]>,
+    pub angular_velocity: Option<[f64; 3]>,
     pub position: Option<[f64; 3]>,
     pub rotation: Option<[f64; 4]>,
     pub rotation_degrees: Option<[f64; 3]>,
@@ -125,7 +126,7 @@ pub(crate) struct BodyTable {
 }
 
 impl BodyTable {
-    /// The optional keys present (besides `kind`, `name`, `material`, `velocity`).
+    /// The optional keys present (besides `kind` and the keys every body takes).
     pub fn present_keys(&self) -> Vec<&'static str> {
         present_keys!(
             self,

@@ -56,6 +56,9 @@ pub struct SceneBody {
     pub material: Material,
     /// The starting velocity of every movable particle the body makes.
     pub velocity: Option<DVec3>,
+    /// The starting spin (rad/s) about the mass-weighted centre of the body's
+    /// movable particles: each moves at `velocity + ω × (p - centre)`.
+    pub angular_velocity: Option<DVec3>,
     pub spec: BodySpec,
 }
 

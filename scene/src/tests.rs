@@ -304,3 +304,44 @@ fn load_reports_a_missing_file() {
     assert_eq!(e.scene, "/nonexistent/dir/scene.toml");
     assert!(e.to_string().contains("cannot read the file"), "{e}");
 }
+
+/// A box given `velocity` and `angular_velocity`: each corner moves at
+/// `v + ω × r` about the centre, so the box carries `M v` and the angular
+/// momentum of a box spinning about its axis, `M (a² + c²) ω` for 8 corner
+/// particles about y.
+#[test]
+fn a_body_starts_with_its_velocity_and_spin() {
+    let world = build(
+        r#"
+[world]
+gravity = [0, 0, 0]
+
+[[body]]
+kind = "box"
+position = [3, 1, 0]
+half_extents = [0.5, 0.25, 1.0]
+mass = 8
+velocity = [1, 0, 0]
+angular_velocity = [0, 2, 0]
+"#,
+    );
+    let centre = DVec3::new(3.0, 1.0, 0.0);
+    let (mut momentum, mut spin) = (DVec3::ZERO, DVec3::ZERO);
+    for i in 0..world.particle_count() {
+        let id = ParticleId(i as u32);
+        let (p, v) = (
+            world.position(id).expect("p"),
+            world.velocity(id).expect("v"),
+        );
+        let expected = DVec3::X + DVec3::new(0.0, 2.0, 0.0).cross(p - centre);
+        assert!((v - expected).length() < 1e-12, "{v} vs {expected}");
+        momentum += v;
+        spin += (p - centre).cross(v);
+    }
+    assert!(
+        (momentum - DVec3::new(8.0, 0.0, 0.0)).length() < 1e-12,
+        "{momentum}"
+    );
+    let expected = DVec3::new(0.0, 8.0 * (0.25 + 1.0) * 2.0, 0.0);
+    assert!((spin - expected).length() < 1e-12, "{spin} vs {expected}");
+}

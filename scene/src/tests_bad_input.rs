@@ -150,6 +150,11 @@ fn nan_and_infinity_are_named() {
         "must be finite",
     );
     assert_error(
+        "[[body]]\nkind = \"box\"\nposition = [0, 1, 0]\nhalf_extents = [1, 1, 1]\nmass = 1\nangular_velocity = [0, nan, 0]\n",
+        "body[0].angular_velocity",
+        "must be finite",
+    );
+    assert_error(
         "[world]\ngravity = [0, nan, 0]\n",
         "world.gravity",
         "must be finite",
