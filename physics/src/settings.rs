@@ -18,8 +18,9 @@ pub enum SolverKind {
     /// Projections in cascade, each seeing the ones before it (the seed's method).
     #[default]
     GaussSeidel,
-    /// All projections computed from the same positions, averaged per particle and
-    /// applied together (scaled by `relaxation`); parallel over constraints.
+    /// All projections computed from the same positions and applied together,
+    /// each constraint's scaled by `relaxation` over the most active corrections
+    /// on any of its particles (momentum kept); parallel over constraints.
     Jacobi,
 }
 
@@ -37,6 +38,23 @@ pub enum ConstraintOrder {
     MostViolatedFirst,
 }
 
+/// How [`crate::World::set_dt`] (and a change of substeps) rewrites the
+/// previous positions when the integration step changes from `h` to `h'`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DtCorrection {
+    /// The seed's correction plus the second-order term:
+    /// `p_old' = p_now - (p_now - p_old) h'/h + a h' (h' - h) / 2`, with `a` the
+    /// acceleration the integrator applied in the last substep. A particle under
+    /// a constant acceleration keeps its exact trajectory across any change.
+    #[default]
+    Trajectory,
+    /// The seed's correction alone, `p_old' = p_now (h - h')/h + p_old h'/h`:
+    /// keeps the mean velocity of the last step, so under an acceleration `a`
+    /// each change adds a velocity error of `a (h' - h) / 2`.
+    Seed,
+}
+
 /// The knobs that trade speed for accuracy.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolverSettings {
@@ -49,7 +67,8 @@ pub struct SolverSettings {
     pub substeps: u32,
     pub solver: SolverKind,
     pub order: ConstraintOrder,
-    /// Jacobi only: the averaged correction is scaled by this (1 = plain average).
+    /// Jacobi only: the global relaxation factor; each constraint's correction is
+    /// scaled by this over the most active corrections on any of its particles.
     pub relaxation: f64,
 }
 
@@ -103,6 +122,9 @@ pub struct WorldSettings {
     /// is derived from this and the step, so the physical damping does not depend on dt.
     pub damping: f64,
     pub solver: SolverSettings,
+    /// How a change of step rewrites the position history.
+    #[serde(default)]
+    pub dt_correction: DtCorrection,
 }
 
 impl Default for WorldSettings {
@@ -111,6 +133,7 @@ impl Default for WorldSettings {
             gravity: DVec3::new(0.0, -9.81, 0.0),
             damping: 0.0,
             solver: SolverSettings::default(),
+            dt_correction: DtCorrection::default(),
         }
     }
 }

@@ -61,6 +61,15 @@ fn unknown_keys_are_named() {
 }
 
 #[test]
+fn an_unknown_dt_correction_is_named() {
+    assert_error(
+        "[world]\ndt_correction = \"exact\"\n",
+        "world.dt_correction",
+        "unknown variant `exact`, expected `trajectory` or `seed`",
+    );
+}
+
+#[test]
 fn unknown_kind_is_named() {
     assert_error(
         &with_particles("[[constraint]]\nkind = \"hinge\"\na = 0\nb = 1\n"),
@@ -138,6 +147,11 @@ fn nan_and_infinity_are_named() {
     assert_error(
         "[[particle]]\nposition = [0, 0, 0]\nvelocity = [-inf, 0, 0]\nmass = 1\n",
         "particle[0].velocity",
+        "must be finite",
+    );
+    assert_error(
+        "[[body]]\nkind = \"box\"\nposition = [0, 1, 0]\nhalf_extents = [1, 1, 1]\nmass = 1\nangular_velocity = [0, nan, 0]\n",
+        "body[0].angular_velocity",
         "must be finite",
     );
     assert_error(

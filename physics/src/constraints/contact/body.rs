@@ -42,7 +42,7 @@
 
 use glam::{DMat3, DVec3};
 
-use crate::constraints::ConstraintSet;
+use crate::constraints::{ConstraintSet, JacobiSlots};
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
@@ -669,9 +669,9 @@ impl ConstraintSet for BodyContactSet {
     fn violation(&self, index: usize, particles: &Particles) -> f64 {
         (-self.contacts[index].separation(&particles.position)).max(0.0)
     }
-    fn jacobi_slots(&self, out: &mut Vec<u32>) {
+    fn jacobi_slots(&self, out: &mut JacobiSlots) {
         for k in 0..self.contacts.len() {
-            out.extend(self.coupled(k));
+            out.push(self.coupled(k));
         }
     }
     fn jacobi_corrections(&self, particles: &Particles, out: &mut [DVec3]) -> f64 {
