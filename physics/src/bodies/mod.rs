@@ -82,6 +82,11 @@ pub struct Body {
     pub particles: Vec<u32>,
     pub rigid: Option<RigidShape>,
     pub name: Option<String>,
+    /// Capsule limbs between pairs of the body's particles (radius varying
+    /// linearly between the two particles' radii): the narrow phase holds
+    /// limbs of different collision groups apart along their whole length,
+    /// not only at the particles.
+    pub limbs: Vec<[u32; 2]>,
 }
 
 /// All bodies of a world.

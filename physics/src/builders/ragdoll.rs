@@ -5,7 +5,9 @@
 //! knees and hips have angle limits (the seed's "elbows cannot bend backward",
 //! here as the interior angle at the joint). Every particle has a radius, so the
 //! ragdoll collides with the ground and static colliders; the whole ragdoll is
-//! one body, hence one collision group: its own parts never fight.
+//! one body, hence one collision group: its own parts never fight. The limbs
+//! are the body's capsule limbs, so another ragdoll's limbs meet them along
+//! their length (crossed shins), not only at the joints' spheres.
 
 use glam::{DQuat, DVec3};
 
@@ -158,6 +160,8 @@ pub fn ragdoll(
         });
     }
     let body = world.add_body(BodyKind::Ragdoll, &ids, None)?;
+    let limbs: Vec<[ParticleId; 2]> = LIMBS.iter().map(|&(a, b)| [ids[a], ids[b]]).collect();
+    world.add_limbs(body, &limbs)?;
     name_body(world, body, name);
     Ok(Ragdoll {
         built: Built {

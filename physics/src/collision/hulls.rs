@@ -20,7 +20,7 @@ use glam::DVec3;
 use super::grid::SpatialHash;
 use super::polytope::{self, Frame, Manifold, Topology, Weights};
 use crate::bodies::{BodySet, Face};
-use crate::constraints::contact::{BodyContact, BodyContactSet, Side};
+use crate::constraints::contact::{BodyContact, BodyContactSet, LOOSE, Side};
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::shapes::{Shape, closest_on_segment};
@@ -95,6 +95,8 @@ pub(crate) struct Hulls {
     /// Per hull, its index among this substep's rigid bodies of the contact
     /// set (`LOOSE` when it has an immovable particle).
     rigid: Vec<u32>,
+    /// Every body's capsule limbs (particle pairs).
+    limbs: Vec<[u32; 2]>,
     grid: SpatialHash,
 }
 
@@ -150,6 +152,7 @@ impl Hulls {
         self.owner = vec![u32::MAX; particle_count];
         self.hulls.clear();
         self.topologies.clear();
+        self.limbs = bodies.bodies.iter().flat_map(|b| b.limbs.clone()).collect();
         for id in bodies.rigid_ids() {
             let Some(body) = bodies.get(id) else { continue };
             let Some(rigid) = &body.rigid else { continue };
@@ -221,7 +224,7 @@ impl Hulls {
     }
 
     pub(crate) fn is_empty(&self) -> bool {
-        self.hulls.is_empty()
+        self.hulls.is_empty() && self.limbs.is_empty()
     }
 
     /// Whether particle `p` belongs to a hull.
@@ -281,7 +284,7 @@ impl Hulls {
         search: &Search<'_>,
     ) {
         contacts.clear();
-        if self.hulls.is_empty() {
+        if self.is_empty() {
             return;
         }
         self.fill_frames(particles);
@@ -311,6 +314,18 @@ impl Hulls {
                 particles.radius[s] + (particles.position[s] - particles.previous[s]).length(),
             );
         }
+        let limbs_from = centres.len();
+        for &[a, b] in &self.limbs {
+            let (a, b) = (a as usize, b as usize);
+            let (pa, pb) = (particles.previous[a], particles.previous[b]);
+            let motion = (particles.position[a] - pa)
+                .length()
+                .max((particles.position[b] - pb).length());
+            centres.push((pa + pb) * 0.5);
+            radii.push(
+                (pa - pb).length() * 0.5 + particles.radius[a].max(particles.radius[b]) + motion,
+            );
+        }
         let hull_count = self.hulls.len();
         let largest = radii.iter().copied().fold(0.0, f64::max);
         let entries: Vec<u32> = (0..centres.len() as u32).collect();
@@ -333,6 +348,10 @@ impl Hulls {
                 }
                 (false, true) => {
                     self.sphere_hull(particles, free[a - hull_count], b, search, &mut found)
+                }
+                (false, false) if a >= limbs_from && b >= limbs_from => {
+                    let limbs = [self.limbs[a - limbs_from], self.limbs[b - limbs_from]];
+                    limb_pair(particles, limbs, search, &mut found);
                 }
                 (false, false) => {}
             }
@@ -724,4 +743,141 @@ fn close_patch(found: &mut [BodyContact], first: usize) {
     for c in &mut found[first..] {
         c.patch = [first as u32, count];
     }
+}
+
+/// Two capsule limbs (each the union of balls on its axis, the radius linear
+/// between its particles'): a contact where they reach deepest into each
+/// other when that is inside both axes (the crossing), and where an end of one
+/// reaches deepest at an inner point of the other (limbs lying side by side). Where both nearest points
+/// are ends, the ends' particle spheres already meet, so nothing is added.
+/// Limbs that share a particle (joined) or whose particles share a
+/// collision group do not meet.
+fn limb_pair(
+    particles: &Particles,
+    [la, lb]: [[u32; 2]; 2],
+    search: &Search<'_>,
+    found: &mut Vec<BodyContact>,
+) {
+    if la.iter().any(|p| lb.contains(p))
+        || la
+            .iter()
+            .any(|&p| lb.iter().any(|&q| (search.same_group)(p, q)))
+        || la
+            .iter()
+            .chain(&lb)
+            .all(|&p| particles.inv_mass[p as usize] == 0.0)
+    {
+        return;
+    }
+    let at = |l: [u32; 2]| {
+        let (p, r) = (&particles.previous, &particles.radius);
+        let (a, b) = (l[0] as usize, l[1] as usize);
+        (p[a], p[b], r[b] - r[a])
+    };
+    let ((a0, a1, ka), (b0, b1, kb)) = (at(la), at(lb));
+    let inner = |u: f64| u > 1e-9 && u < 1.0 - 1e-9;
+    let (mut s, mut t) = polytope::closest_on_segments(a0, a1, b0, b1);
+    // The overlap `r_a(s) + r_b(t) - |x_a(s) - x_b(t)|` is concave in
+    // `(s, t)`: ascending one parameter at a time from the axes' nearest
+    // points reaches its deepest point, which a taper moves toward the thick end.
+    for _ in 0..4 {
+        s = deepest_parameter(a0, a1, ka, b0.lerp(b1, t));
+        t = deepest_parameter(b0, b1, kb, a0.lerp(a1, s));
+    }
+    if inner(s) && inner(t) {
+        limb_contact(particles, [la, lb], [s, t], search, found);
+    }
+    for (end, u) in [(a0, 0.0), (a1, 1.0)] {
+        let t = deepest_parameter(b0, b1, kb, end);
+        if inner(t) {
+            limb_contact(particles, [la, lb], [u, t], search, found);
+        }
+    }
+    for (end, u) in [(b0, 0.0), (b1, 1.0)] {
+        let s = deepest_parameter(a0, a1, ka, end);
+        if inner(s) {
+            limb_contact(particles, [la, lb], [s, u], search, found);
+        }
+    }
+}
+
+/// The parameter `s` in `[0, 1]` where a ball on segment `a b`, its radius
+/// growing by `slope` from `a` to `b`, reaches deepest past point `y`: the
+/// maximum of `slope s - |a + s (b - a) - y|` (closed form; the nearest
+/// point when `slope` is zero).
+fn deepest_parameter(a: DVec3, b: DVec3, slope: f64, y: DVec3) -> f64 {
+    let d = b - a;
+    let length_squared = d.length_squared();
+    if length_squared <= 1e-300 {
+        return 0.0;
+    }
+    let nearest = (y - a).dot(d) / length_squared;
+    let length = length_squared.sqrt();
+    if slope.abs() >= length {
+        return if slope > 0.0 { 1.0 } else { 0.0 };
+    }
+    let off_axis = (a + d * nearest - y).length();
+    (nearest + slope * off_axis / (length * (length_squared - slope * slope).sqrt()))
+        .clamp(0.0, 1.0)
+}
+
+/// The contact between limb `la` at parameter `s` and limb `lb` at `t`,
+/// kept when the two capsules could meet by the end of the substep.
+fn limb_contact(
+    particles: &Particles,
+    [la, lb]: [[u32; 2]; 2],
+    [s, t]: [f64; 2],
+    search: &Search<'_>,
+    found: &mut Vec<BodyContact>,
+) {
+    let side = |l: [u32; 2], u: f64| Side {
+        particles: [l[0], l[1], 0],
+        weights: [1.0 - u, u, 0.0],
+        count: 2,
+        body: LOOSE,
+    };
+    let (a, b) = (side(la, s), side(lb, t));
+    let point = |side: &Side| {
+        side.weighted()
+            .fold(DVec3::ZERO, |acc, (p, w)| acc + particles.previous[p] * w)
+    };
+    let radius = |side: &Side| {
+        side.weighted()
+            .fold(0.0, |acc, (p, w)| acc + particles.radius[p] * w)
+    };
+    let (pa, pb) = (point(&a), point(&b));
+    let (ra, rb) = (radius(&a), radius(&b));
+    let delta = pa - pb;
+    let distance = delta.length();
+    let normal = if distance > 1e-12 {
+        delta / distance
+    } else {
+        // Axes through one point: push apart across both.
+        let across = (particles.previous[la[1] as usize] - particles.previous[la[0] as usize])
+            .cross(particles.previous[lb[1] as usize] - particles.previous[lb[0] as usize]);
+        crate::math::normalize_or(across, search.up)
+    };
+    let motion = |l: [u32; 2]| {
+        l.iter()
+            .map(|&p| (particles.position[p as usize] - particles.previous[p as usize]).length())
+            .fold(0.0, f64::max)
+    };
+    let size = ra.min(rb).max(1e-6);
+    let reach = Hulls::slop(search, size) + motion(la) + motion(lb);
+    if distance - (ra + rb) >= reach {
+        return;
+    }
+    let mut contact = BodyContact {
+        a,
+        b,
+        normal,
+        offset: DVec3::ZERO,
+        gap: ra + rb,
+        material: (search.materials)(la[0] as usize).combine(&(search.materials)(lb[0] as usize)),
+        weight_scale: Hulls::scale(search, pa, pb),
+        slop: STABILIZE * size,
+        ..BodyContact::unsolved()
+    };
+    BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
+    found.push(contact);
 }

@@ -42,9 +42,37 @@ impl World {
             particles: particles.iter().map(|p| p.0).collect(),
             rigid: None,
             name,
+            limbs: Vec::new(),
         });
         self.invalidate();
         Ok(id)
+    }
+
+    /// Makes each pair of `limbs` a capsule limb of body `id` (see
+    /// [`Body::limbs`](crate::bodies::Body::limbs)); both particles must be the body's.
+    pub fn add_limbs(&mut self, id: BodyId, limbs: &[[ParticleId; 2]]) -> Result<(), PhysicsError> {
+        let count = self.bodies.len();
+        let unknown = PhysicsError::UnknownHandle {
+            what: "body",
+            index: id.0,
+            count,
+        };
+        let Some(body) = self.bodies.bodies.get_mut(id.0 as usize) else {
+            return Err(unknown);
+        };
+        if let Some(p) = limbs
+            .iter()
+            .flatten()
+            .find(|p| !body.particles.contains(&p.0))
+        {
+            return Err(PhysicsError::InvalidConstraint {
+                kind: "limb",
+                reason: format!("particle {} is not in body {}", p.0, id.0),
+            });
+        }
+        body.limbs.extend(limbs.iter().map(|[a, b]| [a.0, b.0]));
+        self.invalidate();
+        Ok(())
     }
 
     /// A rigid body from `points` (world positions) of total `mass`: one particle
