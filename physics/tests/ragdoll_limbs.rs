@@ -200,3 +200,46 @@ fn two_ragdolls_dropped_onto_each_other_keep_their_limbs_apart() {
         );
     }
 }
+
+/// A ragdoll whose particles are each put in no group (so its own limbs
+/// meet, except those joined at a joint) dropped head first: as it folds
+/// onto itself no two unjoined limbs overlap by more than 1% of the thinner
+/// one's thickness.
+#[test]
+fn a_ragdoll_folding_onto_itself_keeps_unjoined_limbs_apart() {
+    let mut w = world();
+    let mut desc = RagdollDesc::new(DVec3::new(0.0, 1.6, 0.0), 70.0);
+    desc.rotation = DQuat::from_rotation_x(170f64.to_radians());
+    let r = ragdoll(&mut w, &desc, None).expect("ragdoll");
+    for &p in &r.built.particles {
+        w.set_collision_group(p, 0).expect("group");
+    }
+    let limbs = limbs_of(&w, &r);
+    let mut worst = (f64::NEG_INFINITY, 0, 0, 0);
+    for step in 0..240 {
+        w.step();
+        for (i, &a) in limbs.iter().enumerate() {
+            for (j, &b) in limbs.iter().enumerate().skip(i + 1) {
+                if a.iter().any(|p| b.contains(p)) {
+                    continue;
+                }
+                let p = w.particles();
+                let thin = 2.0
+                    * a.iter()
+                        .chain(&b)
+                        .map(|q| p.radii()[q.0 as usize])
+                        .fold(f64::INFINITY, f64::min);
+                let relative = capsule_overlap(&w, a, b).0 / thin;
+                if relative > worst.0 {
+                    worst = (relative, step, i, j);
+                }
+            }
+        }
+    }
+    println!(
+        "folding: deepest overlap {:.4} of the thickness (step {}, limbs {} and {})",
+        worst.0, worst.1, worst.2, worst.3
+    );
+    assert!(worst.0 < 0.01, "{worst:?}");
+    assert!(worst.0 > -0.5, "the limbs never came close: {worst:?}");
+}

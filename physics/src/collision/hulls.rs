@@ -2,7 +2,10 @@
 //! near it (a separating-axis manifold of up to four points,
 //! [`polytope::manifold`]), against static boxes (the same test, the box's
 //! corners fixed) and static spheres, and free spheres against hulls (the
-//! hull's point nearest the sphere's centre). Each contact is a
+//! hull's point nearest the sphere's centre), and capsule limbs (a ragdoll's
+//! arms and legs, [`Body::limbs`](crate::bodies::Body::limbs)) of different
+//! collision groups against each other where they reach deepest into each
+//! other (limbs sharing a particle, joined at a joint, do not meet). Each contact is a
 //! [`BodyContact`] between barycentric combinations of particles, solved by
 //! `constraints/contact/body.rs`.
 //!
