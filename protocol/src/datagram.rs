@@ -82,7 +82,9 @@ pub enum ServerDatagram {
     Snapshot {
         header: SnapshotHeader,
         /// One part of the bit-packed state ([`snapshot::codec`]), decoded
-        /// against the header's baseline.
+        /// against the header's baseline. (The same bytes on the wire as a
+        /// sequence of `u8`, read and written at once.)
+        #[serde(with = "serde_bytes")]
         payload: Vec<u8>,
     },
 }
@@ -143,10 +145,38 @@ impl EncodedSnapshot {
         baseline: Option<(u64, &SnapshotBody)>,
         max_datagram: usize,
     ) -> Result<Self, ProtocolError> {
-        // The payload's length prefix takes at most 3 bytes below 64 KiB.
-        let budget = max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET + 3);
+        let budget = Self::part_budget(max_datagram);
         let baseline = baseline.filter(|(t, _)| *t != 0);
         let payloads = snapshot::codec::encode(state, baseline.map(|(_, b)| b), budget)?;
+        Self::from_payloads(tick, time, baseline.map_or(0, |(t, _)| t), &payloads)
+    }
+
+    /// Bytes of bit-packed state one part may carry in a datagram of
+    /// `max_datagram` bytes (the payload's length prefix takes at most 3
+    /// bytes below 64 KiB).
+    pub fn part_budget(max_datagram: usize) -> usize {
+        max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET + 3)
+    }
+
+    /// A snapshot planned by the sender ([`snapshot::plan`]) against the
+    /// snapshot of `baseline_tick` (0: none, and the plan has no baseline).
+    pub fn encode_plan(
+        tick: u64,
+        time: f64,
+        baseline_tick: u64,
+        plan: &snapshot::plan::Plan<'_>,
+        max_datagram: usize,
+    ) -> Result<Self, ProtocolError> {
+        let payloads = snapshot::plan::encode(plan, Self::part_budget(max_datagram))?;
+        Self::from_payloads(tick, time, baseline_tick, &payloads)
+    }
+
+    fn from_payloads(
+        tick: u64,
+        time: f64,
+        baseline_tick: u64,
+        payloads: &[Vec<u8>],
+    ) -> Result<Self, ProtocolError> {
         if payloads.len() > usize::from(u16::MAX) {
             return Err(ProtocolError::TooLarge {
                 size: payloads.len(),
@@ -156,11 +186,15 @@ impl EncodedSnapshot {
         let count = payloads.len() as u16;
         let mut parts = Vec::with_capacity(payloads.len());
         for (index, payload) in payloads.iter().enumerate() {
-            let mut part = codec::encode(&(index as u16, count), "snapshot part index")?;
-            codec::encode_into(payload, &mut part, "snapshot payload")?;
+            let mut part = Vec::with_capacity(payload.len() + 8);
+            codec::encode_into(&(index as u16, count), &mut part, "snapshot part index")?;
+            codec::encode_into(
+                &serde_bytes::Bytes::new(payload),
+                &mut part,
+                "snapshot payload",
+            )?;
             parts.push(part);
         }
-        let baseline_tick = baseline.map_or(0, |(t, _)| t);
         let mut prefix = codec::encode(&0u32, "datagram tag")?;
         codec::encode_into(&(tick, time, baseline_tick), &mut prefix, "snapshot header")?;
         Ok(Self {

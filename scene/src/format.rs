@@ -25,6 +25,16 @@ pub(crate) struct SceneFile {
     pub collider: Vec<super::format_bodies::ColliderTable>,
     pub collision: Option<super::format_bodies::CollisionTable>,
     pub avatar: Option<super::format_bodies::AvatarTable>,
+    #[serde(default)]
+    pub network: NetworkTable,
+}
+
+/// `[network]`: what a server running the scene sends its players.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct NetworkTable {
+    /// Metres; 0: every player looks at the whole world.
+    pub interest_radius: Option<f64>,
 }
 
 /// `[world]`: every key optional; defaults are those of `WorldSettings`.

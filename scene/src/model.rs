@@ -97,6 +97,8 @@ pub struct Scene {
     pub(crate) colliders: Vec<SceneCollider>,
     pub(crate) collision: CollisionSettings,
     pub(crate) avatar: Option<AvatarTemplate>,
+    /// `[network] interest_radius` (m).
+    pub(crate) interest_radius: Option<f64>,
 }
 
 impl Scene {
@@ -172,6 +174,12 @@ impl Scene {
     /// The player avatar template, when the scene has an `[avatar]` table.
     pub fn avatar(&self) -> Option<&AvatarTemplate> {
         self.avatar.as_ref()
+    }
+
+    /// `[network] interest_radius`, when the file gives one: beyond it a
+    /// server sends a player the world rarely (0: never limits).
+    pub fn interest_radius(&self) -> Option<f64> {
+        self.interest_radius
     }
 
     /// Every named particle and its id, in name order.

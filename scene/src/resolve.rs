@@ -62,6 +62,15 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .as_ref()
         .map(|a| resolver.avatar(a))
         .transpose()?;
+    let interest_radius = file.network.interest_radius;
+    if let Some(radius) = interest_radius
+        && !(radius.is_finite() && radius >= 0.0)
+    {
+        return Err(resolver.error(
+            "network.interest_radius",
+            format!("{radius} must be a non-negative number of metres"),
+        ));
+    }
     Ok(Scene {
         source: source.to_owned(),
         name: file.world.name.clone(),
@@ -76,6 +85,7 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         colliders,
         collision,
         avatar,
+        interest_radius,
     })
 }
 

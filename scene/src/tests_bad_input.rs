@@ -424,3 +424,22 @@ mod never_panics {
         }
     }
 }
+
+#[test]
+fn the_interest_radius_is_read_and_a_bad_one_named() {
+    let scene = Scene::from_str("[network]\ninterest_radius = 12.5\n", "test.toml")
+        .expect("a radius parses");
+    assert_eq!(scene.interest_radius(), Some(12.5));
+    let none = Scene::from_str("", "test.toml").expect("an empty scene parses");
+    assert_eq!(none.interest_radius(), None);
+    assert_error(
+        "[network]\ninterest_radius = -1.0\n",
+        "network.interest_radius",
+        "-1 must be a non-negative number of metres",
+    );
+    assert_error(
+        "[network]\nradius = 3.0\n",
+        "network.radius",
+        "unknown field `radius`",
+    );
+}

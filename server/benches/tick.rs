@@ -30,7 +30,7 @@ const TICK: Duration = Duration::from_micros(16_667);
 fn server_with(
     players: usize,
     client_kbps: u32,
-    interest_radius: f64,
+    interest_radius: Option<f64>,
 ) -> (ServerCore, Vec<(u32, Vec<u8>)>, Duration) {
     let scene = library::load_scene("playground").expect("built-in scene");
     let source = library::builtin("playground")
@@ -91,7 +91,7 @@ fn bench_tick(c: &mut Criterion) {
     let mut group = c.benchmark_group("server-tick-playground");
     group.sample_size(20);
     for players in [100usize, 1000] {
-        let (mut server, inputs, mut now) = server_with(players, 0, 0.0);
+        let (mut server, inputs, mut now) = server_with(players, 0, Some(0.0));
         group.bench_function(format!("{players}-players-2-ticks-1-snapshot"), |b| {
             b.iter(|| {
                 let mut bytes = 0usize;
@@ -112,13 +112,18 @@ fn bench_tick(c: &mut Criterion) {
         });
     }
     // The heavier of the two ticks alone: the one that sends the snapshot;
-    // without a budget (shared encodings) and with the default one (each
-    // client its own choice, by the priority accumulator), and with an
-    // interest radius too (each client looks at what is near it).
+    // on the server's defaults (a 256 kbit/s budget and the scene's interest
+    // radius: each client its own choice of what is near it), with no
+    // budget and no radius (shared encodings of the whole world), and with
+    // the budget alone (each client's accumulators over the whole world).
     for (name, client_kbps, interest_radius) in [
-        ("1000-players-snapshot-tick-alone", 0, 0.0),
-        ("1000-players-snapshot-tick-alone-256-kbps", 256, 0.0),
-        ("1000-players-snapshot-tick-alone-256-kbps-10-m", 256, 10.0),
+        ("1000-players-snapshot-tick-alone-defaults", 256, None),
+        ("1000-players-snapshot-tick-alone-no-budget", 0, Some(0.0)),
+        (
+            "1000-players-snapshot-tick-alone-256-kbps-no-radius",
+            256,
+            Some(0.0),
+        ),
     ] {
         snapshot_tick_alone(&mut group, name, client_kbps, interest_radius);
     }
@@ -129,7 +134,7 @@ fn snapshot_tick_alone(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
     client_kbps: u32,
-    interest_radius: f64,
+    interest_radius: Option<f64>,
 ) {
     let (mut server, inputs, mut now) = server_with(1000, client_kbps, interest_radius);
     group.bench_function(name, |b| {
@@ -159,7 +164,7 @@ fn snapshot_tick_alone(
 }
 
 fn bench_snapshot(c: &mut Criterion) {
-    let (server, _, _) = server_with(1000, 0, 0.0);
+    let (server, _, _) = server_with(1000, 0, Some(0.0));
     let world = server.world();
     let mut group = c.benchmark_group("snapshot-encoding-playground-1000-players");
     let body = quiver_server::core::capture_snapshot(world);

@@ -37,7 +37,7 @@ fn server(client_kbps: u32, interest_radius: f64) -> ServerCore {
         max_clients: 8,
         adaptive_tick_rate: false,
         client_kbps,
-        interest_radius,
+        interest_radius: Some(interest_radius),
         ..ServerConfig::default()
     };
     ServerCore::new(config, source.to_string(), world).expect("server")

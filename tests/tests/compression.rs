@@ -277,7 +277,7 @@ fn budgeted_cubes(client_kbps: u32, interest_radius: f64) -> ServerCore {
         snapshot_hz: 60,
         adaptive_tick_rate: false,
         client_kbps,
-        interest_radius,
+        interest_radius: Some(interest_radius),
         ..ServerConfig::default()
     };
     ServerCore::new(config, source, world).expect("valid server")

@@ -27,7 +27,7 @@ impl BitSink for BitCounter {
     }
 }
 
-/// Packs values of up to 32 bits into bytes.
+/// Packs values of up to 32 bits into bytes, 32 bits at a time.
 #[derive(Clone, Debug, Default)]
 pub struct BitWriter {
     bytes: Vec<u8>,
@@ -40,30 +40,83 @@ impl BitWriter {
         Self::default()
     }
 
+    /// A writer with room for `bytes` bytes before it grows.
+    pub fn with_capacity(bytes: usize) -> Self {
+        Self {
+            bytes: Vec::with_capacity(bytes),
+            ..Self::default()
+        }
+    }
+
     /// Bits written so far.
     pub fn bit_len(&self) -> usize {
         self.bytes.len() * 8 + self.scratch_bits as usize
     }
 
+    /// Forgets everything written, keeping the memory.
+    pub fn clear(&mut self) {
+        self.bytes.clear();
+        self.scratch = 0;
+        self.scratch_bits = 0;
+    }
+
     /// Appends every bit `other` wrote.
     pub fn append(&mut self, other: &BitWriter) {
-        for &byte in &other.bytes {
+        let whole = other.bytes.len() / 4 * 4;
+        for chunk in other.bytes[..whole].chunks_exact(4) {
+            self.write(
+                u32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]),
+                32,
+            );
+        }
+        for &byte in &other.bytes[whole..] {
             self.write(u32::from(byte), 8);
         }
         self.write(other.scratch as u32, other.scratch_bits);
     }
 
+    /// Appends `len` bits of `store` from bit `start` (what another writer
+    /// wrote there).
+    pub fn append_range(&mut self, store: &BitStore, start: usize, len: usize) {
+        let mut at = start;
+        let end = start + len;
+        while at < end {
+            let take = (end - at).min(32) as u32;
+            self.write(store.read_at(at, take), take);
+            at += take as usize;
+        }
+    }
+
     /// The bytes, the last one padded with zero bits.
     pub fn finish(mut self) -> Vec<u8> {
-        if self.scratch_bits > 0 {
-            self.bytes.push(self.scratch as u8);
-        }
+        self.flush_all();
         self.bytes
+    }
+
+    /// What was written, as a store that ranges can be copied from; the
+    /// writer is empty afterwards and `store`'s memory is reused.
+    pub fn finish_into(&mut self, store: &mut BitStore) {
+        self.flush_all();
+        store.bytes.clear();
+        store.bytes.extend_from_slice(&self.bytes);
+        // Padding so that a read of up to 8 bytes never runs off the end.
+        store.bytes.extend_from_slice(&[0; 8]);
+        self.clear();
+    }
+
+    fn flush_all(&mut self) {
+        while self.scratch_bits > 0 {
+            self.bytes.push(self.scratch as u8);
+            self.scratch >>= 8;
+            self.scratch_bits = self.scratch_bits.saturating_sub(8);
+        }
+        self.scratch = 0;
     }
 }
 
 impl BitSink for BitWriter {
     /// Higher bits of `value` than `bits` are ignored.
+    #[inline]
     fn write(&mut self, value: u32, bits: u32) {
         debug_assert!(bits <= 32, "at most 32 bits at a time");
         if bits == 0 {
@@ -72,11 +125,33 @@ impl BitSink for BitWriter {
         let masked = u64::from(value) & ((1u64 << bits) - 1);
         self.scratch |= masked << self.scratch_bits;
         self.scratch_bits += bits;
-        while self.scratch_bits >= 8 {
-            self.bytes.push(self.scratch as u8);
-            self.scratch >>= 8;
-            self.scratch_bits -= 8;
+        if self.scratch_bits >= 32 {
+            self.bytes
+                .extend_from_slice(&(self.scratch as u32).to_le_bytes());
+            self.scratch >>= 32;
+            self.scratch_bits -= 32;
         }
+    }
+}
+
+/// Finished bits that ranges are copied out of ([`BitWriter::append_range`]).
+#[derive(Clone, Debug, Default)]
+pub struct BitStore {
+    /// The bits, then 8 bytes of zero padding.
+    bytes: Vec<u8>,
+}
+
+impl BitStore {
+    /// `bits` (at most 32) bits from bit `at`.
+    #[inline]
+    fn read_at(&self, at: usize, bits: u32) -> u32 {
+        let byte = at / 8;
+        let word = match self.bytes.get(byte..byte + 8) {
+            Some(b) => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+            None => 0,
+        };
+        let value = word >> (at % 8);
+        (value & ((1u64 << bits) - 1)) as u32
     }
 }
 
@@ -198,6 +273,29 @@ mod tests {
             whole.write(a.0, a.1);
             whole.write(b.0, b.1);
             prop_assert_eq!(first.finish(), whole.finish());
+        }
+
+        #[test]
+        fn copied_ranges_are_the_bits_written_there(
+            fields in proptest::collection::vec((any::<u32>(), 0u32..=32), 1..40),
+            pick in any::<proptest::sample::Index>(),
+        ) {
+            let mut source = BitWriter::new();
+            let mut starts = Vec::new();
+            for &(value, bits) in &fields {
+                starts.push(source.bit_len());
+                source.write(value, bits);
+            }
+            let mut store = BitStore::default();
+            source.finish_into(&mut store);
+            let i = pick.index(fields.len());
+            let mut copied = BitWriter::new();
+            copied.write(1, 3);
+            copied.append_range(&store, starts[i], fields[i].1 as usize);
+            let mut direct = BitWriter::new();
+            direct.write(1, 3);
+            direct.write(fields[i].0, fields[i].1);
+            prop_assert_eq!(copied.finish(), direct.finish());
         }
 
         #[test]

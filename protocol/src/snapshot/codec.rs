@@ -21,16 +21,13 @@
 //! smaller. Decoding against the same baseline gives the encoded state bit for
 //! bit; every count is bounded and checked, and bad bits are errors.
 
-use super::bits::{BitCounter, BitReader, BitSink, BitWriter};
+use super::bits::{BitCounter, BitReader, BitSink, BitStore, BitWriter};
 use super::fields::{Bounds, Entity, GAP};
-use super::state::{BodyState, SnapshotBody};
+use super::plan::{self, KIND_BODIES, Plan, Planned};
+use super::state::SnapshotBody;
 use crate::codec::ProtocolError;
 
-/// Most entities in one part.
-pub const MAX_PART_ENTITIES: usize = u16::MAX as usize;
-
-const KIND_BODIES: u32 = 0;
-const KIND_PARTICLES: u32 = 1;
+pub use super::plan::MAX_PART_ENTITIES;
 
 /// Encodes `current` into parts of at most `part_bytes` bytes each, against
 /// `baseline` if given. Entities must be sorted by strictly increasing key.
@@ -48,92 +45,72 @@ pub fn encode(
         )));
     }
     let bounds = bounds_of(current);
-    let budget = part_bytes.saturating_mul(8);
-    let section_budget =
-        budget.saturating_sub(PART_HEADER_BITS + SECTION_HEADER_BITS) + SECTION_HEADER_BITS;
-    let mut sections = encode_section(
-        KIND_BODIES,
+    let mut states = BitWriter::with_capacity(part_bytes);
+    let bodies = plan_section(
         &current.bodies,
         baseline.map(|b| &b.bodies[..]),
         &bounds,
-        section_budget - SECTION_HEADER_BITS,
-    )?;
-    sections.extend(encode_section(
-        KIND_PARTICLES,
+        &mut states,
+    );
+    let particles = plan_section(
         &current.particles,
         baseline.map(|b| &b.particles[..]),
         &bounds,
-        section_budget - SECTION_HEADER_BITS,
-    )?);
-    if sections.is_empty() {
-        // An empty world still sends one (empty) part per snapshot.
-        let mut bits = BitWriter::new();
-        let same_keys = baseline.is_some_and(|b| b.bodies.is_empty());
-        let needs_bounds = write_section::<BodyState>(
-            &mut bits,
-            &[],
-            &[],
-            0..0,
-            baseline.is_some(),
-            same_keys,
-            &bounds,
-        );
-        sections.push(Section {
-            kind: KIND_BODIES,
-            bits,
-            needs_bounds,
-        });
-    }
-    // Pack consecutive sections into parts while they fit.
-    let mut groups: Vec<Vec<Section>> = Vec::new();
-    let mut used = 0usize;
-    for section in sections {
-        let size = section.bits.bit_len() + SECTION_HEADER_BITS;
-        match groups.last_mut() {
-            Some(group) if used + size <= section_budget => {
-                used += size;
-                group.push(section);
+        &mut states,
+    );
+    let mut store = BitStore::default();
+    states.finish_into(&mut store);
+    plan::encode(
+        &Plan {
+            bodies: &bodies.0,
+            particles: &particles.0,
+            has_baseline: baseline.is_some(),
+            same_keys: [bodies.1, particles.1],
+            bounds,
+            store: &store,
+        },
+        part_bytes,
+    )
+}
+
+/// Each entity's plan (its state written into `states`), and whether its
+/// keys are exactly the baseline's.
+fn plan_section<E: Entity>(
+    entities: &[E],
+    baseline: Option<&[E]>,
+    bounds: &Bounds,
+    states: &mut BitWriter,
+) -> (Vec<Planned>, bool) {
+    let same_keys = baseline.is_some_and(|b| {
+        b.len() == entities.len() && b.iter().zip(entities).all(|(x, y)| x.key() == y.key())
+    });
+    let mut next_base = 0;
+    let plans = entities
+        .iter()
+        .map(|e| {
+            // Both are sorted by key: walk the baseline alongside.
+            let base = baseline.and_then(|b| {
+                while next_base < b.len() && b[next_base].key() < e.key() {
+                    next_base += 1;
+                }
+                b.get(next_base).filter(|x| x.key() == e.key())
+            });
+            let changed = base != Some(e);
+            let start = states.bit_len();
+            if changed {
+                write_state(e, base, bounds, states);
             }
-            _ => {
-                used = size;
-                groups.push(vec![section]);
+            Planned {
+                key: e.key(),
+                in_baseline: base.is_some(),
+                changed,
+                start: start as u32,
+                bits: (states.bit_len() - start) as u32,
             }
-        }
-    }
-    Ok(groups
-        .into_iter()
-        .map(|group| {
-            let mut w = BitWriter::new();
-            w.write_bool(baseline.is_some());
-            let needs_bounds = group.iter().any(|s| s.needs_bounds);
-            w.write_bool(needs_bounds);
-            if needs_bounds {
-                bounds.write(&mut w);
-            }
-            let count = group.len();
-            for (i, section) in group.into_iter().enumerate() {
-                w.write(section.kind, 1);
-                w.append(&section.bits);
-                w.write_bool(i + 1 < count);
-            }
-            w.finish()
         })
-        .collect())
+        .collect();
+    (plans, same_keys)
 }
-
-/// A run of bodies or particles, ready to go into a part.
-#[derive(Debug)]
-struct Section {
-    kind: u32,
-    bits: BitWriter,
-    /// Whether it holds an entity in full (whose position needs the bounds).
-    needs_bounds: bool,
-}
-
-/// A part's header at most: baseline and bounds flags, the bounds.
-const PART_HEADER_BITS: usize = 2 + 3 * 38;
-/// Per section: its kind and the "another section follows" bit.
-const SECTION_HEADER_BITS: usize = 2;
 
 /// Decodes one part against `baseline` (which must be the snapshot it was
 /// encoded against: the header's baseline tick says which). The part's
@@ -201,80 +178,6 @@ fn check_sorted<E: Entity>(entities: &[E]) -> Result<(), ProtocolError> {
     }
 }
 
-/// What the encoder decided for one entity.
-#[derive(Clone, Copy, Debug)]
-struct Plan<'a, E> {
-    base: Option<&'a E>,
-    changed: bool,
-    /// Bits of its state (delta or full) when changed.
-    bits: usize,
-}
-
-fn encode_section<E: Entity>(
-    kind: u32,
-    entities: &[E],
-    baseline: Option<&[E]>,
-    bounds: &Bounds,
-    budget_bits: usize,
-) -> Result<Vec<Section>, ProtocolError> {
-    let same_keys = baseline.is_some_and(|b| {
-        b.len() == entities.len() && b.iter().zip(entities).all(|(x, y)| x.key() == y.key())
-    });
-    let plans: Vec<Plan<E>> = entities
-        .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            let base = match baseline {
-                None => None,
-                Some(b) if same_keys => b.get(i),
-                Some(b) => b
-                    .binary_search_by_key(&e.key(), Entity::key)
-                    .ok()
-                    .and_then(|j| b.get(j)),
-            };
-            let changed = base != Some(e);
-            let mut counter = BitCounter::default();
-            if changed {
-                write_state(e, base, bounds, &mut counter);
-            }
-            Plan {
-                base,
-                changed,
-                bits: counter.bits,
-            }
-        })
-        .collect();
-    let mut sections = Vec::new();
-    let mut start = 0;
-    while start < entities.len() {
-        let end = part_end(
-            entities,
-            &plans,
-            start,
-            baseline.is_some(),
-            same_keys,
-            budget_bits,
-        )?;
-        let mut bits = BitWriter::new();
-        let needs_bounds = write_section(
-            &mut bits,
-            entities,
-            &plans,
-            start..end,
-            baseline.is_some(),
-            same_keys,
-            bounds,
-        );
-        sections.push(Section {
-            kind,
-            bits,
-            needs_bounds,
-        });
-        start = end;
-    }
-    Ok(sections)
-}
-
 /// The box every position of `body` lies in.
 pub fn bounds_of(body: &SnapshotBody) -> Bounds {
     Bounds::of(
@@ -301,147 +204,10 @@ fn write_state<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds, w: &mut impl
     }
 }
 
-/// A section's bits before its entities: the count.
-const FIXED_HEADER_BITS: usize = 16;
-
-fn gap_bits(gap: u32) -> usize {
-    let mut c = BitCounter::default();
-    GAP.write(&mut c, gap);
-    c.bits
-}
-
-/// The end of the part that starts at `start`: as many entities as fit.
-fn part_end<E: Entity>(
-    entities: &[E],
-    plans: &[Plan<E>],
-    start: usize,
-    has_baseline: bool,
-    same_keys: bool,
-    budget: usize,
-) -> Result<usize, ProtocolError> {
-    // Bits so far of: the header and keys, the changed-bit mode, the index mode.
-    let mut fixed = FIXED_HEADER_BITS + usize::from(has_baseline) * 2;
-    if same_keys {
-        fixed += 32;
-    }
-    let mut by_bit = 0usize;
-    let mut by_index = 16usize;
-    let mut last_changed: Option<usize> = None;
-    let mut end = start;
-    while end < entities.len() && end - start < MAX_PART_ENTITIES {
-        let plan = &plans[end];
-        let mut key_bits = 0;
-        if !same_keys {
-            key_bits = if end == start {
-                32
-            } else {
-                gap_bits(entities[end].key() - entities[end - 1].key() - 1)
-            };
-        }
-        let bit = usize::from(has_baseline && plan.base.is_some()) + plan.bits;
-        let mut index = 0;
-        if has_baseline && plan.changed {
-            let gap = end - last_changed.map_or(start, |l| l + 1);
-            index = gap_bits(gap as u32) + plan.bits;
-        }
-        let total = fixed
-            + key_bits
-            + if has_baseline {
-                (by_bit + bit).min(by_index + index)
-            } else {
-                by_bit + bit
-            };
-        if total > budget {
-            break;
-        }
-        fixed += key_bits;
-        by_bit += bit;
-        by_index += index;
-        if plan.changed {
-            last_changed = Some(end);
-        }
-        end += 1;
-    }
-    if end == start && start < entities.len() {
-        return Err(ProtocolError::TooLarge {
-            size: (FIXED_HEADER_BITS + 64 + plans[start].bits).div_ceil(8),
-            limit: budget / 8,
-        });
-    }
-    Ok(end)
-}
-
-/// Writes a section's count, keys and entities; returns whether any entity
-/// went in full (and so needs the bounds).
-fn write_section<E: Entity>(
-    w: &mut BitWriter,
-    entities: &[E],
-    plans: &[Plan<E>],
-    range: std::ops::Range<usize>,
-    has_baseline: bool,
-    same_keys: bool,
-    bounds: &Bounds,
-) -> bool {
-    let run = &entities[range.clone()];
-    let plans = &plans[range.clone()];
-    w.write(run.len() as u32, 16);
-    if has_baseline {
-        w.write_bool(same_keys);
-    }
-    if same_keys {
-        w.write(range.start as u32, 32);
-    } else {
-        write_keys(w, run);
-    }
-    if !has_baseline {
-        for e in run {
-            e.write_full(w, bounds);
-        }
-        return !run.is_empty();
-    }
-    let changed: Vec<usize> = (0..run.len()).filter(|&i| plans[i].changed).collect();
-    let by_bit: usize = plans
-        .iter()
-        .map(|p| usize::from(p.base.is_some()) + p.bits)
-        .sum();
-    let mut by_index = 16;
-    let mut next = 0;
-    for &i in &changed {
-        by_index += gap_bits((i - next) as u32) + plans[i].bits;
-        next = i + 1;
-    }
-    let use_index = by_index < by_bit;
-    w.write_bool(use_index);
-    if use_index {
-        w.write(changed.len() as u32, 16);
-        let mut next = 0;
-        for &i in &changed {
-            GAP.write(w, (i - next) as u32);
-            next = i + 1;
-            write_state(&run[i], plans[i].base, bounds, w);
-        }
-    } else {
-        for (e, plan) in run.iter().zip(plans) {
-            if plan.base.is_some() {
-                w.write_bool(plan.changed);
-            }
-            if plan.changed {
-                write_state(e, plan.base, bounds, w);
-            }
-        }
-    }
-    plans.iter().any(|p| p.changed && p.base.is_none())
-}
-
-fn write_keys<E: Entity>(w: &mut BitWriter, run: &[E]) {
-    let mut previous: Option<u32> = None;
-    for e in run {
-        match previous {
-            None => w.write(e.key(), 32),
-            Some(p) => GAP.write(w, e.key() - p - 1),
-        }
-        previous = Some(e.key());
-    }
+/// Writes `e`'s state (a delta against `base`, or in full within `bounds`)
+/// into `w`: what a sender that plans its own entities writes into a plan's store.
+pub fn write_entity<E: Entity>(e: &E, base: Option<&E>, bounds: &Bounds, w: &mut BitWriter) {
+    write_state(e, base, bounds, w);
 }
 
 fn decode_section<E: Entity>(

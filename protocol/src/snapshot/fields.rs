@@ -44,6 +44,22 @@ pub const GAP: Classes = Classes {
 };
 
 impl Classes {
+    /// Bits [`Classes::write`] takes for `z`.
+    #[inline]
+    pub fn bits(self, z: u32) -> usize {
+        let z = u64::from(z);
+        if z == 0 {
+            1
+        } else if z <= 1 << self.small {
+            2 + self.small as usize
+        } else if z <= (1 << self.small) + (1 << self.medium) {
+            3 + self.medium as usize
+        } else {
+            3 + self.raw as usize
+        }
+    }
+
+    #[inline]
     pub fn write(self, w: &mut impl BitSink, z: u32) {
         let z = u64::from(z);
         if z == 0 {
@@ -396,6 +412,19 @@ mod tests {
             let bytes = w.finish();
             let mut r = BitReader::new(&bytes);
             prop_assert_eq!(classes.read(&mut r).expect("decodes"), z);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn counted_bits_are_written_bits(z in any::<u32>()) {
+            for classes in [POSITION_DELTA, ORIENTATION_DELTA, GAP] {
+                // Within what the raw class holds.
+                let z = if classes.raw < 32 { z % (1 << classes.raw) } else { z };
+                let mut w = BitWriter::new();
+                classes.write(&mut w, z);
+                prop_assert_eq!(w.bit_len(), classes.bits(z));
+            }
         }
     }
 

@@ -41,7 +41,8 @@ pub struct ServeArgs {
     #[arg(long, value_name = "KBPS")]
     pub client_kbps: Option<u32>,
     /// Bodies farther than this many metres from a player's avatar are sent
-    /// to that player rarely (about every 50 snapshots); 0 for no limit [default: 0]
+    /// to that player rarely; 0 for no limit [default: the scene's
+    /// `[network] interest_radius`, else a quarter of its width, at least 10]
     #[arg(long, value_name = "METRES")]
     pub interest_radius: Option<f64>,
     /// Where the certificate (cert.der) and its key (key.der) live [default: ./quiver-data]
@@ -84,7 +85,8 @@ pub struct ServeSettings {
     pub snapshot_hz: u32,
     pub max_clients: usize,
     pub client_kbps: u32,
-    pub interest_radius: f64,
+    /// `None`: the scene's.
+    pub interest_radius: Option<f64>,
     pub data_dir: PathBuf,
     pub auth_secret_file: Option<PathBuf>,
     pub admin_token_file: Option<PathBuf>,
@@ -179,10 +181,7 @@ impl ServeSettings {
                 .client_kbps
                 .or(file.client_kbps)
                 .unwrap_or(defaults.client_kbps),
-            interest_radius: args
-                .interest_radius
-                .or(file.interest_radius)
-                .unwrap_or(defaults.interest_radius),
+            interest_radius: args.interest_radius.or(file.interest_radius),
             data_dir: args
                 .data_dir
                 .clone()
@@ -252,6 +251,9 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
         config.avatar.spawn = template.spawn.clone();
         config.validate().map_err(ServerError::from)?;
     }
+    // Flags and the config file come first; then the scene's own radius;
+    // else the core derives one from the scene's size.
+    config.interest_radius = config.interest_radius.or(scene.interest_radius());
     let world = scene.build()?;
     let mut core = ServerCore::new(config, text, world)?;
     if let Some(path) = &settings.auth_secret_file {

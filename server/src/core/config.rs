@@ -49,9 +49,10 @@ pub struct ServerConfig {
     pub limits: RateLimits,
     /// Each client's snapshot bandwidth (kbit/s of datagram bytes); 0: no limit.
     pub client_kbps: u32,
-    /// Bodies farther than this from a client's avatar are sent to it rarely
-    /// (m); 0: no limit.
-    pub interest_radius: f64,
+    /// Entities farther than this from a client's avatar are sent to it
+    /// rarely (m); 0: no limit; `None`: the scene's (its `[network]
+    /// interest_radius`, or one from its size: [`super::interest`]).
+    pub interest_radius: Option<f64>,
 }
 
 impl Default for ServerConfig {
@@ -69,7 +70,7 @@ impl Default for ServerConfig {
             avatar: AvatarConfig::default(),
             limits: RateLimits::default(),
             client_kbps: 256,
-            interest_radius: 0.0,
+            interest_radius: None,
         }
     }
 }
@@ -89,21 +90,14 @@ impl ServerConfig {
             .then(|| f64::from(self.client_kbps) * 1000.0 / f64::from(self.snapshot_hz.max(1)))
     }
 
-    /// Whether each client gets its own choice of entities (a budget or an
-    /// interest radius), rather than the whole world shared by all.
-    pub fn selective_snapshots(&self) -> bool {
-        self.client_kbps > 0 || self.interest_radius > 0.0
-    }
-
     pub fn validate(&self) -> Result<(), ConfigError> {
         let fail = |field, reason: String| Err(ConfigError { field, reason });
-        if !(self.interest_radius.is_finite() && self.interest_radius >= 0.0) {
+        if let Some(radius) = self.interest_radius
+            && !(radius.is_finite() && radius >= 0.0)
+        {
             return fail(
                 "interest_radius",
-                format!(
-                    "{} must be a non-negative number of metres",
-                    self.interest_radius
-                ),
+                format!("{radius} must be a non-negative number of metres"),
             );
         }
         if !(1..=1000).contains(&self.tick_hz) {

@@ -1,146 +1,280 @@
 //! Interest management for many players: which entities are near a client's
-//! avatar, found in a grid built once per snapshot, so a client's priority
-//! accumulators visit only what is near it plus a rotating slice of the rest
-//! (each entity beyond the radius is looked at every [`FAR_PERIOD`]
-//! snapshots), not the whole world.
+//! avatar, found in a grid built once per snapshot and shared by every
+//! client, so that a client's priority accumulators visit only what is near
+//! it, plus a slice of the rest ([`far_slice`]), never the whole world.
+//!
+//! The grid is two-dimensional (x and z: worlds spread over the ground, and
+//! a tall one only makes more candidates, not wrong ones), its cells as wide
+//! as the radius, so a query reads at most 3 × 3 cells and checks each
+//! candidate's distance in 3D. It is a counting sort of the entities by
+//! cell: two flat arrays, no map, built in one pass.
 
-use quiver_physics::DVec3;
-use quiver_protocol::datagram::SnapshotBody;
+use std::ops::Range;
+
+use quiver_physics::{DVec3, World};
 use quiver_protocol::snapshot::quantize;
 
-use super::priority::Pick;
+use super::snapshot::{EntityId, Frame};
 
-/// Snapshots between two looks at an entity beyond the interest radius.
-pub const FAR_PERIOD: u64 = 50;
+/// Entities beyond the interest radius that each client looks at per
+/// snapshot: the whole world when it has no more, else a window moving
+/// through it, so each far entity is looked at every `entities / FAR_SLICE`
+/// snapshots and a client's cost stays the same however large the world.
+pub const FAR_SLICE: usize = 32;
 
-/// The entities of one snapshot by grid cell (cells as wide as the radius).
+/// The smallest interest radius a scene gets by default (m): a scene
+/// smaller than about four times this is near to every player whole.
+pub const MIN_SCENE_RADIUS: f64 = 10.0;
+
+/// The interest radius of a scene that does not set one: a quarter of the
+/// diagonal of the ground its movable particles and `spawn` points cover,
+/// at least [`MIN_SCENE_RADIUS`]. Players then see their part of a large
+/// world at full rate and the rest of it slowly, and a small world whole.
+pub fn scene_radius(world: &World, spawn: &[DVec3]) -> f64 {
+    let particles = world.particles();
+    let movable = particles
+        .positions()
+        .iter()
+        .zip(particles.inverse_masses())
+        .filter(|(_, w)| **w > 0.0)
+        .map(|(p, _)| *p);
+    let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in movable.chain(spawn.iter().copied()) {
+        min = [min[0].min(p.x), min[1].min(p.z)];
+        max = [max[0].max(p.x), max[1].max(p.z)];
+    }
+    if min[0] > max[0] {
+        return MIN_SCENE_RADIUS;
+    }
+    let diagonal = (max[0] - min[0]).hypot(max[1] - min[1]);
+    (diagonal / 4.0).max(MIN_SCENE_RADIUS)
+}
+
+/// The entities snapshot number `seq` looks at beyond the radius: a window
+/// of [`FAR_SLICE`] entity ids, the next one each snapshot, wrapping around.
+pub fn far_slice(entities: usize, seq: u32) -> impl Iterator<Item = EntityId> {
+    let take = entities.min(FAR_SLICE);
+    let start = if entities == 0 {
+        0
+    } else {
+        (seq as usize * FAR_SLICE) % entities
+    };
+    (0..take).map(move |k| ((start + k) % entities) as EntityId)
+}
+
+/// The present entities of one snapshot by grid cell.
 #[derive(Debug)]
 pub struct InterestGrid {
     radius: f64,
-    /// (cell, entity), sorted by cell.
-    cells: Vec<(u64, Pick)>,
+    origin: [f64; 2],
+    cell: f64,
+    dims: [usize; 2],
+    /// Cell `c`'s entities are `entities[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
+    entities: Vec<EntityId>,
+    /// Per entity (by id): its position (NaN when absent).
     positions: Vec<DVec3>,
-    /// This snapshot's slice of all entities, looked at by every client.
-    slice: Vec<Pick>,
-}
-
-fn cell_of(position: DVec3, radius: f64) -> [i64; 3] {
-    let c = (position / radius).floor();
-    [c.x as i64, c.y as i64, c.z as i64]
-}
-
-/// 21 bits per axis, wrapping: distinct cells may share a key only 2^21
-/// cells apart, and every candidate is checked by distance anyway.
-fn key(cell: [i64; 3]) -> u64 {
-    let part = |v: i64| (v as u64) & 0x1f_ffff;
-    (part(cell[0]) << 42) | (part(cell[1]) << 21) | part(cell[2])
 }
 
 impl InterestGrid {
-    /// The grid of `state` for `radius` (> 0) and the slice of snapshot
-    /// number `sequence`.
-    pub fn new(state: &SnapshotBody, radius: f64, sequence: u64) -> Self {
-        let picks = (0..state.bodies.len())
-            .map(|i| (Pick::Body(i), state.bodies[i].id, state.bodies[i].position))
-            .chain((0..state.particles.len()).map(|i| {
-                (
-                    Pick::Particle(i),
-                    state.particles[i].index,
-                    state.particles[i].position,
-                )
-            }));
-        let phase = sequence % FAR_PERIOD;
-        let mut cells = Vec::new();
-        let mut positions = Vec::new();
-        let mut slice = Vec::new();
-        for (pick, entity_key, position) in picks {
-            let position = quantize::position_from(position);
-            cells.push((key(cell_of(position, radius)), pick));
-            positions.push(position);
-            if u64::from(entity_key) % FAR_PERIOD == phase {
-                slice.push(pick);
+    /// The grid of `frame`'s entities for `radius` (> 0).
+    pub fn new(frame: &Frame, radius: f64) -> Self {
+        let n = frame.entities();
+        let mut positions = vec![DVec3::NAN; n];
+        let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (e, slot) in positions.iter_mut().enumerate() {
+            if let Some(p) = frame.position(e as EntityId) {
+                let p = quantize::position_from(p);
+                *slot = p;
+                min = [min[0].min(p.x), min[1].min(p.z)];
+                max = [max[0].max(p.x), max[1].max(p.z)];
             }
         }
-        // Positions are indexed like the picks: bodies, then particles.
-        let bodies = state.bodies.len();
-        cells.sort_unstable_by_key(|(cell, pick)| (*cell, pick.order(bodies)));
-        Self {
+        if min[0] > max[0] {
+            min = [0.0; 2];
+            max = [0.0; 2];
+        }
+        // At most a few cells per entity: a body flung far away widens the
+        // cells (more candidates per query) instead of allocating millions.
+        let max_cells = (4 * n + 64) as f64;
+        let extent = [max[0] - min[0], max[1] - min[1]];
+        let mut cell = radius;
+        let cells_at =
+            |cell: f64| ((extent[0] / cell).floor() + 1.0) * ((extent[1] / cell).floor() + 1.0);
+        if cells_at(cell) > max_cells {
+            cell = ((extent[0] + radius) * (extent[1] + radius) / max_cells)
+                .sqrt()
+                .max(radius);
+            while cells_at(cell) > max_cells {
+                cell *= 1.5;
+            }
+        }
+        let dims = [
+            (extent[0] / cell).floor() as usize + 1,
+            (extent[1] / cell).floor() as usize + 1,
+        ];
+        let mut grid = Self {
             radius,
-            cells,
+            origin: min,
+            cell,
+            dims,
+            starts: vec![0; dims[0] * dims[1] + 1],
+            entities: Vec::new(),
             positions,
-            slice,
+        };
+        let cells: Vec<u32> = grid
+            .positions
+            .iter()
+            .map(|p| {
+                if p.x.is_nan() {
+                    u32::MAX
+                } else {
+                    grid.cell_of(*p) as u32
+                }
+            })
+            .collect();
+        for &c in &cells {
+            if c != u32::MAX {
+                grid.starts[c as usize + 1] += 1;
+            }
+        }
+        for c in 1..grid.starts.len() {
+            grid.starts[c] += grid.starts[c - 1];
+        }
+        let mut next = grid.starts.clone();
+        grid.entities = vec![0; grid.starts[grid.starts.len() - 1] as usize];
+        for (e, &c) in cells.iter().enumerate() {
+            if c != u32::MAX {
+                let slot = &mut next[c as usize];
+                grid.entities[*slot as usize] = e as EntityId;
+                *slot += 1;
+            }
+        }
+        grid
+    }
+
+    fn axis_cell(&self, axis: usize, value: f64) -> usize {
+        let c = ((value - self.origin[axis]) / self.cell).floor();
+        if c <= 0.0 {
+            0
+        } else {
+            (c as usize).min(self.dims[axis] - 1)
         }
     }
 
-    fn position(&self, pick: Pick, bodies: usize) -> DVec3 {
-        self.positions[pick.order(bodies)]
+    fn cell_of(&self, p: DVec3) -> usize {
+        self.axis_cell(0, p.x) * self.dims[1] + self.axis_cell(1, p.z)
     }
 
-    /// Every entity within the radius of `centre`.
-    pub fn near(&self, centre: DVec3, bodies: usize) -> Vec<Pick> {
-        let home = cell_of(centre, self.radius);
+    fn axis_range(&self, axis: usize, centre: f64) -> Range<usize> {
+        self.axis_cell(axis, centre - self.radius)..self.axis_cell(axis, centre + self.radius) + 1
+    }
+
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// `e`'s position (NaN when absent).
+    pub fn position(&self, e: EntityId) -> DVec3 {
+        self.positions[e as usize]
+    }
+
+    /// Whether `e` is within the radius of `centre`.
+    pub fn is_near(&self, centre: DVec3, e: EntityId) -> bool {
+        self.position(e).distance_squared(centre) <= self.radius * self.radius
+    }
+
+    /// Calls `each(e, squared distance)` for every entity within the radius
+    /// of `centre`, cell by cell.
+    pub fn for_each_near(&self, centre: DVec3, mut each: impl FnMut(EntityId, f64)) {
         let squared = self.radius * self.radius;
-        let mut found = Vec::new();
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let k = key([home[0] + dx, home[1] + dy, home[2] + dz]);
-                    let from = self.cells.partition_point(|(c, _)| *c < k);
-                    for &(c, pick) in &self.cells[from..] {
-                        if c != k {
-                            break;
-                        }
-                        if self.position(pick, bodies).distance_squared(centre) <= squared {
-                            found.push(pick);
-                        }
-                    }
+        let columns = self.axis_range(1, centre.z);
+        for x in self.axis_range(0, centre.x) {
+            let row = x * self.dims[1];
+            let from = self.starts[row + columns.start] as usize;
+            let to = self.starts[row + columns.end] as usize;
+            for &e in &self.entities[from..to] {
+                let d = self.positions[e as usize].distance_squared(centre);
+                if d <= squared {
+                    each(e, d);
                 }
             }
         }
-        found.sort_unstable_by_key(|p| p.order(bodies));
-        found.dedup_by_key(|p| p.order(bodies));
-        found
-    }
-
-    /// This snapshot's slice of the whole world.
-    pub fn slice(&self) -> &[Pick] {
-        &self.slice
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quiver_protocol::datagram::ParticleState;
+    use crate::core::snapshot::SnapshotLayout;
+    use quiver_physics::{ParticleDesc, WorldSettings};
+
+    /// 400 free particles on a 20 × 20 lattice 1 m apart around the origin.
+    fn lattice() -> Frame {
+        let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("a world");
+        for i in 0..400u32 {
+            let x = f64::from(i % 20) - 10.0;
+            let z = f64::from(i / 20) - 10.0;
+            world
+                .add_particle(ParticleDesc::new(DVec3::new(x, 0.5, z), 1.0))
+                .expect("a particle");
+        }
+        SnapshotLayout::of(&world).capture(&world, 0, 0, None)
+    }
 
     #[test]
     fn near_finds_exactly_what_is_within_the_radius() {
-        let state = SnapshotBody {
-            bodies: Vec::new(),
-            particles: (0..400u32)
-                .map(|i| {
-                    let x = f64::from(i % 20) - 10.0;
-                    let z = f64::from(i / 20) - 10.0;
-                    ParticleState::new(i, DVec3::new(x, 0.5, z), DVec3::ZERO)
-                })
-                .collect(),
-        };
-        let grid = InterestGrid::new(&state, 3.0, 0);
+        let frame = lattice();
+        let grid = InterestGrid::new(&frame, 3.0);
         let centre = DVec3::new(0.2, 0.5, -0.3);
-        let near = grid.near(centre, 0);
-        let expected: Vec<usize> = state
-            .particles
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| quantize::position_from(p.position).distance(centre) <= 3.0)
-            .map(|(i, _)| i)
+        let mut near = Vec::new();
+        grid.for_each_near(centre, |e, _| near.push(e));
+        near.sort_unstable();
+        let expected: Vec<EntityId> = (0..400)
+            .filter(|&e| {
+                frame
+                    .position(e)
+                    .is_some_and(|p| quantize::position_from(p).distance(centre) <= 3.0)
+            })
             .collect();
-        let got: Vec<usize> = near.iter().map(|p| p.order(0)).collect();
-        assert_eq!(got, expected);
-        // Every entity is in exactly one of the FAR_PERIOD slices.
-        let total: usize = (0..FAR_PERIOD)
-            .map(|s| InterestGrid::new(&state, 3.0, s).slice().len())
-            .sum();
-        assert_eq!(total, 400);
+        assert_eq!(near, expected);
+        assert!(near.iter().all(|&e| grid.is_near(centre, e)));
+    }
+
+    #[test]
+    fn the_far_slices_cover_every_entity_once_per_round() {
+        let mut seen = vec![0; 400];
+        // 400 entities in windows of 32: every entity within 13 snapshots.
+        for seq in 0..400 / FAR_SLICE as u32 + 1 {
+            for e in far_slice(400, seq) {
+                seen[e as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n >= 1), "{seen:?}");
+        // A world smaller than a slice is looked at whole, every snapshot.
+        let mut small: Vec<EntityId> = far_slice(5, 7).collect();
+        small.sort_unstable();
+        assert_eq!(small, vec![0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn a_body_flung_far_away_keeps_the_grid_small() {
+        let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("a world");
+        for x in [0.0, 1.0, 2.0, 50_000.0] {
+            world
+                .add_particle(ParticleDesc::new(DVec3::new(x, 0.5, x), 1.0))
+                .expect("a particle");
+        }
+        let frame = SnapshotLayout::of(&world).capture(&world, 0, 0, None);
+        let grid = InterestGrid::new(&frame, 2.5);
+        assert!(
+            grid.starts.len() <= 4 * 4 + 64 + 1,
+            "{} cells",
+            grid.starts.len()
+        );
+        let mut near = Vec::new();
+        grid.for_each_near(DVec3::new(0.0, 0.5, 0.0), |e, _| near.push(e));
+        near.sort_unstable();
+        assert_eq!(near, vec![0, 1]);
     }
 }

@@ -38,6 +38,7 @@ mod sessions;
 mod simulation;
 mod snapshot;
 mod snapshots;
+mod states;
 
 use std::time::Duration;
 
@@ -98,8 +99,11 @@ impl ServerCore {
         world: World,
     ) -> Result<Self, ServerError> {
         config.validate()?;
+        let interest_radius = config
+            .interest_radius
+            .unwrap_or_else(|| interest::scene_radius(&world, &config.avatar.spawn));
         let sim = Simulation::new(&config, scene_source, world)?;
-        let snapshots = Snapshots::new(sim.world());
+        let snapshots = Snapshots::new(sim.world(), interest_radius);
         Ok(Self {
             config,
             sim,
@@ -151,6 +155,11 @@ impl ServerCore {
 
     pub fn counters(&self) -> Counters {
         self.counters
+    }
+
+    /// The interest radius in force (m; 0: every client looks at everything).
+    pub fn interest_radius(&self) -> f64 {
+        self.snapshots.interest_radius()
     }
 
     /// Tick cost in milliseconds over the whole run.

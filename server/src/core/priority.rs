@@ -1,32 +1,40 @@
 //! What each client is sent, most urgent first: a priority accumulator per
-//! body and particle per client (Glenn Fiedler, "State Synchronization").
+//! entity per client (Glenn Fiedler, "State Synchronization").
 //!
-//! Every snapshot, each entity the client does not already hold adds a weight
-//! to its accumulator: a lot for the client's own avatar (always sent), more
-//! for what moves than for what has stopped, more the nearer it is to the
-//! client's avatar, and very little beyond the interest radius. An entity is
-//! due once its accumulator reaches 1; the due ones go in priority order while
-//! they fit the snapshot's bit budget, and a sent entity's accumulator starts
-//! again from zero. So with room to spare every moving entity goes in every
-//! snapshot; under a tight budget the urgent ones go now and the rest catch
-//! up; and far ones are refreshed about every `1 / FAR_WEIGHT` snapshots.
+//! Every snapshot, each entity near the client's avatar that the client does
+//! not already hold adds a weight to its accumulator: more for what moves
+//! than for what has stopped, more the nearer it is. An entity is due once
+//! its accumulator reaches 1; the due ones go in priority order while they
+//! fit the snapshot's bit budget, the client's own avatar always, and a sent
+//! entity's accumulator starts again from zero. So with room to spare every
+//! moving entity near the client goes in every snapshot; under a tight
+//! budget the urgent ones go now and the rest catch up. Entities beyond the
+//! interest radius are looked at only in the snapshot's far slice
+//! ([`super::interest::far_slice`]), and are due then if the client needs
+//! them.
 //!
-//! An entity the client is known to hold (the state it acknowledged, with
-//! nothing newer sent since) is not sent at all: a world at rest costs a
-//! client only its own avatar. Each snapshot is a delta against the exact
-//! subset the client acknowledged, so both sides decode against the same
-//! states.
+//! The cost of a client's choice is proportional to what is near it, not to
+//! the world: its state is flat arrays indexed by entity, and an entity is
+//! only touched when looked at. An accumulator is advanced lazily, by the
+//! snapshots since it was last looked at (an entity coming back into view
+//! catches up at once, to a limit).
+//!
+//! An entity the client is known to hold (it acknowledged a snapshot that
+//! carried the entity's current state) is not sent at all, and neither is
+//! one on its way (in a snapshot newer than the client's newest ack): a
+//! world at rest costs a client only its own avatar. Each snapshot is a
+//! delta against the exact subset the client acknowledged, so both sides
+//! decode against the same states. What was sent is kept as entity lists;
+//! the states are the server's own snapshots ([`super::snapshot::Frame`]).
 
 use std::collections::VecDeque;
 
 use quiver_physics::DVec3;
-use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody};
-use quiver_protocol::snapshot::codec;
-use quiver_protocol::snapshot::fields::{Bounds, Entity};
-use quiver_protocol::snapshot::quantize;
 
-/// Accumulator gain beyond the interest radius: refreshed every 50 snapshots.
-pub const FAR_WEIGHT: f32 = 0.02;
+use super::interest::{InterestGrid, far_slice};
+use super::snapshot::{EntityId, Frame};
+use super::states::StateBits;
+
 /// Gain of a moving entity far away (inside the radius); nearer is more.
 const MOVING_WEIGHT: f32 = 1.0;
 /// Gain of an entity that changed but has stopped (its final state is due).
@@ -37,6 +45,8 @@ const STOPPED_WEIGHT: f32 = 0.5;
 const NEAR_SCALE: f64 = 2.0;
 /// An entity is due when its accumulator reaches this.
 const DUE: f32 = 1.0;
+/// Most snapshots of gain an accumulator catches up when looked at again.
+const MAX_CATCH_UP: u32 = 8;
 /// Bits a chosen entity costs beyond its state (key gap, changed bit): an
 /// estimate, so the budget is filled to within a few entities.
 const KEY_BITS: usize = 8;
@@ -50,33 +60,22 @@ const MAX_MISSES: usize = 8;
 const IN_FLIGHT: usize = 32;
 
 /// What a client holds of one entity, and how urgently it needs it.
-#[derive(Clone, Copy, Debug)]
-struct Slot<E> {
+/// Snapshot numbers start at 1, so 0 is "never".
+#[derive(Clone, Copy, Debug, Default)]
+struct Slot {
     priority: f32,
-    /// The newest state the client acknowledged and its snapshot tick.
-    acked: Option<E>,
-    acked_tick: u64,
-    /// The state the newest snapshot that carried it had, and its tick.
-    sent: Option<E>,
-    sent_tick: u64,
-}
-
-impl<E> Default for Slot<E> {
-    fn default() -> Self {
-        Self {
-            priority: 0.0,
-            acked: None,
-            acked_tick: 0,
-            sent: None,
-            sent_tick: 0,
-        }
-    }
+    /// The snapshot the accumulator was last advanced in.
+    looked: u32,
+    /// The newest snapshot that carried it.
+    sent: u32,
+    /// The newest snapshot the client acknowledged that carried it.
+    acked: u32,
 }
 
 /// What a client has of an entity's current state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Holding {
-    /// It acknowledged exactly this state.
+    /// It acknowledged a snapshot carrying this state.
     Holds,
     /// This state is on its way (sent after the newest acknowledged snapshot).
     InFlight,
@@ -84,263 +83,231 @@ enum Holding {
     Needs,
 }
 
-impl<E: Copy + PartialEq> Slot<E> {
-    fn holding(&self, current: &E, newest_ack: u64) -> Holding {
-        if self.sent.as_ref() != Some(current) {
-            return Holding::Needs;
-        }
-        if self.acked.as_ref() == Some(current) {
+impl Slot {
+    /// `changed`: the snapshot the entity's current state first appeared in.
+    fn holding(&self, changed: u32, newest_ack: u32) -> Holding {
+        if self.acked >= changed {
             Holding::Holds
-        } else if self.sent_tick > newest_ack {
+        } else if self.sent >= changed && self.sent > newest_ack {
             Holding::InFlight
         } else {
             Holding::Needs
         }
     }
-
-    /// Adds `weight` unless the client has or is getting `current`; whether
-    /// it is now due.
-    fn accumulate(&mut self, current: &E, newest_ack: u64, weight: impl FnOnce() -> f32) -> bool {
-        match self.holding(current, newest_ack) {
-            Holding::Holds | Holding::InFlight => {
-                self.priority = 0.0;
-                false
-            }
-            Holding::Needs => {
-                self.priority += weight();
-                self.priority >= DUE
-            }
-        }
-    }
-
-    fn acknowledge(&mut self, tick: u64, state: E) {
-        if tick > self.acked_tick {
-            self.acked = Some(state);
-            self.acked_tick = tick;
-        }
-    }
-}
-
-fn slot<E: Default + Clone>(slots: &mut Vec<E>, key: u32) -> &mut E {
-    let i = key as usize;
-    if i >= slots.len() {
-        slots.resize(i + 1, E::default());
-    }
-    &mut slots[i]
-}
-
-/// What the accumulator reads of an entity besides its key and position.
-trait Moving: Entity {
-    fn is_moving(&self) -> bool;
-}
-
-impl Moving for BodyState {
-    fn is_moving(&self) -> bool {
-        self.velocity != [0; 3]
-    }
-}
-
-impl Moving for ParticleState {
-    fn is_moving(&self) -> bool {
-        self.velocity != [0; 3]
-    }
-}
-
-/// One entity's accumulator (see [`ClientView::look`]): its priority when due.
-fn look_at<E: Moving>(
-    slots: &mut Vec<Slot<E>>,
-    e: &E,
-    newest_ack: u64,
-    focus: &Focus,
-    far: bool,
-) -> Option<f32> {
-    if far && focus.is_near(e.position()) {
-        return None;
-    }
-    let s = slot(slots, e.key());
-    let due = s.accumulate(e, newest_ack, || {
-        if far {
-            DUE
-        } else {
-            focus.weight(e.is_moving(), e.position())
-        }
-    });
-    due.then_some(s.priority)
 }
 
 /// Where a client's interest lies.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Focus {
-    /// The client's avatar particle (always sent) and its position.
-    pub avatar: Option<(u32, DVec3)>,
-    /// Entities farther than this from the avatar are sent rarely (0: none).
-    pub interest_radius: f64,
+    /// The client's avatar (always sent) and its position.
+    pub avatar: Option<(EntityId, DVec3)>,
 }
 
-impl Focus {
-    /// Squared distance from the avatar (`None` without one).
-    fn distance_squared(&self, position: [i32; 3]) -> Option<f64> {
-        let (_, centre) = self.avatar?;
-        Some(quantize::position_from(position).distance_squared(centre))
-    }
-
-    fn beyond_radius(&self, squared: f64) -> bool {
-        self.interest_radius > 0.0 && squared > self.interest_radius * self.interest_radius
-    }
-
-    /// Within the interest radius of the avatar (everything, without one).
-    fn is_near(&self, position: [i32; 3]) -> bool {
-        self.distance_squared(position)
-            .is_none_or(|squared| !self.beyond_radius(squared))
-    }
-
-    fn weight(&self, moving: bool, position: [i32; 3]) -> f32 {
-        let base = if moving {
-            MOVING_WEIGHT
-        } else {
-            STOPPED_WEIGHT
-        };
-        match self.distance_squared(position) {
-            None => base,
-            Some(squared) if self.beyond_radius(squared) => FAR_WEIGHT,
-            Some(squared) => {
-                base * (1.0 + 4.0 / (1.0 + squared / (NEAR_SCALE * NEAR_SCALE))) as f32
-            }
-        }
+fn weight(moving: bool, squared: Option<f64>) -> f32 {
+    let base = if moving {
+        MOVING_WEIGHT
+    } else {
+        STOPPED_WEIGHT
+    };
+    match squared {
+        None => base,
+        Some(squared) => base * (1.0 + 4.0 / (1.0 + squared / (NEAR_SCALE * NEAR_SCALE))) as f32,
     }
 }
 
-/// One entity of a snapshot: its index among the bodies or the particles.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Pick {
-    Body(usize),
-    Particle(usize),
+/// A snapshot as one client's view was sent it: its number, tick and entities.
+#[derive(Debug)]
+struct Flight {
+    seq: u32,
+    tick: u64,
+    /// Increasing.
+    entities: Vec<EntityId>,
 }
 
-impl Pick {
-    /// Its place counting the bodies first, then the particles.
-    pub fn order(self, bodies: usize) -> usize {
-        match self {
-            Pick::Body(i) => i,
-            Pick::Particle(i) => bodies + i,
-        }
-    }
-}
-
-/// Which entities a client's accumulators look at this snapshot.
+/// The acknowledged snapshot a client's next delta is against.
 #[derive(Clone, Copy, Debug)]
-pub enum Visit<'a> {
-    /// All of them (no interest radius).
-    All,
-    /// Those near the avatar, and a slice of the rest: one of the slice that
-    /// the client needs is due now (see [`super::interest`]).
-    Near { near: &'a [Pick], slice: &'a [Pick] },
+pub struct Baseline<'a> {
+    pub seq: u32,
+    pub tick: u64,
+    /// The entities it carried, increasing.
+    pub entities: &'a [EntityId],
+}
+
+/// Working memory of choosing, reused from client to client.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    due: Vec<(f32, EntityId)>,
 }
 
 /// The per-client state of the priority accumulator and of what the client
 /// holds.
 #[derive(Debug, Default)]
 pub struct ClientView {
-    bodies: Vec<Slot<BodyState>>,
-    particles: Vec<Slot<ParticleState>>,
-    /// Snapshots sent, oldest first, each exactly as sent; the first is the
-    /// acknowledged one once an ack arrived (the next delta's baseline).
-    in_flight: VecDeque<(u64, SnapshotBody)>,
-    acked: u64,
+    /// Per entity.
+    slots: Vec<Slot>,
+    /// Snapshots sent, oldest first; the first is the acknowledged one once
+    /// an ack arrived (the next delta's baseline).
+    flights: VecDeque<Flight>,
+    /// The newest acknowledged snapshot's number and tick.
+    acked: u32,
+    acked_tick: u64,
+    /// Entity lists of flights gone, for the next ones.
+    spare: Vec<Vec<EntityId>>,
 }
 
 impl ClientView {
     /// Files the client's newest acknowledged snapshot tick.
     pub fn acknowledge(&mut self, ack: u64) {
-        if ack <= self.acked {
+        if ack <= self.acked_tick {
             return;
         }
-        self.acked = ack;
-        while self.in_flight.front().is_some_and(|(t, _)| *t < ack) {
-            self.in_flight.pop_front();
+        self.acked_tick = ack;
+        while self.flights.front().is_some_and(|f| f.tick < ack) {
+            if let Some(gone) = self.flights.pop_front() {
+                self.spare.push(gone.entities);
+            }
         }
-        let Some((tick, sent)) = self.in_flight.front() else {
+        let Some(flight) = self.flights.front() else {
             return;
         };
-        if *tick != ack {
+        if flight.tick != ack {
             return;
         }
-        for b in &sent.bodies {
-            slot(&mut self.bodies, b.id).acknowledge(ack, *b);
-        }
-        for p in &sent.particles {
-            slot(&mut self.particles, p.index).acknowledge(ack, *p);
+        self.acked = flight.seq;
+        for &e in &flight.entities {
+            if let Some(slot) = self.slots.get_mut(e as usize) {
+                slot.acked = slot.acked.max(flight.seq);
+            }
         }
     }
 
     /// The acknowledged snapshot as sent, the baseline of the next delta.
-    pub fn baseline(&self) -> Option<(u64, &SnapshotBody)> {
-        self.in_flight
+    pub fn baseline(&self) -> Option<Baseline<'_>> {
+        self.flights
             .front()
-            .filter(|(t, _)| *t == self.acked && self.acked != 0)
-            .map(|(t, b)| (*t, b))
+            .filter(|f| f.seq == self.acked && self.acked != 0)
+            .map(|f| Baseline {
+                seq: f.seq,
+                tick: f.tick,
+                entities: &f.entities,
+            })
     }
 
-    /// The entities of `current` this client gets now: every due one in
-    /// priority order while their estimated bits fit `budget_bits` (all of
-    /// them without a budget); the own avatar always. Accumulators of the
-    /// ones left out keep growing.
-    /// `bounds` are those of all of `current` (what the estimate of a full
-    /// entity's bits uses; the chosen ones fit within them).
+    /// Whether the baseline ([`ClientView::baseline`]) carried `e`.
+    pub fn in_baseline(&self, e: EntityId) -> bool {
+        self.acked != 0
+            && self
+                .slots
+                .get(e as usize)
+                .is_some_and(|s| s.acked == self.acked)
+    }
+
+    /// The entities of `frame` this client gets now, into `chosen`
+    /// (increasing): every due one in priority order while their estimated
+    /// bits fit `budget_bits` (all of them without a budget), the own avatar
+    /// always. Accumulators of the ones left out keep growing. With a
+    /// `grid`, only what is near the avatar and the far slice are looked at;
+    /// without one, everything. An entity's bits are estimated from `states`
+    /// (its delta against the snapshot before when the client's baseline
+    /// has it, else its full state).
+    #[allow(clippy::too_many_arguments)]
     pub fn select(
         &mut self,
-        current: &SnapshotBody,
-        bounds: &Bounds,
+        frame: &Frame,
+        grid: Option<&InterestGrid>,
         focus: &Focus,
-        visit: Visit<'_>,
+        states: &StateBits,
         budget_bits: Option<f64>,
-    ) -> SnapshotBody {
-        let mut due: Vec<(f32, Pick)> = Vec::new();
-        match visit {
-            Visit::All => {
-                for i in 0..current.bodies.len() {
-                    self.look(current, focus, Pick::Body(i), false, &mut due);
-                }
-                for i in 0..current.particles.len() {
-                    self.look(current, focus, Pick::Particle(i), false, &mut due);
+        scratch: &mut Scratch,
+        chosen: &mut Vec<EntityId>,
+    ) {
+        let n = frame.entities();
+        if self.slots.len() != n {
+            self.slots = vec![Slot::default(); n];
+        }
+        let seq = frame.seq;
+        let newest_ack = self.acked;
+        let own = focus.avatar.map(|(e, _)| e);
+        let due = &mut scratch.due;
+        due.clear();
+        let slots = &mut self.slots;
+        let mut near = |e: EntityId, squared: Option<f64>| {
+            if Some(e) == own {
+                return;
+            }
+            let s = &mut slots[e as usize];
+            match s.holding(frame.changed(e), newest_ack) {
+                Holding::Holds | Holding::InFlight => s.priority = 0.0,
+                Holding::Needs => {
+                    let gap = seq.wrapping_sub(s.looked).clamp(1, MAX_CATCH_UP);
+                    s.priority += weight(frame.is_moving(e), squared) * gap as f32;
+                    if s.priority >= DUE {
+                        due.push((s.priority, e));
+                    }
                 }
             }
-            Visit::Near { near, slice } => {
-                for &pick in near {
-                    self.look(current, focus, pick, false, &mut due);
+            s.looked = seq;
+        };
+        match (grid, focus.avatar) {
+            (Some(grid), Some((_, centre))) => {
+                grid.for_each_near(centre, |e, squared| near(e, Some(squared)));
+                for e in far_slice(n, seq) {
+                    if Some(e) == own || frame.get(e).is_none() || grid.is_near(centre, e) {
+                        continue;
+                    }
+                    let s = &mut slots[e as usize];
+                    match s.holding(frame.changed(e), newest_ack) {
+                        Holding::Holds | Holding::InFlight => s.priority = 0.0,
+                        Holding::Needs => {
+                            s.priority += DUE;
+                            due.push((s.priority, e));
+                        }
+                    }
+                    s.looked = seq;
                 }
-                for &pick in slice {
-                    self.look(current, focus, pick, true, &mut due);
+            }
+            _ => {
+                let centre = focus.avatar.map(|(_, c)| c);
+                for e in 0..n as EntityId {
+                    if let Some(p) = frame.position(e) {
+                        let squared = centre.map(|c| {
+                            quiver_protocol::snapshot::quantize::position_from(p)
+                                .distance_squared(c)
+                        });
+                        near(e, squared);
+                    }
                 }
             }
         }
-        // The own avatar (which `look` passes over) goes every time.
-        if let Some((own, _)) = focus.avatar
-            && let Ok(i) = current.particles.binary_search_by_key(&own, |p| p.index)
-        {
-            due.push((f32::INFINITY, Pick::Particle(i)));
+        chosen.clear();
+        if let Some(own) = own.filter(|&e| frame.get(e).is_some()) {
+            chosen.push(own);
         }
-        let mut chosen = SnapshotBody::default();
         match budget_bits {
-            None => {
-                for (_, pick) in due {
-                    push(&mut chosen, current, pick);
-                }
-            }
+            None => chosen.extend(due.iter().map(|&(_, e)| e)),
             Some(budget) => {
                 // Only the most urgent can fit: order those, not all.
                 let most = (budget / MIN_ENTITY_BITS) as usize + 1;
+                let order = |a: &(f32, EntityId), b: &(f32, EntityId)| {
+                    b.0.total_cmp(&a.0).then(a.1.cmp(&b.1))
+                };
                 if due.len() > most {
-                    due.select_nth_unstable_by(most, |a, b| b.0.total_cmp(&a.0));
+                    due.select_nth_unstable_by(most, order);
                     due.truncate(most);
                 }
-                due.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-                let baseline = self.baseline().map(|(_, b)| b);
-                let mut used = 0usize;
+                due.sort_unstable_by(order);
+                let slots = &self.slots;
+                let estimate = |e: EntityId| {
+                    let delta = (newest_ack != 0 && slots[e as usize].acked == newest_ack)
+                        .then(|| states.delta(e))
+                        .flatten();
+                    KEY_BITS + delta.unwrap_or_else(|| states.full(e)).bits as usize
+                };
+                let mut used = chosen.first().map_or(0, |&own| estimate(own));
                 let mut misses = 0;
-                for (priority, pick) in due {
-                    let bits = KEY_BITS + pick_bits(current, baseline, pick, bounds);
-                    if priority.is_finite() && (used + bits) as f64 > budget {
+                for &(_, e) in due.iter() {
+                    let bits = estimate(e);
+                    if (used + bits) as f64 > budget {
                         // Smaller ones may still fit; stop looking soon.
                         misses += 1;
                         if misses > MAX_MISSES {
@@ -349,98 +316,34 @@ impl ClientView {
                         continue;
                     }
                     used += bits;
-                    push(&mut chosen, current, pick);
+                    chosen.push(e);
                 }
             }
         }
-        // The codec wants keys in increasing order.
-        chosen.bodies.sort_unstable_by_key(|b| b.id);
-        chosen.particles.sort_unstable_by_key(|p| p.index);
-        chosen
+        // The codec wants keys in increasing order: entity order.
+        chosen.sort_unstable();
     }
 
-    /// One entity's accumulator this snapshot; a due one joins `due`. A
-    /// `far` look (the rotating slice) makes what the client needs due at
-    /// once, and skips what is inside the radius (looked at as near).
-    fn look(
-        &mut self,
-        current: &SnapshotBody,
-        focus: &Focus,
-        pick: Pick,
-        far: bool,
-        due: &mut Vec<(f32, Pick)>,
-    ) {
-        let newest_ack = self.acked;
-        let own = focus.avatar.map(|(index, _)| index);
-        let looked = match pick {
-            Pick::Body(i) => look_at(&mut self.bodies, &current.bodies[i], newest_ack, focus, far),
-            Pick::Particle(i) if Some(current.particles[i].index) == own => {
-                // Added once, after every look.
-                None
+    /// Notes that `chosen` went to the client as snapshot `seq` at `tick`.
+    pub fn record_sent(&mut self, seq: u32, tick: u64, chosen: &[EntityId]) {
+        for &e in chosen {
+            if let Some(s) = self.slots.get_mut(e as usize) {
+                s.priority = 0.0;
+                s.sent = seq;
             }
-            Pick::Particle(i) => look_at(
-                &mut self.particles,
-                &current.particles[i],
-                newest_ack,
-                focus,
-                far,
-            ),
-        };
-        if let Some(priority) = looked {
-            due.push((priority, pick));
         }
-    }
-
-    /// Notes that `sent` went to the client as snapshot `tick`.
-    pub fn record_sent(&mut self, tick: u64, sent: SnapshotBody) {
-        for b in &sent.bodies {
-            let s = slot(&mut self.bodies, b.id);
-            s.priority = 0.0;
-            s.sent = Some(*b);
-            s.sent_tick = tick;
-        }
-        for p in &sent.particles {
-            let s = slot(&mut self.particles, p.index);
-            s.priority = 0.0;
-            s.sent = Some(*p);
-            s.sent_tick = tick;
-        }
-        self.in_flight.push_back((tick, sent));
-        while self.in_flight.len() > IN_FLIGHT {
-            self.in_flight.pop_front();
-        }
-    }
-}
-
-fn push(chosen: &mut SnapshotBody, current: &SnapshotBody, pick: Pick) {
-    match pick {
-        Pick::Body(i) => chosen.bodies.push(current.bodies[i]),
-        Pick::Particle(i) => chosen.particles.push(current.particles[i]),
-    }
-}
-
-fn pick_bits(
-    current: &SnapshotBody,
-    baseline: Option<&SnapshotBody>,
-    pick: Pick,
-    bounds: &Bounds,
-) -> usize {
-    fn find<E: Entity>(entities: &[E], key: u32) -> Option<&E> {
-        entities
-            .binary_search_by_key(&key, Entity::key)
-            .ok()
-            .map(|i| &entities[i])
-    }
-    match pick {
-        Pick::Body(i) => {
-            let e = &current.bodies[i];
-            let base = baseline.and_then(|b| find(&b.bodies, e.id));
-            codec::entity_bits(e, base, bounds)
-        }
-        Pick::Particle(i) => {
-            let e = &current.particles[i];
-            let base = baseline.and_then(|b| find(&b.particles, e.index));
-            codec::entity_bits(e, base, bounds)
+        let mut entities = self.spare.pop().unwrap_or_default();
+        entities.clear();
+        entities.extend_from_slice(chosen);
+        self.flights.push_back(Flight {
+            seq,
+            tick,
+            entities,
+        });
+        while self.flights.len() > IN_FLIGHT {
+            if let Some(gone) = self.flights.pop_front() {
+                self.spare.push(gone.entities);
+            }
         }
     }
 }
@@ -448,7 +351,11 @@ fn pick_bits(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::snapshot::SnapshotLayout;
+    use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody};
     use quiver_protocol::snapshot::quantize;
+
+    const AVATAR: u32 = 1000;
 
     fn body(id: u32, x: f64, moving: bool) -> BodyState {
         BodyState {
@@ -459,93 +366,142 @@ mod tests {
         }
     }
 
-    fn world(n: u32, moving: bool) -> SnapshotBody {
-        world_at(n, moving, 0)
+    /// `n` bodies 1 m apart along x and the avatar particle at (0, 1, 0).
+    struct World {
+        layout: SnapshotLayout,
+        previous: Option<Frame>,
+        seq: u32,
     }
 
-    /// `n` bodies 1 m apart along x, moved 1 cm per tick.
-    fn world_at(n: u32, moving: bool, tick: u64) -> SnapshotBody {
-        let shift = 0.01 * tick as f64;
-        SnapshotBody {
-            bodies: (0..n)
-                .map(|i| body(i, f64::from(i) + shift, moving))
-                .collect(),
-            particles: vec![ParticleState::new(
-                1000,
-                DVec3::new(0.0, 1.0, 0.0),
-                DVec3::ZERO,
-            )],
+    impl World {
+        fn new(n: u32) -> Self {
+            Self {
+                layout: SnapshotLayout::from_keys((0..n).collect(), vec![AVATAR]),
+                previous: None,
+                seq: 0,
+            }
+        }
+
+        /// The next snapshot: the bodies moved 1 cm per tick, or at rest.
+        fn snapshot(&mut self, moving: bool) -> &Frame {
+            self.seq += 1;
+            let n = self.layout.entities() as u32 - 1;
+            let shift = if moving {
+                0.01 * f64::from(self.seq)
+            } else {
+                0.0
+            };
+            let state = SnapshotBody {
+                bodies: (0..n)
+                    .map(|i| body(i, f64::from(i) + shift, moving))
+                    .collect(),
+                particles: vec![ParticleState::new(
+                    AVATAR,
+                    DVec3::new(0.0, 1.0, 0.0),
+                    DVec3::ZERO,
+                )],
+            };
+            let frame = self.layout.frame(
+                self.seq,
+                u64::from(self.seq) * 2,
+                0.0,
+                state,
+                self.previous.as_ref(),
+            );
+            self.previous = Some(frame);
+            self.previous.as_ref().expect("just set")
         }
     }
 
-    fn focus(radius: f64) -> Focus {
-        Focus {
-            avatar: Some((1000, DVec3::new(0.0, 1.0, 0.0))),
-            interest_radius: radius,
-        }
-    }
-
-    /// `view`'s choice from all of `state`, the avatar at (0, 1, 0) with an
-    /// interest `radius` (0: none), within `budget_bits` if given.
-    fn select_from(
+    /// `view`'s choice from all of `frame`, the avatar at (0, 1, 0) with an
+    /// interest `radius` (0: none), within `budget_bits` if given; recorded
+    /// as sent. Returns the body ids chosen and whether the avatar was.
+    fn choose(
         view: &mut ClientView,
-        state: &SnapshotBody,
+        frame: &Frame,
         radius: f64,
         budget_bits: Option<f64>,
-    ) -> SnapshotBody {
-        let bounds = codec::bounds_of(state);
-        view.select(state, &bounds, &focus(radius), Visit::All, budget_bits)
+    ) -> (Vec<u32>, bool) {
+        let avatar = frame.entities() as EntityId - 1;
+        let grid = (radius > 0.0).then(|| InterestGrid::new(frame, radius));
+        let focus = Focus {
+            avatar: Some((avatar, DVec3::new(0.0, 1.0, 0.0))),
+        };
+        let states = StateBits::new(frame, None);
+        let mut chosen = Vec::new();
+        view.select(
+            frame,
+            grid.as_ref(),
+            &focus,
+            &states,
+            budget_bits,
+            &mut Scratch::default(),
+            &mut chosen,
+        );
+        view.record_sent(frame.seq, frame.tick, &chosen);
+        let bodies = chosen.iter().copied().filter(|&e| e != avatar).collect();
+        (bodies, chosen.contains(&avatar))
     }
 
     #[test]
     fn without_a_budget_everything_moving_goes_and_held_state_does_not() {
+        let mut world = World::new(10);
         let mut view = ClientView::default();
-        let state = world(10, true);
-        let sent = select_from(&mut view, &state, 0.0, None);
-        assert_eq!(sent.bodies.len(), 10);
-        assert_eq!(sent.particles.len(), 1);
-        view.record_sent(2, sent);
-        view.acknowledge(2);
+        let frame = world.snapshot(true);
+        let (sent, avatar) = choose(&mut view, frame, 0.0, None);
+        assert_eq!((sent.len(), avatar), (10, true));
+        view.acknowledge(frame.tick);
         // Nothing changed: only the avatar goes.
-        let again = select_from(&mut view, &state, 0.0, None);
-        assert!(again.bodies.is_empty());
-        assert_eq!(again.particles.len(), 1);
+        world.snapshot(false);
+        let frame = world.snapshot(false);
+        let (first_rest, _) = choose(&mut view, frame, 0.0, None);
+        assert_eq!(first_rest.len(), 10, "the resting state is new");
+        view.acknowledge(frame.tick);
+        let frame = world.snapshot(false);
+        let (again, avatar) = choose(&mut view, frame, 0.0, None);
+        assert!(again.is_empty() && avatar, "{again:?}");
     }
 
     #[test]
     fn unacknowledged_state_is_sent_again_and_acknowledged_state_is_not() {
+        let mut world = World::new(3);
         let mut view = ClientView::default();
-        let state = world(3, false);
-        let first = select_from(&mut view, &state, 0.0, None);
-        assert_eq!(first.bodies.len(), 3);
-        view.record_sent(2, first);
+        let first = world.snapshot(false);
+        let first_tick = first.tick;
+        assert_eq!(choose(&mut view, first, 0.0, None).0.len(), 3);
         // In flight: not sent again while no newer ack says it was lost.
-        let waiting = select_from(&mut view, &state, 0.0, None);
-        assert!(waiting.bodies.is_empty());
-        view.record_sent(3, waiting);
-        // The client acknowledges 3, not 2: snapshot 2 was lost.
-        view.acknowledge(3);
-        let resent = select_from(&mut view, &state, 0.0, None);
-        assert_eq!(resent.bodies.len(), 3);
-        view.record_sent(4, resent);
-        view.acknowledge(4);
-        assert!(select_from(&mut view, &state, 0.0, None).bodies.is_empty());
+        let waiting = world.snapshot(false);
+        let waiting_tick = waiting.tick;
+        assert!(choose(&mut view, waiting, 0.0, None).0.is_empty());
+        // The client acknowledges the second, not the first: it was lost.
+        assert!(waiting_tick > first_tick);
+        view.acknowledge(waiting_tick);
+        let resent = world.snapshot(false);
+        let resent_tick = resent.tick;
+        assert_eq!(choose(&mut view, resent, 0.0, None).0.len(), 3);
+        view.acknowledge(resent_tick);
+        assert!(
+            choose(&mut view, world.snapshot(false), 0.0, None)
+                .0
+                .is_empty()
+        );
     }
 
     #[test]
     fn a_tight_budget_sends_the_nearest_first_and_the_rest_catch_up() {
+        let mut world = World::new(200);
         let mut view = ClientView::default();
-        let state = world(200, true);
-        let mut first_seen = vec![0u64; 200];
-        for tick in 1..=40u64 {
-            let sent = select_from(&mut view, &state, 0.0, Some(1500.0));
-            assert!(sent.bodies.len() < 200);
-            for b in &sent.bodies {
-                if first_seen[b.id as usize] == 0 {
-                    first_seen[b.id as usize] = tick;
+        let mut first_seen = vec![0u32; 200];
+        for round in 1..=40u32 {
+            let frame = world.snapshot(true);
+            let tick = frame.tick;
+            let (sent, avatar) = choose(&mut view, frame, 0.0, Some(1500.0));
+            assert!(avatar && sent.len() < 200);
+            for b in sent {
+                if first_seen[b as usize] == 0 {
+                    first_seen[b as usize] = round;
                 }
             }
-            view.record_sent(tick, sent);
             view.acknowledge(tick);
         }
         assert!(first_seen.iter().all(|&t| t > 0), "{first_seen:?}");
@@ -555,17 +511,17 @@ mod tests {
 
     #[test]
     fn beyond_the_interest_radius_is_sent_rarely() {
+        let mut world = World::new(400);
         let mut view = ClientView::default();
-        let mut far_sends = 0;
-        let mut near_sends = 0;
-        for tick in 1..=100u64 {
-            let state = world_at(100, true, tick);
-            let sent = select_from(&mut view, &state, 10.0, None);
-            far_sends += sent.bodies.iter().filter(|b| b.id == 90).count();
-            near_sends += sent.bodies.iter().filter(|b| b.id == 5).count();
-            view.record_sent(tick, sent);
+        let (mut far_sends, mut near_sends) = (0, 0);
+        for _ in 0..100 {
+            let frame = world.snapshot(true);
+            let (sent, _) = choose(&mut view, frame, 10.0, None);
+            far_sends += sent.iter().filter(|&&b| b == 300).count();
+            near_sends += sent.iter().filter(|&&b| b == 5).count();
         }
         assert_eq!(near_sends, 100);
-        assert!((1..=2).contains(&far_sends), "{far_sends}");
+        // 401 entities in slices of 32: looked at every 13 snapshots.
+        assert!((7..=8).contains(&far_sends), "{far_sends}");
     }
 }

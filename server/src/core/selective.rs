@@ -1,91 +1,227 @@
-//! Snapshots chosen per client (under `client_kbps` or `interest_radius`):
+//! Snapshots chosen per client (under `client_kbps` or an interest radius):
 //! each client gets the entities its priority accumulator picks
 //! ([`super::priority`]), as a delta against the subset it acknowledged.
+//!
+//! Clients are independent of each other here, so their choices and
+//! encodings run on the server's threads (rayon), each client's exactly as
+//! it would alone; what they produce is queued in session order afterwards,
+//! so every client is sent the same bytes whatever the thread count.
 
 use bytes::Bytes;
+use rayon::prelude::*;
 
 use quiver_protocol::datagram::EncodedSnapshot;
-use quiver_protocol::snapshot::{codec, quantize};
+use quiver_protocol::snapshot::bits::{BitStore, BitWriter};
+use quiver_protocol::snapshot::plan::{Plan, Planned};
+use quiver_protocol::snapshot::quantize;
 
-use super::config::ServerConfig;
 use super::interest::InterestGrid;
 use super::outbox::Outbox;
-use super::priority::{Focus, Visit};
-use super::sessions::Sessions;
-use super::snapshot::{Capture, Sent};
+use super::priority::{Baseline, ClientView, Focus, Scratch};
+use super::session::{ClientId, Session};
+use super::snapshot::{EntityId, EntityState, Frame, Sent, SnapshotLayout, SnapshotRing};
+use super::states::{self, StateBits};
 
 /// Bits of a snapshot datagram besides its entities (bincode header, the
 /// part's bounds and section headers), kept out of the entities' budget.
 const OVERHEAD_BITS: f64 = 320.0;
 
-/// Queues each playing client its own choice of `capture` (snapshot number
-/// `sequence`): what fits the client's budget this period, and always its
-/// own avatar (so its clock, acks and prediction never wait). A snapshot
-/// that came out larger than estimated leaves a debt that the next ones
-/// repay by carrying less.
-pub fn send(
-    capture: Capture<'_>,
-    sequence: u64,
-    config: &ServerConfig,
-    sessions: &mut Sessions,
-    outbox: &mut Outbox,
-) -> Sent {
-    let state = capture.state;
-    let allowance = config.snapshot_budget_bits();
-    let interest_radius = config.interest_radius;
-    let grid = (interest_radius > 0.0).then(|| InterestGrid::new(state, interest_radius, sequence));
-    let bounds = codec::bounds_of(state);
+/// Clients handed to one thread at a time: enough that a task is worth its
+/// scheduling, few enough that two threads share a thousand clients evenly.
+const CLIENTS_PER_TASK: usize = 16;
+
+/// What the snapshot path needs besides the sessions.
+#[derive(Clone, Copy, Debug)]
+pub struct Selection<'a> {
+    pub frame: &'a Frame,
+    pub ring: &'a SnapshotRing,
+    pub layout: &'a SnapshotLayout,
+    /// Bits each client may be sent per snapshot (`None`: no limit).
+    pub allowance: Option<f64>,
+    /// Metres (0: every entity is looked at by every client).
+    pub interest_radius: f64,
+}
+
+/// One client's datagrams of this snapshot.
+#[derive(Debug, Default)]
+struct Output {
+    client: ClientId,
+    datagrams: Vec<Bytes>,
+    unencodable: bool,
+}
+
+/// Working memory of one thread.
+#[derive(Debug, Default)]
+struct Work {
+    scratch: Scratch,
+    chosen: Vec<EntityId>,
+    bodies: Vec<Planned>,
+    particles: Vec<Planned>,
+    bits: BitWriter,
+    store: BitStore,
+}
+
+/// Queues each playing client its own choice of `selection.frame`: what
+/// fits the client's budget this period, and always its own avatar (so its
+/// clock, acks and prediction never wait). A snapshot that came out larger
+/// than estimated leaves a debt that the next ones repay by carrying less.
+pub fn send(selection: Selection<'_>, playing: Vec<&mut Session>, outbox: &mut Outbox) -> Sent {
+    let frame = selection.frame;
+    let grid = (selection.interest_radius > 0.0)
+        .then(|| InterestGrid::new(frame, selection.interest_radius));
+    let previous = selection.ring.newest().map(|f| &**f);
+    let states = StateBits::new(frame, previous);
+    let mut playing = playing;
+    let outputs: Vec<Output> = playing
+        .par_iter_mut()
+        .with_min_len(CLIENTS_PER_TASK)
+        .map_init(Work::default, |work, session| {
+            send_one(selection, grid.as_ref(), &states, session, work)
+        })
+        .collect();
     let mut sent = Sent::default();
-    for session in sessions.playing_mut() {
-        let budget = allowance.map(|bits| {
-            session.budget_bits = (session.budget_bits + bits).min(bits);
-            (session.budget_bits - OVERHEAD_BITS).max(0.0)
-        });
-        session.view.acknowledge(session.ack_snapshot_tick);
-        let avatar = session.avatar.and_then(|id| {
-            let index = id.0;
-            state
-                .particles
-                .binary_search_by_key(&index, |p| p.index)
-                .ok()
-                .map(|i| (index, quantize::position_from(state.particles[i].position)))
-        });
-        let focus = Focus {
-            avatar,
-            interest_radius,
-        };
-        let near;
-        let visit = match (&grid, avatar) {
-            (Some(grid), Some((_, centre))) => {
-                near = grid.near(centre, state.bodies.len());
-                Visit::Near {
-                    near: &near,
-                    slice: grid.slice(),
-                }
-            }
-            _ => Visit::All,
-        };
-        let chosen = session.view.select(state, &bounds, &focus, visit, budget);
-        let Ok(snapshot) = EncodedSnapshot::encode(
-            capture.tick,
-            capture.time,
-            &chosen,
-            session.view.baseline(),
-            session.max_datagram,
-        ) else {
-            sent.unencodable += 1;
-            continue;
-        };
-        if allowance.is_some() {
-            session.budget_bits -= (snapshot.total_len() * 8) as f64;
+    for output in outputs {
+        sent.unencodable += u64::from(output.unencodable);
+        sent.datagrams += output.datagrams.len() as u64;
+        for bytes in output.datagrams {
+            outbox.datagram(output.client, bytes);
         }
-        for part in 0..snapshot.parts.len() {
-            if let Ok(bytes) = snapshot.datagram(part, session.last_applied) {
-                outbox.datagram(session.id, Bytes::from(bytes));
-                sent.datagrams += 1;
-            }
-        }
-        session.view.record_sent(capture.tick, chosen);
     }
     sent
+}
+
+fn send_one(
+    selection: Selection<'_>,
+    grid: Option<&InterestGrid>,
+    states: &StateBits,
+    session: &mut Session,
+    work: &mut Work,
+) -> Output {
+    let frame = selection.frame;
+    let mut output = Output {
+        client: session.id,
+        ..Output::default()
+    };
+    let budget = selection.allowance.map(|bits| {
+        session.budget_bits = (session.budget_bits + bits).min(bits);
+        (session.budget_bits - OVERHEAD_BITS).max(0.0)
+    });
+    session.view.acknowledge(session.ack_snapshot_tick);
+    let avatar = session
+        .avatar
+        .and_then(|id| selection.layout.entity_of_particle(id.0))
+        .and_then(|e| frame.position(e).map(|p| (e, quantize::position_from(p))));
+    let focus = Focus { avatar };
+    session.view.select(
+        frame,
+        grid,
+        &focus,
+        states,
+        budget,
+        &mut work.scratch,
+        &mut work.chosen,
+    );
+    let baseline = session
+        .view
+        .baseline()
+        .and_then(|b| selection.ring.by_seq(b.seq).map(|f| (b, &**f)));
+    plan(frame, baseline, states, &session.view, work);
+    let same_keys = baseline.map_or([false; 2], |(b, _)| same_keys(frame, &work.chosen, b));
+    let plan = Plan {
+        bodies: &work.bodies,
+        particles: &work.particles,
+        has_baseline: baseline.is_some(),
+        same_keys,
+        bounds: states.bounds,
+        store: &work.store,
+    };
+    let baseline_tick = baseline.map_or(0, |(b, _)| b.tick);
+    let Ok(snapshot) = EncodedSnapshot::encode_plan(
+        frame.tick,
+        frame.time,
+        baseline_tick,
+        &plan,
+        session.max_datagram,
+    ) else {
+        output.unencodable = true;
+        return output;
+    };
+    if selection.allowance.is_some() {
+        session.budget_bits -= (snapshot.total_len() * 8) as f64;
+    }
+    for part in 0..snapshot.parts.len() {
+        if let Ok(bytes) = snapshot.datagram(part, session.last_applied) {
+            output.datagrams.push(Bytes::from(bytes));
+        }
+    }
+    session
+        .view
+        .record_sent(frame.seq, frame.tick, &work.chosen);
+    output
+}
+
+/// Plans each chosen entity into `work`: a delta when the baseline has it
+/// (the snapshot before's bits when that is the baseline), else in full.
+fn plan(
+    frame: &Frame,
+    baseline: Option<(Baseline<'_>, &Frame)>,
+    states: &StateBits,
+    view: &ClientView,
+    work: &mut Work,
+) {
+    work.bodies.clear();
+    work.particles.clear();
+    work.bits.clear();
+    for &e in &work.chosen {
+        let Some(now) = frame.get(e) else { continue };
+        let key = match now {
+            EntityState::Body(b) => b.id,
+            EntityState::Particle(p) => p.index,
+        };
+        let base = baseline.filter(|_| view.in_baseline(e));
+        let changed = base.is_none_or(|(b, _)| frame.changed(e) > b.seq);
+        let start = work.bits.bit_len();
+        if changed {
+            match base {
+                None => {
+                    let r = states.full(e);
+                    work.bits
+                        .append_range(&states.store, r.start as usize, r.bits as usize);
+                }
+                Some((b, _)) if b.seq == states.previous && states.delta(e).is_some() => {
+                    let r = states.delta(e).unwrap_or_default();
+                    work.bits
+                        .append_range(&states.store, r.start as usize, r.bits as usize);
+                }
+                Some((_, base_frame)) => {
+                    states::write(now, base_frame.get(e), &states.bounds, &mut work.bits);
+                }
+            }
+        }
+        let planned = Planned {
+            key,
+            in_baseline: base.is_some(),
+            changed,
+            start: start as u32,
+            bits: (work.bits.bit_len() - start) as u32,
+        };
+        if frame.is_body(e) {
+            work.bodies.push(planned);
+        } else {
+            work.particles.push(planned);
+        }
+    }
+    let mut bits = std::mem::take(&mut work.bits);
+    bits.finish_into(&mut work.store);
+    work.bits = bits;
+}
+
+/// Per kind: whether the chosen entities are exactly the baseline's.
+fn same_keys(frame: &Frame, chosen: &[EntityId], baseline: Baseline<'_>) -> [bool; 2] {
+    fn split<'l>(frame: &Frame, list: &'l [EntityId]) -> (&'l [EntityId], &'l [EntityId]) {
+        list.split_at(list.partition_point(|&e| frame.is_body(e)))
+    }
+    let (now_b, now_p) = split(frame, chosen);
+    let (then_b, then_p) = split(frame, baseline.entities);
+    [now_b == then_b, now_p == then_p]
 }

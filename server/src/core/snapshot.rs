@@ -1,45 +1,98 @@
-//! What a snapshot holds: every rigid body as a quantised pose (not its
-//! particles) and every other movable particle as a quantised position, both
-//! with velocities. Immovable particles are in the `Welcome` instead.
+//! What a snapshot holds, and the snapshots kept: every rigid body as a
+//! quantised pose (not its particles) and every other movable particle as a
+//! quantised position, both with velocities. Immovable particles are in the
+//! `Welcome` instead.
+//!
+//! The world's bodies and free particles are numbered once, as *entities*
+//! (bodies by id, then particles by index: the codec's order), so that
+//! everything the snapshot path keeps per entity, per snapshot or per client,
+//! is a flat array indexed by entity. A captured [`Frame`] also records, per
+//! entity, the snapshot its current state first appeared in: whether a client
+//! holds an entity's current state is then two integer comparisons, with no
+//! copy of what it was sent.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use quiver_physics::bodies::BodyId;
 use quiver_physics::{DVec3, World};
 use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody};
 use quiver_protocol::snapshot::quantize;
 
-/// Which particles travel on their own (not as part of a rigid body's pose).
+/// An entity: a rigid body or a free particle, numbered by [`SnapshotLayout`].
+pub type EntityId = u32;
+
+/// No entry (an entity not in a snapshot).
+pub const ABSENT: u32 = u32::MAX;
+
+/// The world's entities: the rigid bodies (by id), then the particles that
+/// travel on their own (by index), with each one's wire key.
 #[derive(Debug, Default)]
 pub struct SnapshotLayout {
-    in_rigid_body: Vec<bool>,
+    particle_count: usize,
+    /// Rigid body ids, increasing: entities `0..bodies.len()`.
+    bodies: Vec<u32>,
+    /// Particle indices not in a rigid body, increasing: the entities after the bodies.
+    particles: Vec<u32>,
 }
 
 impl SnapshotLayout {
     pub fn of(world: &World) -> Self {
         let mut in_rigid_body = vec![false; world.particle_count()];
+        let mut bodies = Vec::new();
         for id in world.bodies().rigid_ids() {
             if let Some(body) = world.bodies().get(id) {
+                bodies.push(id.0);
                 for &p in &body.particles {
                     in_rigid_body[p as usize] = true;
                 }
             }
         }
-        Self { in_rigid_body }
+        bodies.sort_unstable();
+        let particles = (0..world.particle_count() as u32)
+            .filter(|&i| !in_rigid_body[i as usize])
+            .collect();
+        Self {
+            particle_count: world.particle_count(),
+            bodies,
+            particles,
+        }
     }
 
-    /// The world's movable state now.
-    pub fn capture(&mut self, world: &World) -> SnapshotBody {
-        if self.in_rigid_body.len() != world.particle_count() {
+    /// How many entities there are.
+    pub fn entities(&self) -> usize {
+        self.bodies.len() + self.particles.len()
+    }
+
+    /// The entity of free particle `index` (`None` for a particle of a rigid body).
+    pub fn entity_of_particle(&self, index: u32) -> Option<EntityId> {
+        self.particles
+            .binary_search(&index)
+            .ok()
+            .map(|k| (self.bodies.len() + k) as EntityId)
+    }
+
+    /// Captures `world` at `tick` as snapshot number `seq`; `previous` (the
+    /// snapshot before, if kept) tells which entities changed.
+    pub fn capture(
+        &mut self,
+        world: &World,
+        seq: u32,
+        tick: u64,
+        previous: Option<&Frame>,
+    ) -> Frame {
+        if self.particle_count != world.particle_count() {
             *self = Self::of(world);
         }
         let particles = world.particles();
         let h = world.substep_dt();
         let velocity =
             |i: usize| (particles.positions()[i] - particles.previous_positions()[i]) / h;
-        let mut body = SnapshotBody::default();
-        for id in world.bodies().rigid_ids() {
-            let (Some(pose), Some(b)) = (world.body_pose(id), world.bodies().get(id)) else {
+        let mut state = SnapshotBody::default();
+        for &id in &self.bodies {
+            let body_id = BodyId(id);
+            let (Some(pose), Some(b)) = (world.body_pose(body_id), world.bodies().get(body_id))
+            else {
                 continue;
             };
             let mean_velocity = b
@@ -47,25 +100,170 @@ impl SnapshotLayout {
                 .iter()
                 .fold(DVec3::ZERO, |acc, &p| acc + velocity(p as usize))
                 / b.particles.len().max(1) as f64;
-            body.bodies.push(BodyState {
-                id: id.0,
+            state.bodies.push(BodyState {
+                id,
                 position: quantize::position(pose.position),
                 orientation: quantize::orientation(pose.orientation),
                 velocity: quantize::velocity(mean_velocity),
             });
         }
-        for (i, &w) in particles.inverse_masses().iter().enumerate() {
-            if w > 0.0 && !self.in_rigid_body[i] {
-                body.particles.push(ParticleState::new(
+        let inverse_masses = particles.inverse_masses();
+        for &i in &self.particles {
+            let i = i as usize;
+            if inverse_masses[i] > 0.0 {
+                state.particles.push(ParticleState::new(
                     i as u32,
                     particles.positions()[i],
                     velocity(i),
                 ));
             }
         }
-        // The codec wants keys in increasing order; rigid ids come that way.
-        body.bodies.sort_unstable_by_key(|b| b.id);
-        body
+        self.frame(seq, tick, world.time(), state, previous)
+    }
+
+    /// The frame of `state` (keys increasing, each one of this layout's) as
+    /// snapshot `seq` at `tick` and `time`; `previous` (the snapshot before,
+    /// if kept) tells which entities changed.
+    pub fn frame(
+        &self,
+        seq: u32,
+        tick: u64,
+        time: f64,
+        state: SnapshotBody,
+        previous: Option<&Frame>,
+    ) -> Frame {
+        let n = self.entities();
+        let mut at = vec![ABSENT; n];
+        let mut place = |keys: &[u32], present: &mut dyn Iterator<Item = u32>, offset: usize| {
+            let mut e = 0;
+            for (i, key) in present.enumerate() {
+                while e < keys.len() && keys[e] < key {
+                    e += 1;
+                }
+                if e < keys.len() && keys[e] == key {
+                    at[offset + e] = i as u32;
+                }
+            }
+        };
+        place(&self.bodies, &mut state.bodies.iter().map(|b| b.id), 0);
+        place(
+            &self.particles,
+            &mut state.particles.iter().map(|p| p.index),
+            self.bodies.len(),
+        );
+        let mut frame = Frame {
+            seq,
+            tick,
+            time,
+            bodies: self.bodies.len(),
+            at,
+            changed: vec![seq; n],
+            state,
+        };
+        if let Some(previous) = previous.filter(|p| p.at.len() == n) {
+            for e in 0..n {
+                if frame.same_as(previous, e as EntityId) {
+                    frame.changed[e] = previous.changed[e];
+                }
+            }
+        }
+        frame
+    }
+
+    /// A layout of the given body ids and free-particle indices (each
+    /// increasing): frames made by hand, for tests.
+    #[cfg(test)]
+    pub fn from_keys(bodies: Vec<u32>, particles: Vec<u32>) -> Self {
+        Self {
+            particle_count: 0,
+            bodies,
+            particles,
+        }
+    }
+}
+
+/// One captured snapshot: the state of every entity in it, and per entity
+/// where it is in that state and since which snapshot it has been so.
+#[derive(Debug)]
+pub struct Frame {
+    /// Its number: snapshots captured before it.
+    pub seq: u32,
+    pub tick: u64,
+    /// The world's time at that tick.
+    pub time: f64,
+    /// Entities `0..bodies` are bodies.
+    bodies: usize,
+    /// Per entity: its index in `state.bodies` or `state.particles`, or [`ABSENT`].
+    at: Vec<u32>,
+    /// Per entity: the first snapshot its current state (or absence) was in.
+    changed: Vec<u32>,
+    /// Every entity present, in the codec's order.
+    pub state: SnapshotBody,
+}
+
+/// One entity's state in a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EntityState<'a> {
+    Body(&'a BodyState),
+    Particle(&'a ParticleState),
+}
+
+impl Frame {
+    pub fn entities(&self) -> usize {
+        self.at.len()
+    }
+
+    /// Whether `e` is a body (else a free particle).
+    pub fn is_body(&self, e: EntityId) -> bool {
+        (e as usize) < self.bodies
+    }
+
+    /// The snapshot `e`'s current state first appeared in.
+    pub fn changed(&self, e: EntityId) -> u32 {
+        self.changed[e as usize]
+    }
+
+    /// `e`'s state, if it is in this snapshot.
+    pub fn get(&self, e: EntityId) -> Option<EntityState<'_>> {
+        let i = self.at[e as usize];
+        if i == ABSENT {
+            None
+        } else if self.is_body(e) {
+            Some(EntityState::Body(&self.state.bodies[i as usize]))
+        } else {
+            Some(EntityState::Particle(&self.state.particles[i as usize]))
+        }
+    }
+
+    fn same_as(&self, other: &Frame, e: EntityId) -> bool {
+        self.get(e) == other.get(e)
+    }
+
+    /// Appends the state of each of `entities` (increasing, all present) to `out`.
+    pub fn gather(&self, entities: &[EntityId], out: &mut SnapshotBody) {
+        for &e in entities {
+            match self.get(e) {
+                Some(EntityState::Body(b)) => out.bodies.push(*b),
+                Some(EntityState::Particle(p)) => out.particles.push(*p),
+                None => {}
+            }
+        }
+    }
+
+    /// `e`'s quantised position, if present.
+    pub fn position(&self, e: EntityId) -> Option<[i32; 3]> {
+        self.get(e).map(|s| match s {
+            EntityState::Body(b) => b.position,
+            EntityState::Particle(p) => p.position,
+        })
+    }
+
+    /// Whether `e` is present and moving.
+    pub fn is_moving(&self, e: EntityId) -> bool {
+        self.get(e).is_some_and(|s| match s {
+            EntityState::Body(b) => b.velocity != [0; 3],
+            EntityState::Particle(p) => p.velocity != [0; 3],
+        })
     }
 }
 
@@ -74,53 +272,55 @@ impl SnapshotLayout {
 /// (`SnapshotBuffer` keeps 64), so a delta's baseline is still there.
 pub const BASELINE_RING: usize = 32;
 
-/// The recent snapshots sent, newest last, each shared by every encoding
-/// that uses it as a baseline.
+/// The recent snapshots, newest last, each shared by every client's
+/// encoding that uses it as a baseline.
 #[derive(Debug, Default)]
 pub struct SnapshotRing {
-    snapshots: VecDeque<(u64, Arc<SnapshotBody>)>,
-    pushed: u64,
+    frames: VecDeque<Arc<Frame>>,
+    pushed: u32,
 }
 
 impl SnapshotRing {
-    /// How many snapshots were ever pushed: the next one's sequence number.
-    pub fn sequence(&self) -> u64 {
+    /// How many snapshots were ever pushed: the next one's number.
+    pub fn sequence(&self) -> u32 {
         self.pushed
     }
 
-    pub fn push(&mut self, tick: u64, state: Arc<SnapshotBody>) {
-        self.pushed += 1;
-        self.snapshots.push_back((tick, state));
-        while self.snapshots.len() > BASELINE_RING {
-            self.snapshots.pop_front();
+    pub fn newest(&self) -> Option<&Arc<Frame>> {
+        self.frames.back()
+    }
+
+    pub fn push(&mut self, frame: Arc<Frame>) {
+        self.pushed = self.pushed.wrapping_add(1);
+        self.frames.push_back(frame);
+        while self.frames.len() > BASELINE_RING {
+            self.frames.pop_front();
         }
     }
 
     /// The snapshot of `tick`, if it is still kept (0 is never a snapshot).
-    pub fn get(&self, tick: u64) -> Option<&Arc<SnapshotBody>> {
+    pub fn get(&self, tick: u64) -> Option<&Arc<Frame>> {
         if tick == 0 {
             return None;
         }
-        self.snapshots
-            .binary_search_by_key(&tick, |(t, _)| *t)
+        self.frames
+            .binary_search_by_key(&tick, |f| f.tick)
             .ok()
-            .map(|i| &self.snapshots[i].1)
+            .map(|i| &self.frames[i])
+    }
+
+    /// The snapshot numbered `seq`, if it is still kept.
+    pub fn by_seq(&self, seq: u32) -> Option<&Arc<Frame>> {
+        let oldest = self.frames.front()?.seq;
+        let i = seq.wrapping_sub(oldest) as usize;
+        self.frames.get(i).filter(|f| f.seq == seq)
     }
 }
 
 /// The snapshot state of `world` (computes the layout on the spot; the server
 /// keeps its layout between ticks instead).
 pub fn capture(world: &World) -> SnapshotBody {
-    SnapshotLayout::of(world).capture(world)
-}
-
-/// One captured snapshot as it is sent.
-#[derive(Clone, Copy, Debug)]
-pub struct Capture<'a> {
-    pub tick: u64,
-    /// The world's time at that tick.
-    pub time: f64,
-    pub state: &'a SnapshotBody,
+    SnapshotLayout::of(world).capture(world, 0, 0, None).state
 }
 
 /// What sending one snapshot did, for the counters.
@@ -129,4 +329,11 @@ pub struct Sent {
     pub datagrams: u64,
     /// Encodings the codec refused: those clients got nothing this time.
     pub unencodable: u64,
+}
+
+impl std::ops::AddAssign for Sent {
+    fn add_assign(&mut self, other: Self) {
+        self.datagrams += other.datagrams;
+        self.unencodable += other.unencodable;
+    }
 }

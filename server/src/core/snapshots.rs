@@ -1,11 +1,11 @@
 //! Sending snapshots: when one is due, and how each playing client gets it.
 //!
 //! One is captured every `1 / snapshot_hz` of world time and kept in a ring
-//! of baselines. Without a budget or an interest radius every client gets
-//! the whole world, as a delta against the newest snapshot it acknowledged
-//! (if still held) or in full, and clients with the same baseline and
-//! datagram size share one encoding; otherwise each client gets its own
-//! choice ([`super::selective`]).
+//! of baselines ([`SnapshotRing`]). With a budget or an interest radius (the
+//! default: both) each client gets its own choice ([`super::selective`]);
+//! without either every client gets the whole world, as a delta against the
+//! newest snapshot it acknowledged (if still held) or in full, and clients
+//! with the same baseline and datagram size share one encoding.
 
 use std::sync::Arc;
 
@@ -15,27 +15,36 @@ use quiver_protocol::datagram::EncodedSnapshot;
 
 use super::config::ServerConfig;
 use super::outbox::Outbox;
-use super::selective;
+use super::selective::{self, Selection};
 use super::sessions::Sessions;
-use super::snapshot::{Capture, Sent, SnapshotLayout, SnapshotRing};
+use super::snapshot::{Frame, Sent, SnapshotLayout, SnapshotRing};
 
 /// The snapshot state of a server: the layout it captures with, the ring of
-/// baselines and when the next snapshot is due (world time).
+/// baselines, the interest radius in force and when the next snapshot is
+/// due (world time).
 #[derive(Debug)]
 pub struct Snapshots {
     layout: SnapshotLayout,
     /// Recent snapshots, the baselines of clients' deltas.
     ring: SnapshotRing,
+    /// Metres; 0: none.
+    interest_radius: f64,
     next_time: f64,
 }
 
 impl Snapshots {
-    pub fn new(world: &World) -> Self {
+    pub fn new(world: &World, interest_radius: f64) -> Self {
         Self {
             layout: SnapshotLayout::of(world),
             ring: SnapshotRing::default(),
+            interest_radius,
             next_time: 0.0,
         }
+    }
+
+    /// The interest radius in force (m; 0: none).
+    pub fn interest_radius(&self) -> f64 {
+        self.interest_radius
     }
 
     /// Whether a snapshot is due at world time `time`; if so, the next one
@@ -55,8 +64,7 @@ impl Snapshots {
     }
 
     /// Captures `world` at `tick` and queues a snapshot for every playing
-    /// client, as a delta against the newest snapshot it acknowledged (if
-    /// still held) or in full; the capture joins the ring of baselines.
+    /// client; the capture joins the ring of baselines.
     pub fn send(
         &mut self,
         world: &World,
@@ -65,26 +73,34 @@ impl Snapshots {
         config: &ServerConfig,
         outbox: &mut Outbox,
     ) -> Sent {
-        let state = Arc::new(self.layout.capture(world));
-        let capture = Capture {
-            tick,
-            time: world.time(),
-            state: &state,
-        };
-        let sent = if config.selective_snapshots() {
-            selective::send(capture, self.ring.sequence(), config, sessions, outbox)
+        let seq = self.ring.sequence().wrapping_add(1).max(1);
+        let frame =
+            Arc::new(
+                self.layout
+                    .capture(world, seq, tick, self.ring.newest().map(|f| &**f)),
+            );
+        let allowance = config.snapshot_budget_bits();
+        let sent = if allowance.is_some() || self.interest_radius > 0.0 {
+            let selection = Selection {
+                frame: &frame,
+                ring: &self.ring,
+                layout: &self.layout,
+                allowance,
+                interest_radius: self.interest_radius,
+            };
+            selective::send(selection, sessions.playing_mut().collect(), outbox)
         } else {
-            send_shared(capture, &self.ring, sessions, outbox)
+            send_shared(&frame, &self.ring, sessions, outbox)
         };
-        self.ring.push(tick, state);
+        self.ring.push(frame);
         sent
     }
 }
 
-/// Every playing client gets the whole of `capture`; clients with the same
+/// Every playing client gets the whole of `frame`; clients with the same
 /// baseline and datagram size share one encoding.
 fn send_shared(
-    capture: Capture<'_>,
+    frame: &Frame,
     ring: &SnapshotRing,
     sessions: &mut Sessions,
     outbox: &mut Outbox,
@@ -98,7 +114,7 @@ fn send_shared(
         // of one buffer.
         let baseline = ring
             .get(session.ack_snapshot_tick)
-            .map(|b| (session.ack_snapshot_tick, b));
+            .map(|b| (session.ack_snapshot_tick, &b.state));
         let baseline_tick = baseline.map_or(0, |(t, _)| t);
         let index = match encoded
             .iter()
@@ -106,13 +122,9 @@ fn send_shared(
         {
             Some(i) => i,
             None => {
-                let Ok(snapshot) = EncodedSnapshot::encode(
-                    capture.tick,
-                    capture.time,
-                    capture.state,
-                    baseline.map(|(t, b)| (t, &**b)),
-                    size,
-                ) else {
+                let Ok(snapshot) =
+                    EncodedSnapshot::encode(frame.tick, frame.time, &frame.state, baseline, size)
+                else {
                     sent.unencodable += 1;
                     continue;
                 };

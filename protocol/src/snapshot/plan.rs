@@ -1,0 +1,284 @@
+//! The snapshot encoder's second half: entities already planned (key,
+//! whether the baseline has it, whether it changed, and its state's bits
+//! written once into a [`BitStore`]) packed into parts of the wire format
+//! [`super::codec`] describes.
+//!
+//! Splitting writing from packing is what makes encoding cheap: a state is
+//! encoded once and copied by bit range, never counted and then written
+//! again, and a sender that encodes the same states for many receivers
+//! (a server) can write each state once for all of them.
+
+use super::bits::{BitSink, BitStore, BitWriter};
+use super::fields::{Bounds, GAP};
+use crate::codec::ProtocolError;
+
+/// Most entities in one part.
+pub const MAX_PART_ENTITIES: usize = u16::MAX as usize;
+
+pub(crate) const KIND_BODIES: u32 = 0;
+pub(crate) const KIND_PARTICLES: u32 = 1;
+
+/// A part's header at most: baseline and bounds flags, the bounds.
+const PART_HEADER_BITS: usize = 2 + 3 * 38;
+/// Per section: its kind and the "another section follows" bit.
+const SECTION_HEADER_BITS: usize = 2;
+/// A section's bits before its entities: the count.
+const FIXED_HEADER_BITS: usize = 16;
+
+/// One entity as the encoder plans it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Planned {
+    pub key: u32,
+    /// The baseline has this key (its state is then a delta).
+    pub in_baseline: bool,
+    /// Its state differs from the baseline's (always, without one).
+    pub changed: bool,
+    /// Where its state's bits are in the plan's store (when changed).
+    pub start: u32,
+    pub bits: u32,
+}
+
+/// A snapshot ready to pack: its entities by kind, keys strictly
+/// increasing, each changed one's state in `store`.
+#[derive(Clone, Copy, Debug)]
+pub struct Plan<'a> {
+    pub bodies: &'a [Planned],
+    pub particles: &'a [Planned],
+    pub has_baseline: bool,
+    /// Per kind (bodies, particles): the keys are exactly the baseline's.
+    pub same_keys: [bool; 2],
+    /// The box every full position was written within.
+    pub bounds: Bounds,
+    pub store: &'a BitStore,
+}
+
+/// A run of bodies or particles, ready to go into a part.
+#[derive(Debug)]
+struct Section {
+    kind: u32,
+    bits: BitWriter,
+    /// Whether it holds an entity in full (whose position needs the bounds).
+    needs_bounds: bool,
+}
+
+/// Packs `plan` into parts of at most `part_bytes` bytes each.
+pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, ProtocolError> {
+    let budget = part_bytes.saturating_mul(8);
+    let section_budget =
+        budget.saturating_sub(PART_HEADER_BITS + SECTION_HEADER_BITS) + SECTION_HEADER_BITS;
+    let entity_budget = section_budget - SECTION_HEADER_BITS;
+    let mut sections = Vec::new();
+    for (kind, entities) in [(KIND_BODIES, plan.bodies), (KIND_PARTICLES, plan.particles)] {
+        let same_keys = plan.same_keys[kind as usize];
+        let mut start = 0;
+        while start < entities.len() {
+            let end = part_end(entities, start, plan.has_baseline, same_keys, entity_budget)?;
+            let mut bits = BitWriter::with_capacity(part_bytes);
+            let needs_bounds = write_section(
+                &mut bits,
+                &entities[start..end],
+                start,
+                plan.has_baseline,
+                same_keys,
+                plan.store,
+            );
+            sections.push(Section {
+                kind,
+                bits,
+                needs_bounds,
+            });
+            start = end;
+        }
+    }
+    if sections.is_empty() {
+        // An empty world still sends one (empty) part per snapshot.
+        let mut bits = BitWriter::new();
+        let needs_bounds = write_section(
+            &mut bits,
+            &[],
+            0,
+            plan.has_baseline,
+            plan.same_keys[0],
+            plan.store,
+        );
+        sections.push(Section {
+            kind: KIND_BODIES,
+            bits,
+            needs_bounds,
+        });
+    }
+    // Pack consecutive sections into parts while they fit.
+    let mut groups: Vec<Vec<Section>> = Vec::new();
+    let mut used = 0usize;
+    for section in sections {
+        let size = section.bits.bit_len() + SECTION_HEADER_BITS;
+        match groups.last_mut() {
+            Some(group) if used + size <= section_budget => {
+                used += size;
+                group.push(section);
+            }
+            _ => {
+                used = size;
+                groups.push(vec![section]);
+            }
+        }
+    }
+    Ok(groups
+        .into_iter()
+        .map(|group| {
+            let mut w = BitWriter::with_capacity(part_bytes);
+            w.write_bool(plan.has_baseline);
+            let needs_bounds = group.iter().any(|s| s.needs_bounds);
+            w.write_bool(needs_bounds);
+            if needs_bounds {
+                plan.bounds.write(&mut w);
+            }
+            let count = group.len();
+            for (i, section) in group.into_iter().enumerate() {
+                w.write(section.kind, 1);
+                w.append(&section.bits);
+                w.write_bool(i + 1 < count);
+            }
+            w.finish()
+        })
+        .collect())
+}
+
+fn gap_bits(gap: u32) -> usize {
+    GAP.bits(gap)
+}
+
+/// The end of the part that starts at `start`: as many entities as fit.
+fn part_end(
+    entities: &[Planned],
+    start: usize,
+    has_baseline: bool,
+    same_keys: bool,
+    budget: usize,
+) -> Result<usize, ProtocolError> {
+    // Bits so far of: the header and keys, the changed-bit mode, the index mode.
+    let mut fixed = FIXED_HEADER_BITS + usize::from(has_baseline) * 2;
+    if same_keys {
+        fixed += 32;
+    }
+    let mut by_bit = 0usize;
+    let mut by_index = 16usize;
+    let mut last_changed: Option<usize> = None;
+    let mut end = start;
+    while end < entities.len() && end - start < MAX_PART_ENTITIES {
+        let plan = &entities[end];
+        let mut key_bits = 0;
+        if !same_keys {
+            key_bits = if end == start {
+                32
+            } else {
+                gap_bits(plan.key - entities[end - 1].key - 1)
+            };
+        }
+        let state_bits = if plan.changed { plan.bits as usize } else { 0 };
+        let bit = usize::from(has_baseline && plan.in_baseline) + state_bits;
+        let mut index = 0;
+        if has_baseline && plan.changed {
+            let gap = end - last_changed.map_or(start, |l| l + 1);
+            index = gap_bits(gap as u32) + state_bits;
+        }
+        let total = fixed
+            + key_bits
+            + if has_baseline {
+                (by_bit + bit).min(by_index + index)
+            } else {
+                by_bit + bit
+            };
+        if total > budget {
+            break;
+        }
+        fixed += key_bits;
+        by_bit += bit;
+        by_index += index;
+        if plan.changed {
+            last_changed = Some(end);
+        }
+        end += 1;
+    }
+    if end == start && start < entities.len() {
+        return Err(ProtocolError::TooLarge {
+            size: (FIXED_HEADER_BITS + 64 + entities[start].bits as usize).div_ceil(8),
+            limit: budget / 8,
+        });
+    }
+    Ok(end)
+}
+
+/// Writes a section's count, keys and entities (`run`, which starts at
+/// index `first` of its kind); returns whether any entity went in full (and
+/// so needs the bounds).
+fn write_section(
+    w: &mut BitWriter,
+    run: &[Planned],
+    first: usize,
+    has_baseline: bool,
+    same_keys: bool,
+    store: &BitStore,
+) -> bool {
+    w.write(run.len() as u32, 16);
+    if has_baseline {
+        w.write_bool(same_keys);
+    }
+    if same_keys {
+        w.write(first as u32, 32);
+    } else {
+        let mut previous: Option<u32> = None;
+        for e in run {
+            match previous {
+                None => w.write(e.key, 32),
+                Some(p) => GAP.write(w, e.key - p - 1),
+            }
+            previous = Some(e.key);
+        }
+    }
+    let state = |w: &mut BitWriter, e: &Planned| {
+        w.append_range(store, e.start as usize, e.bits as usize);
+    };
+    if !has_baseline {
+        for e in run {
+            state(w, e);
+        }
+        return !run.is_empty();
+    }
+    let mut by_bit = 0usize;
+    let mut by_index = 16usize;
+    let mut next = 0;
+    let mut changed = 0usize;
+    for (i, e) in run.iter().enumerate() {
+        let bits = if e.changed { e.bits as usize } else { 0 };
+        by_bit += usize::from(e.in_baseline) + bits;
+        if e.changed {
+            by_index += gap_bits((i - next) as u32) + bits;
+            next = i + 1;
+            changed += 1;
+        }
+    }
+    let use_index = by_index < by_bit;
+    w.write_bool(use_index);
+    if use_index {
+        w.write(changed as u32, 16);
+        let mut next = 0;
+        for (i, e) in run.iter().enumerate() {
+            if e.changed {
+                GAP.write(w, (i - next) as u32);
+                next = i + 1;
+                state(w, e);
+            }
+        }
+    } else {
+        for e in run {
+            if e.in_baseline {
+                w.write_bool(e.changed);
+            }
+            if e.changed {
+                state(w, e);
+            }
+        }
+    }
+    run.iter().any(|e| e.changed && !e.in_baseline)
+}

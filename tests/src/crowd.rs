@@ -1,0 +1,144 @@
+//! A server core with many in-memory players and no clients behind them: what
+//! the server's tick bench and the callgrind count of a snapshot tick run.
+//!
+//! Every player sends one input datagram per tick (pushing in a direction of
+//! its own) that acknowledges the newest snapshot sent, as a client on
+//! loopback would: its ack reaches the server before the next snapshot, so
+//! deltas, held state and baselines work as they do in a load test. The
+//! clock advances one tick per step, so the per-connection rate limits see
+//! 60 inputs a second and keep every player.
+
+use std::time::Duration;
+
+use quiver_protocol::PROTOCOL_VERSION;
+use quiver_protocol::control::ClientControl;
+use quiver_protocol::datagram::{self, ClientDatagram, Input};
+use quiver_scene::{Scene, library};
+use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
+
+/// The datagram size of a 1,200-byte QUIC path.
+pub const MAX_DATAGRAM: usize = 1160;
+/// One tick at 60 Hz.
+pub const TICK: Duration = Duration::from_micros(16_667);
+
+/// What one tick sent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Sent {
+    pub datagrams: usize,
+    pub bytes: usize,
+}
+
+/// A server and its players' inputs.
+#[derive(Debug)]
+pub struct Crowd {
+    pub server: ServerCore,
+    players: Vec<(ClientId, [f32; 3])>,
+    pub now: Duration,
+    sequence: u32,
+    /// The newest snapshot tick sent, which the next inputs acknowledge.
+    newest_snapshot: u64,
+    /// This tick's input datagram of each player.
+    inputs: Vec<Vec<u8>>,
+}
+
+impl Crowd {
+    /// `scene` (built-in) with `players` joined under `config` (its
+    /// `max_clients` raised to fit them; the adaptive tick rate off, since
+    /// this clock is not the machine's), after `settle` ticks in which the
+    /// players spread out from their spawn points.
+    pub fn new(scene: &str, players: usize, mut config: ServerConfig, settle: usize) -> Self {
+        let source = library::builtin(scene).expect("a built-in scene");
+        let world = Scene::from_str(source, scene)
+            .and_then(|s| s.build())
+            .expect("the scene builds");
+        config.max_clients = config.max_clients.max(players);
+        config.adaptive_tick_rate = false;
+        let mut server = ServerCore::new(config, source.to_string(), world).expect("a server");
+        let mut joined = Vec::with_capacity(players);
+        for i in 0..players {
+            let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
+            server.handle_control(
+                Duration::ZERO,
+                client,
+                ClientControl::Hello {
+                    version: PROTOCOL_VERSION,
+                    name: format!("bot{i}"),
+                    token: None,
+                },
+            );
+            let angle = i as f32 * 0.618;
+            joined.push((client, [angle.cos(), 0.0, angle.sin()]));
+        }
+        assert_eq!(server.players(), players, "every player joined");
+        while server.poll_transmit().is_some() {}
+        let mut crowd = Self {
+            server,
+            players: joined,
+            now: Duration::ZERO,
+            sequence: 0,
+            newest_snapshot: 0,
+            inputs: Vec::new(),
+        };
+        for _ in 0..settle {
+            crowd.prepare();
+            crowd.step();
+        }
+        crowd
+    }
+
+    pub fn players(&self) -> usize {
+        self.players.len()
+    }
+
+    /// Encodes the next tick's inputs (outside what a bench times).
+    pub fn prepare(&mut self) {
+        self.sequence += 1;
+        let tick = self.server.tick_count() + 1;
+        let ack = self.newest_snapshot;
+        self.inputs = self
+            .players
+            .iter()
+            .map(|&(_, movement)| {
+                let input = Input {
+                    sequence: self.sequence,
+                    tick,
+                    movement,
+                    jump: false,
+                    grab: false,
+                };
+                datagram::encode_client(&ClientDatagram::Input {
+                    inputs: vec![input],
+                    ack_snapshot_tick: ack,
+                })
+                .expect("an input encodes")
+            })
+            .collect();
+    }
+
+    /// One tick: the prepared inputs handed in, one step (with a snapshot
+    /// when one is due), and everything it queued drained.
+    pub fn step(&mut self) -> Sent {
+        self.step_with(|_, _| {})
+    }
+
+    /// [`Crowd::step`], handing each datagram sent to `each` with its client.
+    pub fn step_with(&mut self, mut each: impl FnMut(ClientId, &[u8])) -> Sent {
+        self.now += TICK;
+        for ((client, _), bytes) in self.players.iter().zip(&self.inputs) {
+            self.server.handle_datagram(self.now, *client, bytes);
+        }
+        self.server.step_once();
+        let mut sent = Sent::default();
+        while let Some(t) = self.server.poll_transmit() {
+            if let Transmit::Datagram { client, bytes } = t {
+                each(client, &bytes);
+                sent.datagrams += 1;
+                sent.bytes += bytes.len();
+            }
+        }
+        if sent.datagrams > 0 {
+            self.newest_snapshot = self.server.tick_count();
+        }
+        sent
+    }
+}
