@@ -430,7 +430,7 @@ fn a_hello_trickled_byte_by_byte_is_cut_off_after_the_hello_timeout() {
         core.tick(now);
     }
     let (_, closed) = outcome(&mut core, slow);
-    assert_eq!(closed.as_deref(), Some("no Hello within 5 s"));
+    assert_eq!(closed.as_deref(), Some("not welcomed within 5 s"));
     assert_eq!(core.counters().hello_timeouts, 1);
     // A prompt Hello is not affected.
     let (_, joined) = join(&mut core, "prompt", None);

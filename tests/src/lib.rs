@@ -1,11 +1,13 @@
 //! Helpers for Quiver's integration tests: a simulated network link and a
 //! harness that runs the server and client cores over it with a hand-driven
 //! clock; scratch directories; the CSV that `quiver-server simulate` writes;
-//! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick.
+//! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick;
+//! connection floods on loopback for the hostile tests.
 //! Tests that run a binary live in that binary's package (`server/tests/`),
 //! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
 
 pub mod bare_rope;
+pub mod flood;
 pub mod harness;
 pub mod link;
 pub mod netcode;

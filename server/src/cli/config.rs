@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::net::RetryPolicy;
+
 /// A bad config file.
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[error("{}: {}{reason}", file.display(), key.as_ref().map(|k| format!("`{k}`: ")).unwrap_or_default())]
@@ -37,6 +39,7 @@ pub struct FileSettings {
     pub max_bytes_per_sec: Option<u32>,
     pub state_file: Option<PathBuf>,
     pub save_every: Option<u64>,
+    pub quic_retry: Option<RetryPolicy>,
 }
 
 impl FileSettings {

@@ -14,7 +14,7 @@ use super::state_file::{self, StateFileError};
 use crate::core::{
     Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
 };
-use crate::net::{Identity, NetError, Server};
+use crate::net::{GateLimits, Identity, NetError, RetryPolicy, Server};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -73,6 +73,10 @@ pub struct ServeArgs {
     /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
     #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
     pub save_every: Option<Duration>,
+    /// When to answer a new address with a QUIC Retry (validating it before
+    /// any handshake work) [default: always]
+    #[arg(long, value_name = "WHEN")]
+    pub quic_retry: Option<RetryPolicy>,
 }
 
 /// The settings in force.
@@ -92,6 +96,7 @@ pub struct ServeSettings {
     pub limits: RateLimits,
     pub state_file: Option<PathBuf>,
     pub save_every: Duration,
+    pub quic_retry: RetryPolicy,
 }
 
 /// Seconds between saves of the state file unless set.
@@ -197,6 +202,7 @@ impl ServeSettings {
                 .save_every
                 .or(file.save_every.map(Duration::from_secs))
                 .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
+            quic_retry: args.quic_retry.or(file.quic_retry).unwrap_or_default(),
         })
     }
 
@@ -306,6 +312,10 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     }
     let identity = Identity::load_or_create(&settings.data_dir)?;
     let mut server = Server::bind(settings.bind, core, &identity)?;
+    server.set_gate_limits(GateLimits {
+        retry: settings.quic_retry,
+        ..GateLimits::default()
+    });
     if let Some(path) = &settings.state_file {
         let path = path.clone();
         let save = move |state: &SavedState| save_and_log(&path, state);

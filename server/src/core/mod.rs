@@ -431,12 +431,13 @@ impl ServerCore {
     }
 
     /// Closes connections still without a `Welcome` `hello_timeout` after
-    /// they opened.
+    /// they opened (the driver opens them at their first packet, so the
+    /// handshake's time counts too).
     fn expire_unwelcomed(&mut self, now: Duration) {
         let timeout = self.config.hello_timeout;
         for client in self.sessions.unwelcomed(now, timeout) {
             self.counters.hello_timeouts += 1;
-            let reason = format!("no Hello within {} s", timeout.as_secs_f64());
+            let reason = format!("not welcomed within {} s", timeout.as_secs_f64());
             self.kick(client, &reason);
         }
     }

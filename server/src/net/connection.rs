@@ -1,21 +1,21 @@
 //! One task per QUIC connection: handshake, the client's control stream, then
 //! every stream chunk and datagram forwarded to the driver as a
-//! [`ConnEvent`]; a writer task owns the send half of the stream.
+//! [`ConnEvent`]; a writer task owns the send half of the stream. The
+//! handshake and the stream's opening share the one setup deadline that the
+//! core then holds `Hello` to ([`SETUP_TIMEOUT`] from the accepted Initial).
 
 use std::time::Duration;
 
 use bytes::Bytes;
 use quiver_protocol::ALPN;
-use tokio::sync::{OwnedSemaphorePermit, mpsc};
+use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
+use tokio::time::Instant;
+
+use super::gate::{SETUP_TIMEOUT, SetupSlot};
 
 /// The driver's name for a connection (not the core's `ClientId`).
 pub type ConnId = u64;
-
-/// How long a new connection has to finish the handshake.
-const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
-/// How long it then has to open its control stream (by sending `Hello`).
-const STREAM_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long a close waits for the control stream to be acknowledged.
 pub const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 /// Control frames waiting for one slow client before it is dropped.
@@ -46,26 +46,31 @@ pub struct ConnHandle {
     pub quic: quinn::Connection,
     pub control: mpsc::Sender<Outgoing>,
     pub writer: JoinHandle<()>,
+    /// When its Initial was accepted: the setup deadline runs from here.
+    pub accepted: Instant,
+    /// Its place among the connections being set up, until the `Welcome`.
+    pub setup: Option<SetupSlot>,
 }
 
-/// Runs one incoming connection until it ends. `permit` counts it against
-/// the server's connection limit while it lives.
+/// Runs one incoming connection, accepted at `accepted` and holding `slot`
+/// while it is set up, until it ends.
 pub async fn serve(
     conn: ConnId,
     incoming: quinn::Incoming,
     events: mpsc::Sender<ConnEvent>,
-    permit: OwnedSemaphorePermit,
+    slot: SetupSlot,
+    accepted: Instant,
 ) {
-    let _permit = permit;
     let remote = incoming.remote_address();
-    let quic = match handshake(incoming).await {
+    let deadline = accepted + SETUP_TIMEOUT;
+    let quic = match handshake(incoming, deadline).await {
         Ok(quic) => quic,
         Err(reason) => {
             tracing::info!(%remote, "connection refused: {reason}");
             return;
         }
     };
-    let (send, recv) = match tokio::time::timeout(STREAM_TIMEOUT, quic.accept_bi()).await {
+    let (send, recv) = match tokio::time::timeout_at(deadline, quic.accept_bi()).await {
         Ok(Ok(streams)) => streams,
         Ok(Err(e)) => {
             tracing::info!(%remote, "connection closed before its control stream: {e}");
@@ -83,6 +88,8 @@ pub async fn serve(
         quic: quic.clone(),
         control,
         writer,
+        accepted,
+        setup: Some(slot),
     };
     tracing::debug!(%remote, conn, "connection open");
     if events
@@ -96,10 +103,13 @@ pub async fn serve(
     let _ = events.send(ConnEvent::Closed { conn, reason }).await;
 }
 
-/// The handshake, bounded in time, and the checks a connection must pass.
-async fn handshake(incoming: quinn::Incoming) -> Result<quinn::Connection, String> {
+/// The handshake, done by `deadline`, and the checks a connection must pass.
+async fn handshake(
+    incoming: quinn::Incoming,
+    deadline: Instant,
+) -> Result<quinn::Connection, String> {
     let connecting = incoming.accept().map_err(|e| e.to_string())?;
-    let quic = tokio::time::timeout(HANDSHAKE_TIMEOUT, connecting)
+    let quic = tokio::time::timeout_at(deadline, connecting)
         .await
         .map_err(|_| "handshake timed out".to_string())?
         .map_err(|e| format!("handshake failed: {e}"))?;

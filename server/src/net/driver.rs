@@ -12,21 +12,19 @@ use std::time::Duration;
 use bytes::Bytes;
 use quinn::SendDatagramError;
 use quiver_protocol::fingerprint::Fingerprint;
-use tokio::sync::{Semaphore, mpsc};
+use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
+use super::gate::{Gate, GateLimits, Verdict};
 use super::tls::{self, Identity};
-use crate::core::{ClientId, SavedState, ServerCore, Transmit};
+use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit};
 
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
-/// Connections beyond `max_clients` allowed to be mid-handshake or refused in
-/// `Hello` (so a full server can still say "server full").
-const EXTRA_CONNECTIONS: usize = 64;
 
 /// What a run did, for the log at exit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,7 +66,8 @@ pub struct Server {
     endpoint: quinn::Endpoint,
     core: ServerCore,
     fingerprint: Fingerprint,
-    max_connections: usize,
+    /// Who gets a handshake (Retry, per-source and setup limits).
+    gate: Gate,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
 }
@@ -101,14 +100,18 @@ impl Server {
                 )
             })
             .map_err(|source| NetError::Bind { addr, source })?;
-        let max_connections = core.max_clients() + EXTRA_CONNECTIONS;
         Ok(Self {
             endpoint,
             core,
             fingerprint: identity.fingerprint(),
-            max_connections,
+            gate: Gate::new(GateLimits::default()),
             saving: None,
         })
+    }
+
+    /// Replaces the default [`GateLimits`].
+    pub fn set_gate_limits(&mut self, limits: GateLimits) {
+        self.gate = Gate::new(limits);
     }
 
     /// Saves the world with `save` every `every` and when stopping.
@@ -141,10 +144,11 @@ impl Server {
         let accept = tokio::spawn(accept_loop(
             self.endpoint.clone(),
             events_tx,
-            self.max_connections,
+            self.gate.clone(),
         ));
         let mut driver = Driver {
             core: self.core,
+            gate: self.gate,
             start: Instant::now(),
             peers: HashMap::new(),
             by_conn: HashMap::new(),
@@ -212,25 +216,31 @@ fn save_in_background(save: &SaveState, core: &ServerCore) -> JoinHandle<()> {
     tokio::task::spawn_blocking(move || save(&state))
 }
 
-/// Accepts connections, refusing those beyond the limit before the handshake.
-async fn accept_loop(
-    endpoint: quinn::Endpoint,
-    events: mpsc::Sender<ConnEvent>,
-    max_connections: usize,
-) {
-    let permits = Arc::new(Semaphore::new(max_connections));
+/// Hands each Initial to the [`Gate`]: a Retry, a connection task, or a
+/// refusal before any handshake work.
+async fn accept_loop(endpoint: quinn::Endpoint, events: mpsc::Sender<ConnEvent>, gate: Gate) {
     let mut next: ConnId = 0;
     while let Some(incoming) = endpoint.accept().await {
-        match permits.clone().try_acquire_owned() {
-            Ok(permit) => {
-                next += 1;
-                tokio::spawn(connection::serve(next, incoming, events.clone(), permit));
+        let remote = incoming.remote_address();
+        let verdict = gate.judge(
+            remote,
+            incoming.remote_address_validated(),
+            incoming.may_retry(),
+        );
+        match verdict {
+            Verdict::Retry => {
+                if let Err(e) = incoming.retry() {
+                    tracing::debug!(%remote, "no retry: {e}");
+                }
             }
-            Err(_) => {
-                tracing::warn!(
-                    remote = %incoming.remote_address(),
-                    "refused: {max_connections} connections open"
-                );
+            Verdict::Accept(slot) => {
+                next += 1;
+                let accepted = Instant::now();
+                let events = events.clone();
+                tokio::spawn(connection::serve(next, incoming, events, slot, accepted));
+            }
+            Verdict::Refuse(why) => {
+                tracing::debug!(%remote, "refused: {why}");
                 incoming.refuse();
             }
         }
@@ -240,6 +250,7 @@ async fn accept_loop(
 /// The core and the connections it talks to.
 struct Driver {
     core: ServerCore,
+    gate: Gate,
     start: Instant,
     peers: HashMap<ClientId, Peer>,
     by_conn: HashMap<ConnId, ClientId>,
@@ -282,7 +293,10 @@ impl Driver {
             ConnEvent::Opened { conn, handle } => {
                 let max_datagram = handle.quic.max_datagram_size().unwrap_or(0);
                 let remote = handle.quic.remote_address();
-                let client = self.core.connect(now, max_datagram);
+                // The core's `Hello` deadline runs from the accepted Initial,
+                // the same deadline the handshake and the stream had.
+                let accepted = handle.accepted.saturating_duration_since(self.start);
+                let client = self.core.connect(accepted, max_datagram);
                 tracing::info!(client, %remote, max_datagram, "connected");
                 self.by_conn.insert(conn, client);
                 self.peers.insert(
@@ -302,6 +316,7 @@ impl Driver {
                         .map_or(0, |d| d.as_secs());
                     self.core.set_unix_time(unix);
                     self.core.handle_stream_bytes(now, client, &bytes);
+                    self.welcomed(client);
                 }
             }
             ConnEvent::Datagram { conn, bytes } => {
@@ -316,6 +331,17 @@ impl Driver {
                     self.core.disconnect(client);
                 }
             }
+        }
+    }
+
+    /// Frees a welcomed client's setup slot: players are bounded by the
+    /// core's `max_clients`, not by the room for connections being set up.
+    fn welcomed(&mut self, client: ClientId) {
+        if let Some(peer) = self.peers.get_mut(&client)
+            && peer.handle.setup.is_some()
+            && self.core.session(client).map(|s| s.phase) == Some(Phase::Playing)
+        {
+            peer.handle.setup = None;
         }
     }
 
@@ -346,11 +372,13 @@ impl Driver {
 
     fn status(&self) -> String {
         let ms = self.core.tick_ms_total();
+        let gate = self.gate.counters();
         let counters: Vec<String> = self
             .core
             .counters()
             .named()
             .iter()
+            .chain(gate.named().iter())
             .map(|(name, value)| format!("{name}={value}"))
             .collect();
         format!(

@@ -3,6 +3,7 @@
 //! else (no game logic here).
 //!
 //! - [`tls`]: the self-signed identity in the data directory, TLS for QUIC;
+//! - [`gate`]: who gets a handshake (QUIC Retry, per-source and setup limits);
 //! - [`connection`]: a task per connection (handshake, control stream, datagrams);
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
@@ -12,9 +13,11 @@ pub mod commands;
 pub mod connection;
 pub mod driver;
 mod error;
+pub mod gate;
 pub mod tls;
 
 pub use commands::{OperatorCommand, OperatorRequest};
 pub use driver::{RunSummary, Server};
 pub use error::NetError;
+pub use gate::{GateLimits, RetryPolicy};
 pub use tls::Identity;
