@@ -5,7 +5,8 @@
 //! expired and reused tokens. A well-behaved client keeps receiving snapshots
 //! throughout, and the `status` counters show each rejection. Then the faults:
 //! a client that vanishes (its packets cut), and one that reconnects with a
-//! fresh token. Every loop and wait is bounded.
+//! fresh token; bytes that are not commands on the operator's standard
+//! input. Every loop and wait is bounded.
 
 mod support;
 
@@ -586,5 +587,22 @@ fn the_token_command_refuses_a_short_secret_and_a_bad_ttl() -> anyhow::Result<()
     let a = issue_token(&secret, 1, "", 300)?;
     let b = issue_token(&secret, 1, "", 300)?;
     assert_ne!(a, b, "two tokens for the same claims differ (random nonce)");
+    Ok(())
+}
+
+#[test]
+fn operator_commands_survive_any_bytes_on_standard_input() -> anyhow::Result<()> {
+    let dir = scratch_dir("hostile-stdin");
+    let mut server = ServerProcess::start(&dir.join("data"), &[])?;
+    server.input(b"\xff\xfe\x00 not text\n")?;
+    server.input(&vec![b'k'; 100_000])?;
+    server.input(b"\nstatus\n")?;
+    let error = support::line_containing(&server.stderr, "not UTF-8", support::WAIT)?;
+    assert!(error.contains("error:"), "{error}");
+    support::line_containing(&server.stderr, "longer than 4096 bytes", support::WAIT)?;
+    let status = support::line_starting(&server.stdout, "status:", support::WAIT)?;
+    assert!(status.contains("tick "), "{status}");
+    server.command("quit")?;
+    assert!(server.wait_exit(Duration::from_secs(10))?.success());
     Ok(())
 }

@@ -1,7 +1,10 @@
 //! `--state-file` on the real binary: a server killed with SIGKILL after a
 //! save resumes from that save exactly (every position and previous position,
 //! the tick, the tick rate), keeps going, saves again on SIGTERM; a state file
-//! from another scene is refused with a clear error.
+//! from another scene is refused with a clear error; so is a damaged one
+//! (every flipped byte), naming the previous save it keeps, which resumes;
+//! a second server on the same file and a file in a missing directory are
+//! refused at start.
 
 mod support;
 
@@ -166,5 +169,113 @@ fn a_state_file_from_another_scene_is_refused_with_a_clear_error() -> anyhow::Re
     ])?;
     assert!(!status.success());
     assert!(stderr.contains("is not a Quiver state file"), "{stderr}");
+    Ok(())
+}
+
+/// `quiver-server` started on `scene` and `state` until it exits (it must
+/// refuse to start): its stderr.
+fn refused(data: &str, scene: &str, state: &str) -> anyhow::Result<String> {
+    let (status, _, stderr) = run_server(&[
+        "--bind",
+        "127.0.0.1:0",
+        "--data-dir",
+        data,
+        "--scene",
+        scene,
+        "--state-file",
+        state,
+    ])?;
+    anyhow::ensure!(!status.success(), "it started: {stderr}");
+    Ok(stderr)
+}
+
+#[test]
+fn a_damaged_state_file_is_refused_by_name_and_the_previous_save_resumes() -> anyhow::Result<()> {
+    let dir = scratch_dir("state-file-damaged");
+    let scene = dir.join("moving.toml");
+    std::fs::write(&scene, MOVING_SCENE)?;
+    let scene = scene.to_str().context("UTF-8 path")?.to_string();
+    let state = dir.join("world.state");
+    let state = state.to_str().context("UTF-8 path")?.to_string();
+    let data = dir.join("data");
+    let args = [
+        "--scene",
+        &scene,
+        "--state-file",
+        &state,
+        "--save-every",
+        "1",
+    ];
+    let mut server = ServerProcess::start(&data, &args)?;
+    line_containing(&server.stderr, "state saved", WAIT)?;
+    server.signal("TERM")?;
+    assert!(server.wait_exit(Duration::from_secs(10))?.success());
+    let previous = format!("{state}.prev");
+    let kept = dump(&previous)?;
+    let good = std::fs::read(&state)?;
+
+    // 48 single-byte flips spread over the whole file, each a start refused.
+    let data = data.to_str().context("UTF-8 path")?;
+    for i in 0..48 {
+        let at = i * (good.len() - 1) / 47;
+        let mut damaged = good.clone();
+        damaged[at] ^= 0x5a;
+        std::fs::write(&state, &damaged)?;
+        let stderr = refused(data, &scene, &state)?;
+        assert!(
+            stderr.contains(&state)
+                && (stderr.contains("checksum does not match")
+                    || stderr.contains("is not a Quiver state file")),
+            "byte {at}: {stderr}"
+        );
+        assert!(stderr.contains(&previous), "names the kept save: {stderr}");
+    }
+
+    // The kept generation resumes, exactly as saved.
+    std::fs::copy(&previous, &state)?;
+    let mut server = ServerProcess::start(&dir.join("data"), &args)?;
+    let resumed = line_starting(&server.stdout, "resumed:", WAIT)?;
+    let want = format!(
+        "tick {} state-sha256 {}",
+        field(&kept, "tick")?,
+        field(&kept, "state-sha256")?
+    );
+    assert_eq!(resumed, want);
+    server.signal("TERM")?;
+    assert!(server.wait_exit(Duration::from_secs(10))?.success());
+    Ok(())
+}
+
+#[test]
+fn a_second_server_on_the_same_state_file_refuses_to_start() -> anyhow::Result<()> {
+    let dir = scratch_dir("state-file-locked");
+    let scene = dir.join("moving.toml");
+    std::fs::write(&scene, MOVING_SCENE)?;
+    let scene = scene.to_str().context("UTF-8 path")?.to_string();
+    let state = dir.join("world.state");
+    let state = state.to_str().context("UTF-8 path")?.to_string();
+    let mut first = ServerProcess::start(
+        &dir.join("data"),
+        &["--scene", &scene, "--state-file", &state],
+    )?;
+    let other = dir.join("other");
+    let other = other.to_str().context("UTF-8 path")?;
+    let stderr = refused(other, &scene, &state)?;
+    assert!(
+        stderr.contains("in use by another server") && stderr.contains(&state),
+        "{stderr}"
+    );
+    // The first one is unharmed and still saves.
+    first.signal("TERM")?;
+    assert!(first.wait_exit(Duration::from_secs(10))?.success());
+    line_containing(&first.stderr, "state saved", WAIT)?;
+
+    let missing = dir.join("no-such-dir").join("world.state");
+    let missing = missing.to_str().context("UTF-8 path")?;
+    let stderr = refused(other, &scene, missing)?;
+    assert!(
+        stderr.contains("no-such-dir") && stderr.contains("does not exist"),
+        "{stderr}"
+    );
     Ok(())
 }

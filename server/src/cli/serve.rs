@@ -296,6 +296,12 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     if settings.save_every < Duration::from_secs(1) {
         return Err(ServeError::SaveEvery);
     }
+    // Locked before anything is read, and held by the saver below for as
+    // long as the server runs.
+    let state_lock = match &settings.state_file {
+        Some(path) => Some(state_file::lock(path)?),
+        None => None,
+    };
     let mut core = build_core(settings)?;
     let mut resumed = None;
     if let Some(path) = &settings.state_file
@@ -318,7 +324,10 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     });
     if let Some(path) = &settings.state_file {
         let path = path.clone();
-        let save = move |state: &SavedState| save_and_log(&path, state);
+        let save = move |state: &SavedState| {
+            let _held = &state_lock;
+            save_and_log(&path, state);
+        };
         server.save_state_every(settings.save_every, Arc::new(save));
     }
     Ok(Started {

@@ -1,8 +1,10 @@
 //! Operator commands, one per line on the server's standard input:
-//! `tick-rate HZ`, `kick ID [REASON]`, `status`, `quit`, `help`. A bad line is
-//! answered with an error and changes nothing.
+//! `tick-rate HZ`, `kick ID [REASON]`, `status`, `quit`, `help`. A bad line
+//! (unknown, malformed, not UTF-8, too long) is answered with an error and
+//! changes nothing: the reader reads bytes, not text, so that no input can
+//! stop it.
 
-use std::io::BufRead;
+use std::io::{BufRead, Write};
 use std::str::FromStr;
 
 use tokio::sync::{mpsc, oneshot};
@@ -81,6 +83,88 @@ impl FromStr for OperatorCommand {
     }
 }
 
+/// Longest command line read; the rest of a longer line is skipped, so no
+/// input can make the reader hold more than this.
+pub const MAX_LINE: usize = 4096;
+
+/// One line of input as bytes: at most [`MAX_LINE`] kept, the rest of the
+/// line read and dropped; `None` at end of input.
+fn read_line(input: &mut impl BufRead, line: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
+    line.clear();
+    let mut too_long = false;
+    loop {
+        let available = match input.fill_buf() {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if available.is_empty() {
+            return Ok((!line.is_empty() || too_long).then_some(too_long));
+        }
+        let (chunk, done) = match available.iter().position(|&b| b == b'\n') {
+            Some(end) => (&available[..end], Some(end + 1)),
+            None => (available, None),
+        };
+        let room = MAX_LINE.saturating_sub(line.len());
+        too_long |= chunk.len() > room;
+        line.extend_from_slice(&chunk[..chunk.len().min(room)]);
+        let used = done.unwrap_or(available.len());
+        input.consume(used);
+        if done.is_some() {
+            return Ok(Some(too_long));
+        }
+    }
+}
+
+/// A line of bytes as a command, or what is wrong with it.
+fn parse_line(bytes: &[u8], too_long: bool) -> Option<Result<OperatorCommand, String>> {
+    if too_long {
+        return Some(Err(format!(
+            "a line longer than {MAX_LINE} bytes ({USAGE})"
+        )));
+    }
+    match std::str::from_utf8(bytes) {
+        Ok(line) if line.trim().is_empty() => None,
+        Ok(line) => Some(line.parse()),
+        Err(e) => Some(Err(format!(
+            "the line is not UTF-8 (byte {} of it is invalid); {USAGE}",
+            e.valid_up_to() + 1
+        ))),
+    }
+}
+
+/// Runs the commands on `input` one line at a time: answers to `out`,
+/// errors to `err`, each bad line answered once and then skipped. Ends at
+/// end of input, on a read error, or when the server is gone.
+pub fn serve_lines(
+    mut input: impl BufRead,
+    requests: &mpsc::Sender<OperatorRequest>,
+    out: &mut impl Write,
+    err: &mut impl Write,
+) {
+    let mut line = Vec::new();
+    while let Ok(Some(too_long)) = read_line(&mut input, &mut line) {
+        let command = match parse_line(&line, too_long) {
+            None => continue,
+            Some(Ok(command)) => command,
+            Some(Err(e)) => {
+                let _ = writeln!(err, "error: {e}");
+                continue;
+            }
+        };
+        let (request, answer) = OperatorRequest::new(command);
+        if requests.blocking_send(request).is_err() {
+            return;
+        }
+        let _ = match answer.blocking_recv() {
+            Ok(Ok(text)) => writeln!(out, "{text}"),
+            Ok(Err(e)) => writeln!(err, "error: {e}"),
+            Err(_) => return,
+        };
+        let _ = out.flush();
+    }
+}
+
 /// Reads commands from standard input on a thread of its own (a blocking read
 /// must not hold up the runtime's shutdown): answers go to stdout, errors to
 /// stderr. The thread ends at end of input or when the server is gone.
@@ -88,28 +172,13 @@ pub fn spawn_stdin_reader(requests: mpsc::Sender<OperatorRequest>) -> std::io::R
     std::thread::Builder::new()
         .name("stdin-commands".into())
         .spawn(move || {
-            for line in std::io::stdin().lock().lines() {
-                let Ok(line) = line else { return };
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let command = match line.parse::<OperatorCommand>() {
-                    Ok(command) => command,
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        continue;
-                    }
-                };
-                let (request, answer) = OperatorRequest::new(command);
-                if requests.blocking_send(request).is_err() {
-                    return;
-                }
-                match answer.blocking_recv() {
-                    Ok(Ok(text)) => println!("{text}"),
-                    Ok(Err(e)) => eprintln!("error: {e}"),
-                    Err(_) => return,
-                }
-            }
+            let stdin = std::io::stdin().lock();
+            serve_lines(
+                stdin,
+                &requests,
+                &mut std::io::stdout(),
+                &mut std::io::stderr(),
+            );
         })
         .map(drop)
 }
@@ -151,5 +220,39 @@ mod tests {
         assert!(error("status now").contains("takes no arguments"));
         assert!(error("jump").contains("unknown command `jump`"));
         assert!(error("").contains("empty line"));
+    }
+
+    /// The reader over `input` against a server that answers every
+    /// command with its debug form: what it wrote to stdout and stderr.
+    fn run(input: &[u8]) -> (String, String) {
+        let (requests, mut commands) = mpsc::channel::<OperatorRequest>(4);
+        let server = std::thread::spawn(move || {
+            while let Some(request) = commands.blocking_recv() {
+                let _ = request.reply.send(Ok(format!("ok {:?}", request.command)));
+            }
+        });
+        let (mut out, mut err) = (Vec::new(), Vec::new());
+        serve_lines(input, &requests, &mut out, &mut err);
+        drop(requests);
+        server.join().expect("the answering thread");
+        (
+            String::from_utf8(out).expect("UTF-8"),
+            String::from_utf8(err).expect("UTF-8"),
+        )
+    }
+
+    #[test]
+    fn any_bytes_are_answered_and_the_reader_carries_on() {
+        let mut input = b"status\n\xff\xfe bad\n\nkick 3 \xc3\n".to_vec();
+        input.extend(std::iter::repeat_n(b'x', 3 * MAX_LINE));
+        input.extend_from_slice(b"\njump\nquit");
+        let (out, err) = run(&input);
+        assert_eq!(out, "ok Status\nok Quit\n", "{err}");
+        let errors: Vec<&str> = err.lines().collect();
+        assert_eq!(errors.len(), 4, "{err}");
+        assert!(errors[0].contains("not UTF-8 (byte 1"), "{err}");
+        assert!(errors[1].contains("not UTF-8 (byte 8"), "{err}");
+        assert!(errors[2].contains("longer than 4096 bytes"), "{err}");
+        assert!(errors[3].contains("unknown command `jump`"), "{err}");
     }
 }

@@ -117,6 +117,14 @@ impl ServerProcess {
         Ok(())
     }
 
+    /// Writes raw bytes to the server's standard input.
+    pub fn input(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+        let stdin = self.stdin.as_mut().context("stdin is open")?;
+        stdin.write_all(bytes)?;
+        stdin.flush()?;
+        Ok(())
+    }
+
     /// The `status` line's counter `name`.
     pub fn counter(&mut self, name: &str) -> anyhow::Result<u64> {
         self.command("status")?;
