@@ -436,3 +436,22 @@ fn a_hello_trickled_byte_by_byte_is_cut_off_after_the_hello_timeout() {
     let (_, joined) = join(&mut core, "prompt", None);
     assert!(joined.is_ok());
 }
+
+#[test]
+fn a_scene_whose_welcome_a_client_would_refuse_is_refused_at_load() {
+    // Valid TOML and a valid world, but the scene's text (carried in every
+    // `Welcome`) is over the client's frame limit.
+    let source = format!(
+        "{FLOOR_SCENE}\n# {}\n",
+        "x".repeat(quiver_protocol::MAX_CONTROL_FRAME)
+    );
+    let scene = Scene::from_str(&source, "huge").expect("the scene parses");
+    let world = scene.build().expect("the scene builds");
+    let err = ServerCore::new(ServerConfig::default(), source, world)
+        .expect_err("a Welcome over the limit");
+    let text = err.to_string();
+    assert!(
+        text.contains("too large for clients") && text.contains("16777216"),
+        "{text}"
+    );
+}

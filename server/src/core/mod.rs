@@ -42,9 +42,9 @@ mod snapshots;
 use std::time::Duration;
 
 use quiver_physics::World;
-use quiver_protocol::ProtocolError;
 use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
 use quiver_protocol::stats::Histogram;
+use quiver_protocol::{MAX_CONTROL_FRAME, ProtocolError};
 
 use admission::{Admission, Hello, Refusal};
 use load::{Rates, TickLoad};
@@ -74,6 +74,11 @@ pub enum ServerError {
     Physics(#[from] quiver_physics::PhysicsError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    #[error(
+        "the scene is too large for clients: its Welcome (the scene's source and \
+         description) takes {bytes} bytes, over the {limit} bytes a client accepts"
+    )]
+    SceneTooLarge { bytes: usize, limit: usize },
 }
 
 /// The authoritative server.
@@ -99,6 +104,13 @@ impl ServerCore {
     ) -> Result<Self, ServerError> {
         config.validate()?;
         let sim = Simulation::new(&config, scene_source, world)?;
+        let bytes = sim.largest_welcome_bytes(&config)?;
+        if bytes > MAX_CONTROL_FRAME {
+            return Err(ServerError::SceneTooLarge {
+                bytes,
+                limit: MAX_CONTROL_FRAME,
+            });
+        }
         let snapshots = Snapshots::new(sim.world());
         Ok(Self {
             config,

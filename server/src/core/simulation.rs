@@ -9,8 +9,9 @@ use std::time::Duration;
 use quiver_physics::{DVec3, ParticleId, PhysicsError, World};
 use quiver_protocol::PROTOCOL_VERSION;
 use quiver_protocol::avatar::{self, AvatarSpec};
-use quiver_protocol::control::Welcome;
+use quiver_protocol::control::{ServerControl, Welcome};
 use quiver_protocol::describe::SceneDescription;
+use quiver_protocol::{ProtocolError, codec};
 
 use super::avatars::AvatarPool;
 use super::clock::TickClock;
@@ -162,6 +163,16 @@ impl Simulation {
             scene_source: self.scene_source.clone(),
             scene: self.description.clone(),
         }
+    }
+
+    /// The encoded size of the largest `Welcome` this scene can send (every
+    /// number at its widest), to hold it to what a client accepts before
+    /// anyone joins.
+    pub fn largest_welcome_bytes(&self, config: &ServerConfig) -> Result<usize, ProtocolError> {
+        let mut welcome = self.welcome(ClientId::MAX, ParticleId(u32::MAX), config);
+        welcome.tick = u64::MAX;
+        let message = ServerControl::Welcome(welcome);
+        Ok(codec::encode(&message, "Welcome")?.len())
     }
 
     /// The world as it is now, for the state file: the scene's own particles
