@@ -40,6 +40,8 @@ pub struct FileSettings {
     pub state_file: Option<PathBuf>,
     pub save_every: Option<u64>,
     pub quic_retry: Option<RetryPolicy>,
+    pub http: Option<SocketAddr>,
+    pub http_token_file: Option<PathBuf>,
 }
 
 impl FileSettings {

@@ -2,6 +2,8 @@
 //! order of priority, the shutdown signal, the tick timer (`next_deadline`),
 //! operator commands and connection events; after each, everything the core
 //! queued is routed to its connection. Time is `Instant::now() - start`.
+//! After each tick the driver publishes the core's state ([`Telemetry`]) for
+//! the HTTP endpoint, which never touches the core itself.
 
 use std::collections::HashMap;
 use std::future::Future;
@@ -20,6 +22,7 @@ use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
 use super::gate::{Gate, GateLimits, Verdict};
+use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
 use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit};
 
@@ -70,6 +73,7 @@ pub struct Server {
     gate: Gate,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
+    telemetry: Telemetry,
 }
 
 /// The QUIC transport settings of every server connection: one
@@ -100,12 +104,14 @@ impl Server {
                 )
             })
             .map_err(|source| NetError::Bind { addr, source })?;
+        let telemetry = Telemetry::new(core.max_clients());
         Ok(Self {
             endpoint,
             core,
             fingerprint: identity.fingerprint(),
             gate: Gate::new(GateLimits::default()),
             saving: None,
+            telemetry,
         })
     }
 
@@ -132,6 +138,11 @@ impl Server {
         self.fingerprint
     }
 
+    /// What the tick loop publishes (for the HTTP endpoint).
+    pub fn telemetry(&self) -> Telemetry {
+        self.telemetry.clone()
+    }
+
     /// Serves until `shutdown` completes or a `quit` command: then every
     /// client is told `Bye`, the streams are flushed (bounded in time) and
     /// the endpoint closed.
@@ -153,6 +164,8 @@ impl Server {
             peers: HashMap::new(),
             by_conn: HashMap::new(),
             closing: Vec::new(),
+            telemetry: self.telemetry.clone(),
+            sent: Sent::default(),
         };
         tokio::pin!(shutdown);
         let save_every = self.saving.as_ref().map(|s| s.every);
@@ -188,6 +201,7 @@ impl Server {
             }
             driver.route();
         };
+        self.telemetry.stop_accepting();
         if let Some(s) = &self.saving {
             if let Some(previous) = saving.take() {
                 let _ = previous.await;
@@ -256,6 +270,15 @@ struct Driver {
     by_conn: HashMap<ConnId, ClientId>,
     /// Writers of closed connections still flushing (awaited at shutdown).
     closing: Vec<JoinHandle<()>>,
+    telemetry: Telemetry,
+    sent: Sent,
+}
+
+/// Snapshot datagrams and bytes handed to QUIC.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sent {
+    datagrams: u64,
+    bytes: u64,
 }
 
 impl Driver {
@@ -273,7 +296,11 @@ impl Driver {
     fn tick(&mut self) {
         let began = std::time::Instant::now();
         let steps = self.core.tick(self.now());
-        self.core.record_tick_time(began.elapsed(), steps);
+        let elapsed = began.elapsed();
+        self.core.record_tick_time(elapsed, steps);
+        self.telemetry.observe_tick(elapsed);
+        let sent = (self.sent.datagrams, self.sent.bytes);
+        self.telemetry.publish(&self.core, self.peers.len(), sent);
         if steps > 0 {
             // Path MTU discovery can grow (or a path change shrink) the limit.
             for (&client, peer) in &mut self.peers {
@@ -445,8 +472,12 @@ impl Driver {
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
+        let len = bytes.len() as u64;
         match peer.handle.quic.send_datagram(bytes) {
-            Ok(()) => {}
+            Ok(()) => {
+                self.sent.datagrams += 1;
+                self.sent.bytes += len;
+            }
             Err(SendDatagramError::TooLarge) => {
                 let size = peer.handle.quic.max_datagram_size().unwrap_or(0);
                 peer.max_datagram = size;
