@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::step_budget::SlowWorld;
 use crate::net::RetryPolicy;
 
 /// A bad config file.
@@ -40,6 +41,7 @@ pub struct FileSettings {
     pub state_file: Option<PathBuf>,
     pub save_every: Option<u64>,
     pub quic_retry: Option<RetryPolicy>,
+    pub slow_world: Option<SlowWorld>,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
 }

@@ -6,6 +6,8 @@
 //! - [`config`]: `--config FILE`, the serve settings as TOML;
 //! - [`state_file`]: `--state-file`, the world saved for a restart, and
 //!   `state-dump`;
+//! - [`step_budget`]: the world's step measured before listening, against
+//!   the tick (`--slow-world`);
 //! - [`secrets`]: the connect-token secret and admin-token files;
 //! - [`token`]: `quiver-server token`, a signed connect token.
 
@@ -13,4 +15,5 @@ pub mod config;
 pub mod secrets;
 pub mod serve;
 pub mod state_file;
+pub mod step_budget;
 pub mod token;

@@ -11,11 +11,12 @@ use quiver_scene::{AvatarShape, Scene, SceneError, library};
 use super::config::{ConfigFileError, FileSettings};
 use super::secrets::{self, SecretFileError};
 use super::state_file::{self, StateFileError};
+use super::step_budget::{self, Plan, SlowWorld, TooSlow};
 use crate::core::{
     Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
 };
-use crate::net::{GateLimits, Identity, NetError, RetryPolicy, Server};
 use crate::net::HttpEndpoint;
+use crate::net::{GateLimits, Identity, NetError, RetryPolicy, Server};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -78,6 +79,10 @@ pub struct ServeArgs {
     /// any handshake work) [default: always]
     #[arg(long, value_name = "WHEN")]
     pub quic_retry: Option<RetryPolicy>,
+    /// What to do when the world's step, measured before listening, takes
+    /// longer than a tick [default: refuse]
+    #[arg(long, value_name = "WHAT")]
+    pub slow_world: Option<SlowWorld>,
     /// Serve /healthz, /readyz and /metrics over HTTP here (off unless given;
     /// loopback unless the server is open to the network or --http-token-file)
     #[arg(long, value_name = "ADDR")]
@@ -106,6 +111,7 @@ pub struct ServeSettings {
     pub state_file: Option<PathBuf>,
     pub save_every: Duration,
     pub quic_retry: RetryPolicy,
+    pub slow_world: SlowWorld,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
 }
@@ -173,6 +179,12 @@ pub enum ServeError {
          give --http-token-file, or bind --http to 127.0.0.1"
     )]
     OpenHttp(SocketAddr),
+    #[error(transparent)]
+    TooSlow(#[from] TooSlow),
+    #[error("cannot measure the world's step: {0}")]
+    StepProbe(#[source] std::io::Error),
+    #[error("cannot lower the tick rate to {hz} Hz: {reason}")]
+    LowerRate { hz: u32, reason: String },
 }
 
 impl ServeSettings {
@@ -234,6 +246,7 @@ impl ServeSettings {
                 .or(file.save_every.map(Duration::from_secs))
                 .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
             quic_retry: args.quic_retry.or(file.quic_retry).unwrap_or_default(),
+            slow_world: args.slow_world.or(file.slow_world).unwrap_or_default(),
             http: args.http.or(file.http),
             http_token_file: args.http_token_file.clone().or(file.http_token_file),
         })
@@ -302,6 +315,31 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
     Ok(core)
 }
 
+/// Measures the step of the configured world at the configured rate
+/// ([`step_budget`]) and decides how to start.
+fn check_step(settings: &ServeSettings) -> Result<Plan, ServeError> {
+    let tick_hz = settings.server_config()?.tick_hz;
+    let text = scene_text(&settings.scene)?;
+    let mut world = Scene::from_str(&text, &settings.scene)?.build()?;
+    world
+        .set_dt(1.0 / f64::from(tick_hz))
+        .map_err(ServerError::from)?;
+    let step = step_budget::measure(world).map_err(ServeError::StepProbe)?;
+    let plan = step_budget::plan(step, tick_hz, settings.slow_world)?;
+    match plan {
+        Plan::AsAsked => tracing::info!("a step takes {step}: {tick_hz} Hz holds"),
+        Plan::Lowered(hz) => tracing::warn!(
+            "a step takes {step}, longer than a tick at {tick_hz} Hz: running at {hz} Hz \
+             (--slow-world lower-rate)"
+        ),
+        Plan::Behind => tracing::warn!(
+            "a step takes {step}, longer than a tick at {tick_hz} Hz: running at {tick_hz} Hz \
+             anyway (--slow-world as-asked); steps the server cannot make are dropped"
+        ),
+    }
+    Ok(plan)
+}
+
 /// Where a server went on from its state file.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Resumed {
@@ -339,7 +377,12 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
         None => None,
     };
     settings.check_http()?;
+    let plan = check_step(settings)?;
     let mut core = build_core(settings)?;
+    if let Plan::Lowered(hz) = plan {
+        core.set_tick_rate(hz)
+            .map_err(|reason| ServeError::LowerRate { hz, reason })?;
+    }
     let mut resumed = None;
     if let Some(path) = &settings.state_file
         && let Some(saved) = state_file::load(path)?

@@ -401,9 +401,17 @@ impl ServerCore {
     /// number of steps run (the driver times the call and reports it with
     /// [`ServerCore::record_tick_time`]).
     pub fn tick(&mut self, now: Duration) -> u32 {
+        self.tick_at_most(now, u32::MAX)
+    }
+
+    /// [`tick`](Self::tick), stepping at most `max_steps` (and at most
+    /// `max_catch_up`) now: the driver's bound on how long one call may hold
+    /// it up. Steps beyond are dropped, as when over `max_catch_up`.
+    pub fn tick_at_most(&mut self, now: Duration, max_steps: u32) -> u32 {
         self.expire_idle(now);
         self.expire_unwelcomed(now);
-        let steps = self.sim.steps_due(now, self.config.max_catch_up);
+        let most = self.config.max_catch_up.min(max_steps).max(1);
+        let steps = self.sim.steps_due(now, most);
         for _ in 0..steps {
             self.step_once();
         }

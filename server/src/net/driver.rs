@@ -29,6 +29,11 @@ use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit};
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
 
+/// The longest one wake-up of the tick may step for while catching up: well
+/// within the second in which operator commands and health checks are
+/// answered, however slow the world.
+const WAKE_BUDGET: Duration = Duration::from_millis(250);
+
 /// What a run did, for the log at exit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RunSummary {
@@ -166,6 +171,7 @@ impl Server {
             closing: Vec::new(),
             telemetry: self.telemetry.clone(),
             sent: Sent::default(),
+            step_time: Duration::ZERO,
         };
         tokio::pin!(shutdown);
         let save_every = self.saving.as_ref().map(|s| s.every);
@@ -180,7 +186,8 @@ impl Server {
             tokio::select! {
                 biased;
                 () = &mut shutdown => break "server shutting down",
-                () = tokio::time::sleep_until(deadline) => driver.tick(),
+                // Before the tick: a world slower than its tick keeps the
+                // timer always due, and the operator must still be answered.
                 request = commands.recv(), if commands_open => match request {
                     Some(request) => {
                         if driver.command(request) {
@@ -189,6 +196,15 @@ impl Server {
                     }
                     None => commands_open = false,
                 },
+                () = tokio::time::sleep_until(deadline) => {
+                    driver.tick();
+                    // A world slower than its tick keeps the timer always
+                    // due: what the connections said meanwhile goes in now.
+                    for _ in 0..EVENT_QUEUE {
+                        let Ok(event) = events.try_recv() else { break };
+                        driver.event(event);
+                    }
+                }
                 Some(event) = events.recv() => driver.event(event),
                 _ = save_timer.tick(), if save_every.is_some() => {
                     // One save at a time; a slow disk skips a save, never stalls the tick.
@@ -272,6 +288,8 @@ struct Driver {
     closing: Vec<JoinHandle<()>>,
     telemetry: Telemetry,
     sent: Sent,
+    /// How long the last wake-up's steps took each.
+    step_time: Duration,
 }
 
 /// Snapshot datagrams and bytes handed to QUIC.
@@ -295,8 +313,14 @@ impl Driver {
 
     fn tick(&mut self) {
         let began = std::time::Instant::now();
-        let steps = self.core.tick(self.now());
+        // As many steps as the last ones say fit in WAKE_BUDGET (one at
+        // least), so the loop comes back to commands and connections.
+        let fit = WAKE_BUDGET.as_secs_f64() / self.step_time.as_secs_f64().max(1e-6);
+        let steps = self.core.tick_at_most(self.now(), fit.min(1e6) as u32);
         let elapsed = began.elapsed();
+        if steps > 0 {
+            self.step_time = elapsed / steps;
+        }
         self.core.record_tick_time(elapsed, steps);
         self.telemetry.observe_tick(elapsed);
         let sent = (self.sent.datagrams, self.sent.bytes);
