@@ -2,12 +2,14 @@
 //! harness that runs the server and client cores over it with a hand-driven
 //! clock; scratch directories; the CSV that `quiver-server simulate` writes;
 //! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick;
-//! a crowd of in-memory players for the server's tick measurements.
+//! a crowd of in-memory players for the server's tick measurements;
+//! connection floods on loopback for the hostile tests.
 //! Tests that run a binary live in that binary's package (`server/tests/`),
 //! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
 
 pub mod bare_rope;
 pub mod crowd;
+pub mod flood;
 pub mod harness;
 pub mod link;
 pub mod netcode;

@@ -43,9 +43,9 @@ mod states;
 use std::time::Duration;
 
 use quiver_physics::World;
-use quiver_protocol::ProtocolError;
 use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
 use quiver_protocol::stats::Histogram;
+use quiver_protocol::{MAX_CONTROL_FRAME, ProtocolError};
 
 use admission::{Admission, Hello, Refusal};
 use load::{Rates, TickLoad};
@@ -76,6 +76,11 @@ pub enum ServerError {
     Physics(#[from] quiver_physics::PhysicsError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    #[error(
+        "the scene is too large for clients: its Welcome (the scene's source and \
+         description) takes {bytes} bytes, over the {limit} bytes a client accepts"
+    )]
+    SceneTooLarge { bytes: usize, limit: usize },
 }
 
 /// The authoritative server.
@@ -104,6 +109,13 @@ impl ServerCore {
             .interest_radius
             .unwrap_or_else(|| interest::scene_radius(&world, &config.avatar.spawn));
         let sim = Simulation::new(&config, scene_source, world)?;
+        let bytes = sim.largest_welcome_bytes(&config)?;
+        if bytes > MAX_CONTROL_FRAME {
+            return Err(ServerError::SceneTooLarge {
+                bytes,
+                limit: MAX_CONTROL_FRAME,
+            });
+        }
         let snapshots = Snapshots::new(sim.world(), interest_radius);
         Ok(Self {
             config,
@@ -398,9 +410,17 @@ impl ServerCore {
     /// number of steps run (the driver times the call and reports it with
     /// [`ServerCore::record_tick_time`]).
     pub fn tick(&mut self, now: Duration) -> u32 {
+        self.tick_at_most(now, u32::MAX)
+    }
+
+    /// [`tick`](Self::tick), stepping at most `max_steps` (and at most
+    /// `max_catch_up`) now: the driver's bound on how long one call may hold
+    /// it up. Steps beyond are dropped, as when over `max_catch_up`.
+    pub fn tick_at_most(&mut self, now: Duration, max_steps: u32) -> u32 {
         self.expire_idle(now);
         self.expire_unwelcomed(now);
-        let steps = self.sim.steps_due(now, self.config.max_catch_up);
+        let most = self.config.max_catch_up.min(max_steps).max(1);
+        let steps = self.sim.steps_due(now, most);
         for _ in 0..steps {
             self.step_once();
         }
@@ -441,12 +461,13 @@ impl ServerCore {
     }
 
     /// Closes connections still without a `Welcome` `hello_timeout` after
-    /// they opened.
+    /// they opened (the driver opens them at their first packet, so the
+    /// handshake's time counts too).
     fn expire_unwelcomed(&mut self, now: Duration) {
         let timeout = self.config.hello_timeout;
         for client in self.sessions.unwelcomed(now, timeout) {
             self.counters.hello_timeouts += 1;
-            let reason = format!("no Hello within {} s", timeout.as_secs_f64());
+            let reason = format!("not welcomed within {} s", timeout.as_secs_f64());
             self.kick(client, &reason);
         }
     }

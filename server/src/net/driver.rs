@@ -14,22 +14,25 @@ use std::time::Duration;
 use bytes::Bytes;
 use quinn::SendDatagramError;
 use quiver_protocol::fingerprint::Fingerprint;
-use tokio::sync::{Semaphore, mpsc};
+use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
+use super::gate::{Gate, GateLimits, Verdict};
 use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
-use crate::core::{ClientId, SavedState, ServerCore, Transmit};
+use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit};
 
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
-/// Connections beyond `max_clients` allowed to be mid-handshake or refused in
-/// `Hello` (so a full server can still say "server full").
-const EXTRA_CONNECTIONS: usize = 64;
+
+/// The longest one wake-up of the tick may step for while catching up: well
+/// within the second in which operator commands and health checks are
+/// answered, however slow the world.
+const WAKE_BUDGET: Duration = Duration::from_millis(250);
 
 /// What a run did, for the log at exit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,7 +74,8 @@ pub struct Server {
     endpoint: quinn::Endpoint,
     core: ServerCore,
     fingerprint: Fingerprint,
-    max_connections: usize,
+    /// Who gets a handshake (Retry, per-source and setup limits).
+    gate: Gate,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
     telemetry: Telemetry,
@@ -105,16 +109,20 @@ impl Server {
                 )
             })
             .map_err(|source| NetError::Bind { addr, source })?;
-        let max_connections = core.max_clients() + EXTRA_CONNECTIONS;
         let telemetry = Telemetry::new(core.max_clients());
         Ok(Self {
             endpoint,
             core,
             fingerprint: identity.fingerprint(),
-            max_connections,
+            gate: Gate::new(GateLimits::default()),
             saving: None,
             telemetry,
         })
+    }
+
+    /// Replaces the default [`GateLimits`].
+    pub fn set_gate_limits(&mut self, limits: GateLimits) {
+        self.gate = Gate::new(limits);
     }
 
     /// Saves the world with `save` every `every` and when stopping.
@@ -152,16 +160,18 @@ impl Server {
         let accept = tokio::spawn(accept_loop(
             self.endpoint.clone(),
             events_tx,
-            self.max_connections,
+            self.gate.clone(),
         ));
         let mut driver = Driver {
             core: self.core,
+            gate: self.gate,
             start: Instant::now(),
             peers: HashMap::new(),
             by_conn: HashMap::new(),
             closing: Vec::new(),
             telemetry: self.telemetry.clone(),
             sent: Sent::default(),
+            step_time: Duration::ZERO,
         };
         tokio::pin!(shutdown);
         let save_every = self.saving.as_ref().map(|s| s.every);
@@ -176,7 +186,8 @@ impl Server {
             tokio::select! {
                 biased;
                 () = &mut shutdown => break "server shutting down",
-                () = tokio::time::sleep_until(deadline) => driver.tick(),
+                // Before the tick: a world slower than its tick keeps the
+                // timer always due, and the operator must still be answered.
                 request = commands.recv(), if commands_open => match request {
                     Some(request) => {
                         if driver.command(request) {
@@ -185,6 +196,15 @@ impl Server {
                     }
                     None => commands_open = false,
                 },
+                () = tokio::time::sleep_until(deadline) => {
+                    driver.tick();
+                    // A world slower than its tick keeps the timer always
+                    // due: what the connections said meanwhile goes in now.
+                    for _ in 0..EVENT_QUEUE {
+                        let Ok(event) = events.try_recv() else { break };
+                        driver.event(event);
+                    }
+                }
                 Some(event) = events.recv() => driver.event(event),
                 _ = save_timer.tick(), if save_every.is_some() => {
                     // One save at a time; a slow disk skips a save, never stalls the tick.
@@ -226,25 +246,31 @@ fn save_in_background(save: &SaveState, core: &ServerCore) -> JoinHandle<()> {
     tokio::task::spawn_blocking(move || save(&state))
 }
 
-/// Accepts connections, refusing those beyond the limit before the handshake.
-async fn accept_loop(
-    endpoint: quinn::Endpoint,
-    events: mpsc::Sender<ConnEvent>,
-    max_connections: usize,
-) {
-    let permits = Arc::new(Semaphore::new(max_connections));
+/// Hands each Initial to the [`Gate`]: a Retry, a connection task, or a
+/// refusal before any handshake work.
+async fn accept_loop(endpoint: quinn::Endpoint, events: mpsc::Sender<ConnEvent>, gate: Gate) {
     let mut next: ConnId = 0;
     while let Some(incoming) = endpoint.accept().await {
-        match permits.clone().try_acquire_owned() {
-            Ok(permit) => {
-                next += 1;
-                tokio::spawn(connection::serve(next, incoming, events.clone(), permit));
+        let remote = incoming.remote_address();
+        let verdict = gate.judge(
+            remote,
+            incoming.remote_address_validated(),
+            incoming.may_retry(),
+        );
+        match verdict {
+            Verdict::Retry => {
+                if let Err(e) = incoming.retry() {
+                    tracing::debug!(%remote, "no retry: {e}");
+                }
             }
-            Err(_) => {
-                tracing::warn!(
-                    remote = %incoming.remote_address(),
-                    "refused: {max_connections} connections open"
-                );
+            Verdict::Accept(slot) => {
+                next += 1;
+                let accepted = Instant::now();
+                let events = events.clone();
+                tokio::spawn(connection::serve(next, incoming, events, slot, accepted));
+            }
+            Verdict::Refuse(why) => {
+                tracing::debug!(%remote, "refused: {why}");
                 incoming.refuse();
             }
         }
@@ -254,6 +280,7 @@ async fn accept_loop(
 /// The core and the connections it talks to.
 struct Driver {
     core: ServerCore,
+    gate: Gate,
     start: Instant,
     peers: HashMap<ClientId, Peer>,
     by_conn: HashMap<ConnId, ClientId>,
@@ -261,6 +288,8 @@ struct Driver {
     closing: Vec<JoinHandle<()>>,
     telemetry: Telemetry,
     sent: Sent,
+    /// How long the last wake-up's steps took each.
+    step_time: Duration,
 }
 
 /// Snapshot datagrams and bytes handed to QUIC.
@@ -284,8 +313,14 @@ impl Driver {
 
     fn tick(&mut self) {
         let began = std::time::Instant::now();
-        let steps = self.core.tick(self.now());
+        // As many steps as the last ones say fit in WAKE_BUDGET (one at
+        // least), so the loop comes back to commands and connections.
+        let fit = WAKE_BUDGET.as_secs_f64() / self.step_time.as_secs_f64().max(1e-6);
+        let steps = self.core.tick_at_most(self.now(), fit.min(1e6) as u32);
         let elapsed = began.elapsed();
+        if steps > 0 {
+            self.step_time = elapsed / steps;
+        }
         self.core.record_tick_time(elapsed, steps);
         self.telemetry.observe_tick(elapsed);
         let sent = (self.sent.datagrams, self.sent.bytes);
@@ -309,7 +344,10 @@ impl Driver {
             ConnEvent::Opened { conn, handle } => {
                 let max_datagram = handle.quic.max_datagram_size().unwrap_or(0);
                 let remote = handle.quic.remote_address();
-                let client = self.core.connect(now, max_datagram);
+                // The core's `Hello` deadline runs from the accepted Initial,
+                // the same deadline the handshake and the stream had.
+                let accepted = handle.accepted.saturating_duration_since(self.start);
+                let client = self.core.connect(accepted, max_datagram);
                 tracing::info!(client, %remote, max_datagram, "connected");
                 self.by_conn.insert(conn, client);
                 self.peers.insert(
@@ -329,6 +367,7 @@ impl Driver {
                         .map_or(0, |d| d.as_secs());
                     self.core.set_unix_time(unix);
                     self.core.handle_stream_bytes(now, client, &bytes);
+                    self.welcomed(client);
                 }
             }
             ConnEvent::Datagram { conn, bytes } => {
@@ -343,6 +382,17 @@ impl Driver {
                     self.core.disconnect(client);
                 }
             }
+        }
+    }
+
+    /// Frees a welcomed client's setup slot: players are bounded by the
+    /// core's `max_clients`, not by the room for connections being set up.
+    fn welcomed(&mut self, client: ClientId) {
+        if let Some(peer) = self.peers.get_mut(&client)
+            && peer.handle.setup.is_some()
+            && self.core.session(client).map(|s| s.phase) == Some(Phase::Playing)
+        {
+            peer.handle.setup = None;
         }
     }
 
@@ -373,11 +423,13 @@ impl Driver {
 
     fn status(&self) -> String {
         let ms = self.core.tick_ms_total();
+        let gate = self.gate.counters();
         let counters: Vec<String> = self
             .core
             .counters()
             .named()
             .iter()
+            .chain(gate.named().iter())
             .map(|(name, value)| format!("{name}={value}"))
             .collect();
         format!(
