@@ -16,7 +16,7 @@ use quiver_physics::DVec3;
 use quiver_scene::library;
 
 /// `box-stack` after 300 steps of 1/60 s.
-const GOLDEN: u64 = 0x46d0_f48f_5691_3e42;
+const GOLDEN: u64 = 0x1daa_8c10_d4da_0e79;
 
 fn fnv1a(positions: &[DVec3]) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;

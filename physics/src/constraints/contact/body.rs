@@ -30,7 +30,8 @@
 //! Friction acts on the relative tangential motion of `x_a` and `x_b` over the
 //! substep, removed along its own direction with the same rule. As projected
 //! Gauss-Seidel clamps accumulated impulses, each contact keeps the sums of
-//! its normal and tangential multipliers over the substep and clamps the
+//! its normal and tangential multipliers over the substep, clamps the
+//! normal sum at zero (a point may give back what it pushed) and the
 //! tangential sum to the friction cone of the normal one (its manifold's mean,
 //! which a few iterations give before they give each point its share; `μs`
 //! for a contact made sticking, `μk` for one made sliding): the friction is
@@ -52,6 +53,7 @@ use crate::settings::ConstraintOrder;
 pub const SIDE_POINTS: usize = 3;
 
 const FRICTION_PASSES: usize = 3;
+const NORMAL_PASSES: usize = 2;
 const PATCH_FROM: u32 = 1;
 
 /// No rigid body: a side of loose particles.
@@ -415,7 +417,7 @@ impl BodyContactSet {
     fn push_apart(&mut self, k: usize, particles: &mut Particles) -> f64 {
         let c = self.contacts[k];
         let error = c.separation(&particles.position);
-        if error >= 0.0 {
+        if error >= 0.0 && c.normal_impulse <= 0.0 {
             return 0.0;
         }
         let [sa, sb] = c.weight_scale;
@@ -427,12 +429,23 @@ impl BodyContactSet {
         if denominator <= 0.0 {
             return 0.0;
         }
-        let lambda = -error / denominator;
+        // The substep's sum is clamped, not each correction: a contact
+        // whose point another contact's turn lifted clear gives back what
+        // it pushed this substep (down to zero). Clamping each correction
+        // alone leaves the first corner of a face on a plane to tilt the
+        // body up on its own, the others lifted clear, and the tilt grows
+        // as the step's fall (g h²): a box at rest rocks at 6 Hz.
+        let total = (c.normal_impulse - error / denominator).max(0.0);
+        let lambda = total - c.normal_impulse;
+        if lambda == 0.0 {
+            return 0.0;
+        }
         self.apply(&c.a, &ra, particles, lambda);
         self.apply(&c.b, &rb, particles, lambda);
-        self.contacts[k].depth -= error;
-        self.contacts[k].normal_impulse += lambda;
-        -error
+        let correction = lambda * denominator;
+        self.contacts[k].depth += correction;
+        self.contacts[k].normal_impulse = total;
+        correction.abs()
     }
 
     /// The friction of contact `k`: Coulomb's cone on the accumulated
@@ -455,7 +468,11 @@ impl BodyContactSet {
         } else {
             c.normal_impulse
         };
-        if load <= 0.0 || c.depth <= 0.0 {
+        // Only the points that carry load hold (the patch's friction is then
+        // its mean load times the points that carry it), and a point another
+        // point's turn lifted clear gives back the friction it held.
+        let carries = load > 0.0 && c.normal_impulse > 0.0;
+        if !carries && c.tangent_impulse == DVec3::ZERO {
             return;
         }
         let relative =
@@ -485,7 +502,11 @@ impl BodyContactSet {
             }
         }
         let size = wanted.length();
-        let limit = c.friction_limit * load;
+        let limit = if carries {
+            c.friction_limit * load
+        } else {
+            0.0
+        };
         if size > limit {
             wanted *= limit / size;
         }
@@ -650,9 +671,15 @@ impl ConstraintSet for BodyContactSet {
         );
         self.centres = centres;
         self.centres_live = true;
-        for i in 0..count {
-            let k = if forward { i } else { count - 1 - i };
-            largest = largest.max(self.push_apart(k, particles));
+        for pass in 0..NORMAL_PASSES {
+            let forward = forward == pass.is_multiple_of(2);
+            for i in 0..count {
+                let k = if forward { i } else { count - 1 - i };
+                let correction = self.push_apart(k, particles);
+                if pass == 0 {
+                    largest = largest.max(correction);
+                }
+            }
         }
         for _ in 0..FRICTION_PASSES {
             for i in 0..count {
