@@ -87,7 +87,9 @@ fn a_world_run_behind_its_tick_still_answers_within_a_second() -> anyhow::Result
         server.command("status")?;
         let status = line_starting(&server.stdout, "status:", WAIT)?;
         slowest = slowest.max(asked.elapsed());
-        assert!(status.contains("at 1000 Hz"), "{status}");
+        // The rate starts as asked; the adaptive tick rate may then lower it
+        // a quarter per slow window, which leaves the world behind all the same.
+        assert!(status.contains(" Hz, "), "{status}");
         ticks.push(tick_of(&status)?);
         let asked = Instant::now();
         let code = agent.get(&health).call()?.status().as_u16();
