@@ -2,12 +2,17 @@
 //!
 //! - `quiver-client bot --server ADDR --cert-sha256 HEX --count N --duration 30s`
 //! - `quiver-client load --server ADDR --cert-sha256 HEX --bots N --ramp PER_SEC --duration 30s`
+//! - `quiver-client admin --server ADDR --cert-sha256 HEX --admin-token-file FILE players`
+//!
+//! `--server` takes `host:port` or `IP:port`. Errors are one line on
+//! standard error ([`quiver_flags::console`]).
 //!
 //! Durations take a unit (`30s`, `500ms`, `1m`) or are a bare number of
 //! seconds; percentages take a `%` ([`quiver_flags`]).
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -18,9 +23,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use quiver_client::bot::Behaviour;
 use quiver_client::core::{ClientOptions, PredictionScope};
-use quiver_client::net::CertPin;
+use quiver_client::net::{CertPin, ConnectOptions, admin};
 use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
-use quiver_client::swarm::{self, Live, Report, SwarmConfig, Thresholds};
+use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig, Thresholds};
+use quiver_flags::console::{self, LogFormat};
+use quiver_protocol::control::AdminCommand;
 use quiver_protocol::token::TokenSecret;
 
 #[derive(Parser, Debug)]
@@ -35,6 +42,15 @@ struct Cli {
     /// server shares the machine)
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
+    /// Logs on standard error as text or as one JSON object a line
+    #[arg(
+        long,
+        global = true,
+        value_enum,
+        default_value = "text",
+        env = "QUIVER_LOG_FORMAT"
+    )]
+    log_format: LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -48,6 +64,91 @@ enum Command {
     /// Hostile traffic from a process of its own, beside a `load` run
     /// (loopback only): garbage datagrams and forged-token connections.
     Attack(AttackArgs),
+    /// One operator command to a running server, with its admin token.
+    Admin(AdminArgs),
+}
+
+/// Which server, and how to trust it.
+#[derive(Args, Debug, Clone)]
+struct Target {
+    /// The server's address: `host:port` or `IP:port` (e.g. localhost:4433).
+    #[arg(long, value_name = "HOST:PORT")]
+    server: String,
+    /// The server's certificate (DER), as printed at its start.
+    #[arg(
+        long,
+        conflicts_with = "cert_sha256",
+        required_unless_present = "cert_sha256"
+    )]
+    cert: Option<PathBuf>,
+    /// The SHA-256 of the server's certificate (hex), as printed at its start.
+    #[arg(long)]
+    cert_sha256: Option<String>,
+}
+
+impl Target {
+    /// The server's first address and the pin.
+    fn resolve(&self) -> Result<(SocketAddr, CertPin)> {
+        let addr = quiver_client::net::resolve(&self.server)?;
+        let pin = match (&self.cert, &self.cert_sha256) {
+            (Some(path), _) => CertPin::from_der_file(path)
+                .with_context(|| format!("--cert {}", path.display()))?,
+            (None, Some(hex)) => CertPin::from_hex(hex).context("--cert-sha256")?,
+            (None, None) => bail!("give --cert FILE or --cert-sha256 HEX"),
+        };
+        Ok((addr, pin))
+    }
+}
+
+#[derive(Args, Debug)]
+struct AdminArgs {
+    #[command(flatten)]
+    target: Target,
+    /// The server's --admin-token-file (the same token).
+    #[arg(long, value_name = "FILE", env = "QUIVER_ADMIN_TOKEN_FILE")]
+    admin_token_file: PathBuf,
+    /// The name the admin session joins under.
+    #[arg(long, default_value = "admin")]
+    name: String,
+    #[command(subcommand)]
+    command: AdminVerb,
+}
+
+#[derive(Subcommand, Debug)]
+enum AdminVerb {
+    /// Set the tick rate (Hz).
+    TickRate { hz: u32 },
+    /// Close a session (its id from `players`) with a reason.
+    Kick { id: u32, reason: Vec<String> },
+    /// Every session: id, name, state.
+    Players,
+    /// The server's status line: tick, rate, players, counters.
+    Status,
+}
+
+impl AdminVerb {
+    fn command(&self) -> AdminCommand {
+        match self {
+            AdminVerb::TickRate { hz } => AdminCommand::SetTickRate { hz: *hz },
+            AdminVerb::Kick { id, reason } => AdminCommand::Kick {
+                client: *id,
+                reason: if reason.is_empty() {
+                    "kicked by an admin".into()
+                } else {
+                    reason.join(" ")
+                },
+            },
+            AdminVerb::Players => AdminCommand::Players,
+            AdminVerb::Status => AdminCommand::Status,
+        }
+    }
+}
+
+/// The admin token in `path`, without surrounding whitespace.
+fn admin_token(path: &Path) -> Result<String> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("--admin-token-file {}", path.display()))?;
+    Ok(text.trim().to_string())
 }
 
 #[derive(Args, Debug)]
@@ -74,24 +175,19 @@ struct AttackArgs {
 
 #[derive(Args, Debug, Clone)]
 struct ConnectArgs {
-    /// The server's address (e.g. 127.0.0.1:4433).
-    #[arg(long)]
-    server: SocketAddr,
-    /// The server's certificate (DER), as printed at its start.
-    #[arg(
-        long,
-        conflicts_with = "cert_sha256",
-        required_unless_present = "cert_sha256"
-    )]
-    cert: Option<PathBuf>,
-    /// The SHA-256 of the server's certificate (hex), as printed at its start.
-    #[arg(long)]
-    cert_sha256: Option<String>,
+    #[command(flatten)]
+    target: Target,
+    /// Every bot's name (a connect token's name: `token --name`).
+    #[arg(long, conflicts_with = "name_prefix")]
+    name: Option<String>,
+    /// The bots are named PREFIX0, PREFIX1, ...
+    #[arg(long, default_value = "bot", value_name = "PREFIX")]
+    name_prefix: String,
     /// A connect token, when the server asks for one.
     #[arg(long, conflicts_with = "mint_tokens")]
     token: Option<String>,
     /// Mint each bot its own token with this secret (the server's
-    /// `--auth-secret-file`): client ids 1..=N, names bot0.., ten minutes.
+    /// `--auth-secret-file`): client ids 1..=N, the bots' names, ten minutes.
     #[arg(long)]
     mint_tokens: Option<PathBuf>,
     /// What the bots do.
@@ -195,18 +291,12 @@ fn swarm_config(
     ramp: f64,
     duration: Duration,
 ) -> Result<SwarmConfig> {
-    let pin = match (&connect.cert, &connect.cert_sha256) {
-        (Some(path), _) => {
-            CertPin::from_der_file(path).with_context(|| format!("--cert {}", path.display()))?
-        }
-        (None, Some(hex)) => CertPin::from_hex(hex).context("--cert-sha256")?,
-        (None, None) => bail!("give --cert FILE or --cert-sha256 HEX"),
-    };
+    let (server, pin) = connect.target.resolve()?;
     if !(ramp.is_finite() && ramp >= 0.0) {
         bail!("--ramp {ramp} must be a non-negative number of bots per second");
     }
     Ok(SwarmConfig {
-        server: connect.server,
+        server,
         pin,
         bots,
         ramp_per_s: ramp,
@@ -232,6 +322,10 @@ fn swarm_config(
                 Some((secret, now))
             }
             None => None,
+        },
+        names: match &connect.name {
+            Some(name) => Names::Exact(name.clone()),
+            None => Names::Prefix(connect.name_prefix.clone()),
         },
     })
 }
@@ -320,15 +414,23 @@ fn describe_attack(a: &AttackOutcome) -> String {
     )
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    console::init_logging(cli.log_format, "warn");
+    match run_cli(cli) {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {}", console::error_line(error.as_ref()));
+            if console::backtrace_asked() {
+                eprintln!("{}", error.backtrace());
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs the command; the exit code for a finished run (a broken gate fails).
+fn run_cli(cli: Cli) -> Result<ExitCode> {
     let runtime = match cli.threads {
         Some(0) => bail!("--threads 0: give at least 1"),
         Some(1) => tokio::runtime::Builder::new_current_thread()
@@ -347,6 +449,11 @@ fn main() -> Result<()> {
             let duration = check_duration("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.count, 0.0, duration)?;
             let (report, _) = runtime.block_on(run(config, true, None))?;
+            if report.connected == 0
+                && let Some(first) = report.first_errors.first()
+            {
+                bail!("{first}");
+            }
             print!("{}", report.table());
             write_report(&args.connect.report, &report)?;
             if report.connected < report.bots {
@@ -392,9 +499,18 @@ fn main() -> Result<()> {
                 for b in &broken {
                     eprintln!("FAIL: {b}");
                 }
-                std::process::exit(1);
+                return Ok(ExitCode::FAILURE);
             }
             println!("PASS");
+        }
+        Command::Admin(args) => {
+            let (addr, pin) = args.target.resolve()?;
+            let mut options = ConnectOptions::new(addr, pin, &args.name);
+            options.token = Some(admin_token(&args.admin_token_file)?);
+            let command = args.command.command();
+            let answer =
+                runtime.block_on(admin::request(options, command, Duration::from_secs(10)))?;
+            println!("{answer}");
         }
         Command::Attack(args) => {
             let config = AttackConfig {
@@ -424,5 +540,5 @@ fn main() -> Result<()> {
             }
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }

@@ -37,8 +37,17 @@ pub enum ClientControl {
 /// What an admin may ask.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum AdminCommand {
-    SetTickRate { hz: u32 },
-    Kick { client: u32, reason: String },
+    SetTickRate {
+        hz: u32,
+    },
+    Kick {
+        client: u32,
+        reason: String,
+    },
+    /// Every session: id, name, state.
+    Players,
+    /// The server's `status` line.
+    Status,
 }
 
 /// Server → client.
@@ -68,6 +77,12 @@ pub enum ServerControl {
     /// The answer to `Ping`.
     Pong {
         nonce: u64,
+    },
+    /// The answer to an admin command: done (with what it did) or refused
+    /// (with why).
+    AdminReply {
+        ok: bool,
+        text: String,
     },
 }
 

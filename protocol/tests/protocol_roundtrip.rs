@@ -46,6 +46,8 @@ fn client_control() -> impl Strategy<Value = ClientControl> {
         (any::<u32>(), ".{0,40}").prop_map(|(client, reason)| ClientControl::Admin(
             AdminCommand::Kick { client, reason }
         )),
+        Just(ClientControl::Admin(AdminCommand::Players)),
+        Just(ClientControl::Admin(AdminCommand::Status)),
         Just(ClientControl::Bye),
         any::<u64>().prop_map(|nonce| ClientControl::Ping { nonce }),
     ]
@@ -150,6 +152,7 @@ fn server_control() -> impl Strategy<Value = ServerControl> {
         ".{0,80}".prop_map(|reason| ServerControl::Kick { reason }),
         ".{0,80}".prop_map(|reason| ServerControl::Bye { reason }),
         any::<u64>().prop_map(|nonce| ServerControl::Pong { nonce }),
+        (any::<bool>(), ".{0,200}").prop_map(|(ok, text)| ServerControl::AdminReply { ok, text }),
     ]
 }
 

@@ -3,20 +3,21 @@
 //! `tradeoff`). A thin dispatcher: each command is a library function.
 
 use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, Write};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use quiver_flags::console::{self, LogFormat};
 use quiver_protocol::fingerprint;
 use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::cli::token::{self, TokenArgs};
 use quiver_server::cli::{secrets, state_file};
+use quiver_server::net::agones::Agones;
 use quiver_server::net::commands;
 use quiver_server::tools::simulate::{self, SimulateArgs};
 use quiver_server::tools::tradeoff::{self, TradeoffArgs};
 use tokio::sync::mpsc;
-use tracing_subscriber::EnvFilter;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -25,9 +26,18 @@ use tracing_subscriber::EnvFilter;
     about,
     args_conflicts_with_subcommands = true,
     after_help = "With no command, `serve` runs with the options above.\n\
-                  Standard input takes commands while serving: tick-rate HZ | kick ID [REASON] | status | quit"
+                  Standard input takes commands while serving: tick-rate HZ | kick ID [REASON] | players | status | quit"
 )]
 struct Cli {
+    /// Logs on standard error as text or as one JSON object a line
+    #[arg(
+        long,
+        global = true,
+        value_enum,
+        default_value = "text",
+        env = "QUIVER_LOG_FORMAT"
+    )]
+    log_format: LogFormat,
     #[command(subcommand)]
     command: Option<Command>,
     #[command(flatten)]
@@ -53,13 +63,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    console::init_logging(cli.log_format, "info");
     let result = match &cli.command {
         Some(Command::Simulate(args)) => run_simulate(args),
         Some(Command::Serve(args)) => run_serve(args),
@@ -72,7 +76,10 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             // One line: every context, then the cause (the scene, field and reason).
-            eprintln!("error: {error:#}");
+            eprintln!("error: {}", console::error_line(error.as_ref()));
+            if console::backtrace_asked() {
+                eprintln!("{}", error.backtrace());
+            }
             ExitCode::FAILURE
         }
     }
@@ -92,6 +99,10 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             resumed,
             http,
         } = serve::start(&settings)?;
+        let agones = match settings.agones {
+            true => Some(Agones::connect(settings.agones_timeout).await?),
+            false => None,
+        };
         let addr = server.local_addr()?;
         let hex = fingerprint::to_hex(&server.fingerprint());
         let cert = identity.cert_path.display();
@@ -102,9 +113,50 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             scene = settings.scene,
             tick_hz = settings.tick_hz,
             snapshot_hz = settings.snapshot_hz,
-            max_clients = settings.max_clients,
+            max_clients = server.max_clients(),
             "serving on {addr}"
         );
+        let max_clients = server.max_clients();
+        let (stop_http, http_stopped) = tokio::sync::oneshot::channel::<()>();
+        let http_addr = http.as_ref().map(|endpoint| endpoint.local_addr());
+        let http = match http {
+            Some(endpoint) => Some(endpoint.spawn(async {
+                let _ = http_stopped.await;
+            })?),
+            None => None,
+        };
+        let (requests, commands_rx) = mpsc::channel(16);
+        commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
+        let telemetry = server.telemetry();
+        let exit_when_empty = settings.exit_when_empty;
+        let emptied = telemetry.clone();
+        let shutdown = async move {
+            match exit_when_empty {
+                Some(empty) => tokio::select! {
+                    () = shutdown => {}
+                    () = emptied.emptied(empty) => {
+                        tracing::info!("no players for {} s: the match is over", empty.as_secs_f64());
+                    }
+                },
+                None => shutdown.await,
+            }
+        };
+        let run = server.run(commands_rx, shutdown);
+        tokio::pin!(run);
+        // `listening:` is said once the tick loop has published its first
+        // tick: from then on /healthz and /readyz say 200, so whoever waits
+        // for the line (a person, a test, Agones) meets a server that is up.
+        let mut published = telemetry.subscribe();
+        tokio::select! {
+            summary = &mut run => {
+                tracing::info!(ticks = summary.ticks, "stopped before the first tick");
+                return Ok(());
+            }
+            first = published.wait_for(|p| p.accepting) => {
+                first.context("the tick loop ended before its first tick")?;
+            }
+        }
+        drop(published);
         let mut stdout = std::io::stdout().lock();
         if settings.is_open_to_the_network() {
             tracing::warn!("--insecure-open: anyone who reaches {addr} may join");
@@ -116,16 +168,9 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         writeln!(stdout, "listening: {addr}")?;
         writeln!(stdout, "certificate: {cert}")?;
         writeln!(stdout, "cert-sha256: {hex}")?;
-        let (stop_http, http_stopped) = tokio::sync::oneshot::channel::<()>();
-        let http = match http {
-            Some(endpoint) => {
-                writeln!(stdout, "http: {}", endpoint.local_addr())?;
-                Some(endpoint.spawn(async {
-                    let _ = http_stopped.await;
-                })?)
-            }
-            None => None,
-        };
+        if let Some(http_addr) = http_addr {
+            writeln!(stdout, "http: {http_addr}")?;
+        }
         if let Some(r) = &resumed {
             writeln!(
                 stdout,
@@ -134,9 +179,23 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             )?;
         }
         drop(stdout);
-        let (requests, commands_rx) = mpsc::channel(16);
-        commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
-        let summary = server.run(commands_rx, shutdown).await;
+        let agones = match agones {
+            Some(mut agones) => {
+                agones
+                    .ready(&settings.scene, settings.tick_hz, max_clients)
+                    .await?;
+                tracing::info!("Agones: ready");
+                Some(agones.spawn(telemetry.clone()))
+            }
+            None => None,
+        };
+        let summary = run.await;
+        if let Some(agones) = agones {
+            match agones.shutdown().await {
+                Ok(()) => tracing::info!("Agones: shutdown"),
+                Err(e) => tracing::error!("{e}"),
+            }
+        }
         drop(stop_http);
         if let Some(http) = http {
             let _ = tokio::time::timeout(std::time::Duration::from_secs(2), http).await;

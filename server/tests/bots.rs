@@ -10,7 +10,7 @@ use anyhow::Context;
 use quiver_client::bot::Behaviour;
 use quiver_client::core::{ClientEvent, ClientOptions, Controls, PredictionScope, Sampled};
 use quiver_client::net::{ConnectOptions, Connection};
-use quiver_client::swarm::{self, Live, Report, SwarmConfig};
+use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig};
 use quiver_tests::relay::{Impairment, Relay};
 use quiver_tests::scratch_dir;
 
@@ -89,6 +89,7 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
         },
         token: None,
         mint: None,
+        names: Names::default(),
     };
     let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
     let report = Report::from_outcomes(&outcomes, 10.0);

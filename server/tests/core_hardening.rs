@@ -163,7 +163,7 @@ fn a_connect_token_admits_once_per_client_id_and_every_refusal_says_why() {
     assert_eq!(core.players(), 1);
 
     // The first session leaves; the same player comes back with a fresh token.
-    core.disconnect(first);
+    core.disconnect(first, "gone");
     let (_, again) = join(
         &mut core,
         "ada",

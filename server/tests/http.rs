@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use quiver_client::bot::Behaviour;
 use quiver_client::core::{ClientOptions, PredictionScope};
-use quiver_client::swarm::{self, Live, Report, SwarmConfig};
+use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig};
 use quiver_tests::scratch_dir;
 
 mod support;
@@ -37,9 +37,13 @@ fn get(url: &str, token: Option<&str>) -> anyhow::Result<(u16, String)> {
     Ok((status, response.body_mut().read_to_string()?))
 }
 
-/// The server's HTTP address, from its `http:` line.
-fn http_addr(server: &ServerProcess) -> anyhow::Result<String> {
-    line_starting(&server.stdout, "http:", WAIT)
+/// The server's HTTP base URL, from its `http:` line. The server says it
+/// listens only after its first tick, so both probes answer 200 from here.
+fn http_base(server: &ServerProcess) -> anyhow::Result<String> {
+    Ok(format!(
+        "http://{}",
+        line_starting(&server.stdout, "http:", WAIT)?
+    ))
 }
 
 /// The value of the sample `name` (with its labels, as written) in `text`.
@@ -62,7 +66,7 @@ fn scrape(base: &str) -> anyhow::Result<String> {
 fn metrics_follow_a_bot_run_and_match_its_report() -> anyhow::Result<()> {
     let data = scratch_dir("http-bots");
     let server = ServerProcess::start(&data, &["--http", "127.0.0.1:0", "--max-clients", "16"])?;
-    let base = format!("http://{}", http_addr(&server)?);
+    let base = http_base(&server)?;
     assert_eq!(get(&format!("{base}/healthz"), None)?.0, 200);
     assert_eq!(get(&format!("{base}/readyz"), None)?.0, 200);
     let before = scrape(&base)?;
@@ -83,6 +87,7 @@ fn metrics_follow_a_bot_run_and_match_its_report() -> anyhow::Result<()> {
         },
         token: None,
         mint: None,
+        names: Names::default(),
     };
     let run = std::thread::spawn(move || -> anyhow::Result<Report> {
         let runtime = tokio::runtime::Runtime::new()?;
@@ -152,7 +157,7 @@ fn a_token_guards_every_route_but_the_probes() -> anyhow::Result<()> {
         &data,
         &["--http", "127.0.0.1:0", "--http-token-file", token_path],
     )?;
-    let base = format!("http://{}", http_addr(&server)?);
+    let base = http_base(&server)?;
     assert_eq!(get(&format!("{base}/healthz"), None)?.0, 200);
     assert_eq!(get(&format!("{base}/readyz"), None)?.0, 200);
     let (status, body) = get(&format!("{base}/metrics"), None)?;
@@ -179,6 +184,7 @@ fn a_busy_http_port_is_an_error_at_start() -> anyhow::Result<()> {
     assert!(!stdout.contains("listening:"), "{stdout}");
     let expected = format!("cannot serve HTTP on {addr}: Address already in use");
     assert!(stderr.contains(&expected), "{stderr}");
+    assert_eq!(stderr.matches("already in use").count(), 1, "{stderr}");
     Ok(())
 }
 

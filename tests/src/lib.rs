@@ -1,10 +1,12 @@
 //! Helpers for Quiver's integration tests: a simulated network link and a
 //! harness that runs the server and client cores over it with a hand-driven
 //! clock; scratch directories; the CSV that `quiver-server simulate` writes;
-//! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick.
+//! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick;
+//! a stand-in for Agones's SDK server (`agones_sidecar`).
 //! Tests that run a binary live in that binary's package (`server/tests/`),
 //! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
 
+pub mod agones_sidecar;
 pub mod bare_rope;
 pub mod harness;
 pub mod link;

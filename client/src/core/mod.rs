@@ -272,6 +272,9 @@ impl ClientCore {
                     }
                 }
             }
+            ServerControl::AdminReply { ok, text } => {
+                self.outbox.event(ClientEvent::AdminReply { ok, text });
+            }
             ServerControl::Kick { reason } => self.close(format!("kicked: {reason}")),
             ServerControl::Bye { reason } => self.close(format!("server closed: {reason}")),
         }

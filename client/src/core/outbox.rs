@@ -30,6 +30,8 @@ pub enum ClientEvent {
     /// A snapshot part arrived; `complete` once all of that tick's parts have.
     /// The state is in [`ClientCore::snapshots`](super::ClientCore::snapshots).
     Snapshot { tick: u64, complete: bool },
+    /// The server's answer to an admin command.
+    AdminReply { ok: bool, text: String },
     /// The session ended: kicked, told bye, left, or the transport is gone.
     Closed { reason: String },
 }

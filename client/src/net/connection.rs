@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use bytes::Bytes;
 use quinn::crypto::rustls::QuicClientConfig;
-use quiver_protocol::ALPN;
 use quiver_protocol::control::AdminCommand;
+use quiver_protocol::{ALPN, fingerprint};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
@@ -46,6 +46,9 @@ pub struct ConnectOptions {
     /// The ALPN offered: [`ALPN`] (another value only to test refusal).
     pub alpn: Vec<u8>,
     pub handshake_timeout: Duration,
+    /// Probe for a closed port beside the handshake ([`port_closed`]), so
+    /// that a server not running is said at once.
+    pub probe_closed_port: bool,
     /// QUIC keep-alive, so an idle client is not timed out by the transport.
     pub keep_alive: Duration,
     pub idle_timeout: Duration,
@@ -61,6 +64,7 @@ impl ConnectOptions {
             server_name: "localhost".into(),
             alpn: ALPN.to_vec(),
             handshake_timeout: Duration::from_secs(5),
+            probe_closed_port: true,
             keep_alive: Duration::from_secs(2),
             idle_timeout: Duration::from_secs(15),
         }
@@ -129,7 +133,7 @@ impl Connection {
         client: ClientOptions,
     ) -> Result<Self, NetError> {
         let addr = options.addr;
-        let tls = verify::client_tls(options.pin.clone(), &options.alpn)?;
+        let (tls, refused) = verify::client_tls_reporting(options.pin.clone(), &options.alpn)?;
         let quic = QuicClientConfig::try_from(tls).map_err(|e| NetError::Quic(e.to_string()))?;
         let mut config = quinn::ClientConfig::new(Arc::new(quic));
         config.transport_config(Arc::new(client_transport(&options)?));
@@ -137,10 +141,25 @@ impl Connection {
         let connecting = endpoint
             .connect_with(config, addr, &options.server_name)
             .map_err(|e| fail(e.to_string()))?;
-        let quic = tokio::time::timeout(options.handshake_timeout, connecting)
-            .await
-            .map_err(|_| fail("the handshake timed out".into()))?
-            .map_err(|e| fail(e.to_string()))?;
+        let timeout = options.handshake_timeout;
+        let quic = tokio::select! {
+            done = tokio::time::timeout(timeout, connecting) => done
+                .map_err(|_| fail(format!(
+                    "no answer within {} s (is the server running, and its UDP port reachable?)",
+                    timeout.as_secs_f64()
+                )))?
+                .map_err(|e| match refused.fingerprint() {
+                    Some(presented) => NetError::FingerprintMismatch {
+                        addr,
+                        presented: fingerprint::to_hex(&presented),
+                        expected: fingerprint::to_hex(&options.pin.fingerprint()),
+                    },
+                    None => fail(e.to_string()),
+                })?,
+            () = port_closed(addr, options.probe_closed_port) => {
+                return Err(NetError::NotListening { addr });
+            }
+        };
         if quic.max_datagram_size().is_none() {
             quic.close(0u32.into(), b"datagrams needed");
             return Err(NetError::NoDatagrams);
@@ -286,6 +305,42 @@ impl Drop for Connection {
         self.quic.close(0u32.into(), b"client dropped");
     }
 }
+
+/// Completes only when `addr` answers a probe with "port unreachable":
+/// nothing listens there. QUIC itself never hears of the ICMP error (its
+/// socket is not connected), so a probe from a connected socket asks. Where
+/// ICMP is filtered or something listens, this never completes.
+async fn port_closed(addr: SocketAddr, probe: bool) {
+    if probe && let Some(()) = probe_port(addr).await {
+        return;
+    }
+    std::future::pending().await
+}
+
+async fn probe_port(addr: SocketAddr) -> Option<()> {
+    let local = match addr {
+        SocketAddr::V4(_) => SocketAddr::from((Ipv4Addr::UNSPECIFIED, 0)),
+        SocketAddr::V6(_) => SocketAddr::from((Ipv6Addr::UNSPECIFIED, 0)),
+    };
+    let socket = tokio::net::UdpSocket::bind(local).await.ok()?;
+    socket.connect(addr).await.ok()?;
+    let mut buffer = [0u8; 64];
+    // Two tries: the first ICMP error of a path can be rate-limited away.
+    for _ in 0..2 {
+        // An empty datagram: a QUIC server ignores it.
+        socket.send(&[]).await.ok()?;
+        let wait = tokio::time::timeout(PROBE_WAIT, socket.recv(&mut buffer)).await;
+        if let Ok(Err(e)) = wait
+            && e.kind() == std::io::ErrorKind::ConnectionRefused
+        {
+            return Some(());
+        }
+    }
+    None
+}
+
+/// How long each closed-port probe waits for the ICMP error.
+const PROBE_WAIT: Duration = Duration::from_millis(300);
 
 /// The QUIC transport settings of a client connection: keep-alive and idle
 /// timeout as `options` say.

@@ -14,6 +14,25 @@ pub enum NetError {
         addr: std::net::SocketAddr,
         reason: String,
     },
+    #[error(
+        "cannot connect to {addr}: fingerprint mismatch: the server presents {presented} \
+         (expected {expected})"
+    )]
+    FingerprintMismatch {
+        addr: std::net::SocketAddr,
+        presented: String,
+        expected: String,
+    },
+    #[error("cannot connect to {addr}: nothing listens there (the port is closed)")]
+    NotListening { addr: std::net::SocketAddr },
+    #[error("--server {server}: not HOST:PORT, or the host is unknown: {source}")]
+    Resolve {
+        server: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("--server {0}: the host has no address")]
+    NoAddress(String),
     #[error("connection failed: {0}")]
     Connection(#[from] quinn::ConnectionError),
     #[error("the server does not take datagrams")]

@@ -5,7 +5,7 @@
 //! There is no mode that skips verification.
 
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use quiver_protocol::ProtocolError;
 use quiver_protocol::fingerprint::{self, Fingerprint};
@@ -58,16 +58,37 @@ impl CertPin {
     }
 }
 
+/// The fingerprint of a certificate the pin refused, once the handshake
+/// met one: rustls can only say "invalid peer certificate", the person
+/// needs the fingerprint the server presents.
+#[derive(Clone, Debug, Default)]
+pub struct Refused(Arc<Mutex<Option<Fingerprint>>>);
+
+impl Refused {
+    pub fn fingerprint(&self) -> Option<Fingerprint> {
+        *self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn record(&self, presented: Fingerprint) {
+        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(presented);
+    }
+}
+
 /// A rustls verifier that accepts one pinned certificate.
 #[derive(Debug)]
 pub struct PinnedServerVerifier {
     pin: CertPin,
     provider: Arc<CryptoProvider>,
+    refused: Refused,
 }
 
 impl PinnedServerVerifier {
     pub fn new(pin: CertPin, provider: Arc<CryptoProvider>) -> Self {
-        Self { pin, provider }
+        Self {
+            pin,
+            provider,
+            refused: Refused::default(),
+        }
     }
 }
 
@@ -85,6 +106,7 @@ impl ServerCertVerifier for PinnedServerVerifier {
         if self.pin.accepts(end_entity.as_ref()) {
             Ok(ServerCertVerified::assertion())
         } else {
+            self.refused.record(fingerprint::of(end_entity.as_ref()));
             Err(rustls::Error::InvalidCertificate(
                 CertificateError::ApplicationVerificationFailure,
             ))
@@ -136,13 +158,22 @@ pub fn ring_provider() -> CryptoProvider {
 
 /// The TLS 1.3 client configuration for QUIC: ring, the pinned verifier, `alpn`.
 pub fn client_tls(pin: CertPin, alpn: &[u8]) -> Result<rustls::ClientConfig, rustls::Error> {
+    client_tls_reporting(pin, alpn).map(|(config, _)| config)
+}
+
+/// [`client_tls`], and where a refused certificate's fingerprint will be.
+pub fn client_tls_reporting(
+    pin: CertPin,
+    alpn: &[u8],
+) -> Result<(rustls::ClientConfig, Refused), rustls::Error> {
     let provider = Arc::new(ring_provider());
     let verifier = Arc::new(PinnedServerVerifier::new(pin, provider.clone()));
+    let refused = verifier.refused.clone();
     let mut config = rustls::ClientConfig::builder_with_provider(provider)
         .with_protocol_versions(&[&rustls::version::TLS13])?
         .dangerous()
         .with_custom_certificate_verifier(verifier)
         .with_no_client_auth();
     config.alpn_protocols = vec![alpn.to_vec()];
-    Ok(config)
+    Ok((config, refused))
 }

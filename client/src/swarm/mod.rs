@@ -44,6 +44,32 @@ pub struct SwarmConfig {
     /// this secret, valid from this unix time: for load tests of servers run
     /// with `--auth-secret-file`.
     pub mint: Option<(TokenSecret, u64)>,
+    pub names: Names,
+}
+
+/// What the bots are called (and the names their minted tokens carry).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Names {
+    /// `PREFIX0`, `PREFIX1`, ...
+    Prefix(String),
+    /// Every bot this name (a connect token made for one player).
+    Exact(String),
+}
+
+impl Default for Names {
+    fn default() -> Self {
+        Names::Prefix("bot".into())
+    }
+}
+
+impl Names {
+    /// Bot `index`'s name.
+    pub fn of(&self, index: usize) -> String {
+        match self {
+            Names::Prefix(prefix) => format!("{prefix}{index}"),
+            Names::Exact(name) => name.clone(),
+        }
+    }
 }
 
 /// Live counts for a progress display.
@@ -68,8 +94,10 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
             let due = started + Duration::from_secs_f64(i as f64 / config.ramp_per_s);
             tokio::time::sleep_until(due.into()).await;
         }
-        let name = format!("bot{i}");
+        let name = config.names.of(i);
         let mut options = ConnectOptions::new(config.server, config.pin.clone(), &name);
+        // One probe for a closed port says it for the whole swarm.
+        options.probe_closed_port = i == 0;
         options.token = match &config.mint {
             Some((secret, now)) => Some(mint_token(secret, *now, i, &name, config.seed)?),
             None => config.token.clone(),
@@ -92,7 +120,7 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
         match task.await {
             Ok(outcome) => outcomes.push(outcome),
             Err(e) => outcomes.push(BotOutcome::failed(
-                format!("bot{i}"),
+                config.names.of(i),
                 format!("bot task failed: {e}"),
             )),
         }

@@ -39,6 +39,11 @@ pub struct FileSettings {
     pub save_every: Option<u64>,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
+    pub agones: Option<bool>,
+    /// Seconds.
+    pub agones_timeout: Option<u64>,
+    /// Seconds.
+    pub exit_when_empty: Option<u64>,
 }
 
 impl FileSettings {
@@ -91,6 +96,8 @@ impl FileSettings {
             u64::from(u32::MAX),
         )?;
         in_range("save-every", self.save_every, 86_400)?;
+        in_range("agones-timeout", self.agones_timeout, 3_600)?;
+        in_range("exit-when-empty", self.exit_when_empty, 86_400)?;
         if let (Some(tick), Some(snapshot)) = (self.tick_hz, self.snapshot_hz)
             && snapshot > tick
         {

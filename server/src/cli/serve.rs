@@ -19,68 +19,83 @@ use crate::net::{HttpEndpoint, Identity, NetError, Server};
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
 
-/// The serve flags; each overrides the config file, which overrides the default.
+/// The serve flags. Each can also be given as a `QUIVER_*` environment
+/// variable (`--tick-hz` as `QUIVER_TICK_HZ`), the way orchestrators pass
+/// settings; a flag wins over its variable, which wins over the config
+/// file, which wins over the default.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct ServeArgs {
     /// Address to listen on (UDP) [default: 127.0.0.1:4433]
-    #[arg(long, value_name = "ADDR")]
+    #[arg(long, value_name = "ADDR", env = "QUIVER_BIND")]
     pub bind: Option<SocketAddr>,
     /// A built-in scene or a scene file [default: the built-in default scene]
-    #[arg(long, value_name = "NAME|FILE")]
+    #[arg(long, value_name = "NAME|FILE", env = "QUIVER_SCENE")]
     pub scene: Option<String>,
     /// Fixed steps per second [default: 60]
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", env = "QUIVER_TICK_HZ")]
     pub tick_hz: Option<u32>,
     /// Snapshots per second, at most the tick rate [default: 30]
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", env = "QUIVER_SNAPSHOT_HZ")]
     pub snapshot_hz: Option<u32>,
     /// Players at once [default: 1024]
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", env = "QUIVER_MAX_CLIENTS")]
     pub max_clients: Option<usize>,
     /// Each client's snapshot bandwidth in kbit/s, 0 for no limit [default: 256]
-    #[arg(long, value_name = "KBPS")]
+    #[arg(long, value_name = "KBPS", env = "QUIVER_CLIENT_KBPS")]
     pub client_kbps: Option<u32>,
     /// Bodies farther than this many metres from a player's avatar are sent
     /// to that player rarely (about every 50 snapshots); 0 for no limit [default: 0]
-    #[arg(long, value_name = "METRES")]
+    #[arg(long, value_name = "METRES", env = "QUIVER_INTEREST_RADIUS")]
     pub interest_radius: Option<f64>,
     /// Where the certificate (cert.der) and its key (key.der) live [default: ./quiver-data]
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", env = "QUIVER_DATA_DIR")]
     pub data_dir: Option<PathBuf>,
     /// A TOML file with these settings (keys as the flags: `tick-hz = 60`)
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "QUIVER_CONFIG")]
     pub config: Option<PathBuf>,
     /// Admit only players with a connect token signed with this secret (see
     /// `quiver-server token`)
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "QUIVER_AUTH_SECRET_FILE")]
     pub auth_secret_file: Option<PathBuf>,
     /// Sessions presenting the token in this file may send admin commands
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "QUIVER_ADMIN_TOKEN_FILE")]
     pub admin_token_file: Option<PathBuf>,
     /// Accept anyone on a non-loopback address (no `--auth-secret-file`)
-    #[arg(long)]
+    #[arg(long, env = "QUIVER_INSECURE_OPEN")]
     pub insecure_open: bool,
     /// Input datagrams per second a connection may send before it is closed [default: 240]
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", env = "QUIVER_MAX_INPUTS_PER_SEC")]
     pub max_inputs_per_sec: Option<u32>,
     /// Bytes per second a connection may send before it is closed [default: 65536]
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", env = "QUIVER_MAX_BYTES_PER_SEC")]
     pub max_bytes_per_sec: Option<u32>,
     /// Save the world here on shutdown and every --save-every, and resume
     /// from it on start
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "QUIVER_STATE_FILE")]
     pub state_file: Option<PathBuf>,
     /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
-    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
+    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration, env = "QUIVER_SAVE_EVERY")]
     pub save_every: Option<Duration>,
     /// Serve /healthz, /readyz and /metrics over HTTP here (off unless given;
     /// loopback unless the server is open to the network or --http-token-file)
-    #[arg(long, value_name = "ADDR")]
+    #[arg(long, value_name = "ADDR", env = "QUIVER_HTTP")]
     pub http: Option<SocketAddr>,
     /// HTTP requests other than /healthz and /readyz must carry
     /// `Authorization: Bearer` and the token in this file
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "QUIVER_HTTP_TOKEN_FILE")]
     pub http_token_file: Option<PathBuf>,
+    /// Run as an Agones GameServer: Ready once listening, Health every
+    /// second, player tracking, labels, Shutdown at the end (the SDK server
+    /// on localhost:$AGONES_SDK_GRPC_PORT)
+    #[arg(long, env = "QUIVER_AGONES")]
+    pub agones: bool,
+    /// How long to wait for the Agones SDK server at start [default: 30s]
+    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration, env = "QUIVER_AGONES_TIMEOUT")]
+    pub agones_timeout: Option<Duration>,
+    /// Stop once the server had players and then none for this long (the
+    /// match is over: `30`, `30s`, `5m`)
+    #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration, env = "QUIVER_EXIT_WHEN_EMPTY")]
+    pub exit_when_empty: Option<Duration>,
 }
 
 /// The settings in force.
@@ -102,7 +117,13 @@ pub struct ServeSettings {
     pub save_every: Duration,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
+    pub agones: bool,
+    pub agones_timeout: Duration,
+    pub exit_when_empty: Option<Duration>,
 }
+
+/// Seconds to wait for the Agones SDK server unless set.
+pub const DEFAULT_AGONES_TIMEOUT_SECS: u64 = 30;
 
 /// Seconds between saves of the state file unless set.
 pub const DEFAULT_SAVE_EVERY_SECS: u64 = 30;
@@ -229,6 +250,14 @@ impl ServeSettings {
                 .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
             http: args.http.or(file.http),
             http_token_file: args.http_token_file.clone().or(file.http_token_file),
+            agones: args.agones || file.agones.unwrap_or(false),
+            agones_timeout: args
+                .agones_timeout
+                .or(file.agones_timeout.map(Duration::from_secs))
+                .unwrap_or(Duration::from_secs(DEFAULT_AGONES_TIMEOUT_SECS)),
+            exit_when_empty: args
+                .exit_when_empty
+                .or(file.exit_when_empty.map(Duration::from_secs)),
         })
     }
 
@@ -282,6 +311,8 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
         };
         config.avatar.spec.mass = template.mass;
         config.avatar.spawn = template.spawn.clone();
+        // The scene's own limit holds whatever --max-clients allows.
+        config.max_clients = config.max_clients.min(template.max_players as usize);
         config.validate().map_err(ServerError::from)?;
     }
     let world = scene.build()?;

@@ -18,7 +18,8 @@
 //! - [`Snapshots`](snapshots): when a snapshot is due and who gets what
 //!   ([`snapshot`], [`selective`], [`priority`], [`interest`]);
 //! - [`TickLoad`](load): what steps cost, and the adaptive tick rate;
-//! - [`Outbox`](outbox): what waits for the driver; [`Counters`](counters): what happened.
+//! - [`Outbox`](outbox): what waits for the driver; [`Counters`](counters): what happened;
+//!   [`Events`](events): joins, refusals, kicks, leaves and rate changes, for the log.
 
 mod admission;
 pub mod auth;
@@ -26,6 +27,7 @@ mod avatars;
 pub mod clock;
 pub mod config;
 mod counters;
+mod events;
 mod interest;
 pub mod limits;
 mod load;
@@ -38,6 +40,7 @@ mod sessions;
 mod simulation;
 mod snapshot;
 mod snapshots;
+pub mod status;
 
 use std::time::Duration;
 
@@ -47,6 +50,7 @@ use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl}
 use quiver_protocol::stats::Histogram;
 
 use admission::{Admission, Hello, Refusal};
+use events::Events;
 use load::{Rates, TickLoad};
 use outbox::Outbox;
 use session::Received;
@@ -60,6 +64,7 @@ pub use avatars::AvatarPool;
 pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
 pub use counters::Counters;
+pub use events::{RateCause, ServerEvent};
 pub use limits::RateLimits;
 pub use outbox::Transmit;
 pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
@@ -88,6 +93,7 @@ pub struct ServerCore {
     load: TickLoad,
     outbox: Outbox,
     counters: Counters,
+    events: Events,
 }
 
 impl ServerCore {
@@ -110,6 +116,7 @@ impl ServerCore {
             load: TickLoad::default(),
             outbox: Outbox::default(),
             counters: Counters::default(),
+            events: Events::default(),
         })
     }
 
@@ -184,8 +191,23 @@ impl ServerCore {
         }
     }
 
-    /// The transport connection is gone (closed by either side, or lost).
-    pub fn disconnect(&mut self, client: ClientId) {
+    /// The transport connection is gone (closed by either side, or lost),
+    /// for `reason`.
+    pub fn disconnect(&mut self, client: ClientId, reason: &str) {
+        if let Some(session) = self.sessions.get(client)
+            && session.phase == Phase::Playing
+        {
+            self.events.push(ServerEvent::Left {
+                client,
+                name: session.name.clone(),
+                reason: reason.to_string(),
+            });
+        }
+        self.forget(client);
+    }
+
+    /// Drops `client`'s session, its token's client id and its avatar.
+    fn forget(&mut self, client: ClientId) {
         let Some(session) = self.sessions.remove(client) else {
             return;
         };
@@ -200,15 +222,25 @@ impl ServerCore {
 
     /// Sends `Kick { reason }` and closes.
     pub fn kick(&mut self, client: ClientId, reason: &str) {
-        if !self.sessions.contains(client) {
+        let Some(session) = self.sessions.get(client) else {
             return;
-        }
+        };
+        self.events.push(ServerEvent::Kicked {
+            client,
+            name: session.name.clone(),
+            reason: reason.to_string(),
+        });
+        self.send_kick(client, reason);
+    }
+
+    /// Sends `Kick { reason }`, closes and forgets the session, silently.
+    fn send_kick(&mut self, client: ClientId, reason: &str) {
         let kick = ServerControl::Kick {
             reason: reason.to_string(),
         };
         self.outbox.control(client, &kick);
         self.outbox.close(client, reason);
-        self.disconnect(client);
+        self.forget(client);
     }
 
     /// Tells every client `Bye` and closes them all (shutdown).
@@ -220,7 +252,7 @@ impl ServerCore {
         for client in clients {
             self.outbox.control(client, &bye);
             self.outbox.close(client, reason);
-            self.disconnect(client);
+            self.forget(client);
         }
     }
 
@@ -276,29 +308,35 @@ impl ServerCore {
             }
             ClientControl::Bye => {
                 self.outbox.close(client, "client said bye");
-                self.disconnect(client);
+                self.disconnect(client, "said bye");
             }
         }
     }
 
     /// Admits `client` (an avatar and the `Welcome`) or kicks it with the reason.
     fn hello(&mut self, client: ClientId, hello: Hello) {
+        let name = hello.name.clone();
         let entry =
             match self
                 .admission
                 .admit(client, hello, &self.sessions, self.config.max_clients)
             {
                 Ok(entry) => entry,
-                Err(refusal) => return self.refuse(client, &refusal),
+                Err(refusal) => return self.refuse(client, &name, &refusal),
             };
         if let Some(session) = self.sessions.get_mut(client) {
             // Set now so that every way out below releases the client id.
             session.token_client_id = entry.token_client_id;
         }
         let Some(avatar) = self.sim.claim_avatar(&self.config.avatar) else {
-            return self.refuse(client, &Refusal::NoAvatar);
+            return self.refuse(client, &name, &Refusal::NoAvatar);
         };
         if let Some(session) = self.sessions.get_mut(client) {
+            self.events.push(ServerEvent::Joined {
+                client,
+                name: entry.name.clone(),
+                admin: entry.admin,
+            });
             session.join(entry, avatar);
         }
         self.counters.joins += 1;
@@ -307,9 +345,15 @@ impl ServerCore {
             .control(client, &ServerControl::Welcome(welcome));
     }
 
-    fn refuse(&mut self, client: ClientId, refusal: &Refusal) {
+    fn refuse(&mut self, client: ClientId, name: &str, refusal: &Refusal) {
         refusal.count(&mut self.counters);
-        self.kick(client, &refusal.to_string());
+        let reason = refusal.to_string();
+        self.events.push(ServerEvent::Refused {
+            client,
+            name: name.to_string(),
+            reason: reason.clone(),
+        });
+        self.send_kick(client, &reason);
     }
 
     /// An admin command, honoured only from a session with the admin token.
@@ -318,16 +362,31 @@ impl ServerCore {
             self.counters.admin_refused += 1;
             return self.kick(client, "admin commands need an admin token");
         }
-        match command {
-            AdminCommand::SetTickRate { hz } => {
-                if let Err(reason) = self.set_tick_rate(hz) {
-                    self.outbox.control(client, &ServerControl::Kick { reason });
-                }
-            }
+        let reply = match command {
+            AdminCommand::SetTickRate { hz } => self
+                .set_tick_rate(hz)
+                .map(|()| format!("ok: tick rate {hz} Hz")),
             AdminCommand::Kick {
                 client: target,
                 reason,
-            } => self.kick(target, &reason),
+            } => {
+                if self.sessions.contains(target) {
+                    self.kick(target, &reason);
+                    Ok(format!("ok: kicked {target}"))
+                } else {
+                    Err(format!("kick: no client {target}"))
+                }
+            }
+            AdminCommand::Players => Ok(status::player_lines(self)),
+            AdminCommand::Status => Ok(status::status_line(self)),
+        };
+        let (ok, text) = match reply {
+            Ok(text) => (true, text),
+            Err(text) => (false, text),
+        };
+        if self.sessions.contains(client) {
+            self.outbox
+                .control(client, &ServerControl::AdminReply { ok, text });
         }
     }
 
@@ -360,7 +419,7 @@ impl ServerCore {
     /// tick rate returns to (and the floor lowered to it if needed), so that
     /// load adaptation does not undo the operator's choice.
     pub fn set_tick_rate(&mut self, hz: u32) -> Result<(), String> {
-        self.change_tick_rate(hz)?;
+        self.change_tick_rate(hz, RateCause::Operator)?;
         self.config.tick_hz = hz;
         self.config.min_tick_hz = self.config.min_tick_hz.min(hz);
         self.load.rate_chosen();
@@ -368,10 +427,16 @@ impl ServerCore {
     }
 
     /// Changes the tick rate (velocities kept) and tells every client.
-    fn change_tick_rate(&mut self, hz: u32) -> Result<(), String> {
+    fn change_tick_rate(&mut self, hz: u32, cause: RateCause) -> Result<(), String> {
+        let from_hz = self.sim.tick_hz();
         let Some(dt) = self.sim.set_rate(hz)? else {
             return Ok(());
         };
+        self.events.push(ServerEvent::TickRate {
+            from_hz,
+            to_hz: hz,
+            cause,
+        });
         self.counters.tick_rate_changes += 1;
         self.load.rate_changed();
         let message = ServerControl::TickRate {
@@ -466,7 +531,7 @@ impl ServerCore {
         };
         if let Some(hz) = self.load.record(elapsed, steps, rates) {
             // A refused rate leaves the current one.
-            let _ = self.change_tick_rate(hz);
+            let _ = self.change_tick_rate(hz, RateCause::Adaptive);
         }
     }
 
@@ -484,7 +549,7 @@ impl ServerCore {
         saved.check(self.sim.scene_source(), self.sim.scene_particles())?;
         // The previous positions were taken at the saved rate's `dt`: set it
         // first, then put them back untouched.
-        self.change_tick_rate(saved.tick_hz)
+        self.change_tick_rate(saved.tick_hz, RateCause::Resume)
             .map_err(|_| ResumeError::TickRate(saved.tick_hz))?;
         self.sim.restore(saved)?;
         self.snapshots.resume_at(saved.time);
@@ -494,6 +559,11 @@ impl ServerCore {
     /// The next queued transmission.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
         self.outbox.pop()
+    }
+
+    /// The next thing that happened, for the log.
+    pub fn poll_event(&mut self) -> Option<ServerEvent> {
+        self.events.pop()
     }
 
     /// When `tick` should next be called.

@@ -1,5 +1,5 @@
 //! Operator commands, one per line on the server's standard input:
-//! `tick-rate HZ`, `kick ID [REASON]`, `status`, `quit`, `help`. A bad line is
+//! `tick-rate HZ`, `kick ID [REASON]`, `players`, `status`, `quit`, `help`. A bad line is
 //! answered with an error and changes nothing.
 
 use std::io::BufRead;
@@ -9,12 +9,14 @@ use tokio::sync::{mpsc, oneshot};
 
 use crate::core::ClientId;
 
-pub const USAGE: &str = "commands: tick-rate HZ | kick ID [REASON] | status | quit | help";
+pub const USAGE: &str =
+    "commands: tick-rate HZ | kick ID [REASON] | players | status | quit | help";
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum OperatorCommand {
     TickRate(u32),
     Kick { client: ClientId, reason: String },
+    Players,
     Status,
     Quit,
     Help,
@@ -73,6 +75,7 @@ impl FromStr for OperatorCommand {
                 }
                 None => Err("usage: kick ID [REASON]".into()),
             },
+            "players" => no_arguments(OperatorCommand::Players),
             "status" => no_arguments(OperatorCommand::Status),
             "quit" => no_arguments(OperatorCommand::Quit),
             "help" => no_arguments(OperatorCommand::Help),
@@ -123,6 +126,7 @@ mod tests {
         assert_eq!("tick-rate 30".parse(), Ok(OperatorCommand::TickRate(30)));
         assert_eq!("  status ".parse(), Ok(OperatorCommand::Status));
         assert_eq!("quit".parse(), Ok(OperatorCommand::Quit));
+        assert_eq!("players".parse(), Ok(OperatorCommand::Players));
         assert_eq!(
             "kick 7 too loud".parse(),
             Ok(OperatorCommand::Kick {

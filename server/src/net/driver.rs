@@ -21,9 +21,10 @@ use tokio::time::Instant;
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
+use super::log;
 use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
-use crate::core::{ClientId, SavedState, ServerCore, Transmit};
+use crate::core::{ClientId, SavedState, ServerCore, Transmit, status};
 
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
@@ -133,6 +134,11 @@ impl Server {
 
     pub fn fingerprint(&self) -> Fingerprint {
         self.fingerprint
+    }
+
+    /// Players at once: `--max-clients`, or the scene's `max_players` if lower.
+    pub fn max_clients(&self) -> usize {
+        self.core.max_clients()
     }
 
     /// What the tick loop publishes (for the HTTP endpoint).
@@ -310,7 +316,7 @@ impl Driver {
                 let max_datagram = handle.quic.max_datagram_size().unwrap_or(0);
                 let remote = handle.quic.remote_address();
                 let client = self.core.connect(now, max_datagram);
-                tracing::info!(client, %remote, max_datagram, "connected");
+                tracing::debug!(client, %remote, max_datagram, "connected");
                 self.by_conn.insert(conn, client);
                 self.peers.insert(
                     client,
@@ -338,9 +344,9 @@ impl Driver {
             }
             ConnEvent::Closed { conn, reason } => {
                 if let Some(client) = self.by_conn.remove(&conn) {
-                    tracing::info!(client, "disconnected: {reason}");
+                    tracing::debug!(client, "disconnected: {reason}");
                     self.peers.remove(&client);
-                    self.core.disconnect(client);
+                    self.core.disconnect(client, &reason);
                 }
             }
         }
@@ -349,20 +355,20 @@ impl Driver {
     /// Runs an operator command; true for `quit`.
     fn command(&mut self, request: OperatorRequest) -> bool {
         let answer = match &request.command {
-            OperatorCommand::TickRate(hz) => self.core.set_tick_rate(*hz).map(|()| {
-                tracing::info!(tick_hz = hz, "tick rate set by the operator");
-                format!("ok: tick rate {hz} Hz")
-            }),
+            OperatorCommand::TickRate(hz) => self
+                .core
+                .set_tick_rate(*hz)
+                .map(|()| format!("ok: tick rate {hz} Hz")),
             OperatorCommand::Kick { client, reason } => {
                 if self.core.session(*client).is_some() {
                     self.core.kick(*client, reason);
-                    tracing::info!(client, "kicked by the operator: {reason}");
                     Ok(format!("ok: kicked {client}"))
                 } else {
                     Err(format!("kick: no client {client}"))
                 }
             }
-            OperatorCommand::Status => Ok(self.status()),
+            OperatorCommand::Status => Ok(status::status_line(&self.core)),
+            OperatorCommand::Players => Ok(status::player_lines(&self.core)),
             OperatorCommand::Help => Ok(USAGE.to_string()),
             OperatorCommand::Quit => Ok("ok: shutting down".to_string()),
         };
@@ -371,30 +377,13 @@ impl Driver {
         quit
     }
 
-    fn status(&self) -> String {
-        let ms = self.core.tick_ms_total();
-        let counters: Vec<String> = self
-            .core
-            .counters()
-            .named()
-            .iter()
-            .map(|(name, value)| format!("{name}={value}"))
-            .collect();
-        format!(
-            "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms; \
-             counters: {}",
-            self.core.tick_count(),
-            self.core.tick_hz(),
-            self.core.players(),
-            self.peers.len(),
-            ms.quantile(0.5),
-            ms.quantile(0.99),
-            counters.join(" "),
-        )
-    }
-
-    /// Hands everything the core queued to the connections.
+    /// Logs what happened and hands everything the core queued to the
+    /// connections.
     fn route(&mut self) {
+        while let Some(event) = self.core.poll_event() {
+            log::event(&event);
+            self.telemetry.event(&event);
+        }
         while let Some(transmit) = self.core.poll_transmit() {
             match transmit {
                 Transmit::Datagram { client, bytes } => self.send_datagram(client, bytes),
@@ -412,7 +401,7 @@ impl Driver {
                         tracing::warn!(client, "control stream backed up: closing");
                         let quic = &peer.handle.quic;
                         quic.close(1u32.into(), b"control stream backed up");
-                        self.core.disconnect(client);
+                        self.core.disconnect(client, "control stream backed up");
                     }
                 }
                 Transmit::Close { client, reason } => {

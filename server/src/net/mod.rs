@@ -7,15 +7,19 @@
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
 //! - [`commands`]: operator commands from standard input;
+//! - `log`: one log line per join, refusal, kick, leave and rate change;
 //! - [`telemetry`]: what the tick loop publishes for readers outside it;
+//! - [`agones`]: `--agones`, the server as an Agones GameServer;
 //! - [`http`]: the HTTP endpoint (`--http`): health, readiness, metrics, and
 //!   the router other modules add routes to.
 
+pub mod agones;
 pub mod commands;
 pub mod connection;
 pub mod driver;
 mod error;
 pub mod http;
+mod log;
 pub mod telemetry;
 pub mod tls;
 

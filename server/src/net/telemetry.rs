@@ -7,14 +7,20 @@
 //! reader cannot hold up a tick: publishing costs the tick one copy of
 //! [`Published`] under a lock that readers hold only to copy it out. A
 //! reader that wants every tick awaits [`Telemetry::subscribe`]'s `changed()`.
+//! The core's events (joins, leaves, rate changes) go out on a broadcast
+//! channel ([`Telemetry::events`]): a reader that falls behind loses the
+//! oldest, the loop never waits.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
-use tokio::sync::watch;
+use tokio::sync::{broadcast, watch};
 
-use crate::core::{Counters, ServerCore};
+use crate::core::{Counters, ServerCore, ServerEvent};
+
+/// Events kept for a reader that falls behind.
+const EVENTS_KEPT: usize = 1024;
 
 /// How long the tick loop may go without a step and still count as alive
 /// (or two tick periods, when the tick rate is below 2 Hz).
@@ -75,6 +81,7 @@ pub struct Telemetry {
     published: Arc<watch::Sender<Published>>,
     tick_seconds: Histogram,
     started: Instant,
+    events: broadcast::Sender<ServerEvent>,
 }
 
 impl Telemetry {
@@ -86,6 +93,7 @@ impl Telemetry {
             // 50 µs to about 100 ms, doubling.
             tick_seconds: Histogram::new(exponential_buckets(50e-6, 2.0, 12)),
             started,
+            events: broadcast::channel(EVENTS_KEPT).0,
         }
     }
 
@@ -104,6 +112,38 @@ impl Telemetry {
             last_tick: now,
             accepting: true,
         });
+    }
+
+    /// Hands `event` to whoever follows the events (none: dropped).
+    pub fn event(&self, event: &ServerEvent) {
+        if self.events.receiver_count() > 0 {
+            let _ = self.events.send(event.clone());
+        }
+    }
+
+    /// The core's events from now on.
+    pub fn events(&self) -> broadcast::Receiver<ServerEvent> {
+        self.events.subscribe()
+    }
+
+    /// Completes once the server had players and then none for `empty`
+    /// (`--exit-when-empty`): the match is over.
+    pub async fn emptied(&self, empty: Duration) {
+        let mut published = self.subscribe();
+        loop {
+            // Wait for a player.
+            if published.wait_for(|p| p.players > 0).await.is_err() {
+                return std::future::pending().await;
+            }
+            // Then for `empty` without one.
+            if published.wait_for(|p| p.players == 0).await.is_err() {
+                return std::future::pending().await;
+            }
+            let back = published.wait_for(|p| p.players > 0);
+            if tokio::time::timeout(empty, back).await.is_err() {
+                return;
+            }
+        }
     }
 
     /// The loop stopped taking players (shutdown).

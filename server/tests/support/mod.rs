@@ -82,11 +82,21 @@ impl ServerProcess {
     /// Starts `quiver-server` on 127.0.0.1 (any port) with `args`, and waits
     /// until it says where it listens.
     pub fn start(data_dir: &Path, args: &[&str]) -> anyhow::Result<Self> {
+        Self::start_with_env(data_dir, args, &[])
+    }
+
+    /// [`start`](Self::start) with these environment variables set.
+    pub fn start_with_env(
+        data_dir: &Path,
+        args: &[&str],
+        env: &[(&str, &str)],
+    ) -> anyhow::Result<Self> {
         let mut child = Command::new(env!("CARGO_BIN_EXE_quiver-server"))
             .args(["--bind", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
             .args(args)
             .env("RUST_LOG", "info")
+            .envs(env.iter().copied())
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -174,8 +184,17 @@ impl Drop for ServerProcess {
 
 /// `quiver-server ARGS` run to completion: its status, stdout and stderr.
 pub fn run_server(args: &[&str]) -> anyhow::Result<(ExitStatus, String, String)> {
+    run_server_with_env(args, &[])
+}
+
+/// [`run_server`] with these environment variables set.
+pub fn run_server_with_env(
+    args: &[&str],
+    env: &[(&str, &str)],
+) -> anyhow::Result<(ExitStatus, String, String)> {
     let output = Command::new(env!("CARGO_BIN_EXE_quiver-server"))
         .args(args)
+        .envs(env.iter().copied())
         .stdin(Stdio::null())
         .output()
         .context("run quiver-server")?;
@@ -213,6 +232,19 @@ pub async fn welcome(conn: &mut Connection) -> anyhow::Result<u32> {
         ClientEvent::Welcome { avatar, .. } => Ok(avatar),
         ClientEvent::Closed { reason } => bail!("closed instead of welcomed: {reason}"),
         _ => bail!("unexpected {event:?}"),
+    }
+}
+
+/// Waits for `Welcome`: the client id the server gave this session (what
+/// `kick`, `players` and the logs name it by).
+pub async fn welcomed_id(conn: &mut Connection) -> anyhow::Result<u32> {
+    let event = event_where(conn, WAIT, |e| {
+        matches!(e, ClientEvent::Welcome { .. } | ClientEvent::Closed { .. })
+    })
+    .await?;
+    match event {
+        ClientEvent::Welcome { client_id, .. } => Ok(client_id),
+        other => bail!("not welcomed: {other:?}"),
     }
 }
 

@@ -1,0 +1,80 @@
+//! How both binaries speak to a person or a log shipper, one way for both:
+//!
+//! - an error is one line, `error: ` then each cause once ([`error_line`]):
+//!   an error type whose message already includes its source's text (as
+//!   many do, `cannot listen on ADDR: Address in use`) does not get it twice;
+//!   no backtrace, since these are the user's errors and not the program's,
+//!   unless `QUIVER_BACKTRACE=1` asks for one ([`backtrace_asked`]);
+//! - logs go to standard error, as text or, with `--log-format json`, one
+//!   JSON object a line with the fields (`client`, `name`, `reason`) apart.
+
+use std::io::IsTerminal;
+
+use tracing_subscriber::EnvFilter;
+
+/// `--log-format`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+/// Logs to standard error in `format`, at `RUST_LOG`'s levels or else at
+/// `default_level`.
+pub fn init_logging(format: LogFormat, default_level: &str) {
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_level));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder.with_ansi(std::io::stderr().is_terminal()).init(),
+        LogFormat::Json => builder.json().with_ansi(false).init(),
+    }
+}
+
+/// `error` and its causes on one line, each cause's text once.
+pub fn error_line(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        source = cause.source();
+    }
+    line
+}
+
+/// `QUIVER_BACKTRACE=1`: print an error's backtrace after its line.
+pub fn backtrace_asked() -> bool {
+    std::env::var_os("QUIVER_BACKTRACE").is_some_and(|v| v == "1")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot listen on 127.0.0.1:4480: {0}")]
+    struct Bind(#[source] std::io::Error);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot start")]
+    struct Start(#[source] Bind);
+
+    #[test]
+    fn each_cause_is_said_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::AddrInUse, "Address already in use");
+        let error = Start(Bind(io));
+        assert_eq!(
+            error_line(&error),
+            "cannot start: cannot listen on 127.0.0.1:4480: Address already in use"
+        );
+    }
+}
