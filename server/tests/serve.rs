@@ -228,7 +228,10 @@ async fn a_wrong_fingerprint_or_alpn_is_refused_and_others_are_still_served() ->
         .await
         .expect_err("wrong fingerprint");
     println!("wrong fingerprint: {error}");
-    assert!(error.to_string().contains("certificate"), "{error}");
+    assert!(
+        error.to_string().contains("fingerprint mismatch"),
+        "{error}"
+    );
 
     let mut options = ConnectOptions::new(server.addr, server.pin()?, "old client");
     options.alpn = b"quiver/0".to_vec();
