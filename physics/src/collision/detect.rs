@@ -71,6 +71,11 @@ impl CollisionState {
         self.members.len() >= 2
     }
 
+    /// The colliding particles (radius > 0), in particle order.
+    pub(crate) fn members(&self) -> &[u32] {
+        &self.members
+    }
+
     pub(crate) fn material_of(&self, particle: usize) -> Material {
         match &self.material {
             Some(m) => self.materials[m[particle] as usize],
@@ -237,18 +242,20 @@ pub(crate) fn static_contacts(
     }
 }
 
-/// Sphere–sphere contacts from the broad phase, coloured for `order` as they
-/// are made.
+/// Sphere–sphere contacts from the broad phase among `members` (the
+/// colliding particles, or the awake ones when some sleep), coloured for
+/// `order` as they are made.
 pub(crate) fn particle_contacts(
     particles: &Particles,
     state: &mut CollisionState,
+    members: Option<&[u32]>,
     contacts: &mut ContactSet,
     order: ConstraintOrder,
     h: f64,
 ) {
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
     let mut grid = std::mem::take(&mut state.grid);
-    grid.build(&particles.position, &state.members, cell);
+    grid.build(&particles.position, members.unwrap_or(&state.members), cell);
     let margin = 1.0 + state.settings.margin;
     // Without per-particle materials every contact has the same one.
     let uniform = state.material.is_none().then(|| {

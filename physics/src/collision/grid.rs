@@ -70,6 +70,10 @@ pub struct SpatialHash {
     entry_positions: Vec<DVec3>,
     /// The cell of each member, in member order.
     cells: Vec<[i64; 3]>,
+    /// Dense: the corner cell and the world axis of each numbering axis, so a
+    /// point can be looked up ([`Self::for_each_near`]).
+    corner: [i64; 3],
+    axes: [usize; 3],
 }
 
 #[inline]
@@ -139,6 +143,8 @@ impl SpatialHash {
                 *c = axes.map(|axis| c[axis] - lo[axis]);
             }
             self.dims = Some(dims);
+            self.corner = lo;
+            self.axes = axes;
             (dims[0] * dims[1] * dims[2]) as usize
         } else {
             self.dims = None;
@@ -246,6 +252,53 @@ impl SpatialHash {
         }
     }
 
+    /// Calls `f(i)` for every indexed particle `i` in a cell that a sphere of
+    /// `reach` around `p` touches (candidates: the caller tests distances).
+    /// A query of a grid of points that do not move, from points that do.
+    pub fn for_each_near(&self, p: DVec3, reach: f64, mut f: impl FnMut(u32)) {
+        if self.entries.is_empty() {
+            return;
+        }
+        let (lo, hi) = (self.cell_of(p - reach), self.cell_of(p + reach));
+        match self.dims {
+            Some(dims) => {
+                // Into the numbering's axes, clipped to the grid.
+                let span = |k: usize| {
+                    let axis = self.axes[k];
+                    let from = (lo[axis] - self.corner[axis]).max(0);
+                    let to = (hi[axis] - self.corner[axis]).min(dims[k] - 1);
+                    from..=to
+                };
+                let (zs, nz) = (span(2), dims[2]);
+                if zs.is_empty() {
+                    return;
+                }
+                for x in span(0) {
+                    for y in span(1) {
+                        let first = ((x * dims[1] + y) * nz + zs.start()) as usize;
+                        let last = ((x * dims[1] + y) * nz + zs.end()) as usize;
+                        let run = self.start[first] as usize..self.start[last + 1] as usize;
+                        self.entries[run].iter().for_each(|&i| f(i));
+                    }
+                }
+            }
+            None => {
+                for x in lo[0]..=hi[0] {
+                    for y in lo[1]..=hi[1] {
+                        for z in lo[2]..=hi[2] {
+                            let cell = [x, y, z];
+                            for k in self.bucket(cell) {
+                                if self.entry_cells[k] == cell {
+                                    f(self.entries[k]);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// The entry range of the bucket `cell` hashes to.
     #[inline]
     fn bucket(&self, cell: [i64; 3]) -> std::ops::Range<usize> {
@@ -326,6 +379,51 @@ mod tests {
         assert_eq!(grid.entries(), &members[..]);
         // And the pairs of cells numbered that way are still exactly the right ones.
         matches_brute_force(&positions, 1.5, true);
+    }
+
+    /// A query finds every indexed point within its reach (and, in a dense
+    /// grid numbered in the members' order, with the axes permuted, still
+    /// exactly those cells).
+    fn near_matches_brute_force(positions: &[DVec3], cell: f64, dense: bool) {
+        let members: Vec<u32> = (0..positions.len() as u32).collect();
+        let mut grid = SpatialHash::default();
+        grid.build(positions, &members, cell);
+        assert_eq!(grid.dims.is_some(), dense);
+        let mut next = source(99);
+        for _ in 0..200 {
+            let k = (next() * positions.len() as f64) as usize;
+            let p = positions[k] + DVec3::new(next(), next(), next()) * cell - cell * 0.5;
+            let reach = cell * (0.2 + 2.0 * next());
+            let mut found = Vec::new();
+            grid.for_each_near(p, reach, |i| {
+                if positions[i as usize].distance(p) < reach {
+                    found.push(i);
+                }
+            });
+            found.sort();
+            let expected: Vec<u32> = (0..positions.len() as u32)
+                .filter(|&i| positions[i as usize].distance(p) < reach)
+                .collect();
+            assert_eq!(found, expected);
+        }
+    }
+
+    #[test]
+    fn near_queries_find_exactly_what_a_brute_force_finds() {
+        let mut next = source(4242);
+        let cloud: Vec<DVec3> = (0..400)
+            .map(|_| DVec3::new(next() * 8.0 - 4.0, next() * 3.0, next() * 5.0))
+            .collect();
+        near_matches_brute_force(&cloud, 0.7, true);
+        // From 8,192 members the dense grid permutes its axes.
+        let layered: Vec<DVec3> = (0..9000)
+            .map(|k| DVec3::new((k % 30) as f64, (k / 900) as f64, ((k / 30) % 30) as f64) * 0.4)
+            .collect();
+        near_matches_brute_force(&layered, 0.5, true);
+        let far: Vec<DVec3> = (0..300)
+            .map(|_| DVec3::new(next(), next(), next()) * 2000.0)
+            .collect();
+        near_matches_brute_force(&far, 1.0, false);
     }
 
     #[test]

@@ -225,6 +225,12 @@ impl ConstraintSet for AngleSet {
             _ => Batches::sequential(self.items.len()),
         };
     }
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        for c in &self.items {
+            join(c.a, c.b);
+            join(c.b, c.c);
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for &i in &self.batches.order {

@@ -107,6 +107,12 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
     /// Rebuilds the solve order (colouring) after constraints, particles or
     /// masses changed.
     fn prepare(&mut self, particles: &Particles, order: ConstraintOrder);
+    /// Calls `join(a, b)` for pairs of particles this set couples, enough to
+    /// connect all the particles of each of its constraints (a chain through
+    /// them will do): particles coupled this way rest, sleep and wake as one
+    /// island (`crate::sleep`). A kind whose constraints each move one
+    /// particle (pins, half-spaces, static contacts) couples nothing.
+    fn couple(&self, join: &mut dyn FnMut(u32, u32));
     /// One Gauss-Seidel sweep in solve order; returns the largest violation met.
     fn project_all(&mut self, particles: &mut Particles) -> f64;
     /// The same sweep, measuring nothing: the iterations of a tolerance-0
@@ -137,6 +143,12 @@ pub trait ConstraintSet: std::fmt::Debug + Send + Sync {
     fn jacobi_corrections(&self, _particles: &Particles, _out: &mut [DVec3]) -> f64 {
         0.0
     }
+}
+
+/// Couples `members` as a chain, each to the next: [`ConstraintSet::couple`]
+/// for a constraint over many particles.
+pub(crate) fn couple_chain(members: &[u32], join: &mut dyn FnMut(u32, u32)) {
+    members.windows(2).for_each(|w| join(w[0], w[1]));
 }
 
 /// What a sweep keeps of the violations it meets, one `add` per constraint.

@@ -398,6 +398,10 @@ impl<R: PairRule> ConstraintSet for PairSet<R> {
         });
     }
 
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        self.added.iter().for_each(|c| join(c.a, c.b));
+    }
+
     #[inline(always)]
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.sweep::<Largest>(particles).0

@@ -52,6 +52,7 @@ impl ConstraintSet for PinSet {
         self.pins.len()
     }
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
+    fn couple(&self, _join: &mut dyn FnMut(u32, u32)) {}
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.pins
             .iter()

@@ -87,6 +87,7 @@ impl ConstraintSet for PlaneSet {
             }
         }
     }
+    fn couple(&self, _join: &mut dyn FnMut(u32, u32)) {}
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for &member in &self.members {

@@ -263,6 +263,11 @@ impl<K: PointSetKind> ConstraintSet for PointSetSet<K> {
             _ => Batches::sequential(self.ranges.len()),
         };
     }
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        for i in 0..self.ranges.len() {
+            super::couple_chain(self.members_of(i), join);
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.batches
             .order

@@ -203,6 +203,11 @@ impl ConstraintSet for VolumeSet {
             _ => Batches::sequential(self.items.len()),
         };
     }
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        for item in &self.items {
+            super::couple_chain(range(&self.members, item.members), join);
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         self.batches
             .order

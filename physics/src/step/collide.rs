@@ -18,10 +18,12 @@ pub(crate) fn needed(state: &CollisionState, constraints: &ConstraintStore) -> b
         || constraints.face_contact.is_some()
 }
 
-/// Makes this substep's contacts; "up" is against `gravity`.
+/// Makes this substep's contacts (sphere–sphere among `members` when given:
+/// the awake ones, when some sleep); "up" is against `gravity`.
 pub(crate) fn detect(
     particles: &mut Particles,
     state: &mut CollisionState,
+    members: Option<&[u32]>,
     constraints: &mut ConstraintStore,
     order: ConstraintOrder,
     gravity: DVec3,
@@ -37,7 +39,7 @@ pub(crate) fn detect(
     }
     if state.has_members() {
         let contacts = constraints.contact.get_or_insert_with(Default::default);
-        detect::particle_contacts(particles, state, contacts, order, h);
+        detect::particle_contacts(particles, state, members, contacts, order, h);
     }
 }
 

@@ -18,12 +18,35 @@ pub fn velocity_factor(damping: f64, h: f64) -> f64 {
     (1.0 - damping).powf(h)
 }
 
-/// Advances every movable particle by one Verlet step of length `h`.
+/// Advances every movable particle by one Verlet step of length `h`, or
+/// only those of `only` (the awake ones, when some sleep).
 /// `accel` is per particle, or `None` for gravity alone. Whether there is drag
 /// or a per-particle acceleration is decided once a step, not once a particle:
 /// a world without them runs a loop with neither.
 pub fn verlet(
     particles: &mut Particles,
+    h: f64,
+    keep: f64,
+    gravity: DVec3,
+    accel: Option<&[DVec3]>,
+    only: Option<&[u32]>,
+) {
+    match only {
+        None => {
+            let all = 0..particles.len();
+            verlet_over(particles, all, h, keep, gravity, accel);
+        }
+        Some(list) => {
+            let some = list.iter().map(|&i| i as usize);
+            verlet_over(particles, some, h, keep, gravity, accel);
+        }
+    }
+}
+
+#[inline(always)]
+fn verlet_over(
+    particles: &mut Particles,
+    indices: impl Iterator<Item = usize>,
     h: f64,
     keep: f64,
     gravity: DVec3,
@@ -46,10 +69,19 @@ pub fn verlet(
             keep
         }
     };
+    let (position, previous) = (&mut position[..], &mut previous[..]);
     match (drag.as_deref(), accel) {
-        (None, None) => advance(position, previous, inv_mass, |_| keep, |_| uniform),
-        (None, Some(a)) => advance(position, previous, inv_mass, |_| keep, |i| a[i] * h2),
+        (None, None) => advance(indices, position, previous, inv_mass, |_| keep, |_| uniform),
+        (None, Some(a)) => advance(
+            indices,
+            position,
+            previous,
+            inv_mass,
+            |_| keep,
+            |i| a[i] * h2,
+        ),
         (Some(d), None) => advance(
+            indices,
             position,
             previous,
             inv_mass,
@@ -57,6 +89,7 @@ pub fn verlet(
             |_| uniform,
         ),
         (Some(d), Some(a)) => advance(
+            indices,
             position,
             previous,
             inv_mass,
@@ -66,16 +99,18 @@ pub fn verlet(
     }
 }
 
-/// `p_next = p_now + c_i (p_now - p_old) + pull_i` for every movable particle.
+/// `p_next = p_now + c_i (p_now - p_old) + pull_i` for every movable particle
+/// of `indices`.
 #[inline(always)]
 fn advance(
+    indices: impl Iterator<Item = usize>,
     position: &mut [DVec3],
     previous: &mut [DVec3],
     inv_mass: &[f64],
     keep: impl Fn(usize) -> f64,
     pull: impl Fn(usize) -> DVec3,
 ) {
-    for i in 0..position.len() {
+    for i in indices {
         let now = position[i];
         if inv_mass[i] == 0.0 {
             previous[i] = now;

@@ -8,7 +8,9 @@
 //! 4. [`solve`]: constraint projection (Gauss-Seidel, Jacobi or most-violated-first),
 //!    then the contacts' restitution pass.
 //!
-//! With substeps the three run `substeps` times with `h = dt / substeps`.
+//! With substeps the four run `substeps` times with `h = dt / substeps`,
+//! over the awake particles only when some sleep; after them, islands that
+//! rest go to sleep (`crate::sleep`).
 
 pub(crate) mod collide;
 pub mod forces;
@@ -31,11 +33,13 @@ pub struct StageTimings {
     pub integrate_ns: u64,
     pub collide_ns: u64,
     pub solve_ns: u64,
+    /// Rest, islands and falling asleep, once a step.
+    pub sleep_ns: u64,
 }
 
 impl StageTimings {
     pub fn total_ns(&self) -> u64 {
-        self.forces_ns + self.integrate_ns + self.collide_ns + self.solve_ns
+        self.forces_ns + self.integrate_ns + self.collide_ns + self.solve_ns + self.sleep_ns
     }
 }
 
@@ -53,6 +57,10 @@ pub struct StepReport {
     pub converged: bool,
     /// Per-stage times, when the step was given a clock.
     pub timings: Option<StageTimings>,
+    /// Particles awake and asleep at the end of the step (they add up to
+    /// the world's particles; immovable ones count as awake).
+    pub awake: u32,
+    pub asleep: u32,
 }
 
 /// Times `f` into `slot` when a clock is present.

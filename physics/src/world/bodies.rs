@@ -187,10 +187,13 @@ impl World {
             position: pose.position,
             orientation,
         };
+        let moved = body.particles.clone();
+        moved.iter().for_each(|&p| self.wake_moved(p as usize));
         Ok(())
     }
 
-    /// The pose stage: recovers every rigid body's pose from its particles.
+    /// The pose stage: recovers every awake rigid body's pose from its
+    /// particles (a sleeping one keeps the pose it slept with).
     pub(crate) fn recover_poses(&mut self) {
         let positions = &self.particles.position;
         let inv_mass = &self.particles.inv_mass;
@@ -202,6 +205,13 @@ impl World {
             let Some(shape) = body.rigid.as_mut() else {
                 continue;
             };
+            if body
+                .particles
+                .first()
+                .is_some_and(|&p| self.sleep.is_asleep(p as usize))
+            {
+                continue;
+            }
             points.clear();
             masses.clear();
             for &p in &body.particles {

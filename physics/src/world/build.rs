@@ -78,6 +78,7 @@ impl World {
             .distance
             .get_or_insert_with(PairSet::new)
             .push(c);
+        self.wake_each(&[c.a, c.b]);
         self.invalidate();
         Ok(ConstraintId {
             kind: ConstraintKind::Distance,
@@ -98,6 +99,7 @@ impl World {
             .min_distance
             .get_or_insert_with(PairSet::new)
             .push(c);
+        self.wake_each(&[c.a, c.b]);
         self.invalidate();
         Ok(ConstraintId {
             kind: ConstraintKind::MinDistance,
@@ -118,6 +120,7 @@ impl World {
             .max_distance
             .get_or_insert_with(PairSet::new)
             .push(c);
+        self.wake_each(&[c.a, c.b]);
         self.invalidate();
         Ok(ConstraintId {
             kind: ConstraintKind::MaxDistance,
@@ -142,6 +145,7 @@ impl World {
             target,
         });
         let id = PinId((pins.pins.len() - 1) as u32);
+        self.wake_index(index);
         self.invalidate();
         Ok(id)
     }
@@ -154,6 +158,8 @@ impl World {
         match pins.and_then(|p| p.get_mut(pin.0 as usize)) {
             Some(p) => {
                 p.target = target;
+                let particle = p.particle as usize;
+                self.wake_index(particle);
                 Ok(())
             }
             None => Err(PhysicsError::UnknownHandle {
@@ -183,6 +189,10 @@ impl World {
             None => PlaneTargets::All,
             Some(ids) => PlaneTargets::Particles(self.distinct(ConstraintKind::Plane, ids)?),
         };
+        match &targets {
+            PlaneTargets::All => self.wake_all(),
+            PlaneTargets::Particles(ids) => self.wake_each(ids),
+        }
         let set = self.constraints.plane.get_or_insert_with(PlaneSet::default);
         set.planes.push((
             HalfSpace {
@@ -238,6 +248,7 @@ impl World {
             max,
         });
         let index = (set.items.len() - 1) as u32;
+        self.wake_each(&ids);
         self.invalidate();
         Ok(ConstraintId { kind, index })
     }
@@ -257,6 +268,7 @@ impl World {
             .coplanar
             .get_or_insert_with(PointSetSet::new)
             .push(&ids);
+        self.wake_each(&ids);
         self.invalidate();
         Ok(ConstraintId { kind, index })
     }
@@ -279,6 +291,7 @@ impl World {
             .collinear
             .get_or_insert_with(PointSetSet::new)
             .push(&ids);
+        self.wake_each(&ids);
         self.invalidate();
         Ok(ConstraintId { kind, index })
     }
@@ -357,6 +370,7 @@ impl World {
             .volume
             .get_or_insert_with(VolumeSet::default);
         let index = set.push(&members, &tris, &tets, rest);
+        self.wake_each(&members);
         self.invalidate();
         Ok(ConstraintId { kind, index })
     }
@@ -393,6 +407,7 @@ impl World {
             length,
         });
         let id = SpringId((springs.springs.len() - 1) as u32);
+        self.wake_each(&ids);
         self.invalidate();
         Ok(id)
     }

@@ -27,6 +27,7 @@ impl World {
             .get_or_insert_with(StaticContactSet::default);
         statics.colliders.push((shape, material));
         let id = ColliderId((statics.colliders.len() - 1) as u32);
+        self.wake_all();
         self.invalidate();
         Ok(id)
     }
@@ -58,6 +59,7 @@ impl World {
         };
         let count = self.particles.len();
         state.material.get_or_insert_with(|| vec![0; count])[index] = slot as u16;
+        self.wake_index(index);
         Ok(())
     }
 
@@ -71,6 +73,7 @@ impl World {
         let index = self.particles.check(particle)?;
         let count = self.particles.len();
         self.collision.group.get_or_insert_with(|| vec![0; count])[index] = group;
+        self.wake_index(index);
         Ok(())
     }
 
@@ -104,6 +107,7 @@ impl World {
             "0 (off) to 1000 per metre",
         )?;
         self.collision.settings = settings;
+        self.wake_all();
         self.invalidate();
         Ok(())
     }

@@ -4,6 +4,7 @@
 mod bodies;
 mod build;
 mod collision;
+mod sleep;
 mod state;
 
 use glam::DVec3;
@@ -14,6 +15,7 @@ use crate::constraints::ConstraintStore;
 use crate::error::PhysicsError;
 use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
 use crate::settings::{SolverSettings, WorldSettings, validate_dt};
+use crate::sleep::Sleep;
 use crate::springs::SpringSet;
 use crate::step::{
     self, JacobiLayout, StageClock, StageTimings, StepReport, collide, forces, integrate,
@@ -38,6 +40,7 @@ pub struct World {
     pub(crate) settings: WorldSettings,
     pub(crate) collision: CollisionState,
     pub(crate) bodies: BodySet,
+    pub(crate) sleep: Sleep,
     dt: f64,
     pub(crate) time: f64,
     pub(crate) steps: u64,
@@ -63,6 +66,7 @@ impl World {
             settings,
             collision: CollisionState::default(),
             bodies: BodySet::default(),
+            sleep: Sleep::default(),
             dt,
             time: 0.0,
             steps: 0,
@@ -134,11 +138,13 @@ impl World {
     /// Changes the step. Every previous position is rewritten with the seed's
     /// correction, `p_old' = p_now (dt - dt') / dt + p_old dt' / dt` (here for the
     /// substep `h`), so every velocity `(p_now - p_old) / h` and position is kept.
+    /// Sleeping islands are corrected too and wake, at rest.
     pub fn set_dt(&mut self, dt: f64) -> Result<(), PhysicsError> {
         validate_dt(dt)?;
         let old_h = self.substep_dt();
         self.dt = dt;
         self.rescale_history(old_h, self.substep_dt());
+        self.wake_all();
         Ok(())
     }
 
@@ -153,14 +159,17 @@ impl World {
         if reorder {
             self.invalidate();
         }
+        self.wake_all();
         Ok(())
     }
 
+    /// Changes gravity; every sleeping island wakes under it.
     pub fn set_gravity(&mut self, gravity: DVec3) -> Result<(), PhysicsError> {
         let mut settings = self.settings;
         settings.gravity = gravity;
         settings.validate()?;
         self.settings = settings;
+        self.wake_all();
         Ok(())
     }
 
@@ -218,6 +227,7 @@ impl World {
             self.springs.as_ref(),
             &self.bodies,
         );
+        self.sleep.prepare(&self.particles, &self.bodies);
         self.jacobi.invalidate();
         self.prepared = true;
     }
@@ -234,6 +244,11 @@ impl World {
 
     fn step_inner(&mut self, clock: Option<&dyn StageClock>) -> StepReport {
         self.prepare();
+        if self.everything_asleep() {
+            return self.step_asleep();
+        }
+        self.sleep
+            .begin_step(&mut self.particles, self.collision.members());
         let solver = self.settings.solver;
         let h = self.substep_dt();
         let keep = self.velocity_factor(h);
@@ -256,13 +271,21 @@ impl World {
             });
             step::timed(clock, &mut timings.integrate_ns, || {
                 let accel = has_accel.then_some(self.accel.as_slice());
-                integrate::verlet(&mut self.particles, h, keep, gravity, accel);
+                let only = self.sleep.awake();
+                integrate::verlet(&mut self.particles, h, keep, gravity, accel, only);
             });
             if collide::needed(&self.collision, &self.constraints) {
                 step::timed(clock, &mut timings.collide_ns, || {
+                    self.sleep.wake_touched(
+                        &mut self.particles,
+                        &self.bodies,
+                        self.collision.members(),
+                        self.collision.settings.margin,
+                    );
                     collide::detect(
                         &mut self.particles,
                         &mut self.collision,
+                        self.sleep.awake_members(),
                         &mut self.constraints,
                         solver.order,
                         gravity,
@@ -286,6 +309,7 @@ impl World {
             report.max_violation = outcome.max_violation;
             report.converged &= outcome.converged;
         }
+        self.sleep.end_step(&mut self.particles);
         if let Some(forces) = &mut self.external_force {
             forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
         }
@@ -294,6 +318,13 @@ impl World {
         }
         self.time += self.dt;
         self.steps += 1;
+        step::timed(clock, &mut timings.sleep_ns, || {
+            let dt = self.dt;
+            let springs = self.springs.as_ref();
+            self.sleep
+                .settle(&mut self.particles, &self.constraints, springs, dt);
+        });
+        self.count_sleepers(&mut report);
         report.timings = clock.map(|_| timings);
         report
     }

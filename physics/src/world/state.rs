@@ -81,6 +81,7 @@ impl World {
                 expected: "a finite time >= 0 s",
             });
         }
+        self.wake_all();
         self.particles.position[..positions.len()].copy_from_slice(positions);
         self.particles.previous[..previous.len()].copy_from_slice(previous);
         self.time = time;
@@ -99,6 +100,7 @@ impl World {
                 expected: "<= 1e6 m/s",
             });
         }
+        self.wake_index(i);
         if self.particles.inv_mass[i] > 0.0 {
             self.particles.previous[i] = self.particles.position[i] - velocity * self.substep_dt();
         }
@@ -116,6 +118,7 @@ impl World {
             crate::particles::MAX_MASS,
             "0 (immovable) to 1e12 kg",
         )?;
+        self.wake_index(i);
         self.particles.inv_mass[i] = if mass == 0.0 { 0.0 } else { 1.0 / mass };
         if mass == 0.0 {
             self.particles.previous[i] = self.particles.position[i];
@@ -131,6 +134,7 @@ impl World {
         let i = self.particles.check(id)?;
         crate::error::in_range("particle radius", radius, 0.0, 1.0e6, "0 to 1e6 m")?;
         if self.particles.radius[i] != radius {
+            self.wake_index(i);
             self.particles.radius[i] = radius;
             self.invalidate();
         }
@@ -151,6 +155,7 @@ impl World {
         let offset = position - self.particles.position[i];
         self.particles.position[i] = position;
         self.particles.previous[i] += offset;
+        self.wake_moved(i);
         Ok(())
     }
 
@@ -168,6 +173,7 @@ impl World {
             });
         }
         let h = self.substep_dt();
+        self.wake_index(i);
         self.particles.previous[i] -= dv * h;
         Ok(())
     }
@@ -184,6 +190,7 @@ impl World {
             });
         }
         let count = self.particles.len();
+        self.wake_index(i);
         let forces = self
             .external_force
             .get_or_insert_with(|| vec![DVec3::ZERO; count]);

@@ -165,6 +165,13 @@ impl ConstraintSet for FaceContactSet {
         self.contacts.len()
     }
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        // The hull's own particles are coupled by its rods.
+        for c in &self.contacts {
+            let face = &self.hulls[c.hull as usize].faces[c.face as usize];
+            join(c.particle, face.0[0]);
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for k in 0..self.contacts.len() {

@@ -317,6 +317,12 @@ impl ConstraintSet for ContactSet {
             self.depth[self.slot_of[i] as usize] = d;
         }
     }
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        for k in 0..self.pairs.len() {
+            let [a, b] = self.ends(k);
+            join(a, b);
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let local = &mut self.local;
         local.load_positions(particles);

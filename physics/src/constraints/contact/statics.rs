@@ -82,6 +82,7 @@ impl ConstraintSet for StaticContactSet {
         self.contacts.len()
     }
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
+    fn couple(&self, _join: &mut dyn FnMut(u32, u32)) {}
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         for k in 0..self.contacts.len() {
