@@ -11,7 +11,9 @@
 //!
 //! Prints an FNV-1a hash of the final positions, so two builds can be checked
 //! to compute the same bits, and one of every step's `StepReport` (iterations,
-//! largest violation, converged), so they can be checked to report the same.
+//! largest violation, converged), so they can be checked to report the same;
+//! and how many particles sleep at the end. `--no-sleep` steps the scene with
+//! sleeping off (every step integrated and solved, as before sleeping existed).
 
 use std::hint::black_box;
 
@@ -29,25 +31,28 @@ fn fnv1a(mut hash: u64, bytes: &[u8]) -> u64 {
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
-/// Steps `world`; returns the hash of every step's report and the number of
-/// constraint iterations run.
+/// Steps `world`; returns the hash of every step's report, the number of
+/// constraint iterations run and the first step after which everything slept.
 #[inline(never)]
-fn run(world: &mut World, steps: u64) -> (u64, u64) {
-    let (mut reports, mut iterations) = (FNV_OFFSET, 0);
-    for _ in 0..steps {
+fn run(world: &mut World, steps: u64) -> (u64, u64, Option<u64>) {
+    let (mut reports, mut iterations, mut slept) = (FNV_OFFSET, 0, None);
+    for step in 1..=steps {
         let report = black_box(world.step());
+        if report.asleep > 0 && report.awake == 0 && slept.is_none() {
+            slept = Some(step);
+        }
         iterations += u64::from(report.iterations);
         reports = fnv1a(reports, &report.iterations.to_le_bytes());
         reports = fnv1a(reports, &report.max_violation.to_bits().to_le_bytes());
         reports = fnv1a(reports, &[u8::from(report.converged)]);
     }
-    (reports, iterations)
+    (reports, iterations, slept)
 }
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let (Some(name), Some(Ok(steps))) = (args.next(), args.next().map(|a| a.parse::<u64>())) else {
-        eprintln!("usage: scene_steps SCENE STEPS");
+        eprintln!("usage: scene_steps SCENE STEPS [--no-sleep]");
         std::process::exit(2);
     };
     let scene = match library::load_scene(&name) {
@@ -64,15 +69,22 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let (reports, iterations) = run(&mut world, steps);
+    if args.next().as_deref() == Some("--no-sleep") {
+        let mut sleep = *world.sleep_settings();
+        sleep.enabled = false;
+        world.set_sleep_settings(sleep).expect("valid settings");
+    }
+    let (reports, iterations, slept) = run(&mut world, steps);
     let mut hash = FNV_OFFSET;
     for p in world.particles().positions() {
         for v in [p.x, p.y, p.z] {
             hash = fnv1a(hash, &v.to_bits().to_le_bytes());
         }
     }
+    let slept = slept.map_or_else(|| "never".to_owned(), |s| format!("from step {s}"));
     println!(
         "{name}: {steps} steps, {iterations} iterations, positions fnv1a {hash:#018x}, \
-         reports fnv1a {reports:#018x}"
+         reports fnv1a {reports:#018x}, {} asleep at the end, all asleep {slept}",
+        world.asleep_count()
     );
 }

@@ -1,4 +1,4 @@
-//! Building `[collision]`, `[[collider]]` and `[[body]]` into a world, each
+//! Building `[collision]`, `[sleep]`, `[[collider]]` and `[[body]]` into a world, each
 //! engine or builder refusal mapped back to the key that caused it.
 
 use super::SceneError;
@@ -147,7 +147,7 @@ fn build_body(world: &mut World, body: &SceneBody) -> Result<Vec<ParticleId>, Ph
     Ok(made)
 }
 
-/// Adds the scene's collision settings, colliders and bodies to `world`.
+/// Adds the scene's collision and sleep settings, colliders and bodies to `world`.
 pub(super) fn build_all(
     world: &mut World,
     source: &str,
@@ -161,6 +161,10 @@ pub(super) fn build_all(
         };
         SceneError::physics(source, format!("collision.{key}"), &e)
     })?;
+    // Checked when the scene was parsed.
+    world
+        .set_sleep_settings(scene.sleep)
+        .map_err(|e| SceneError::physics(source, "sleep", &e))?;
     for (i, c) in scene.colliders.iter().enumerate() {
         world
             .add_collider(c.shape, c.material)

@@ -24,6 +24,7 @@ pub(crate) struct SceneFile {
     #[serde(default)]
     pub collider: Vec<super::format_bodies::ColliderTable>,
     pub collision: Option<super::format_bodies::CollisionTable>,
+    pub sleep: Option<SleepTable>,
     pub avatar: Option<super::format_bodies::AvatarTable>,
 }
 
@@ -42,6 +43,16 @@ pub(crate) struct WorldTable {
     pub solver: Option<SolverKind>,
     pub order: Option<ConstraintOrder>,
     pub relaxation: Option<f64>,
+}
+
+/// `[sleep]`: every key optional; defaults are those of `SleepSettings`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SleepTable {
+    pub enabled: Option<bool>,
+    pub velocity: Option<f64>,
+    pub displacement: Option<f64>,
+    pub time: Option<f64>,
 }
 
 /// `[[particle]]`.

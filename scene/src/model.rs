@@ -10,7 +10,7 @@ use quiver_physics::PhysicsError;
 use quiver_physics::SpringDesc;
 use quiver_physics::collision::CollisionSettings;
 use quiver_physics::{ParticleDesc, ParticleId};
-use quiver_physics::{SolverSettings, WorldSettings, validate_dt};
+use quiver_physics::{SleepSettings, SolverSettings, WorldSettings, validate_dt};
 
 /// A particle of a scene and its optional name.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,7 +77,8 @@ pub enum SceneConstraint {
 }
 
 /// A scene: world settings, named particles, constraints, springs, bodies,
-/// static colliders, collision settings and an optional avatar template.
+/// static colliders, collision and sleep settings and an optional avatar
+/// template.
 ///
 /// Made by [`Scene::from_str`] or [`Scene::load`], which check everything that
 /// does not need the engine (keys, names, indices, angle ranges); the engine's
@@ -96,6 +97,7 @@ pub struct Scene {
     pub(crate) bodies: Vec<SceneBody>,
     pub(crate) colliders: Vec<SceneCollider>,
     pub(crate) collision: CollisionSettings,
+    pub(crate) sleep: SleepSettings,
     pub(crate) avatar: Option<AvatarTemplate>,
 }
 
@@ -167,6 +169,11 @@ impl Scene {
     /// `[collision]` onto the defaults.
     pub fn collision(&self) -> &CollisionSettings {
         &self.collision
+    }
+
+    /// `[sleep]` onto the defaults.
+    pub fn sleep(&self) -> &SleepSettings {
+        &self.sleep
     }
 
     /// The player avatar template, when the scene has an `[avatar]` table.

@@ -7,12 +7,12 @@ use std::collections::BTreeMap;
 use glam::DVec3;
 
 use super::SceneError;
-use super::format::{ParticleRef, ParticleTable, SceneFile, SpringTable, WorldTable};
+use super::format::{ParticleRef, ParticleTable, SceneFile, SleepTable, SpringTable, WorldTable};
 use super::model::{Scene, SceneParticle};
 use quiver_physics::PhysicsError;
 use quiver_physics::SpringDesc;
 use quiver_physics::{ParticleDesc, ParticleId};
-use quiver_physics::{WorldSettings, validate_dt};
+use quiver_physics::{SleepSettings, WorldSettings, validate_dt};
 
 /// The default step when `world.dt` is absent: 60 steps per second.
 pub const DEFAULT_DT: f64 = 1.0 / 60.0;
@@ -57,6 +57,7 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .map(|(i, c)| resolver.collider(i, c))
         .collect::<Result<Vec<_>, _>>()?;
     let collision = resolver.collision(file.collision.as_ref());
+    let sleep = sleep_settings(file.sleep.as_ref(), source)?;
     let avatar = file
         .avatar
         .as_ref()
@@ -75,6 +76,7 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         bodies,
         colliders,
         collision,
+        sleep,
         avatar,
     })
 }
@@ -131,6 +133,23 @@ fn world_settings(world: &WorldTable, source: &str) -> Result<(WorldSettings, f6
     let dt = world.dt.unwrap_or(DEFAULT_DT);
     validate_dt(dt).map_err(|e| SceneError::physics(source, "world.dt", &e))?;
     Ok((settings, dt))
+}
+
+/// `[sleep]` onto the defaults, checked by the engine's own rules.
+fn sleep_settings(t: Option<&SleepTable>, source: &str) -> Result<SleepSettings, SceneError> {
+    let mut settings = SleepSettings::default();
+    if let Some(t) = t {
+        settings.enabled = t.enabled.unwrap_or(settings.enabled);
+        settings.velocity = t.velocity.unwrap_or(settings.velocity);
+        settings.displacement = t.displacement.unwrap_or(settings.displacement);
+        settings.time = t.time.unwrap_or(settings.time);
+    }
+    settings.validate().map_err(|e| {
+        // "sleep velocity" is `sleep.velocity`, and so on.
+        let key = what(&e).strip_prefix("sleep ").unwrap_or("velocity");
+        SceneError::physics(source, format!("sleep.{key}"), &e)
+    })?;
+    Ok(settings)
 }
 
 /// The `what` of a value error, or "" for the other kinds.

@@ -1,5 +1,5 @@
-//! Bad `[[body]]`, `[[collider]]`, `[collision]` and `[avatar]` input: each
-//! error names the field and the reason.
+//! Bad `[[body]]`, `[[collider]]`, `[collision]`, `[sleep]` and `[avatar]`
+//! input: each error names the field and the reason.
 
 use quiver_scene::Scene;
 
@@ -182,6 +182,33 @@ fn bad_collision_settings() {
         "collision.sticky",
         "unknown field",
     );
+}
+
+#[test]
+fn bad_sleep_settings() {
+    expect("[sleep]\nvelocity = -1\n", "sleep.velocity", "out of range");
+    expect(
+        "[sleep]\ndisplacement = nan\n",
+        "sleep.displacement",
+        "must be finite",
+    );
+    expect("[sleep]\ntime = 0\n", "sleep.time", "out of range");
+    expect("[sleep]\nenabled = 1\n", "sleep.enabled", "invalid type");
+    expect("[sleep]\nnap = true\n", "sleep.nap", "unknown field");
+}
+
+#[test]
+fn sleep_settings_come_from_the_file_onto_the_defaults() {
+    let scene = Scene::from_str("[sleep]\ntime = 2.0\n", "s.toml").expect("parses");
+    let expected = quiver_physics::SleepSettings {
+        time: 2.0,
+        ..Default::default()
+    };
+    assert_eq!(*scene.sleep(), expected);
+    let world = scene.build().expect("builds");
+    assert_eq!(*world.sleep_settings(), expected);
+    let off = Scene::from_str("[sleep]\nenabled = false\n", "s.toml").expect("parses");
+    assert!(!off.build().expect("builds").sleep_settings().enabled);
 }
 
 #[test]
