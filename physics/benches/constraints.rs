@@ -10,7 +10,8 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use quiver_physics::constraints::ConstraintSet;
 use quiver_physics::{
-    ConstraintOrder, DVec3 as Vec3, SolverKind, SolverSettings, World, WorldSettings, builders,
+    ConstraintOrder, DVec3 as Vec3, SleepSettings, SolverKind, SolverSettings, World,
+    WorldSettings, builders,
 };
 
 #[path = "support/cloth.rs"]
@@ -87,6 +88,10 @@ fn bench_rope(c: &mut Criterion) {
             ..WorldSettings::default()
         };
         let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+        // A hanging rope comes to rest: kept awake, every step solves it.
+        world
+            .set_sleep_settings(SleepSettings::off())
+            .expect("valid settings");
         builders::rope(
             &mut world,
             Vec3::new(0.0, 50.0, 0.0),

@@ -13,7 +13,7 @@
 use std::time::Instant;
 
 use quiver_physics::Material;
-use quiver_physics::{SolverSettings, StageClock, World, WorldSettings, builders};
+use quiver_physics::{SleepSettings, SolverSettings, StageClock, World, WorldSettings, builders};
 
 struct Clock(Instant);
 impl StageClock for Clock {
@@ -45,6 +45,10 @@ fn settled_pile(balls: usize) -> World {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    // The cost of stepping a pile, so it may not sleep.
+    world
+        .set_sleep_settings(SleepSettings::off())
+        .expect("valid settings");
     let half = (balls as f64 / 4096.0).sqrt();
     builders::open_box(&mut world, half, 3.0, Material::default()).expect("box");
     builders::pile(&mut world, balls, 0.05, 0.1, half, 7).expect("pile");

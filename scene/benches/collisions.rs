@@ -12,7 +12,7 @@ use std::hint::black_box;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DQuat;
 use quiver_physics::Material;
-use quiver_physics::{DVec3, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::{DVec3, SleepSettings, SolverSettings, World, WorldSettings, builders};
 use quiver_scene::library;
 
 const RADIUS: f64 = 0.05;
@@ -40,6 +40,11 @@ fn pile_with(balls: usize, substeps: u32) -> World {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    // What stepping the pile costs: it may not sleep (the `sleeping` bench
+    // measures what sleeping saves).
+    world
+        .set_sleep_settings(SleepSettings::off())
+        .expect("valid settings");
     let half = (balls as f64 / 4096.0).sqrt();
     builders::open_box(&mut world, half, 3.0, Material::default()).expect("box");
     builders::pile(&mut world, balls, RADIUS, MASS, half, 7).expect("pile");
@@ -82,7 +87,10 @@ fn bench_sphere_pile(c: &mut Criterion) {
 /// with the substeps and iterations that hold the ten-box stack of
 /// `tests/bodies.rs` (8 × 5).
 fn pyramid() -> (World, &'static str) {
-    if let Ok(world) = library::load_scene("pyramid").and_then(|scene| scene.build()) {
+    if let Ok(mut world) = library::load_scene("pyramid").and_then(|scene| scene.build()) {
+        world
+            .set_sleep_settings(SleepSettings::off())
+            .expect("valid settings");
         return (world, "scene-library");
     }
     let settings = WorldSettings {

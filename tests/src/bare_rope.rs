@@ -13,10 +13,14 @@ use quiver_physics::{DVec3, World};
 use quiver_scene::library;
 
 /// The built-in `rope-bridge` after `steps` steps of the engine (at least one,
-/// so its solve order is built; 60 takes it into its swing, ropes taut).
+/// so its solve order is built; 60 takes it into its swing, ropes taut),
+/// with sleeping off: the stripped loop steps every particle every step.
 pub fn rope_bridge_after(steps: usize) -> World {
     let scene = library::load_scene("rope-bridge").expect("built-in scene");
     let mut world = scene.build().expect("scene builds");
+    world
+        .set_sleep_settings(quiver_physics::SleepSettings::off())
+        .expect("valid settings");
     for _ in 0..steps.max(1) {
         world.step();
     }

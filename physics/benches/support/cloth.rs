@@ -4,13 +4,15 @@
 //! bare hand-written projection loop it is measured against.
 
 use quiver_physics::{
-    ConstraintOrder, DVec3, SolverKind, SolverSettings, World, WorldSettings, builders,
+    ConstraintOrder, DVec3, SleepSettings, SolverKind, SolverSettings, World, WorldSettings,
+    builders,
 };
 
 pub const SIDE: usize = 100;
 pub const ITERATIONS: u32 = 10;
 
-/// The cloth after 30 steps of hanging, so its constraints keep working.
+/// The cloth after 30 steps of hanging, so its constraints keep working;
+/// it may not sleep, so every step solves it.
 pub fn cloth_world(solver: SolverKind, order: ConstraintOrder) -> World {
     let settings = WorldSettings {
         solver: SolverSettings {
@@ -22,6 +24,9 @@ pub fn cloth_world(solver: SolverKind, order: ConstraintOrder) -> World {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    world
+        .set_sleep_settings(SleepSettings::off())
+        .expect("valid settings");
     let ids = builders::cloth(
         &mut world,
         DVec3::new(0.0, 5.0, 0.0),

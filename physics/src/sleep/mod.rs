@@ -77,6 +77,15 @@ impl Default for SleepSettings {
 }
 
 impl SleepSettings {
+    /// Nothing sleeps: every step integrates and solves everything (what the
+    /// solver benchmarks measure).
+    pub fn off() -> Self {
+        Self {
+            enabled: false,
+            ..Self::default()
+        }
+    }
+
     pub fn validate(&self) -> Result<(), PhysicsError> {
         in_range("sleep velocity", self.velocity, 0.0, 1.0e3, "0 to 1000 m/s")?;
         in_range(
