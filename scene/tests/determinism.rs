@@ -1,5 +1,5 @@
-//! Same input, same bits: a scene run twice, and the Jacobi solver on rayon
-//! pools of one and two threads.
+//! Same input, same bits: a scene run twice (scenes that sleep among them),
+//! and the Jacobi solver on rayon pools of one and two threads.
 
 use quiver_physics::{DVec3, SolverKind, World};
 use quiver_scene::library;
@@ -39,6 +39,24 @@ fn library_scenes_run_twice_give_the_same_bits() {
             bits(&run(name, 120, false)),
             "{name} differs between two runs"
         );
+    }
+}
+
+#[test]
+fn scenes_that_sleep_give_the_same_bits_twice() {
+    for (name, steps) in [("sphere-pile", 90), ("box-stack", 120), ("pyramid", 60)] {
+        let run = || {
+            let mut world = library::load_scene(name)
+                .expect("loads")
+                .build()
+                .expect("builds");
+            for _ in 0..steps {
+                world.step();
+            }
+            assert_eq!(world.asleep_count(), world.particle_count(), "{name}");
+            bits(world.particles().positions())
+        };
+        assert_eq!(run(), run(), "{name} differs between two runs");
     }
 }
 

@@ -1,181 +1,187 @@
-//! Quiver against rapier3d on one scene, side by side in one run: `N` balls of
-//! radius 0.05 m and 0.1 kg dropped from a jittered lattice (Quiver's
-//! `builders::pile`, the positions copied into rapier) into an open box (a floor
-//! half-space and four 0.1 m thick walls, Quiver's `builders::open_box`, the
-//! same cuboids in rapier), gravity 9.81 m/s², dt 1/60 s, 4 solver iterations
-//! per step in both, friction 0.5, no restitution, no damping. Rapier's bodies may not
-//! sleep (the default here; `--rapier-sleep` lets them) and CCD is off.
-//! Both engines run on one thread.
+//! Quiver's library scene `sphere-pile`, as it ships, against rapier3d on the
+//! same scene, side by side in one run. Rapier gets the scene's spheres (the
+//! positions of the built world), its open box (the floor as a half-space, the
+//! same four wall cuboids), gravity, dt, friction (the material's static
+//! coefficient) and damping (as rapier's linear damping `-ln(1 - d)` per
+//! second), and its own defaults otherwise, as its users run it: 4 solver
+//! iterations and **sleeping on** (`--rapier-no-sleep` turns it off); CCD off.
+//! `--quiver-no-sleep` turns Quiver's sleeping off. Both engines run on one
+//! thread.
 //!
-//! Quiver runs twice: 4 iterations in one substep (1x4) and 4 substeps of one
-//! iteration (4x1, the structure of rapier's 4 solver iterations; see [`Which`]).
+//! One untimed run of each engine measures, every step, the deepest overlap of
+//! two spheres and of a sphere with the floor or a wall (on a grid of its own,
+//! the same for both), and notes when every sphere sleeps; then the timed
+//! repeats alternate the engines, each from a fresh world to the last
+//! checkpoint, reading the clock at every checkpoint (`--steps 300,1200`), so a
+//! repeat gives the mean time per step over the first 300 steps (the fall, the
+//! impacts, the settling) and over the first 1,200 (once the pile rests). A
+//! figure is the median of the repeats; a ratio is the median of the
+//! side-by-side repeats' ratios, so a noisy shared machine slows both alike.
 //!
-//! One untimed run of each engine measures penetration every step; then the
-//! timed repeats alternate, Quiver 1x4, Quiver 4x1, rapier, …, each from a fresh
-//! world, so that a noisy shared machine slows both alike. A repeat's figure is
-//! its mean time per step over all `steps` steps (the fall, the impacts, the
-//! settling); the figure printed is the median of the repeats.
-//!
-//! `cargo run --release --manifest-path compare/rapier/Cargo.toml -- [--balls N] [--steps 300] [--repeats K] [--rapier-sleep]`
+//! `cargo run --release --manifest-path compare/rapier/Cargo.toml -- [--steps 300,1200] [--repeats 5] [--rapier-no-sleep] [--quiver-no-sleep]`
 
 use std::collections::HashMap;
 use std::time::Instant;
 
-use quiver_physics::Material;
-use quiver_physics::{DVec3, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::builders::PileDesc;
+use quiver_physics::{DVec3, SleepSettings, World};
+use quiver_scene::{BodySpec, Scene, library};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;
 
-const RADIUS: f64 = 0.05;
-const MASS: f64 = 0.1;
-const WALL_HEIGHT: f64 = 3.0;
-const ITERATIONS: u32 = 4;
-const DT: f64 = 1.0 / 60.0;
-const SEED: u64 = 7;
-const FRICTION: f64 = 0.5;
+/// The wall thickness of `quiver_physics::builders::open_box`.
+const WALL_THICKNESS: f64 = 0.1;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Options {
-    balls: usize,
-    steps: usize,
+    /// Checkpoints, ascending: the run goes to the last.
+    steps: Vec<usize>,
     repeats: usize,
     rapier_sleep: bool,
+    quiver_sleep: bool,
 }
+
+const USAGE: &str =
+    "usage: [--steps 300,1200] [--repeats 5] [--rapier-no-sleep] [--quiver-no-sleep]";
 
 fn parse_args() -> Result<Options, String> {
     let mut options = Options {
-        balls: 4096,
-        steps: 300,
+        steps: vec![300, 1200],
         repeats: 5,
-        rapier_sleep: false,
+        rapier_sleep: true,
+        quiver_sleep: true,
     };
     let mut args = std::env::args().skip(1);
+    let positive = |name: &str, v: Option<String>| -> Result<usize, String> {
+        v.and_then(|v| v.parse().ok())
+            .filter(|&v| v > 0)
+            .ok_or_else(|| format!("{name} needs a positive whole number; {USAGE}"))
+    };
     while let Some(arg) = args.next() {
-        let mut number = |name: &str| -> Result<usize, String> {
-            args.next()
-                .and_then(|v| v.parse().ok())
-                .filter(|&v| v > 0)
-                .ok_or_else(|| format!("{name} needs a positive whole number"))
-        };
         match arg.as_str() {
-            "--balls" => options.balls = number("--balls")?,
-            "--steps" => options.steps = number("--steps")?,
-            "--repeats" => options.repeats = number("--repeats")?,
-            "--rapier-sleep" => options.rapier_sleep = true,
-            other => {
-                return Err(format!(
-                    "unknown argument {other}; usage: [--balls N] [--steps 300] [--repeats K] [--rapier-sleep]"
-                ));
+            "--steps" => {
+                let list = args.next().unwrap_or_default();
+                options.steps = list
+                    .split(',')
+                    .map(|s| positive("--steps", Some(s.to_owned())))
+                    .collect::<Result<_, _>>()?;
+                options.steps.sort_unstable();
+                options.steps.dedup();
             }
+            "--repeats" => options.repeats = positive("--repeats", args.next())?,
+            "--rapier-no-sleep" => options.rapier_sleep = false,
+            "--quiver-no-sleep" => options.quiver_sleep = false,
+            other => return Err(format!("unknown argument {other}; {USAGE}")),
         }
     }
     Ok(options)
 }
 
-/// The box's inner half width for `balls`: about 14 lattice layers for any count.
-fn half_width(balls: usize) -> f64 {
-    (balls as f64 / 4096.0).sqrt()
+/// The library scene and its pile, which the rapier world copies.
+struct PileScene {
+    scene: Scene,
+    pile: PileDesc,
 }
 
-/// The Quiver world of the scene (the reference for the rapier one), with its
-/// 4 solver passes per step as `substeps` substeps of `4 / substeps` iterations
-/// (at least one: 8 substeps make 8 passes).
-fn quiver_world(balls: usize, substeps: u32, stack_mass_scaling: f64) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: (ITERATIONS / substeps).max(1),
-            substeps,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, DT).expect("valid settings");
-    let mut collision = *world.collision_settings();
-    collision.stack_mass_scaling = stack_mass_scaling;
-    world
-        .set_collision_settings(collision)
-        .expect("valid collision settings");
-    let material = Material {
-        static_friction: FRICTION,
-        kinetic_friction: 0.4,
-        restitution: 0.0,
-    };
-    let half = half_width(balls);
-    builders::open_box(&mut world, half, WALL_HEIGHT, material).expect("box");
-    builders::pile(&mut world, balls, RADIUS, MASS, half, SEED).expect("pile");
-    world
+fn load() -> Result<PileScene, String> {
+    let scene = library::load_scene("sphere-pile").map_err(|e| e.to_string())?;
+    let pile = scene
+        .bodies()
+        .iter()
+        .find_map(|b| match &b.spec {
+            BodySpec::Pile(desc) => Some(*desc),
+            _ => None,
+        })
+        .ok_or("the sphere-pile scene has no pile body")?;
+    Ok(PileScene { scene, pile })
 }
 
 fn vector(v: DVec3) -> Vector {
     Vector::new(v.x as Real, v.y as Real, v.z as Real)
 }
 
-/// The same scene in rapier: the balls where Quiver's builder put them, the
-/// floor as a half-space, the walls as the same cuboids as `open_box`.
-fn rapier_world(balls: usize, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
-    let reference = quiver_world(balls, 1, 0.0);
-    let mut world = PhysicsWorld::new();
-    world.gravity = vector(reference.settings().gravity);
-    world.integration_parameters.dt = DT as Real;
-    world.integration_parameters.num_solver_iterations = ITERATIONS as usize;
-    let ground = world.insert_body(RigidBodyBuilder::fixed());
-    world.insert_collider(
-        ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Y)).friction(FRICTION as Real),
-        Some(ground),
-    );
-    let half = half_width(balls);
-    let (thickness, h) = (0.1, WALL_HEIGHT / 2.0);
-    for (center, extents) in [
-        (
-            DVec3::new(half + thickness, h, 0.0),
-            DVec3::new(thickness, h, half + 2.0 * thickness),
-        ),
-        (
-            DVec3::new(-half - thickness, h, 0.0),
-            DVec3::new(thickness, h, half + 2.0 * thickness),
-        ),
-        (
-            DVec3::new(0.0, h, half + thickness),
-            DVec3::new(half + 2.0 * thickness, h, thickness),
-        ),
-        (
-            DVec3::new(0.0, h, -half - thickness),
-            DVec3::new(half + 2.0 * thickness, h, thickness),
-        ),
-    ] {
-        let e = vector(extents);
+impl PileScene {
+    fn quiver(&self, sleep: bool) -> World {
+        let mut world = self.scene.build().expect("the library scene builds");
+        let settings = SleepSettings {
+            enabled: sleep,
+            ..*world.sleep_settings()
+        };
+        world.set_sleep_settings(settings).expect("valid settings");
+        world
+    }
+
+    /// The same scene in rapier: the spheres where the built world has them,
+    /// the floor as a half-space, the walls as `open_box`'s cuboids.
+    fn rapier(&self, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
+        let reference = self.quiver(false);
+        let pile = &self.pile;
+        let friction = pile.material.static_friction as Real;
+        let mut world = PhysicsWorld::new();
+        world.gravity = vector(reference.settings().gravity);
+        world.integration_parameters.dt = reference.dt() as Real;
+        let ground = world.insert_body(RigidBodyBuilder::fixed());
         world.insert_collider(
-            ColliderBuilder::cuboid(e.x, e.y, e.z)
-                .translation(vector(center))
-                .friction(FRICTION as Real),
+            ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Y)).friction(friction),
             Some(ground),
         );
+        let (half, t, h) = (pile.half_width, WALL_THICKNESS, pile.wall_height / 2.0);
+        for (center, extents) in [
+            (
+                DVec3::new(half + t, h, 0.0),
+                DVec3::new(t, h, half + 2.0 * t),
+            ),
+            (
+                DVec3::new(-half - t, h, 0.0),
+                DVec3::new(t, h, half + 2.0 * t),
+            ),
+            (
+                DVec3::new(0.0, h, half + t),
+                DVec3::new(half + 2.0 * t, h, t),
+            ),
+            (
+                DVec3::new(0.0, h, -half - t),
+                DVec3::new(half + 2.0 * t, h, t),
+            ),
+        ] {
+            let e = vector(extents);
+            world.insert_collider(
+                ColliderBuilder::cuboid(e.x, e.y, e.z)
+                    .translation(vector(center))
+                    .friction(friction),
+                Some(ground),
+            );
+        }
+        // The same fraction of velocity lost per second: e^{-c} = 1 - d.
+        let damping = -(1.0 - reference.settings().damping).ln() as Real;
+        let handles = reference
+            .particles()
+            .positions()
+            .iter()
+            .map(|&p| {
+                world
+                    .insert(
+                        RigidBodyBuilder::dynamic()
+                            .translation(vector(p))
+                            .linear_damping(damping)
+                            .can_sleep(sleep),
+                        ColliderBuilder::ball(pile.radius as Real)
+                            .mass(pile.mass as Real)
+                            .friction(friction)
+                            .restitution(pile.material.restitution as Real),
+                    )
+                    .0
+            })
+            .collect();
+        (world, handles)
     }
-    let handles = reference
-        .particles()
-        .positions()
-        .iter()
-        .map(|&p| {
-            world
-                .insert(
-                    RigidBodyBuilder::dynamic()
-                        .translation(vector(p))
-                        .can_sleep(sleep),
-                    ColliderBuilder::ball(RADIUS as Real)
-                        .mass(MASS as Real)
-                        .friction(FRICTION as Real)
-                        .restitution(0.0),
-                )
-                .0
-        })
-        .collect();
-    (world, handles)
 }
 
-/// One engine behind one interface: build, step, read positions.
+/// One engine behind one interface: step, read positions, ask who sleeps.
 trait Engine {
     fn step(&mut self);
     fn positions(&self, out: &mut Vec<DVec3>);
+    fn all_asleep(&self) -> bool;
 }
 
 struct Quiver(World);
@@ -187,6 +193,9 @@ impl Engine for Quiver {
     fn positions(&self, out: &mut Vec<DVec3>) {
         out.clear();
         out.extend_from_slice(self.0.particles().positions());
+    }
+    fn all_asleep(&self) -> bool {
+        self.0.asleep_count() == self.0.particle_count()
     }
 }
 
@@ -203,69 +212,56 @@ impl Engine for Rapier {
             DVec3::new(f64::from(t.x), f64::from(t.y), f64::from(t.z))
         }));
     }
+    fn all_asleep(&self) -> bool {
+        self.1.iter().all(|&h| self.0.bodies[h].is_sleeping())
+    }
 }
 
-/// The engines compared. Rapier's `num_solver_iterations = 4` runs 4 substeps
-/// of one PGS iteration (plus one stabilisation pass) each, with contacts made
-/// once per step; Quiver runs both readings of "4 iterations": 4 Gauss-Seidel
-/// iterations in one substep (1×4), and 4 substeps of one iteration (4×1).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Which {
-    Quiver1x4,
-    Quiver4x1,
-    /// The `sphere-pile` library scene's setting: 8 substeps × 1 iteration
-    /// with stack mass scaling ln(4) / diameter.
-    Quiver8x1Scaled,
+    Quiver,
     Rapier,
 }
 
 impl Which {
     fn name(self) -> &'static str {
         match self {
-            Which::Quiver1x4 => "quiver 1x4",
-            Which::Quiver4x1 => "quiver 4x1",
-            Which::Quiver8x1Scaled => "quiver 8x1 scaled",
+            Which::Quiver => "quiver",
             Which::Rapier => "rapier3d",
         }
     }
 }
 
-fn build(engine: Which, options: &Options) -> Box<dyn Engine> {
+fn build(engine: Which, scene: &PileScene, options: &Options) -> Box<dyn Engine> {
     match engine {
-        Which::Quiver1x4 => Box::new(Quiver(quiver_world(options.balls, 1, 0.0))),
-        Which::Quiver4x1 => Box::new(Quiver(quiver_world(options.balls, 4, 0.0))),
-        Which::Quiver8x1Scaled => Box::new(Quiver(quiver_world(
-            options.balls,
-            8,
-            (4.0f64).ln() / (2.0 * RADIUS),
-        ))),
+        Which::Quiver => Box::new(Quiver(scene.quiver(options.quiver_sleep))),
         Which::Rapier => {
-            let (world, handles) = rapier_world(options.balls, options.rapier_sleep);
+            let (world, handles) = scene.rapier(options.rapier_sleep);
             Box::new(Rapier(world, handles))
         }
     }
 }
 
-/// Penetration of one configuration, measured independently of either engine:
-/// the deepest sphere–sphere overlap `2r - d` (a uniform grid of cells `2r`,
-/// each pair checked once) and the deepest overlap with the floor or a wall.
+/// The deepest overlap of two spheres (`2r - d`, a uniform grid of cells
+/// `2r`, each pair once) and of a sphere with the floor or a wall.
 #[derive(Clone, Copy, Debug, Default)]
-struct Penetration {
+struct Overlap {
     spheres: f64,
-    statics: f64,
+    walls: f64,
 }
 
-impl Penetration {
-    fn max(self, other: Penetration) -> Penetration {
-        Penetration {
+impl Overlap {
+    fn max(self, other: Overlap) -> Overlap {
+        Overlap {
             spheres: self.spheres.max(other.spheres),
-            statics: self.statics.max(other.statics),
+            walls: self.walls.max(other.walls),
         }
     }
 }
 
-fn penetration(positions: &[DVec3], half: f64) -> Penetration {
-    let cell = 2.0 * RADIUS;
+fn overlap(positions: &[DVec3], pile: &PileDesc) -> Overlap {
+    let (radius, half) = (pile.radius, pile.half_width);
+    let cell = 2.0 * radius;
     let key = |p: DVec3| {
         let q = p / cell;
         (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
@@ -274,7 +270,7 @@ fn penetration(positions: &[DVec3], half: f64) -> Penetration {
     for (i, &p) in positions.iter().enumerate() {
         cells.entry(key(p)).or_default().push(i);
     }
-    let mut worst = Penetration::default();
+    let mut worst = Overlap::default();
     for (i, &p) in positions.iter().enumerate() {
         let (x, y, z) = key(p);
         for dx in -1..=1 {
@@ -283,67 +279,73 @@ fn penetration(positions: &[DVec3], half: f64) -> Penetration {
                     let Some(bucket) = cells.get(&(x + dx, y + dy, z + dz)) else {
                         continue;
                     };
-                    for &j in bucket {
-                        if j > i {
-                            let overlap = 2.0 * RADIUS - p.distance(positions[j]);
-                            worst.spheres = worst.spheres.max(overlap);
-                        }
+                    for &j in bucket.iter().filter(|&&j| j > i) {
+                        worst.spheres = worst.spheres.max(2.0 * radius - p.distance(positions[j]));
                     }
                 }
             }
         }
-        let wall = (p.x.abs() + RADIUS - half).max(p.z.abs() + RADIUS - half);
-        worst.statics = worst.statics.max(RADIUS - p.y).max(wall);
+        let wall = (p.x.abs() + radius - half).max(p.z.abs() + radius - half);
+        worst.walls = worst.walls.max(radius - p.y).max(wall);
     }
-    worst.spheres = worst.spheres.max(0.0);
-    worst.statics = worst.statics.max(0.0);
-    worst
+    Overlap {
+        spheres: worst.spheres.max(0.0),
+        walls: worst.walls.max(0.0),
+    }
 }
 
-/// What the untimed quality run saw.
+/// What the untimed run saw up to one checkpoint.
 #[derive(Clone, Copy, Debug)]
 struct Quality {
-    during: Penetration,
-    end: Penetration,
-    mean_height_end: f64,
-    escaped: usize,
+    worst: Overlap,
+    end: Overlap,
+    mean_height: f64,
+    /// The first step after which every sphere slept (and still sleeps).
+    asleep_from: Option<usize>,
 }
 
-fn quality(engine: Which, options: &Options) -> Quality {
-    let half = half_width(options.balls);
-    let mut e = build(engine, options);
+fn quality(engine: Which, scene: &PileScene, options: &Options) -> Vec<Quality> {
+    let mut e = build(engine, scene, options);
     let mut positions = Vec::new();
-    let mut during = Penetration::default();
-    let mut end = Penetration::default();
-    for _ in 0..options.steps {
+    let mut worst = Overlap::default();
+    let mut asleep_from = None;
+    let mut out = Vec::new();
+    for step in 1..=*options.steps.last().unwrap_or(&0) {
         e.step();
         e.positions(&mut positions);
-        end = penetration(&positions, half);
-        during = during.max(end);
+        let now = overlap(&positions, &scene.pile);
+        worst = worst.max(now);
+        asleep_from = match (e.all_asleep(), asleep_from) {
+            (true, None) => Some(step),
+            (true, since) => since,
+            (false, _) => None,
+        };
+        if options.steps.contains(&step) {
+            out.push(Quality {
+                worst,
+                end: now,
+                mean_height: positions.iter().map(|p| p.y).sum::<f64>() / positions.len() as f64,
+                asleep_from,
+            });
+        }
     }
-    let escaped = positions
-        .iter()
-        .filter(|p| p.x.abs() > half || p.z.abs() > half || p.y < 0.0 || !p.is_finite())
-        .count();
-    Quality {
-        during,
-        end,
-        mean_height_end: positions.iter().map(|p| p.y).sum::<f64>() / positions.len() as f64,
-        escaped,
-    }
+    out
 }
 
-/// Mean milliseconds per step over `steps` steps of a fresh world (building it
-/// is not timed).
-fn timed_run(engine: Which, options: &Options) -> f64 {
-    let mut e = build(engine, options);
+/// Mean milliseconds per step from the start to each checkpoint, on a fresh
+/// world (building it is not timed).
+fn timed_run(engine: Which, scene: &PileScene, options: &Options) -> Vec<f64> {
+    let mut e = build(engine, scene, options);
+    let mut out = Vec::new();
     let start = Instant::now();
-    for _ in 0..options.steps {
+    for step in 1..=*options.steps.last().unwrap_or(&0) {
         e.step();
+        if options.steps.contains(&step) {
+            out.push(start.elapsed().as_secs_f64() * 1.0e3 / step as f64);
+        }
     }
-    let elapsed = start.elapsed().as_secs_f64();
     std::hint::black_box(&e);
-    elapsed * 1.0e3 / options.steps as f64
+    out
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -357,92 +359,89 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let options = match parse_args() {
-        Ok(o) => o,
+    let (options, scene) = match parse_args().and_then(|o| Ok((o, load()?))) {
+        Ok(loaded) => loaded,
         Err(message) => {
             eprintln!("{message}");
             std::process::exit(2);
         }
     };
+    let solver = scene.scene.settings().solver;
+    let on_off = |on: bool| if on { "on" } else { "off" };
     println!(
-        "scene: {} balls r = {RADIUS} m, m = {MASS} kg, box half width {:.3} m, dt 1/60 s, \
-         {ITERATIONS} iterations, {} steps, {} repeats, rapier sleeping {}",
-        options.balls,
-        half_width(options.balls),
-        options.steps,
+        "sphere-pile: {} spheres r = {} m, {} kg, box half width {} m; quiver {} substeps x {} \
+         iterations, stack mass scaling {}, damping {}, sleeping {}; rapier3d 0.36.1, 4 \
+         iterations, sleeping {}; {} repeats",
+        scene.pile.count,
+        scene.pile.radius,
+        scene.pile.mass,
+        scene.pile.half_width,
+        solver.substeps,
+        solver.iterations,
+        scene.scene.collision().stack_mass_scaling,
+        scene.scene.settings().damping,
+        on_off(options.quiver_sleep),
+        on_off(options.rapier_sleep),
         options.repeats,
-        if options.rapier_sleep { "on" } else { "off" }
     );
-    let engines = [
-        Which::Quiver1x4,
-        Which::Quiver4x1,
-        Which::Quiver8x1Scaled,
-        Which::Rapier,
-    ];
-    let qualities: Vec<Quality> = engines.iter().map(|&e| quality(e, &options)).collect();
-    let mut times: Vec<Vec<f64>> = vec![Vec::new(); engines.len()];
+    let engines = [Which::Quiver, Which::Rapier];
+    let qualities: Vec<Vec<Quality>> = engines
+        .iter()
+        .map(|&e| quality(e, &scene, &options))
+        .collect();
+    // times[engine][repeat][checkpoint]
+    let mut times: Vec<Vec<Vec<f64>>> = vec![Vec::new(); engines.len()];
     for repeat in 0..options.repeats {
         for (k, &engine) in engines.iter().enumerate() {
-            let ms = timed_run(engine, &options);
-            times[k].push(ms);
-            eprintln!("repeat {repeat}: {} {ms:.3} ms/step", engine.name());
+            let run = timed_run(engine, &scene, &options);
+            eprintln!("repeat {repeat}: {} {run:.3?} ms/step", engine.name());
+            times[k].push(run);
         }
     }
     println!(
-        "{:<10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>12} {:>12} {:>9} {:>7}",
+        "{:>6} {:<9} {:>9} {:>17} {:>22} {:>20} {:>7} {:>11}",
+        "steps",
         "engine",
-        "median",
-        "min",
-        "max",
-        "sphere pen.",
-        "sphere pen.",
-        "wall pen.",
-        "wall pen.",
+        "ms/step",
+        "(min-max)",
+        "sphere overlap (mm)",
+        "wall overlap (mm)",
         "mean y",
-        "escaped"
+        "all asleep"
     );
-    println!(
-        "{:<10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>12} {:>12} {:>9} {:>7}",
-        "",
-        "ms/step",
-        "ms/step",
-        "ms/step",
-        "worst (mm)",
-        "end (mm)",
-        "worst (mm)",
-        "end (mm)",
-        "end (m)",
-        ""
-    );
-    for (k, engine) in engines.iter().enumerate() {
-        let q = &qualities[k];
-        let t = &times[k];
+    for (c, &steps) in options.steps.iter().enumerate() {
+        let at = |k: usize| -> Vec<f64> { times[k].iter().map(|run| run[c]).collect() };
+        for (k, engine) in engines.iter().enumerate() {
+            let (t, q) = (at(k), qualities[k][c]);
+            let (lo, hi) = t.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+            println!(
+                "{steps:>6} {:<9} {:>9.3} {:>17} {:>22} {:>20} {:>7.3} {:>11}",
+                engine.name(),
+                median(t.clone()),
+                format!("({lo:.3}-{hi:.3})"),
+                format!(
+                    "{:.2} worst, {:.2} end",
+                    q.worst.spheres * 1e3,
+                    q.end.spheres * 1e3
+                ),
+                format!(
+                    "{:.2} worst, {:.2} end",
+                    q.worst.walls * 1e3,
+                    q.end.walls * 1e3
+                ),
+                q.mean_height,
+                q.asleep_from
+                    .map_or_else(|| "-".to_owned(), |s| format!("step {s}")),
+            );
+        }
+        let pairwise: Vec<f64> = at(1).iter().zip(at(0)).map(|(r, q)| r / q).collect();
         println!(
-            "{:<10} {:>10.3} {:>10.3} {:>10.3} {:>12.3} {:>12.3} {:>12.3} {:>12.3} {:>9.3} {:>7}",
-            engine.name(),
-            median(t.clone()),
-            t.iter().copied().fold(f64::INFINITY, f64::min),
-            t.iter().copied().fold(0.0, f64::max),
-            q.during.spheres * 1e3,
-            q.end.spheres * 1e3,
-            q.during.statics * 1e3,
-            q.end.statics * 1e3,
-            q.mean_height_end,
-            q.escaped
-        );
-    }
-    let rapier = engines.len() - 1;
-    for (k, quiver) in engines.iter().enumerate().take(rapier) {
-        let pairwise: Vec<f64> = times[rapier]
-            .iter()
-            .zip(&times[k])
-            .map(|(rapier, quiver)| rapier / quiver)
-            .collect();
-        println!(
-            "ratio rapier3d / {}: {:.2} (medians), {:.2} (median of the side-by-side repeats)",
-            quiver.name(),
-            median(times[rapier].clone()) / median(times[k].clone()),
-            median(pairwise)
+            "{steps:>6} rapier3d / quiver: {:.2} (median of the side-by-side repeats), {:.2} (of \
+             the medians)",
+            median(pairwise),
+            median(at(1)) / median(at(0)),
         );
     }
 }
