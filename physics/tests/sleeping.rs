@@ -397,3 +397,33 @@ fn a_woken_island_resumes_from_exactly_where_it_slept() -> TestResult {
     }
     Ok(())
 }
+
+#[test]
+fn boxes_near_enough_to_wake_each_other_sleep_together_and_stay_asleep() -> TestResult {
+    // Two boxes 10 cm apart on the ground: not touching, but each within the
+    // other's wake reach (bounding spheres of 0.43 m). Asleep apart, each
+    // would wake the other at once.
+    let mut world = ground_world();
+    let half = DVec3::splat(0.25);
+    let a = world.add_box(
+        DVec3::new(0.0, 0.25, 0.0),
+        half,
+        quiver_physics::DQuat::IDENTITY,
+        1.0,
+        Material::default(),
+    )?;
+    world.add_box(
+        DVec3::new(0.6, 0.25, 0.0),
+        half,
+        quiver_physics::DQuat::IDENTITY,
+        1.0,
+        Material::default(),
+    )?;
+    let corner = ParticleId(world.bodies().get(a).ok_or("box")?.particles[0]);
+    until_asleep(&mut world, corner, 120);
+    assert_eq!(world.asleep_count(), 16, "one island of both boxes");
+    for _ in 0..120 {
+        assert_eq!(world.step().asleep, 16, "woke without a cause");
+    }
+    Ok(())
+}

@@ -1,13 +1,26 @@
 //! Finding the islands that may sleep: union-find over the awake movable
 //! particles, joined by every coupling the constraint sets (contacts among
-//! them) and the springs report. Rebuilt from scratch when it runs, which is
-//! only at the end of a step in which some particle has rested long enough:
-//! O(particles + couplings), a small part of the step that made the contacts.
+//! them) and the springs report, and by the wake test's own reach around
+//! rigid hulls (`wake.rs`), so nothing awake is within an asleep island's
+//! wake reach. Rebuilt from scratch when it runs, which is only at the end of
+//! a step in which some particle has rested long enough: O(particles +
+//! couplings), a small part of the step that made the contacts.
 
 use super::{AWAKE, Sleep};
+use crate::bodies::BodySet;
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
 use crate::springs::SpringSet;
+
+/// What of the world island finding reads.
+pub(crate) struct WorldParts<'a> {
+    pub constraints: &'a ConstraintStore,
+    pub springs: Option<&'a SpringSet>,
+    pub bodies: &'a BodySet,
+    /// The colliding particles, and the collision margin.
+    pub members: &'a [u32],
+    pub margin: f64,
+}
 
 /// The lowest particle of `i`'s component (path halving).
 fn root(parent: &mut [u32], mut i: u32) -> u32 {
@@ -23,29 +36,18 @@ impl Sleep {
     /// At the end of a step of `dt`: updates every awake particle's rest,
     /// then puts to sleep each island whose particles have all rested
     /// [`super::SleepSettings::time`].
-    pub(crate) fn settle(
-        &mut self,
-        particles: &mut Particles,
-        constraints: &ConstraintStore,
-        springs: Option<&SpringSet>,
-        dt: f64,
-    ) {
+    pub(crate) fn settle(&mut self, particles: &mut Particles, world: &WorldParts<'_>, dt: f64) {
         if !self.settings.enabled || self.update_rest(particles, dt) == 0 {
             return;
         }
-        for island in self.resting_islands(particles, constraints, springs) {
+        for island in self.resting_islands(particles, world) {
             self.put_to_sleep(particles, island);
         }
     }
 
     /// The awake islands whose every particle has rested long enough, each in
     /// particle order, listed by their lowest particle.
-    fn resting_islands(
-        &self,
-        particles: &Particles,
-        constraints: &ConstraintStore,
-        springs: Option<&SpringSet>,
-    ) -> Vec<Vec<u32>> {
+    fn resting_islands(&self, particles: &Particles, world: &WorldParts<'_>) -> Vec<Vec<u32>> {
         let n = particles.len();
         let joins =
             |i: u32| self.island_of[i as usize] == AWAKE && particles.inv_mass[i as usize] > 0.0;
@@ -57,12 +59,19 @@ impl Sleep {
             let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
             parent[ra.max(rb) as usize] = ra.min(rb);
         };
-        for set in constraints.sets() {
+        for set in world.constraints.sets() {
             set.couple(&mut join);
         }
-        if let Some(springs) = springs {
+        if let Some(springs) = world.springs {
             springs.springs.iter().for_each(|s| join(s.a, s.b));
         }
+        self.join_near_hulls(
+            particles,
+            world.bodies,
+            world.members,
+            world.margin,
+            &mut join,
+        );
         // An island rests when all of its particles do.
         let time = self.settings.time;
         let mut resting = vec![true; n];

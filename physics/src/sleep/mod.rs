@@ -42,6 +42,8 @@
 mod islands;
 mod wake;
 
+pub(crate) use islands::WorldParts;
+
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 

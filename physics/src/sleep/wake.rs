@@ -187,6 +187,39 @@ impl Sleep {
         }
     }
 
+    /// Calls `join(a, b)` for the owners of every two awake colliders within
+    /// contact reach of each other, one of them a hull: what the wake test
+    /// would see, so an island that sleeps has nothing awake within its wake
+    /// reach (a hull's bounding sphere reaches further than its contacts).
+    /// Spheres among themselves are joined by their contacts already.
+    pub(super) fn join_near_hulls(
+        &self,
+        particles: &Particles,
+        bodies: &BodySet,
+        members: &[u32],
+        margin: f64,
+        join: &mut dyn FnMut(u32, u32),
+    ) {
+        if self.hulls.is_empty() {
+            return;
+        }
+        let mut found = Vec::new();
+        self.colliders(particles, bodies, members, false, |c| found.push(c));
+        let is_hull = |c: &Collider| self.hull_of[c.owner as usize] != NO_HULL;
+        let centres: Vec<DVec3> = found.iter().map(|c| c.centre).collect();
+        let largest = found.iter().map(|c| c.radius).fold(0.0, f64::max);
+        let entries: Vec<u32> = (0..found.len() as u32).collect();
+        let mut grid = SpatialHash::default();
+        grid.build(&centres, &entries, 2.0 * largest * (1.0 + margin));
+        grid.for_each_pair(|[a, b], _| {
+            let (a, b) = (&found[a as usize], &found[b as usize]);
+            let reach = (a.radius + b.radius) * (1.0 + margin);
+            if (is_hull(a) || is_hull(b)) && a.centre.distance_squared(b.centre) < reach * reach {
+                join(a.owner, b.owner);
+            }
+        });
+    }
+
     /// Wakes every sleeping island within contact reach of `sources`.
     fn wake_around(
         &mut self,

@@ -319,10 +319,14 @@ impl World {
         self.time += self.dt;
         self.steps += 1;
         step::timed(clock, &mut timings.sleep_ns, || {
-            let dt = self.dt;
-            let springs = self.springs.as_ref();
-            self.sleep
-                .settle(&mut self.particles, &self.constraints, springs, dt);
+            let parts = crate::sleep::WorldParts {
+                constraints: &self.constraints,
+                springs: self.springs.as_ref(),
+                bodies: &self.bodies,
+                members: self.collision.members(),
+                margin: self.collision.settings.margin,
+            };
+            self.sleep.settle(&mut self.particles, &parts, self.dt);
         });
         self.count_sleepers(&mut report);
         report.timings = clock.map(|_| timings);
