@@ -24,6 +24,7 @@ mod settings;
 pub mod shapes;
 pub mod sleep;
 mod springs;
+pub mod stats;
 pub mod step;
 mod world;
 

@@ -1,5 +1,6 @@
-//! `quiver-server`: the authoritative server (`serve`, the default) and its
-//! offline tools (`simulate`, `tradeoff`).
+//! `quiver-server`: the authoritative server (`serve`, the default), its
+//! helpers (`token`, `state-dump`) and its offline tools (`simulate`,
+//! `tradeoff`). A thin dispatcher: each command is a library function.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
@@ -8,12 +9,12 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use quiver_protocol::fingerprint;
-use quiver_server::auth::{self, TokenArgs};
+use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
+use quiver_server::cli::token::{self, TokenArgs};
+use quiver_server::cli::{secrets, state_file};
 use quiver_server::net::commands;
-use quiver_server::serve::{self, ServeArgs, ServeSettings};
-use quiver_server::simulate::{self, SimulateArgs};
-use quiver_server::state_file;
-use quiver_server::tradeoff::{self, TradeoffArgs};
+use quiver_server::tools::simulate::{self, SimulateArgs};
+use quiver_server::tools::tradeoff::{self, TradeoffArgs};
 use tokio::sync::mpsc;
 use tracing_subscriber::EnvFilter;
 
@@ -89,6 +90,7 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
             server,
             identity,
             resumed,
+            http,
         } = serve::start(&settings)?;
         let addr = server.local_addr()?;
         let hex = fingerprint::to_hex(&server.fingerprint());
@@ -114,6 +116,16 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         writeln!(stdout, "listening: {addr}")?;
         writeln!(stdout, "certificate: {cert}")?;
         writeln!(stdout, "cert-sha256: {hex}")?;
+        let (stop_http, http_stopped) = tokio::sync::oneshot::channel::<()>();
+        let http = match http {
+            Some(endpoint) => {
+                writeln!(stdout, "http: {}", endpoint.local_addr())?;
+                Some(endpoint.spawn(async {
+                    let _ = http_stopped.await;
+                })?)
+            }
+            None => None,
+        };
         if let Some(r) = &resumed {
             writeln!(
                 stdout,
@@ -125,6 +137,10 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         let (requests, commands_rx) = mpsc::channel(16);
         commands::spawn_stdin_reader(requests).context("cannot read standard input")?;
         let summary = server.run(commands_rx, shutdown).await;
+        drop(stop_http);
+        if let Some(http) = http {
+            let _ = tokio::time::timeout(std::time::Duration::from_secs(2), http).await;
+        }
         tracing::info!(
             ticks = summary.ticks,
             joins = summary.joins,
@@ -164,14 +180,14 @@ fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
 }
 
 fn run_token(args: &TokenArgs) -> anyhow::Result<()> {
-    let secret = auth::load_secret(&args.secret_file)?;
+    let secret = secrets::load_secret(&args.secret_file)?;
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .context("the system clock is before 1970")?
         .as_secs();
     let mut nonce = [0u8; 16];
     getrandom::fill(&mut nonce).map_err(|e| anyhow::anyhow!("no random bytes: {e}"))?;
-    let token = auth::issue_token(args, &secret, now, nonce)?;
+    let token = token::issue_token(args, &secret, now, nonce)?;
     println!("{token}");
     Ok(())
 }
