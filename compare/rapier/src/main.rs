@@ -24,7 +24,7 @@ use std::collections::HashMap;
 use std::time::Instant;
 
 use quiver_physics::builders::PileDesc;
-use quiver_physics::{DVec3, SleepSettings, World};
+use quiver_physics::{DVec3, SleepSettings, World, stats};
 use quiver_scene::{BodySpec, Scene, library};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;
@@ -348,16 +348,6 @@ fn timed_run(engine: Which, scene: &PileScene, options: &Options) -> Vec<f64> {
     out
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 fn main() {
     let (options, scene) = match parse_args().and_then(|o| Ok((o, load()?))) {
         Ok(loaded) => loaded,
@@ -419,7 +409,7 @@ fn main() {
             println!(
                 "{steps:>6} {:<9} {:>9.3} {:>17} {:>22} {:>20} {:>7.3} {:>11}",
                 engine.name(),
-                median(t.clone()),
+                stats::median(&mut t.clone()),
                 format!("({lo:.3}-{hi:.3})"),
                 format!(
                     "{:.2} worst, {:.2} end",
@@ -436,12 +426,12 @@ fn main() {
                     .map_or_else(|| "-".to_owned(), |s| format!("step {s}")),
             );
         }
-        let pairwise: Vec<f64> = at(1).iter().zip(at(0)).map(|(r, q)| r / q).collect();
+        let mut pairwise: Vec<f64> = at(1).iter().zip(at(0)).map(|(r, q)| r / q).collect();
         println!(
             "{steps:>6} rapier3d / quiver: {:.2} (median of the side-by-side repeats), {:.2} (of \
              the medians)",
-            median(pairwise),
-            median(at(1)) / median(at(0)),
+            stats::median(&mut pairwise),
+            stats::median(&mut at(1)) / stats::median(&mut at(0)),
         );
     }
 }
