@@ -110,6 +110,14 @@ fn metrics_follow_a_bot_run_and_match_its_report() -> anyhow::Result<()> {
     }
     let playing = "quiver_connections{state=\"playing\"}";
     assert_eq!(sample(&during, playing)?, bots as f64);
+    // The bots' avatars move, so they count as awake; the scene's particles
+    // are counted too, awake or asleep.
+    let awake = sample(&during, "quiver_particles{state=\"awake\"}")?;
+    let asleep = sample(&during, "quiver_particles{state=\"asleep\"}")?;
+    assert!(
+        awake >= bots as f64 && awake + asleep > bots as f64,
+        "{awake} awake, {asleep} asleep"
+    );
 
     let report = run
         .join()

@@ -52,6 +52,7 @@ use outbox::Outbox;
 use session::Received;
 use sessions::Sessions;
 use simulation::Simulation;
+pub use simulation::SleepCounts;
 use snapshots::Snapshots;
 
 pub(crate) use admission::constant_time_eq;
@@ -148,6 +149,11 @@ impl ServerCore {
 
     pub fn max_clients(&self) -> usize {
         self.config.max_clients
+    }
+
+    /// Particles awake and asleep after the last step.
+    pub fn sleep_counts(&self) -> SleepCounts {
+        self.sim.sleep_counts()
     }
 
     pub fn counters(&self) -> Counters {

@@ -29,6 +29,16 @@ pub struct Simulation {
     tick: u64,
     tick_hz: u32,
     clock: TickClock,
+    /// Particles awake and asleep after the last step.
+    sleep: SleepCounts,
+}
+
+/// How much of the world sleeps (`StepReport::awake`, `asleep`): what rests
+/// costs the step nothing and a client that holds it nothing either.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SleepCounts {
+    pub awake: u32,
+    pub asleep: u32,
 }
 
 impl Simulation {
@@ -52,6 +62,7 @@ impl Simulation {
             tick: 0,
             tick_hz: config.tick_hz,
             clock: TickClock::new(config.tick_hz),
+            sleep: SleepCounts::default(),
         })
     }
 
@@ -73,6 +84,11 @@ impl Simulation {
 
     pub fn tick_hz(&self) -> u32 {
         self.tick_hz
+    }
+
+    /// Particles awake and asleep after the last step.
+    pub fn sleep_counts(&self) -> SleepCounts {
+        self.sleep
     }
 
     /// How many steps are due at `now` (at most `max_catch_up`).
@@ -116,13 +132,19 @@ impl Simulation {
                 applied += 1;
             }
         }
-        self.world.step();
+        let report = self.world.step();
+        self.sleep = SleepCounts {
+            awake: report.awake,
+            asleep: report.asleep,
+        };
         self.tick = tick;
         applied
     }
 
     /// Steps at `hz` from now on, through `World::set_dt` (velocities kept):
-    /// the new `dt`, or `None` when that is the rate already.
+    /// the new `dt`, or `None` when that is the rate already. Every sleeping
+    /// island wakes, its previous positions rewritten by the same correction,
+    /// so it wakes at rest rather than with a kick.
     pub fn set_rate(&mut self, hz: u32) -> Result<Option<f64>, String> {
         if !(1..=1000).contains(&hz) {
             return Err(format!("tick rate {hz} Hz is not in 1..=1000"));

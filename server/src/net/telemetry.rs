@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
 use tokio::sync::watch;
 
-use crate::core::{Counters, ServerCore};
+use crate::core::{Counters, ServerCore, SleepCounts};
 
 /// How long the tick loop may go without a step and still count as alive
 /// (or two tick periods, when the tick rate is below 2 Hz).
@@ -30,6 +30,8 @@ pub struct Published {
     pub connections: usize,
     pub max_clients: usize,
     pub counters: Counters,
+    /// The world's particles awake and asleep after the tick.
+    pub sleep: SleepCounts,
     /// Snapshot datagrams and their bytes handed to QUIC.
     pub datagrams_sent: u64,
     pub bytes_sent: u64,
@@ -50,6 +52,7 @@ impl Published {
             connections: 0,
             max_clients,
             counters: Counters::default(),
+            sleep: SleepCounts::default(),
             datagrams_sent: 0,
             bytes_sent: 0,
             last_tick: now,
@@ -99,6 +102,7 @@ impl Telemetry {
             connections,
             max_clients: core.max_clients(),
             counters: core.counters(),
+            sleep: core.sleep_counts(),
             datagrams_sent: sent.0,
             bytes_sent: sent.1,
             last_tick: now,

@@ -91,6 +91,16 @@ impl Collector for ServerCollector {
             "Ticks per second",
             p.tick_hz.into(),
         )?;
+        labelled_gauges(
+            e,
+            "quiver_particles",
+            "The world's particles by whether they sleep (a sleeper costs the step nothing)",
+            "state",
+            &[
+                ("awake", p.sleep.awake.into()),
+                ("asleep", p.sleep.asleep.into()),
+            ],
+        )?;
         gauge(
             e,
             "quiver_ready",
