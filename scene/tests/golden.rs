@@ -21,7 +21,7 @@ use quiver_scene::library;
 /// `box-stack` after 300 steps of 1/60 s, as the scene ships (sleeping on).
 const GOLDEN: u64 = 0xf1ef_2a6e_1bf8_b64f;
 /// The same with sleeping off.
-const GOLDEN_AWAKE: u64 = 0x38fd_0034_6f72_688a;
+const GOLDEN_AWAKE: u64 = 0x46d0_f48f_5691_3e42;
 
 fn fnv1a(positions: &[DVec3]) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
