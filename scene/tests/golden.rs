@@ -19,7 +19,7 @@ use quiver_physics::DVec3;
 use quiver_scene::library;
 
 /// `box-stack` after 300 steps of 1/60 s, as the scene ships (sleeping on).
-const GOLDEN: u64 = 0xf1ef_2a6e_1bf8_b64f;
+const GOLDEN: u64 = 0xe69e_542f_458d_78ea;
 /// The same with sleeping off.
 const GOLDEN_AWAKE: u64 = 0x46d0_f48f_5691_3e42;
 
