@@ -22,6 +22,7 @@ mod particles;
 pub mod rng;
 mod settings;
 pub mod shapes;
+pub mod sleep;
 mod springs;
 pub mod stats;
 pub mod step;
@@ -35,6 +36,7 @@ pub use settings::{
     ConstraintOrder, DtCorrection, SolverKind, SolverSettings, WorldSettings, validate_dt,
 };
 pub use shapes::Shape;
+pub use sleep::SleepSettings;
 pub use springs::{SpringDesc, SpringId};
 pub use step::{StageClock, StageTimings, StepReport};
 pub use world::{ColliderId, Energy, World};

@@ -24,6 +24,7 @@ pub(crate) struct SceneFile {
     #[serde(default)]
     pub collider: Vec<super::format_bodies::ColliderTable>,
     pub collision: Option<super::format_bodies::CollisionTable>,
+    pub sleep: Option<SleepTable>,
     pub avatar: Option<super::format_bodies::AvatarTable>,
     #[serde(default)]
     pub network: NetworkTable,
@@ -53,6 +54,16 @@ pub(crate) struct WorldTable {
     pub order: Option<ConstraintOrder>,
     pub relaxation: Option<f64>,
     pub dt_correction: Option<DtCorrection>,
+}
+
+/// `[sleep]`: every key optional; defaults are those of `SleepSettings`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SleepTable {
+    pub enabled: Option<bool>,
+    pub velocity: Option<f64>,
+    pub displacement: Option<f64>,
+    pub time: Option<f64>,
 }
 
 /// `[[particle]]`.

@@ -47,11 +47,13 @@ pub(super) enum Applied {
 impl World {
     /// Changes the step. Positions stay; every previous position is rewritten
     /// as the settings' [`DtCorrection`] says, so that the motion goes on.
+    /// Sleeping islands are corrected too and wake, at rest.
     pub fn set_dt(&mut self, dt: f64) -> Result<(), PhysicsError> {
         validate_dt(dt)?;
         let old_h = self.substep_dt();
         self.dt = dt;
         self.rescale_history(old_h, self.substep_dt());
+        self.wake_all();
         Ok(())
     }
 
@@ -72,6 +74,7 @@ impl World {
         if reorder {
             self.invalidate();
         }
+        self.wake_all();
         Ok(())
     }
 
@@ -134,7 +137,8 @@ impl World {
             let now = self.particles.position[i];
             let old = self.particles.previous[i];
             let mut rescaled = now - (now - old) * ratio;
-            if second_order != 0.0 {
+            // A sleeper was given no acceleration: it wakes at rest.
+            if second_order != 0.0 && !self.sleep.is_asleep(i) {
                 rescaled += self.applied_to(i) * second_order;
             }
             self.particles.previous[i] = rescaled;

@@ -5,6 +5,7 @@ mod bodies;
 mod build;
 mod collision;
 mod dt_change;
+mod sleep;
 mod state;
 
 use glam::DVec3;
@@ -15,6 +16,7 @@ use crate::constraints::ConstraintStore;
 use crate::error::PhysicsError;
 use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
 use crate::settings::{WorldSettings, validate_dt};
+use crate::sleep::Sleep;
 use crate::springs::SpringSet;
 use crate::step::{
     self, JacobiLayout, StageClock, StageTimings, StepReport, collide, forces, integrate,
@@ -40,6 +42,7 @@ pub struct World {
     pub(crate) settings: WorldSettings,
     pub(crate) collision: CollisionState,
     pub(crate) bodies: BodySet,
+    pub(crate) sleep: Sleep,
     dt: f64,
     pub(crate) time: f64,
     pub(crate) steps: u64,
@@ -67,6 +70,7 @@ impl World {
             settings,
             collision: CollisionState::default(),
             bodies: BodySet::default(),
+            sleep: Sleep::default(),
             dt,
             time: 0.0,
             steps: 0,
@@ -136,11 +140,13 @@ impl World {
         Ok(id)
     }
 
+    /// Changes gravity; every sleeping island wakes under it.
     pub fn set_gravity(&mut self, gravity: DVec3) -> Result<(), PhysicsError> {
         let mut settings = self.settings;
         settings.gravity = gravity;
         settings.validate()?;
         self.settings = settings;
+        self.wake_all();
         Ok(())
     }
 
@@ -181,6 +187,7 @@ impl World {
             self.springs.as_ref(),
             &self.bodies,
         );
+        self.sleep.prepare(&self.particles, &self.bodies);
         self.jacobi.invalidate();
         self.prepared = true;
     }
@@ -197,6 +204,11 @@ impl World {
 
     fn step_inner(&mut self, clock: Option<&dyn StageClock>) -> StepReport {
         self.prepare();
+        if self.everything_asleep() {
+            return self.step_asleep();
+        }
+        self.sleep
+            .begin_step(&mut self.particles, self.collision.members());
         let solver = self.settings.solver;
         let h = self.substep_dt();
         let keep = self.velocity_factor(h);
@@ -224,13 +236,21 @@ impl World {
             };
             step::timed(clock, &mut timings.integrate_ns, || {
                 let accel = has_accel.then_some(self.accel.as_slice());
-                integrate::verlet(&mut self.particles, h, keep, gravity, accel);
+                let only = self.sleep.awake();
+                integrate::verlet(&mut self.particles, h, keep, gravity, accel, only);
             });
             if collide::needed(&self.collision, &self.constraints) {
                 step::timed(clock, &mut timings.collide_ns, || {
+                    self.sleep.wake_touched(
+                        &mut self.particles,
+                        &self.bodies,
+                        self.collision.members(),
+                        self.collision.settings.margin,
+                    );
                     collide::detect(
                         &mut self.particles,
                         &mut self.collision,
+                        self.sleep.awake_members(),
                         &mut self.constraints,
                         solver.order,
                         gravity,
@@ -254,6 +274,7 @@ impl World {
             report.max_violation = outcome.max_violation;
             report.converged &= outcome.converged;
         }
+        self.sleep.end_step(&mut self.particles);
         if let Some(forces) = &mut self.external_force {
             forces.iter_mut().for_each(|f| *f = DVec3::ZERO);
         }
@@ -262,6 +283,17 @@ impl World {
         }
         self.time += self.dt;
         self.steps += 1;
+        step::timed(clock, &mut timings.sleep_ns, || {
+            let parts = crate::sleep::WorldParts {
+                constraints: &self.constraints,
+                springs: self.springs.as_ref(),
+                bodies: &self.bodies,
+                members: self.collision.members(),
+                margin: self.collision.settings.margin,
+            };
+            self.sleep.settle(&mut self.particles, &parts, self.dt);
+        });
+        self.count_sleepers(&mut report);
         report.timings = clock.map(|_| timings);
         report
     }

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
 use tokio::sync::{broadcast, watch};
 
-use crate::core::{Counters, ServerCore, ServerEvent};
+use crate::core::{Counters, ServerCore, ServerEvent, SleepCounts};
 
 /// Events kept for a reader that falls behind.
 const EVENTS_KEPT: usize = 1024;
@@ -36,6 +36,8 @@ pub struct Published {
     pub connections: usize,
     pub max_clients: usize,
     pub counters: Counters,
+    /// The world's particles awake and asleep after the tick.
+    pub sleep: SleepCounts,
     /// Snapshot datagrams and their bytes handed to QUIC.
     pub datagrams_sent: u64,
     pub bytes_sent: u64,
@@ -56,6 +58,7 @@ impl Published {
             connections: 0,
             max_clients,
             counters: Counters::default(),
+            sleep: SleepCounts::default(),
             datagrams_sent: 0,
             bytes_sent: 0,
             last_tick: now,
@@ -107,6 +110,7 @@ impl Telemetry {
             connections,
             max_clients: core.max_clients(),
             counters: core.counters(),
+            sleep: core.sleep_counts(),
             datagrams_sent: sent.0,
             bytes_sent: sent.1,
             last_tick: now,

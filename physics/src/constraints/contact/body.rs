@@ -656,6 +656,19 @@ impl ConstraintSet for BodyContactSet {
         self.contacts.len()
     }
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
+    fn couple(&self, join: &mut dyn FnMut(u32, u32)) {
+        // Every particle a contact moves, on either side, rests and wakes with
+        // the others (a static side has none).
+        for c in &self.contacts {
+            let (a, b) = (&c.a, &c.b);
+            let mut moved = a.particles[..usize::from(a.count)]
+                .iter()
+                .chain(&b.particles[..usize::from(b.count)]);
+            if let Some(&first) = moved.next() {
+                moved.for_each(|&p| join(first, p));
+            }
+        }
+    }
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
         let mut largest = 0.0f64;
         let count = self.contacts.len();
