@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 use quiver_protocol::fingerprint;
 use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::cli::token::{self, TokenArgs};
+use quiver_server::cli::view::{self, ViewArgs};
 use quiver_server::cli::{secrets, state_file};
 use quiver_server::net::commands;
 use quiver_server::tools::simulate::{self, SimulateArgs};
@@ -49,6 +50,8 @@ enum Command {
     },
     /// Sweep dt, substeps, iterations, solver and tolerance on a scene: cost against accuracy.
     Tradeoff(TradeoffArgs),
+    /// Replay a recording, a CSV or a scene in the viewer page, or take its picture.
+    View(ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Some(Command::Token(args)) => run_token(args),
         Some(Command::StateDump { file }) => run_state_dump(file),
         Some(Command::Tradeoff(args)) => run_tradeoff(args),
+        Some(Command::View(args)) => run_view(args),
         None => run_serve(&cli.serve),
     };
     match result {
@@ -217,6 +221,27 @@ fn run_tradeoff(args: &TradeoffArgs) -> anyhow::Result<()> {
         std::fs::write(path, report.svg()?)
             .with_context(|| format!("cannot write {}", path.display()))?;
         writeln!(stdout, "svg: {}", path.display())?;
+    }
+    Ok(())
+}
+
+fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
+    let (recording, world) = view::load(args)?;
+    let replay = quiver_view::Replay::new(&recording, &world);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let viewed = runtime.block_on(async {
+        let shutdown = shutdown_signal()?;
+        view::serve(args, replay, shutdown).await
+    })?;
+    if let view::Viewed::Picture { path, at } = viewed {
+        println!(
+            "screenshot: {} ({} at {at:.2} s)",
+            path.display(),
+            recording.scene_name
+        );
     }
     Ok(())
 }

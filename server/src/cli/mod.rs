@@ -7,10 +7,12 @@
 //! - [`state_file`]: `--state-file`, the world saved for a restart, and
 //!   `state-dump`;
 //! - [`secrets`]: the connect-token secret and admin-token files;
-//! - [`token`]: `quiver-server token`, a signed connect token.
+//! - [`token`]: `quiver-server token`, a signed connect token;
+//! - [`view`]: `quiver-server view`, an offline run in the viewer page, or its picture.
 
 pub mod config;
 pub mod secrets;
 pub mod serve;
 pub mod state_file;
 pub mod token;
+pub mod view;
