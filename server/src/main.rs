@@ -192,15 +192,28 @@ fn run_state_dump(path: &std::path::Path) -> anyhow::Result<()> {
 
 fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let simulation = simulate::prepare(args)?;
-    let out = &args.out;
-    let file = File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut csv = BufWriter::new(file);
-    let summary = simulation.run(&mut csv)?;
-    csv.flush()
-        .with_context(|| format!("cannot write {}", out.display()))?;
+    let create = |path: &std::path::Path| -> anyhow::Result<BufWriter<File>> {
+        let file =
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(BufWriter::new(file))
+    };
+    let mut csv = args.out.as_deref().map(create).transpose()?;
+    let mut record = args.record.as_deref().map(create).transpose()?;
+    let summary = simulation.run_to(
+        csv.as_mut().map(|w| w as &mut dyn Write),
+        record.as_mut().map(|w| w as &mut dyn Write),
+    )?;
+    let outputs = [(csv, &args.out, "csv"), (record, &args.record, "recording")];
     let mut stdout = std::io::stdout().lock();
     write!(stdout, "{summary}")?;
-    writeln!(stdout, "csv: {}", out.display())?;
+    for (writer, path, what) in outputs {
+        if let (Some(mut writer), Some(path)) = (writer, path) {
+            writer
+                .flush()
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            writeln!(stdout, "{what}: {}", path.display())?;
+        }
+    }
     Ok(())
 }
 

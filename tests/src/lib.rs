@@ -6,6 +6,7 @@
 //! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
 
 pub mod bare_rope;
+pub mod browser;
 pub mod harness;
 pub mod link;
 pub mod netcode;

@@ -30,7 +30,13 @@ pub struct Replay {
 impl Replay {
     /// `recording` of the scene `world` was built from (before any step).
     pub fn new(recording: &Recording, world: &World) -> Self {
-        let scene = ViewScene::of(world, &recording.scene_name, 0..0, 0.0);
+        let mut scene = ViewScene::of(world, &recording.scene_name, 0..0);
+        scene.include(
+            recording
+                .frames
+                .iter()
+                .flat_map(|f| f.state.particles.iter().map(|p| p.position)),
+        );
         let mut frames = Vec::new();
         for (i, f) in recording.frames.iter().enumerate() {
             let bytes = frame::encode(i as u32, f.step, f.time, &f.state);

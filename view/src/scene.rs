@@ -78,14 +78,14 @@ pub enum ViewCollider {
     },
 }
 
-/// Players' avatars: the particles of the server's pool, drawn as upright
-/// capsules of this size when a frame places them.
+/// Players' avatars: the particles of the server's pool, drawn as the
+/// spheres the engine moves whenever a frame places them (a parked avatar
+/// is in no frame).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ViewAvatars {
     pub first: u32,
     pub count: u32,
     pub radius: f32,
-    pub height: f32,
 }
 
 fn f3(v: DVec3) -> [f32; 3] {
@@ -94,8 +94,8 @@ fn f3(v: DVec3) -> [f32; 3] {
 
 impl ViewScene {
     /// Describes `world`; `avatars` are the pool's particles (a server's),
-    /// drawn as capsules `avatar_height` tall, and left out of the bounds.
-    pub fn of(world: &World, name: &str, avatars: Range<u32>, avatar_height: f64) -> Self {
+    /// left out of the bounds.
+    pub fn of(world: &World, name: &str, avatars: Range<u32>) -> Self {
         let particles = world.particles();
         let is_avatar = |i: u32| avatars.contains(&i);
         let fixed: Vec<(u32, [f32; 3])> = particles
@@ -166,7 +166,6 @@ impl ViewScene {
             first: avatars.start,
             count: avatars.end - avatars.start,
             radius: particles.radii()[avatars.start as usize] as f32,
-            height: avatar_height as f32,
         });
         let bounds = bounds(world, &colliders, &is_avatar);
         Self {
@@ -181,6 +180,20 @@ impl ViewScene {
             avatars,
             bounds,
         }
+    }
+
+    /// Widens the bounds to hold every position of `frames` (quantised, as
+    /// in a frame), so that a replay's camera sees the whole run.
+    pub fn include(&mut self, positions: impl Iterator<Item = [i32; 3]>) {
+        let [mut lo, mut hi] = self.bounds;
+        for p in positions {
+            for k in 0..3 {
+                let v = (f64::from(p[k]) * self.position_step) as f32;
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+        self.bounds = [lo, hi];
     }
 
     /// The description as the JSON text the page reads.
@@ -292,7 +305,24 @@ fn bounds(
         hi = hi.max(centre + reach);
     }
     if !(lo.x <= hi.x) {
-        return [[-1.0; 3], [1.0; 3]];
+        lo = DVec3::splat(-1.0);
+        hi = DVec3::splat(1.0);
+    }
+    // What falls lands on the planes: the box reaches down (or across) to
+    // where its centre meets each of them.
+    let centre = (lo + hi) / 2.0;
+    for c in colliders {
+        if let ViewCollider::Plane { point, normal } = *c {
+            let (point, normal) = (
+                DVec3::from(point.map(f64::from)),
+                DVec3::from(normal.map(f64::from)),
+            );
+            let foot = centre - normal * (centre - point).dot(normal);
+            if foot.distance(centre) < 1e3 {
+                lo = lo.min(foot);
+                hi = hi.max(foot);
+            }
+        }
     }
     [f3(lo), f3(hi)]
 }

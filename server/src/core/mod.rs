@@ -65,6 +65,25 @@ pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
 pub use snapshot::capture as capture_snapshot;
 
+/// The newest snapshot capture ([`ServerCore::latest_snapshot`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LatestSnapshot<'a> {
+    /// Captures made so far (this one included).
+    pub sequence: u64,
+    pub tick: u64,
+    /// The world's time at that tick.
+    pub time: f64,
+    pub state: &'a std::sync::Arc<quiver_protocol::datagram::SnapshotBody>,
+}
+
+/// What a client was sent last ([`ServerCore::last_sent`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LastSent {
+    pub tick: u64,
+    pub bodies: usize,
+    pub particles: usize,
+}
+
 /// Errors building a server.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -168,6 +187,50 @@ impl ServerCore {
 
     pub fn clients(&self) -> impl Iterator<Item = ClientId> + '_ {
         self.sessions.ids()
+    }
+
+    /// The newest snapshot capture, as sent to the players.
+    pub fn latest_snapshot(&self) -> Option<LatestSnapshot<'_>> {
+        let (sequence, tick, time, state) = self.snapshots.newest()?;
+        Some(LatestSnapshot {
+            sequence,
+            tick,
+            time,
+            state,
+        })
+    }
+
+    /// The avatar pool's particles (after the scene's own).
+    pub fn avatar_particles(&self) -> &[quiver_physics::ParticleId] {
+        self.sim.avatar_particles()
+    }
+
+    pub fn snapshot_hz(&self) -> u32 {
+        self.config.snapshot_hz
+    }
+
+    pub fn interest_radius(&self) -> f64 {
+        self.config.interest_radius
+    }
+
+    /// What `client` was sent last: the tick and how many bodies and
+    /// particles (everything, when snapshots are not chosen per client).
+    pub fn last_sent(&self, client: ClientId) -> Option<LastSent> {
+        let session = self.sessions.get(client)?;
+        if session.phase != Phase::Playing {
+            return None;
+        }
+        let (tick, state) = if self.config.selective_snapshots() {
+            session.view.last_sent()?
+        } else {
+            let (_, tick, _, state) = self.snapshots.newest()?;
+            (tick, &**state)
+        };
+        Some(LastSent {
+            tick,
+            bodies: state.bodies.len(),
+            particles: state.particles.len(),
+        })
     }
 
     /// A transport connection opened; returns its id. `max_datagram` is the

@@ -391,6 +391,11 @@ impl ClientView {
         }
     }
 
+    /// The newest snapshot sent to the client and its tick.
+    pub fn last_sent(&self) -> Option<(u64, &SnapshotBody)> {
+        self.in_flight.back().map(|(tick, sent)| (*tick, sent))
+    }
+
     /// Notes that `sent` went to the client as snapshot `tick`.
     pub fn record_sent(&mut self, tick: u64, sent: SnapshotBody) {
         for b in &sent.bodies {

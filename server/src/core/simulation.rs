@@ -59,6 +59,10 @@ impl Simulation {
         &self.world
     }
 
+    pub fn avatar_particles(&self) -> &[ParticleId] {
+        self.avatars.particles()
+    }
+
     pub fn scene_source(&self) -> &str {
         &self.scene_source
     }

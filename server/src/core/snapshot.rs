@@ -96,6 +96,11 @@ impl SnapshotRing {
         }
     }
 
+    /// The newest snapshot and its tick.
+    pub fn newest(&self) -> Option<(u64, &Arc<SnapshotBody>)> {
+        self.snapshots.back().map(|(tick, state)| (*tick, state))
+    }
+
     /// The snapshot of `tick`, if it is still kept (0 is never a snapshot).
     pub fn get(&self, tick: u64) -> Option<&Arc<SnapshotBody>> {
         if tick == 0 {

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use bytes::Bytes;
 use quiver_physics::World;
-use quiver_protocol::datagram::EncodedSnapshot;
+use quiver_protocol::datagram::{EncodedSnapshot, SnapshotBody};
 
 use super::config::ServerConfig;
 use super::outbox::Outbox;
@@ -27,6 +27,8 @@ pub struct Snapshots {
     /// Recent snapshots, the baselines of clients' deltas.
     ring: SnapshotRing,
     next_time: f64,
+    /// The world time of the newest capture.
+    newest_time: f64,
 }
 
 impl Snapshots {
@@ -35,6 +37,7 @@ impl Snapshots {
             layout: SnapshotLayout::of(world),
             ring: SnapshotRing::default(),
             next_time: 0.0,
+            newest_time: 0.0,
         }
     }
 
@@ -47,6 +50,13 @@ impl Snapshots {
         } else {
             false
         }
+    }
+
+    /// The newest capture: its number (from 1), tick, world time and state.
+    /// Spectators are shown this, the very state the players were sent.
+    pub fn newest(&self) -> Option<(u64, u64, f64, &Arc<SnapshotBody>)> {
+        let (tick, state) = self.ring.newest()?;
+        Some((self.ring.sequence(), tick, self.newest_time, state))
     }
 
     /// A resumed world at `time`: its first snapshot is due then.
@@ -77,6 +87,7 @@ impl Snapshots {
             send_shared(capture, &self.ring, sessions, outbox)
         };
         self.ring.push(tick, state);
+        self.newest_time = world.time();
         sent
     }
 }

@@ -19,6 +19,7 @@ use tokio::time::Instant;
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
+use super::spectators::{Feed, Publisher};
 use super::tls::{self, Identity};
 use crate::core::{ClientId, SavedState, ServerCore, Transmit};
 
@@ -71,6 +72,8 @@ pub struct Server {
     max_connections: usize,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
+    /// The spectator feed (`/live`), if the viewer is served.
+    feed: Option<Feed>,
 }
 
 /// The QUIC transport settings of every server connection: one
@@ -108,12 +111,23 @@ impl Server {
             fingerprint: identity.fingerprint(),
             max_connections,
             saving: None,
+            feed: None,
         })
     }
 
     /// Saves the world with `save` every `every` and when stopping.
     pub fn save_state_every(&mut self, every: Duration, save: SaveState) {
         self.saving = Some(Saving { every, save });
+    }
+
+    /// Publishes every snapshot capture and the overlay's numbers to `feed`.
+    pub fn spectate(&mut self, feed: Feed) {
+        self.feed = Some(feed);
+    }
+
+    /// The core, before it runs (to describe its world to spectators).
+    pub fn core(&self) -> &ServerCore {
+        &self.core
     }
 
     /// The address actually bound.
@@ -143,7 +157,9 @@ impl Server {
             events_tx,
             self.max_connections,
         ));
+        let publisher = self.feed.map(|feed| Publisher::new(feed, &self.core));
         let mut driver = Driver {
+            publisher,
             core: self.core,
             start: Instant::now(),
             peers: HashMap::new(),
@@ -240,6 +256,7 @@ async fn accept_loop(
 /// The core and the connections it talks to.
 struct Driver {
     core: ServerCore,
+    publisher: Option<Publisher>,
     start: Instant,
     peers: HashMap<ClientId, Peer>,
     by_conn: HashMap<ConnId, ClientId>,
@@ -263,6 +280,9 @@ impl Driver {
         let began = std::time::Instant::now();
         let steps = self.core.tick(self.now());
         self.core.record_tick_time(began.elapsed(), steps);
+        if let Some(publisher) = &mut self.publisher {
+            publisher.after_tick(&self.core);
+        }
         if steps > 0 {
             // Path MTU discovery can grow (or a path change shrink) the limit.
             for (&client, peer) in &mut self.peers {
@@ -352,6 +372,7 @@ impl Driver {
             .named()
             .iter()
             .map(|(name, value)| format!("{name}={value}"))
+            .chain(self.spectator_counters())
             .collect();
         format!(
             "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms; \
@@ -364,6 +385,25 @@ impl Driver {
             ms.quantile(0.99),
             counters.join(" "),
         )
+    }
+
+    /// The spectator feed's counts, for `status`.
+    fn spectator_counters(&self) -> Vec<String> {
+        let Some(publisher) = &self.publisher else {
+            return Vec::new();
+        };
+        let feed = publisher.feed();
+        let c = feed.counters();
+        let load = |a: &std::sync::atomic::AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
+        vec![
+            format!("spectators={}", feed.spectators()),
+            format!("spectators_admitted={}", load(&c.admitted)),
+            format!("spectators_refused={}", load(&c.refused)),
+            format!("spectator_frames_sent={}", load(&c.frames_sent)),
+            format!("spectator_frames_dropped={}", load(&c.frames_dropped)),
+            format!("spectator_bad_messages={}", load(&c.bad_messages)),
+            format!("spectators_stalled={}", load(&c.stalled)),
+        ]
     }
 
     /// Hands everything the core queued to the connections.
@@ -417,6 +457,9 @@ impl Driver {
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
+        if let Some(publisher) = &mut self.publisher {
+            publisher.sent(client, bytes.len());
+        }
         match peer.handle.quic.send_datagram(bytes) {
             Ok(()) => {}
             Err(SendDatagramError::TooLarge) => {

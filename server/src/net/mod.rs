@@ -6,12 +6,16 @@
 //! - [`connection`]: a task per connection (handshake, control stream, datagrams);
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
-//! - [`commands`]: operator commands from standard input.
+//! - [`commands`]: operator commands from standard input;
+//! - [`spectators`]: the spectator feed the driver publishes to, and
+//!   [`live`]: a spectator's WebSocket (`/live`) and the viewer's routes.
 
 pub mod commands;
 pub mod connection;
 pub mod driver;
 mod error;
+pub mod live;
+pub mod spectators;
 pub mod tls;
 
 pub use commands::{OperatorCommand, OperatorRequest};

@@ -1,5 +1,7 @@
 //! `quiver-server simulate`: run a scene headless for a number of steps and
-//! write every particle's position as CSV (`step,time,particle,x,y,z`).
+//! write every particle's position as CSV (`step,time,particle,x,y,z`), or
+//! as a compact recording for the viewer (`--record run.qrec`,
+//! [`quiver_view::recording`]), or both.
 
 use std::fmt;
 use std::io::Write;
@@ -9,6 +11,8 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use quiver_physics::{SolverKind, World};
 use quiver_scene::{Scene, library};
+
+use quiver_view::recording::RecordingWriter;
 
 use super::schedule::DtSchedule;
 
@@ -42,8 +46,12 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub dt_schedule: Option<DtSchedule>,
     /// The CSV file to write.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "record")]
+    pub out: Option<PathBuf>,
+    /// A recording to write for `quiver-server view` (.qrec): the scene and
+    /// every written step's movable particles, compact.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
 }
 
 fn scene_help() -> String {
@@ -158,7 +166,26 @@ pub fn run(args: &SimulateArgs, csv: &mut impl Write) -> anyhow::Result<Summary>
 
 impl Simulation {
     /// Runs the steps and writes the CSV to `csv` (the caller buffers and flushes it).
-    pub fn run(mut self, csv: &mut impl Write) -> anyhow::Result<Summary> {
+    pub fn run(self, csv: &mut impl Write) -> anyhow::Result<Summary> {
+        self.run_to(Some(csv), None)
+    }
+
+    /// Runs the steps, writing the CSV to `csv` and the recording to
+    /// `record` (either may be left out; the caller buffers and flushes).
+    pub fn run_to(
+        mut self,
+        mut csv: Option<&mut dyn Write>,
+        record: Option<&mut dyn Write>,
+    ) -> anyhow::Result<Summary> {
+        let source = self.scene.source().to_owned();
+        let text = library::builtin(&source)
+            .map(str::to_owned)
+            .or_else(|| std::fs::read_to_string(&source).ok())
+            .unwrap_or_default();
+        let mut recorder = match record {
+            Some(out) => Some(RecordingWriter::new(out, &source, &text)?),
+            None => None,
+        };
         let world = &mut self.world;
         tracing::info!(
             scene = self.scene.source(),
@@ -167,8 +194,14 @@ impl Simulation {
             dt = world.dt(),
             "simulating"
         );
-        writeln!(csv, "{CSV_HEADER}").context("cannot write the CSV")?;
-        let mut rows = write_state(csv, world)?;
+        let mut rows = 0;
+        if let Some(csv) = csv.as_mut() {
+            writeln!(csv, "{CSV_HEADER}").context("cannot write the CSV")?;
+            rows += write_state(csv, world)?;
+        }
+        if let Some(r) = recorder.as_mut() {
+            r.push(world.step_count(), world)?;
+        }
         let mut stepping = Duration::ZERO;
         let mut largest_step_violation = 0.0f64;
         for done in 0..self.steps {
@@ -183,7 +216,12 @@ impl Simulation {
             stepping += before.elapsed();
             largest_step_violation = largest_step_violation.max(report.max_violation);
             if (done + 1) % self.every == 0 {
-                rows += write_state(csv, world)?;
+                if let Some(csv) = csv.as_mut() {
+                    rows += write_state(csv, world)?;
+                }
+                if let Some(r) = recorder.as_mut() {
+                    r.push(world.step_count(), world)?;
+                }
             }
         }
         if let Some(&(step, _)) = self.schedule.entries().last()
@@ -240,7 +278,7 @@ fn apply_flags(world: &mut World, args: &SimulateArgs) -> anyhow::Result<()> {
 
 /// One row per particle at the world's current step; returns the rows written.
 /// `{}` prints the shortest text that parses back to the same f64.
-fn write_state(csv: &mut impl Write, world: &World) -> anyhow::Result<u64> {
+fn write_state(csv: &mut (impl Write + ?Sized), world: &World) -> anyhow::Result<u64> {
     let (step, time) = (world.step_count(), world.time());
     for (i, p) in world.particles().positions().iter().enumerate() {
         writeln!(csv, "{step},{time},{i},{},{},{}", p.x, p.y, p.z)
@@ -263,7 +301,8 @@ mod tests {
             solver: None,
             every: 1,
             dt_schedule: None,
-            out: PathBuf::from("unused.csv"),
+            out: Some(PathBuf::from("unused.csv")),
+            record: None,
         }
     }
 

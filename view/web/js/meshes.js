@@ -149,11 +149,10 @@ export function playerColour(client) {
   return new THREE.Color().setHSL(((client * 0.618034) % 1 + 1) % 1, 0.75, 0.6);
 }
 
-// Avatars: one capsule instance per pool slot, hidden while parked.
+// Avatars: one sphere instance per pool slot, hidden while parked.
 function avatarObject(scene, state) {
   const a = scene.avatars;
-  const length = Math.max(a.height - 2 * a.radius, 0);
-  const geometry = new THREE.CapsuleGeometry(a.radius, length, 4, 12);
+  const geometry = new THREE.SphereGeometry(a.radius, 16, 12);
   const mesh = new THREE.InstancedMesh(geometry, material(0xffffff), a.count);
   mesh.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
   mesh.frustumCulled = false;

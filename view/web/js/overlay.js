@@ -80,7 +80,7 @@ export class Overlay {
     const p = f.avatar;
     this.ring.visible = f.interest_radius > 0 && this.view.state.present[p] === 1;
     if (this.ring.visible) {
-      this.ring.position.set(pos[3 * p], pos[3 * p + 1] - 0.9, pos[3 * p + 2]);
+      this.ring.position.set(pos[3 * p], pos[3 * p + 1] - (this.view.description.avatars?.radius ?? 0), pos[3 * p + 2]);
       this.ring.scale.setScalar(f.interest_radius);
     }
     this.view.requestRender();

@@ -31,7 +31,11 @@ export class View {
     const radius = Math.max(0.5, new THREE.Vector3(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]).length() / 2);
     this.camera = new THREE.PerspectiveCamera(45, 1, radius / 100, radius * 100);
     const distance = radius / Math.sin((45 / 2) * Math.PI / 180) * 0.85;
-    this.camera.position.copy(centre).add(new THREE.Vector3(0.55, 0.45, 0.7).normalize().multiplyScalar(distance));
+    // Look across the thinner horizontal extent: a flag or a bridge in the
+    // x-y plane is seen face on.
+    const thinZ = hi[2] - lo[2] <= hi[0] - lo[0];
+    const direction = thinZ ? new THREE.Vector3(0.45, 0.5, 1) : new THREE.Vector3(1, 0.5, 0.45);
+    this.camera.position.copy(centre).add(direction.normalize().multiplyScalar(distance));
     this.controls = new OrbitControls(this.camera, canvas);
     this.controls.target.copy(centre);
     this.controls.update();
@@ -94,7 +98,7 @@ export class View {
     const pos = this.state.positions;
     const shown = this.players.filter((p) => this.state.present[p.avatar]).slice(0, MAX_LABELS);
     while (this.labels.children.length < shown.length) this.labels.appendChild(document.createElement('div'));
-    const head = this.description.avatars ? this.description.avatars.height / 2 + 0.15 : 0.5;
+    const head = this.description.avatars ? this.description.avatars.radius + 0.15 : 0.5;
     [...this.labels.children].forEach((label, k) => {
       const player = shown[k];
       if (!player) {
