@@ -6,11 +6,18 @@
 //!
 //! Bad input ends the connection with a close frame that says why: binary
 //! messages, text that is not such an object, a rate out of range, anything
-//! over [`MAX_SPECTATOR_MESSAGE`] bytes. A spectator that stops reading is
-//! sent the newest frame whenever its socket takes one (the rest are
-//! dropped, see [`super::spectators`]) and is closed after [`STALL`] with
-//! nothing taken.
+//! over [`MAX_SPECTATOR_MESSAGE`] bytes.
+//!
+//! Frames are dropped, never queued, for a spectator that falls behind: each
+//! frame is followed by a WebSocket ping carrying its number, and while more
+//! than [`IN_FLIGHT`] frames are unanswered by a pong no frame is sent (the
+//! feed's slot meanwhile holds only the newest, see [`super::spectators`]).
+//! A ping is answered by the peer's WebSocket layer as it reads, so this
+//! bounds what waits in socket buffers, which otherwise hold megabytes of
+//! stale frames for a peer that reads slowly. A spectator that answers
+//! nothing for [`STALL`] is closed.
 
+use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
@@ -28,8 +35,13 @@ use crate::core::ClientId;
 
 /// Largest message a spectator may send (bytes): requests are a few dozen.
 pub const MAX_SPECTATOR_MESSAGE: usize = 4096;
-/// A spectator whose socket takes nothing for this long is closed.
+/// A spectator whose socket takes nothing, or who answers no ping, for this
+/// long is closed.
 pub const STALL: Duration = Duration::from_secs(10);
+/// Frames sent but not yet answered by a pong, at most.
+pub const IN_FLIGHT: u32 = 4;
+/// While frames are held back, the newest ping is repeated this often.
+const REPING: Duration = Duration::from_millis(250);
 /// How often a spectator is told its own counts.
 const FEED_REPORT_EVERY: Duration = Duration::from_secs(1);
 
@@ -102,19 +114,61 @@ pub fn parse_request(text: &str, max_rate: u32) -> Result<Request, String> {
     Ok(request)
 }
 
-/// Frames published while this spectator's socket was still taking an
-/// earlier one: they are never sent.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What one spectator was sent and what it missed: frames superseded
+/// before it got to them, and frames held back while it had
+/// [`IN_FLIGHT`] unanswered.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Drops {
     pub sent: u64,
     pub dropped: u64,
+    /// The newest frame looked at.
+    seen: Option<u32>,
+    /// Frames sent whose ping no pong has answered yet, oldest first.
+    unanswered: VecDeque<u32>,
 }
 
 impl Drops {
-    /// Frame `sent` went out; `newest` was published meanwhile.
-    pub fn after_send(&mut self, sent: u32, newest: u32) {
+    /// Frame `sequence` is the newest there is: those between it and the
+    /// last one seen were superseded unseen.
+    pub fn seen(&mut self, sequence: u32) {
+        if let Some(seen) = self.seen {
+            self.dropped += u64::from(sequence.saturating_sub(seen).saturating_sub(1));
+        }
+        self.seen = Some(sequence);
+    }
+
+    /// Whether the frame due now is held back (and so dropped) because
+    /// [`IN_FLIGHT`] frames are unanswered.
+    pub fn hold_back(&mut self) -> bool {
+        let waiting = self.waiting();
+        if waiting {
+            self.dropped += 1;
+        }
+        waiting
+    }
+
+    /// Frame `sequence` went out, a ping after it.
+    pub fn sent(&mut self, sequence: u32) {
         self.sent += 1;
-        self.dropped += u64::from(newest.saturating_sub(sent).saturating_sub(1));
+        self.unanswered.push_back(sequence);
+    }
+
+    /// A pong answered the ping after frame `sequence` (and so every
+    /// earlier one: the peer reads in order).
+    pub fn answered(&mut self, sequence: u32) {
+        while self.unanswered.front().is_some_and(|&s| s <= sequence) {
+            self.unanswered.pop_front();
+        }
+    }
+
+    /// The newest frame sent that no pong has answered.
+    pub fn newest_unanswered(&self) -> Option<u32> {
+        self.unanswered.back().copied()
+    }
+
+    /// Whether frames are being held back for want of pongs.
+    pub fn waiting(&self) -> bool {
+        self.unanswered.len() >= IN_FLIGHT as usize
     }
 }
 
@@ -157,6 +211,9 @@ async fn spectate(mut socket: WebSocket, feed: Feed, _permit: OwnedSemaphorePerm
     let mut follow: Option<ClientId> = None;
     let mut drops = Drops::default();
     let mut next_frame = Instant::now();
+    // Since when frames have been held back for want of a pong.
+    let mut waiting_since: Option<Instant> = None;
+    let mut last_ping = Instant::now();
     let mut report = tokio::time::interval(FEED_REPORT_EVERY);
     report.reset();
     if let Outcome::Gone = send(&mut socket, Message::Text(feed.hello().into()), &feed).await {
@@ -183,6 +240,14 @@ async fn spectate(mut socket: WebSocket, feed: Feed, _permit: OwnedSemaphorePerm
                         break;
                     }
                 },
+                Some(Ok(Message::Pong(payload))) => {
+                    if let Ok(sequence) = <[u8; 4]>::try_from(&payload[..]) {
+                        drops.answered(u32::from_le_bytes(sequence));
+                    }
+                    if !drops.waiting() {
+                        waiting_since = None;
+                    }
+                }
                 Some(Ok(Message::Binary(_))) => {
                     feed.counters().bad_messages.fetch_add(1, Ordering::Relaxed);
                     let reason = "the feed takes JSON text messages only".to_string();
@@ -199,7 +264,33 @@ async fn spectate(mut socket: WebSocket, feed: Feed, _permit: OwnedSemaphorePerm
                 let frame = frames.borrow_and_update().clone();
                 let now = Instant::now();
                 let Some(frame) = frame else { continue };
+                let counters = feed.counters();
+                let before = drops.dropped;
+                drops.seen(frame.sequence);
                 if rate < snapshot_hz && now < next_frame {
+                    counters.frames_dropped.fetch_add(drops.dropped - before, Ordering::Relaxed);
+                    continue;
+                }
+                let held_back = drops.hold_back();
+                counters.frames_dropped.fetch_add(drops.dropped - before, Ordering::Relaxed);
+                if held_back {
+                    let since = *waiting_since.get_or_insert(now);
+                    // Ask again now and then: a peer reads (and so answers)
+                    // only when something arrives.
+                    if now.duration_since(last_ping) >= REPING {
+                        last_ping = now;
+                        let newest = drops.newest_unanswered().unwrap_or(frame.sequence);
+                        let ping = Message::Ping(newest.to_le_bytes().to_vec().into());
+                        if let Outcome::Gone = send(&mut socket, ping, &feed).await {
+                            break;
+                        }
+                    }
+                    if now.duration_since(since) >= STALL {
+                        counters.stalled.fetch_add(1, Ordering::Relaxed);
+                        let stall = STALL.as_secs();
+                        tracing::warn!(spectator = id, "spectator closed: answered no ping for {stall} s");
+                        break;
+                    }
                     continue;
                 }
                 // Half a snapshot early still counts as due, so jitter in
@@ -210,12 +301,13 @@ async fn spectate(mut socket: WebSocket, feed: Feed, _permit: OwnedSemaphorePerm
                 if let Outcome::Gone = send(&mut socket, Message::Binary(frame.bytes()), &feed).await {
                     break;
                 }
-                let newest = frames.borrow().as_ref().map_or(frame.sequence, |f| f.sequence);
-                let before = drops.dropped;
-                drops.after_send(frame.sequence, newest);
-                let counters = feed.counters();
+                let ping = Message::Ping(frame.sequence.to_le_bytes().to_vec().into());
+                if let Outcome::Gone = send(&mut socket, ping, &feed).await {
+                    break;
+                }
+                last_ping = Instant::now();
+                drops.sent(frame.sequence);
                 counters.frames_sent.fetch_add(1, Ordering::Relaxed);
-                counters.frames_dropped.fetch_add(drops.dropped - before, Ordering::Relaxed);
             },
             changed = stats.changed() => {
                 if changed.is_err() {
@@ -281,17 +373,34 @@ mod tests {
     }
 
     #[test]
-    fn frames_superseded_during_a_send_count_as_dropped() {
+    fn frames_are_dropped_when_superseded_or_unanswered() {
         let mut drops = Drops::default();
-        drops.after_send(1, 1);
-        drops.after_send(2, 3);
-        drops.after_send(3, 9);
-        assert_eq!(
-            drops,
-            Drops {
-                sent: 3,
-                dropped: 5
-            }
-        );
+        // Frames 3 to 6 go out.
+        for sequence in [3, 4, 5, 6] {
+            drops.seen(sequence);
+            assert!(!drops.hold_back());
+            drops.sent(sequence);
+        }
+        assert_eq!(drops.dropped, 0);
+        // Four unanswered: 9 is held back, and 7 and 8 were never seen.
+        assert!(drops.waiting());
+        drops.seen(9);
+        assert!(drops.hold_back());
+        assert_eq!(drops.dropped, 3);
+        // A pong for 3: three in flight, so 10 may go.
+        drops.answered(3);
+        assert!(!drops.waiting());
+        assert!(!drops.waiting());
+        drops.seen(10);
+        assert!(!drops.hold_back());
+        drops.sent(10);
+        assert_eq!((drops.sent, drops.dropped), (5, 3));
+        // A pong answers everything sent before it.
+        drops.answered(10);
+        drops.seen(11);
+        assert!(!drops.hold_back());
+        drops.sent(11);
+        assert!(!drops.waiting());
+        assert_eq!(drops.unanswered, [11]);
     }
 }

@@ -7,6 +7,9 @@
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
 //! - [`commands`]: operator commands from standard input;
+//! - [`telemetry`]: what the tick loop publishes for readers outside it;
+//! - [`http`]: the HTTP endpoint (`--http`): health, readiness, metrics, and
+//!   the router other modules add routes to;
 //! - [`spectators`]: the spectator feed the driver publishes to, and
 //!   [`live`]: a spectator's WebSocket (`/live`) and the viewer's routes.
 
@@ -14,11 +17,15 @@ pub mod commands;
 pub mod connection;
 pub mod driver;
 mod error;
+pub mod http;
 pub mod live;
 pub mod spectators;
+pub mod telemetry;
 pub mod tls;
 
 pub use commands::{OperatorCommand, OperatorRequest};
 pub use driver::{RunSummary, Server};
 pub use error::NetError;
+pub use http::HttpEndpoint;
+pub use telemetry::{Published, Telemetry};
 pub use tls::Identity;
