@@ -12,9 +12,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quiver_protocol::PROTOCOL_VERSION;
-use quiver_protocol::control::ClientControl;
-use quiver_protocol::datagram::{self, ClientDatagram, EncodedSnapshot, Input};
+use quiver_protocol::datagram::EncodedSnapshot;
 use quiver_scene::library;
 use quiver_server::core::{ServerConfig, ServerCore, Transmit};
 
@@ -45,35 +43,8 @@ fn server_with(
         ..ServerConfig::default()
     };
     let mut server = ServerCore::new(config, source, world).expect("valid server");
-    let mut inputs = Vec::with_capacity(players);
-    for i in 0..players {
-        let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
-        server.handle_control(
-            Duration::ZERO,
-            client,
-            ClientControl::Hello {
-                version: PROTOCOL_VERSION,
-                name: format!("bot{i}"),
-                token: None,
-            },
-        );
-        let angle = i as f32 * 0.618;
-        let input = Input {
-            sequence: 1,
-            tick: 1,
-            movement: [angle.cos(), 0.0, angle.sin()],
-            jump: false,
-            grab: false,
-        };
-        let bytes = datagram::encode_client(&ClientDatagram::Input {
-            inputs: vec![input],
-            ack_snapshot_tick: 0,
-        })
-        .expect("input encodes");
-        inputs.push((client, bytes));
-    }
+    let inputs = quiver_tests::harness::join_players(&mut server, players);
     assert_eq!(server.players(), players);
-    while server.poll_transmit().is_some() {}
     // Let the players spread out from their spawn points first.
     let mut now = Duration::ZERO;
     for _ in 0..120 {

@@ -203,6 +203,9 @@ async fn the_live_view_shows_the_world_as_it_moves() -> anyhow::Result<()> {
         "{frames} {counts}"
     );
     let (moved, within, elsewhere) = compare(&first, &second);
+    println!(
+        "{moved} groups moved; {within} pixels changed around them, {elsewhere} elsewhere; {counts}"
+    );
     assert!(moved > 0, "nothing moved in a second");
     assert!(within > 0, "{moved} particles moved but no pixel changed");
     assert_eq!(elsewhere, 0, "pixels changed where nothing moved");
@@ -261,6 +264,9 @@ async fn a_replayed_csv_shows_the_run() -> anyhow::Result<()> {
     assert_eq!(counts["meshes"], counts["bodies"]);
     assert_eq!(frames, 151, "every step of the CSV is a frame");
     let (moved, within, elsewhere) = compare(&first, &second);
+    println!(
+        "{moved} groups moved; {within} pixels changed around them, {elsewhere} elsewhere; {counts}"
+    );
     assert!(moved > 0, "nothing moved between 0.4 s and 1.4 s");
     assert!(within > 0, "{moved} particles moved but no pixel changed");
     assert_eq!(elsewhere, 0, "pixels changed where nothing moved");

@@ -15,61 +15,36 @@
 use std::time::{Duration, Instant};
 
 use quiver_physics::stats::median;
-use quiver_protocol::PROTOCOL_VERSION;
-use quiver_protocol::control::ClientControl;
-use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_server::core::{ServerCore, Transmit};
-use quiver_server::net::spectators::{Feed, Publisher};
-use quiver_tests::harness::{MAX_DATAGRAM, playground_server};
+use quiver_server::net::spectators::{Feed, LiveFrame, LiveStats, Publisher};
+use quiver_tests::harness::{join_players, playground_server};
+use std::sync::Arc;
+use tokio::sync::watch;
 
 const PLAYERS: usize = 1000;
 const SPECTATORS: usize = 8;
 const TICK: Duration = Duration::from_micros(16_667);
 
+/// Each player's id and the input datagram it sends every tick.
+type Inputs = Vec<(u32, Vec<u8>)>;
+
 /// A server with `PLAYERS` joined and one input datagram for each.
-fn server() -> anyhow::Result<(ServerCore, Vec<(u32, Vec<u8>)>)> {
+fn server() -> anyhow::Result<(ServerCore, Inputs)> {
     let mut server = playground_server(PLAYERS);
-    let mut inputs = Vec::with_capacity(PLAYERS);
-    for i in 0..PLAYERS {
-        let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
-        server.handle_control(
-            Duration::ZERO,
-            client,
-            ClientControl::Hello {
-                version: PROTOCOL_VERSION,
-                name: format!("bot{i}"),
-                token: None,
-            },
-        );
-        let angle = i as f32 * 0.618;
-        let input = Input {
-            sequence: 1,
-            tick: 1,
-            movement: [angle.cos(), 0.0, angle.sin()],
-            jump: false,
-            grab: false,
-        };
-        inputs.push((
-            client,
-            datagram::encode_client(&ClientDatagram::Input {
-                inputs: vec![input],
-                ack_snapshot_tick: 0,
-            })?,
-        ));
-    }
+    let inputs = join_players(&mut server, PLAYERS);
     anyhow::ensure!(server.players() == PLAYERS, "not every player joined");
-    while server.poll_transmit().is_some() {}
     Ok((server, inputs))
 }
 
 /// One tick: inputs in, a step, everything out (told to the publisher, as
-/// the driver tells it), then the publisher and the readers. Returns its time.
+/// the driver tells it), then the publisher and the readers. Returns its
+/// whole time and the part the feed took (the publisher and the readers).
 fn tick(
     server: &mut ServerCore,
     inputs: &[(u32, Vec<u8>)],
     now: Duration,
     feed: Option<(&mut Publisher, &mut [Reader])>,
-) -> Duration {
+) -> (Duration, Duration) {
     let start = Instant::now();
     for (client, input) in inputs {
         server.handle_datagram(now, *client, input);
@@ -85,24 +60,23 @@ fn tick(
             }
         }
     }
+    let mut feeding = Duration::ZERO;
     if let Some((publisher, readers)) = feed {
+        let began = Instant::now();
         publisher.after_tick(server);
         for reader in readers.iter_mut() {
             bytes += reader.take();
         }
+        feeding = began.elapsed();
     }
     std::hint::black_box(bytes);
-    start.elapsed()
+    (start.elapsed(), feeding)
 }
 
 /// One spectator's side of the feed, as `/live` reads it.
 struct Reader {
-    frames: tokio::sync::watch::Receiver<
-        Option<std::sync::Arc<quiver_server::net::spectators::LiveFrame>>,
-    >,
-    stats: tokio::sync::watch::Receiver<
-        Option<std::sync::Arc<quiver_server::net::spectators::LiveStats>>,
-    >,
+    frames: watch::Receiver<Option<Arc<LiveFrame>>>,
+    stats: watch::Receiver<Option<Arc<LiveStats>>>,
     frames_taken: u64,
 }
 
@@ -159,32 +133,49 @@ fn main() -> anyhow::Result<()> {
             Some((&mut publisher, &mut readers)),
         );
     }
+    // A round is two ticks of each server (one of them snapshots: 30 Hz at
+    // 60 Hz), so every round holds the same work.
     let mut alone = Vec::with_capacity(rounds);
     let mut with = Vec::with_capacity(rounds);
+    let mut ratios = Vec::with_capacity(rounds);
+    let mut share = Vec::with_capacity(rounds);
+    let (mut fed_total, mut watched_total) = (Duration::ZERO, Duration::ZERO);
     for round in 0..rounds {
-        now += TICK;
+        let mut a = Duration::ZERO;
+        let mut b = Duration::ZERO;
+        let mut fed = Duration::ZERO;
         // Which goes first alternates, so neither always finds caches warm.
-        let (a, b) = if round % 2 == 0 {
-            let a = tick(&mut plain, &plain_inputs, now, None);
-            let b = tick(
-                &mut watched,
-                &watched_inputs,
-                now,
-                Some((&mut publisher, &mut readers)),
-            );
-            (a, b)
+        let order = if round % 2 == 0 {
+            [false, true]
         } else {
-            let b = tick(
-                &mut watched,
-                &watched_inputs,
-                now,
-                Some((&mut publisher, &mut readers)),
-            );
-            let a = tick(&mut plain, &plain_inputs, now, None);
-            (a, b)
+            [true, false]
         };
-        alone.push(a.as_secs_f64() * 1e3);
-        with.push(b.as_secs_f64() * 1e3);
+        for watched_turn in order {
+            for _ in 0..2 {
+                let at = now + TICK;
+                if watched_turn {
+                    let (t, f) = tick(
+                        &mut watched,
+                        &watched_inputs,
+                        at,
+                        Some((&mut publisher, &mut readers)),
+                    );
+                    b += t;
+                    fed += f;
+                } else {
+                    a += tick(&mut plain, &plain_inputs, at, None).0;
+                }
+                now = at;
+            }
+            now -= 2 * TICK;
+        }
+        now += 2 * TICK;
+        alone.push(a.as_secs_f64() * 1e3 / 2.0);
+        with.push(b.as_secs_f64() * 1e3 / 2.0);
+        ratios.push(b.as_secs_f64() / a.as_secs_f64());
+        share.push(fed.as_secs_f64() / (b - fed).as_secs_f64());
+        fed_total += fed;
+        watched_total += b;
     }
     anyhow::ensure!(
         plain.players() == PLAYERS && watched.players() == PLAYERS,
@@ -192,10 +183,17 @@ fn main() -> anyhow::Result<()> {
     );
     let taken: u64 = readers.iter().map(|r| r.frames_taken).sum();
     let (a, b) = (median(&mut alone), median(&mut with));
+    let (ratio, share) = (median(&mut ratios), median(&mut share));
     println!(
-        "{PLAYERS} players, {rounds} ticks each, interleaved: median tick {a:.3} ms alone, \
-         {b:.3} ms with {SPECTATORS} spectators ({:+.1} %); frames taken by the spectators: {taken}",
-        (b / a - 1.0) * 100.0,
+        "{PLAYERS} players, {rounds} rounds of 2 ticks each, interleaved: median tick {a:.3} ms alone, \
+         {b:.3} ms with {SPECTATORS} spectators; median ratio per round {:+.2} %; \
+         the feed's own part of the watched tick {:.2} % (median), {:.2} % ({:.0} µs a tick) \
+         over the run, the stats' JSON every {:?} included; frames taken: {taken}",
+        (ratio - 1.0) * 100.0,
+        share * 100.0,
+        fed_total.as_secs_f64() / (watched_total - fed_total).as_secs_f64() * 100.0,
+        fed_total.as_secs_f64() * 1e6 / (2 * rounds) as f64,
+        quiver_server::net::spectators::STATS_EVERY,
     );
     Ok(())
 }

@@ -5,6 +5,9 @@
 use std::time::Duration;
 
 use quiver_client::core::{ClientCore, ClientOptions, ClientTransmit};
+use quiver_protocol::PROTOCOL_VERSION;
+use quiver_protocol::control::ClientControl;
+use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_scene::{Scene, library};
 use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
 
@@ -27,6 +30,42 @@ pub fn playground_server(max_clients: usize) -> ServerCore {
         ..ServerConfig::default()
     };
     ServerCore::new(config, source.to_string(), world).expect("server")
+}
+
+/// Joins `players` in-memory players (no links: their datagrams are handed
+/// to the core by the caller) named `bot0`, `bot1`, …; returns each one's id
+/// and the input datagram it sends every tick, pushing in a direction of
+/// its own. What the server benches and measurements play with.
+pub fn join_players(server: &mut ServerCore, players: usize) -> Vec<(ClientId, Vec<u8>)> {
+    let mut inputs = Vec::with_capacity(players);
+    for i in 0..players {
+        let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
+        server.handle_control(
+            Duration::ZERO,
+            client,
+            ClientControl::Hello {
+                version: PROTOCOL_VERSION,
+                name: format!("bot{i}"),
+                token: None,
+            },
+        );
+        let angle = i as f32 * 0.618;
+        let input = Input {
+            sequence: 1,
+            tick: 1,
+            movement: [angle.cos(), 0.0, angle.sin()],
+            jump: false,
+            grab: false,
+        };
+        let bytes = datagram::encode_client(&ClientDatagram::Input {
+            inputs: vec![input],
+            ack_snapshot_tick: 0,
+        })
+        .expect("an input datagram encodes");
+        inputs.push((client, bytes));
+    }
+    while server.poll_transmit().is_some() {}
+    inputs
 }
 
 /// Something a core handed out, as [`Harness::step_observed`] shows it.
