@@ -81,6 +81,9 @@ export class View {
 
   render() {
     this.dirty = false;
+    // What this picture shows, for tests that compare pictures with places
+    // (the state may move on before the picture reaches the screen).
+    this.drawn = { positions: this.state.positions.slice(), present: this.state.present.slice() };
     this.renderer.render(this.scene, this.camera);
     this.placeLabels();
     this.rendered += 1;
