@@ -5,7 +5,7 @@
 use serde::Deserialize;
 
 use quiver_physics::constraints::ConstraintKind;
-use quiver_physics::{ConstraintOrder, SolverKind};
+use quiver_physics::{ConstraintOrder, DtCorrection, SolverKind};
 
 /// The whole file.
 #[derive(Debug, Default, Deserialize)]
@@ -25,6 +25,16 @@ pub(crate) struct SceneFile {
     pub collider: Vec<super::format_bodies::ColliderTable>,
     pub collision: Option<super::format_bodies::CollisionTable>,
     pub avatar: Option<super::format_bodies::AvatarTable>,
+    #[serde(default)]
+    pub network: NetworkTable,
+}
+
+/// `[network]`: what a server running the scene sends its players.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct NetworkTable {
+    /// Metres; 0: every player looks at the whole world.
+    pub interest_radius: Option<f64>,
 }
 
 /// `[world]`: every key optional; defaults are those of `WorldSettings`.
@@ -42,6 +52,7 @@ pub(crate) struct WorldTable {
     pub solver: Option<SolverKind>,
     pub order: Option<ConstraintOrder>,
     pub relaxation: Option<f64>,
+    pub dt_correction: Option<DtCorrection>,
 }
 
 /// `[[particle]]`.

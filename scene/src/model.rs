@@ -97,6 +97,8 @@ pub struct Scene {
     pub(crate) colliders: Vec<SceneCollider>,
     pub(crate) collision: CollisionSettings,
     pub(crate) avatar: Option<AvatarTemplate>,
+    /// `[network] interest_radius` (m).
+    pub(crate) interest_radius: Option<f64>,
 }
 
 impl Scene {
@@ -126,10 +128,8 @@ impl Scene {
 
     /// The same scene stepped with `solver` at `dt`, refused like
     /// [`quiver_physics::World::set_solver`] and [`quiver_physics::World::set_dt`]. For tools that
-    /// compare steps (`quiver-server tradeoff`): building at the step, rather
-    /// than building and then calling `set_dt`, gives every particle the history
-    /// made for its own `h` (exact free fall from the first step), where the
-    /// dt-change correction keeps the start velocity only to `O(g Δh)`.
+    /// compare steps (`quiver-server tradeoff`): every particle's history is
+    /// made for its own `h` from the start, whatever the world's `dt_correction`.
     pub fn with_stepping(&self, solver: SolverSettings, dt: f64) -> Result<Scene, PhysicsError> {
         solver.validate()?;
         let mut scene = self.clone();
@@ -172,6 +172,12 @@ impl Scene {
     /// The player avatar template, when the scene has an `[avatar]` table.
     pub fn avatar(&self) -> Option<&AvatarTemplate> {
         self.avatar.as_ref()
+    }
+
+    /// `[network] interest_radius`, when the file gives one: beyond it a
+    /// server sends a player the world rarely (0: never limits).
+    pub fn interest_radius(&self) -> Option<f64> {
+        self.interest_radius
     }
 
     /// Every named particle and its id, in name order.

@@ -62,6 +62,15 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .as_ref()
         .map(|a| resolver.avatar(a))
         .transpose()?;
+    let interest_radius = file.network.interest_radius;
+    if let Some(radius) = interest_radius
+        && !(radius.is_finite() && radius >= 0.0)
+    {
+        return Err(resolver.error(
+            "network.interest_radius",
+            format!("{radius} must be a non-negative number of metres"),
+        ));
+    }
     Ok(Scene {
         source: source.to_owned(),
         name: file.world.name.clone(),
@@ -76,6 +85,7 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         colliders,
         collision,
         avatar,
+        interest_radius,
     })
 }
 
@@ -104,6 +114,9 @@ fn world_settings(world: &WorldTable, source: &str) -> Result<(WorldSettings, f6
     }
     if let Some(damping) = world.damping {
         settings.damping = damping;
+    }
+    if let Some(correction) = world.dt_correction {
+        settings.dt_correction = correction;
     }
     let solver = &mut settings.solver;
     if let Some(v) = world.iterations {

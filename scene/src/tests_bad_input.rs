@@ -61,6 +61,15 @@ fn unknown_keys_are_named() {
 }
 
 #[test]
+fn an_unknown_dt_correction_is_named() {
+    assert_error(
+        "[world]\ndt_correction = \"exact\"\n",
+        "world.dt_correction",
+        "unknown variant `exact`, expected `trajectory` or `seed`",
+    );
+}
+
+#[test]
 fn unknown_kind_is_named() {
     assert_error(
         &with_particles("[[constraint]]\nkind = \"hinge\"\na = 0\nb = 1\n"),
@@ -138,6 +147,11 @@ fn nan_and_infinity_are_named() {
     assert_error(
         "[[particle]]\nposition = [0, 0, 0]\nvelocity = [-inf, 0, 0]\nmass = 1\n",
         "particle[0].velocity",
+        "must be finite",
+    );
+    assert_error(
+        "[[body]]\nkind = \"box\"\nposition = [0, 1, 0]\nhalf_extents = [1, 1, 1]\nmass = 1\nangular_velocity = [0, nan, 0]\n",
+        "body[0].angular_velocity",
         "must be finite",
     );
     assert_error(
@@ -423,4 +437,23 @@ mod never_panics {
             parse_and_build(&edited);
         }
     }
+}
+
+#[test]
+fn the_interest_radius_is_read_and_a_bad_one_named() {
+    let scene = Scene::from_str("[network]\ninterest_radius = 12.5\n", "test.toml")
+        .expect("a radius parses");
+    assert_eq!(scene.interest_radius(), Some(12.5));
+    let none = Scene::from_str("", "test.toml").expect("an empty scene parses");
+    assert_eq!(none.interest_radius(), None);
+    assert_error(
+        "[network]\ninterest_radius = -1.0\n",
+        "network.interest_radius",
+        "-1 must be a non-negative number of metres",
+    );
+    assert_error(
+        "[network]\nradius = 3.0\n",
+        "network.radius",
+        "unknown field `radius`",
+    );
 }

@@ -142,16 +142,22 @@ fn dt_change_correction_keeps_velocities_the_uncorrected_change_does_not() {
         "--dt-shift=60hz:30hz",
     ]);
     let (_, rows) = r.shift.as_ref().expect("the experiment ran");
-    let (with, without) = (&rows[0], &rows[1]);
-    assert_eq!(with.velocity_jump, 0.0);
-    assert_eq!(with.energy_jump, 0.0);
-    assert_eq!(with.velocity_error_before, without.velocity_error_before);
-    assert!(without.velocity_jump > 0.1, "{without:?}");
+    let (exact, seed, none) = (&rows[0], &rows[1], &rows[2]);
+    assert!(exact.velocity_jump < 1e-12, "{exact:?}");
+    // The seed's formula: g (h' - h) / 2 = 0.082 m/s on each movable link.
     assert!(
-        without.energy_jump < 0.0,
+        seed.velocity_jump > 0.05 && seed.velocity_jump < 0.082,
+        "{seed:?}"
+    );
+    for row in [seed, none] {
+        assert_eq!(exact.velocity_error_before, row.velocity_error_before);
+    }
+    assert!(none.velocity_jump > 0.1, "{none:?}");
+    assert!(
+        none.energy_jump < 0.0,
         "half the velocity: less kinetic energy"
     );
-    assert!(without.velocity_error_after > with.velocity_error_after);
+    assert!(none.velocity_error_after > exact.velocity_error_after);
 }
 
 #[test]
@@ -218,29 +224,36 @@ fn bad_flags_are_refused_by_name() {
 }
 
 #[test]
-fn a_world_built_at_its_step_falls_exactly_where_a_switched_one_does_not() {
-    // Why the sweep builds each setting's world with `Scene::with_stepping`
-    // instead of building at the scene's 60 Hz and calling `set_dt`.
+fn a_world_built_at_its_step_falls_as_a_switched_one_does() {
+    // The sweep builds each setting's world with `Scene::with_stepping`; a
+    // world switched with `set_dt` falls the same, except with the seed's
+    // correction alone.
     let text = "[world]\ndt = 0.016666666666666666\n[[particle]]\nposition = [0.0, 100.0, 0.0]\nmass = 1.0\n";
-    let scene = quiver_scene::Scene::from_str(text, "free-fall").expect("valid scene");
     let h = 1.0 / 240.0;
-    let mut built = scene
-        .with_stepping(scene.settings().solver, h)
-        .expect("valid step")
-        .build()
-        .expect("builds");
-    let mut switched = scene.build().expect("builds");
-    switched.set_dt(h).expect("valid step");
-    for _ in 0..240 {
-        built.step();
-        switched.step();
-    }
+    let fall = |text: &str| {
+        let scene = quiver_scene::Scene::from_str(text, "free-fall").expect("valid scene");
+        let mut built = scene
+            .with_stepping(scene.settings().solver, h)
+            .expect("valid step")
+            .build()
+            .expect("builds");
+        let mut switched = scene.build().expect("builds");
+        switched.set_dt(h).expect("valid step");
+        for _ in 0..240 {
+            built.step();
+            switched.step();
+        }
+        let y = |w: &quiver_physics::World| w.particles().positions()[0].y;
+        (y(&built), y(&switched), scene)
+    };
     let exact = 100.0 - 0.5 * 9.81 * 1.0f64.powi(2);
-    let y = |w: &quiver_physics::World| w.particles().positions()[0].y;
-    assert!((y(&built) - exact).abs() < 1e-9, "{}", y(&built));
-    // The switched world keeps the start velocity of a 60 Hz history:
+    let (built, switched, scene) = fall(text);
+    assert!((built - exact).abs() < 1e-9, "{built}");
+    assert!((switched - exact).abs() < 1e-9, "{switched}");
+    // The seed's formula keeps the start velocity of a 60 Hz history:
     // g (1/60 - 1/240) / 2 = 6.1 cm/s too slow downwards, 6.1 cm after 1 s.
-    let off = y(&switched) - exact;
+    let (_, seed, _) = fall(&text.replace("[world]\n", "[world]\ndt_correction = \"seed\"\n"));
+    let off = seed - exact;
     assert!((off - 0.5 * 9.81 * (1.0 / 60.0 - h)).abs() < 1e-6, "{off}");
     assert!(scene.with_stepping(scene.settings().solver, 0.0).is_err());
 }

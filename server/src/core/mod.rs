@@ -38,6 +38,7 @@ mod sessions;
 mod simulation;
 mod snapshot;
 mod snapshots;
+mod states;
 
 use std::time::Duration;
 
@@ -74,7 +75,7 @@ pub struct LatestSnapshot<'a> {
     pub tick: u64,
     /// The world's time at that tick.
     pub time: f64,
-    pub state: &'a std::sync::Arc<quiver_protocol::datagram::SnapshotBody>,
+    pub state: &'a quiver_protocol::datagram::SnapshotBody,
 }
 
 /// What a client was sent last ([`ServerCore::last_sent`]).
@@ -118,8 +119,11 @@ impl ServerCore {
         world: World,
     ) -> Result<Self, ServerError> {
         config.validate()?;
+        let interest_radius = config
+            .interest_radius
+            .unwrap_or_else(|| interest::scene_radius(&world, &config.avatar.spawn));
         let sim = Simulation::new(&config, scene_source, world)?;
-        let snapshots = Snapshots::new(sim.world());
+        let snapshots = Snapshots::new(sim.world(), interest_radius);
         Ok(Self {
             config,
             sim,
@@ -173,6 +177,11 @@ impl ServerCore {
         self.counters
     }
 
+    /// The interest radius in force (m; 0: every client looks at everything).
+    pub fn interest_radius(&self) -> f64 {
+        self.snapshots.interest_radius()
+    }
+
     /// Tick cost in milliseconds over the whole run.
     pub fn tick_ms_total(&self) -> &Histogram {
         self.load.total_ms()
@@ -192,12 +201,12 @@ impl ServerCore {
 
     /// The newest snapshot capture, as sent to the players.
     pub fn latest_snapshot(&self) -> Option<LatestSnapshot<'_>> {
-        let (sequence, tick, time, state) = self.snapshots.newest()?;
+        let (sequence, frame) = self.snapshots.newest()?;
         Some(LatestSnapshot {
             sequence,
-            tick,
-            time,
-            state,
+            tick: frame.tick,
+            time: frame.time,
+            state: &frame.state,
         })
     }
 
@@ -210,10 +219,6 @@ impl ServerCore {
         self.config.snapshot_hz
     }
 
-    pub fn interest_radius(&self) -> f64 {
-        self.config.interest_radius
-    }
-
     /// What `client` was sent last: the tick and how many bodies and
     /// particles (everything, when snapshots are not chosen per client).
     pub fn last_sent(&self, client: ClientId) -> Option<LastSent> {
@@ -221,17 +226,23 @@ impl ServerCore {
         if session.phase != Phase::Playing {
             return None;
         }
-        let (tick, state) = if self.config.selective_snapshots() {
-            session.view.last_sent()?
+        let (_, newest) = self.snapshots.newest()?;
+        if self.snapshots.selective(&self.config) {
+            let (tick, entities) = session.view.last_sent()?;
+            // Entity ids number the bodies first.
+            let bodies = entities.partition_point(|&e| newest.is_body(e));
+            Some(LastSent {
+                tick,
+                bodies,
+                particles: entities.len() - bodies,
+            })
         } else {
-            let (_, tick, _, state) = self.snapshots.newest()?;
-            (tick, &**state)
-        };
-        Some(LastSent {
-            tick,
-            bodies: state.bodies.len(),
-            particles: state.particles.len(),
-        })
+            Some(LastSent {
+                tick: newest.tick,
+                bodies: newest.state.bodies.len(),
+                particles: newest.state.particles.len(),
+            })
+        }
     }
 
     /// A transport connection opened; returns its id. `max_datagram` is the

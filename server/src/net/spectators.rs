@@ -376,7 +376,7 @@ impl Publisher {
                 latest.sequence as u32,
                 latest.tick,
                 latest.time,
-                Arc::clone(latest.state),
+                Arc::new(latest.state.clone()),
             ));
         }
         let now = std::time::Instant::now();
