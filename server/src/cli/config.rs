@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::step_budget::SlowWorld;
+use crate::net::RetryPolicy;
+
 /// A bad config file.
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[error("{}: {}{reason}", file.display(), key.as_ref().map(|k| format!("`{k}`: ")).unwrap_or_default())]
@@ -37,6 +40,8 @@ pub struct FileSettings {
     pub max_bytes_per_sec: Option<u32>,
     pub state_file: Option<PathBuf>,
     pub save_every: Option<u64>,
+    pub quic_retry: Option<RetryPolicy>,
+    pub slow_world: Option<SlowWorld>,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
     pub max_spectators: Option<usize>,

@@ -11,11 +11,12 @@ use quiver_scene::{AvatarShape, Scene, SceneError, library};
 use super::config::{ConfigFileError, FileSettings};
 use super::secrets::{self, SecretFileError};
 use super::state_file::{self, StateFileError};
+use super::step_budget::{self, Plan, SlowWorld, TooSlow};
 use crate::core::{
     Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
 };
 use crate::net::spectators::{DEFAULT_MAX_SPECTATORS, Feed};
-use crate::net::{HttpEndpoint, Identity, NetError, Server, live};
+use crate::net::{GateLimits, HttpEndpoint, Identity, NetError, RetryPolicy, Server, live};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -75,6 +76,14 @@ pub struct ServeArgs {
     /// Time between saves of --state-file, at least 1 s (`30`, `30s`, `5m`) [default: 30s]
     #[arg(long, value_name = "DURATION", value_parser = quiver_flags::duration)]
     pub save_every: Option<Duration>,
+    /// When to answer a new address with a QUIC Retry (validating it before
+    /// any handshake work) [default: always]
+    #[arg(long, value_name = "WHEN")]
+    pub quic_retry: Option<RetryPolicy>,
+    /// What to do when the world's step, measured before listening, takes
+    /// longer than a tick [default: refuse]
+    #[arg(long, value_name = "WHAT")]
+    pub slow_world: Option<SlowWorld>,
     /// Serve /healthz, /readyz, /metrics and the live view (/, /live) over HTTP here (off unless given;
     /// loopback unless the server is open to the network or --http-token-file)
     #[arg(long, value_name = "ADDR")]
@@ -107,6 +116,8 @@ pub struct ServeSettings {
     pub limits: RateLimits,
     pub state_file: Option<PathBuf>,
     pub save_every: Duration,
+    pub quic_retry: RetryPolicy,
+    pub slow_world: SlowWorld,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
     pub max_spectators: usize,
@@ -175,6 +186,12 @@ pub enum ServeError {
          give --http-token-file, or bind --http to 127.0.0.1"
     )]
     OpenHttp(SocketAddr),
+    #[error(transparent)]
+    TooSlow(#[from] TooSlow),
+    #[error("cannot measure the world's step: {0}")]
+    StepProbe(#[source] std::io::Error),
+    #[error("cannot lower the tick rate to {hz} Hz: {reason}")]
+    LowerRate { hz: u32, reason: String },
 }
 
 impl ServeSettings {
@@ -232,6 +249,8 @@ impl ServeSettings {
                 .save_every
                 .or(file.save_every.map(Duration::from_secs))
                 .unwrap_or(Duration::from_secs(DEFAULT_SAVE_EVERY_SECS)),
+            quic_retry: args.quic_retry.or(file.quic_retry).unwrap_or_default(),
+            slow_world: args.slow_world.or(file.slow_world).unwrap_or_default(),
             http: args.http.or(file.http),
             http_token_file: args.http_token_file.clone().or(file.http_token_file),
             max_spectators: args
@@ -307,6 +326,31 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
     Ok(core)
 }
 
+/// Measures the step of the configured world at the configured rate
+/// ([`step_budget`]) and decides how to start.
+fn check_step(settings: &ServeSettings) -> Result<Plan, ServeError> {
+    let tick_hz = settings.server_config()?.tick_hz;
+    let text = scene_text(&settings.scene)?;
+    let mut world = Scene::from_str(&text, &settings.scene)?.build()?;
+    world
+        .set_dt(1.0 / f64::from(tick_hz))
+        .map_err(ServerError::from)?;
+    let step = step_budget::measure(world).map_err(ServeError::StepProbe)?;
+    let plan = step_budget::plan(step, tick_hz, settings.slow_world)?;
+    match plan {
+        Plan::AsAsked => tracing::info!("a step takes {step}: {tick_hz} Hz holds"),
+        Plan::Lowered(hz) => tracing::warn!(
+            "a step takes {step}, longer than a tick at {tick_hz} Hz: running at {hz} Hz \
+             (--slow-world lower-rate)"
+        ),
+        Plan::Behind => tracing::warn!(
+            "a step takes {step}, longer than a tick at {tick_hz} Hz: running at {tick_hz} Hz \
+             anyway (--slow-world as-asked); steps the server cannot make are dropped"
+        ),
+    }
+    Ok(plan)
+}
+
 /// Where a server went on from its state file.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Resumed {
@@ -337,8 +381,19 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     if settings.save_every < Duration::from_secs(1) {
         return Err(ServeError::SaveEvery);
     }
+    // Locked before anything is read, and held by the saver below for as
+    // long as the server runs.
+    let state_lock = match &settings.state_file {
+        Some(path) => Some(state_file::lock(path)?),
+        None => None,
+    };
     settings.check_http()?;
+    let plan = check_step(settings)?;
     let mut core = build_core(settings)?;
+    if let Plan::Lowered(hz) = plan {
+        core.set_tick_rate(hz)
+            .map_err(|reason| ServeError::LowerRate { hz, reason })?;
+    }
     let mut resumed = None;
     if let Some(path) = &settings.state_file
         && let Some(saved) = state_file::load(path)?
@@ -354,9 +409,16 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     }
     let identity = Identity::load_or_create(&settings.data_dir)?;
     let mut server = Server::bind(settings.bind, core, &identity)?;
+    server.set_gate_limits(GateLimits {
+        retry: settings.quic_retry,
+        ..GateLimits::default()
+    });
     if let Some(path) = &settings.state_file {
         let path = path.clone();
-        let save = move |state: &SavedState| save_and_log(&path, state);
+        let save = move |state: &SavedState| {
+            let _held = &state_lock;
+            save_and_log(&path, state);
+        };
         server.save_state_every(settings.save_every, Arc::new(save));
     }
     let http = match settings.http {
