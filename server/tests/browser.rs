@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use quiver_client::bot::Behaviour;
 use quiver_client::core::ClientOptions;
-use quiver_client::swarm::{self, Live, SwarmConfig};
+use quiver_client::swarm::{self, Live, Names, SwarmConfig};
 use quiver_tests::browser::{Browser, Image, Rect};
 use quiver_tests::scratch_dir;
 use serde_json::Value;
@@ -193,6 +193,7 @@ async fn the_live_view_shows_the_world_as_it_moves() -> anyhow::Result<()> {
         client: ClientOptions::default(),
         token: None,
         mint: None,
+        names: Names::default(),
     };
     let bot = tokio::spawn(swarm::run(config, Arc::new(Live::default())));
 

@@ -12,7 +12,7 @@ use anyhow::{Context, bail};
 use futures_util::{SinkExt, StreamExt};
 use quiver_client::bot::Behaviour;
 use quiver_client::core::ClientOptions;
-use quiver_client::swarm::{self, Live, Report, SwarmConfig};
+use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig};
 use quiver_server::net::live::{IN_FLIGHT, STALL};
 use quiver_tests::scratch_dir;
 use quiver_view::frame;
@@ -315,6 +315,7 @@ fn bots(server: &ServerProcess, bots: usize, seconds: u64) -> anyhow::Result<Rep
         client: ClientOptions::default(),
         token: None,
         mint: None,
+        names: Names::default(),
     };
     let run = std::thread::spawn(move || -> anyhow::Result<Report> {
         let runtime = tokio::runtime::Runtime::new()?;

@@ -3,10 +3,12 @@
 //! clock; scratch directories; the CSV that `quiver-server simulate` writes;
 //! `rope-bridge` stripped to a bare loop, the engine's pay-for-use yardstick;
 //! a crowd of in-memory players for the server's tick measurements;
-//! connection floods on loopback for the hostile tests.
+//! connection floods on loopback for the hostile tests; a stand-in for
+//! Agones's SDK server (`agones_sidecar`).
 //! Tests that run a binary live in that binary's package (`server/tests/`),
 //! where cargo builds it and sets `CARGO_BIN_EXE_<name>`.
 
+pub mod agones_sidecar;
 pub mod bare_rope;
 pub mod browser;
 pub mod crowd;

@@ -22,10 +22,11 @@ use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
 use super::gate::{Gate, GateLimits, Verdict};
+use super::log;
 use super::spectators::{Feed, Publisher};
 use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
-use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit};
+use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit, status};
 
 /// Connection events waiting for the driver; connection tasks wait when full.
 const EVENT_QUEUE: usize = 4096;
@@ -155,6 +156,11 @@ impl Server {
 
     pub fn fingerprint(&self) -> Fingerprint {
         self.fingerprint
+    }
+
+    /// Players at once: `--max-clients`, or the scene's `max_players` if lower.
+    pub fn max_clients(&self) -> usize {
+        self.core.max_clients()
     }
 
     /// What the tick loop publishes (for the HTTP endpoint).
@@ -368,7 +374,7 @@ impl Driver {
                 // the same deadline the handshake and the stream had.
                 let accepted = handle.accepted.saturating_duration_since(self.start);
                 let client = self.core.connect(accepted, max_datagram);
-                tracing::info!(client, %remote, max_datagram, "connected");
+                tracing::debug!(client, %remote, max_datagram, "connected");
                 self.by_conn.insert(conn, client);
                 self.peers.insert(
                     client,
@@ -397,9 +403,9 @@ impl Driver {
             }
             ConnEvent::Closed { conn, reason } => {
                 if let Some(client) = self.by_conn.remove(&conn) {
-                    tracing::info!(client, "disconnected: {reason}");
+                    tracing::debug!(client, "disconnected: {reason}");
                     self.peers.remove(&client);
-                    self.core.disconnect(client);
+                    self.core.disconnect(client, &reason);
                 }
             }
         }
@@ -419,20 +425,24 @@ impl Driver {
     /// Runs an operator command; true for `quit`.
     fn command(&mut self, request: OperatorRequest) -> bool {
         let answer = match &request.command {
-            OperatorCommand::TickRate(hz) => self.core.set_tick_rate(*hz).map(|()| {
-                tracing::info!(tick_hz = hz, "tick rate set by the operator");
-                format!("ok: tick rate {hz} Hz")
-            }),
+            OperatorCommand::TickRate(hz) => self
+                .core
+                .set_tick_rate(*hz)
+                .map(|()| format!("ok: tick rate {hz} Hz")),
             OperatorCommand::Kick { client, reason } => {
                 if self.core.session(*client).is_some() {
                     self.core.kick(*client, reason);
-                    tracing::info!(client, "kicked by the operator: {reason}");
                     Ok(format!("ok: kicked {client}"))
                 } else {
                     Err(format!("kick: no client {client}"))
                 }
             }
-            OperatorCommand::Status => Ok(self.status()),
+            OperatorCommand::Status => {
+                let mut named = self.gate.counters().named().to_vec();
+                named.extend(self.spectator_counters());
+                Ok(status::status_line(&self.core, &named))
+            }
+            OperatorCommand::Players => Ok(status::player_lines(&self.core)),
             OperatorCommand::Help => Ok(USAGE.to_string()),
             OperatorCommand::Quit => Ok("ok: shutting down".to_string()),
         };
@@ -441,33 +451,8 @@ impl Driver {
         quit
     }
 
-    fn status(&self) -> String {
-        let ms = self.core.tick_ms_total();
-        let gate = self.gate.counters();
-        let counters: Vec<String> = self
-            .core
-            .counters()
-            .named()
-            .iter()
-            .chain(gate.named().iter())
-            .map(|(name, value)| format!("{name}={value}"))
-            .chain(self.spectator_counters())
-            .collect();
-        format!(
-            "status: tick {} at {} Hz, {} players, {} connections, tick p50 {:.3} ms p99 {:.3} ms; \
-             counters: {}",
-            self.core.tick_count(),
-            self.core.tick_hz(),
-            self.core.players(),
-            self.peers.len(),
-            ms.quantile(0.5),
-            ms.quantile(0.99),
-            counters.join(" "),
-        )
-    }
-
     /// The spectator feed's counts, for `status`.
-    fn spectator_counters(&self) -> Vec<String> {
+    fn spectator_counters(&self) -> Vec<(&'static str, u64)> {
         let Some(publisher) = &self.publisher else {
             return Vec::new();
         };
@@ -475,18 +460,23 @@ impl Driver {
         let c = feed.counters();
         let load = |a: &std::sync::atomic::AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
         vec![
-            format!("spectators={}", feed.spectators()),
-            format!("spectators_admitted={}", load(&c.admitted)),
-            format!("spectators_refused={}", load(&c.refused)),
-            format!("spectator_frames_sent={}", load(&c.frames_sent)),
-            format!("spectator_frames_dropped={}", load(&c.frames_dropped)),
-            format!("spectator_bad_messages={}", load(&c.bad_messages)),
-            format!("spectators_stalled={}", load(&c.stalled)),
+            ("spectators", feed.spectators() as u64),
+            ("spectators_admitted", load(&c.admitted)),
+            ("spectators_refused", load(&c.refused)),
+            ("spectator_frames_sent", load(&c.frames_sent)),
+            ("spectator_frames_dropped", load(&c.frames_dropped)),
+            ("spectator_bad_messages", load(&c.bad_messages)),
+            ("spectators_stalled", load(&c.stalled)),
         ]
     }
 
-    /// Hands everything the core queued to the connections.
+    /// Logs what happened and hands everything the core queued to the
+    /// connections.
     fn route(&mut self) {
+        while let Some(event) = self.core.poll_event() {
+            log::event(&event);
+            self.telemetry.event(&event);
+        }
         while let Some(transmit) = self.core.poll_transmit() {
             match transmit {
                 Transmit::Datagram { client, bytes } => self.send_datagram(client, bytes),
@@ -504,7 +494,7 @@ impl Driver {
                         tracing::warn!(client, "control stream backed up: closing");
                         let quic = &peer.handle.quic;
                         quic.close(1u32.into(), b"control stream backed up");
-                        self.core.disconnect(client);
+                        self.core.disconnect(client, "control stream backed up");
                     }
                 }
                 Transmit::Close { client, reason } => {
