@@ -12,6 +12,7 @@ use quiver_flags::console::{self, LogFormat};
 use quiver_protocol::fingerprint;
 use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::cli::token::{self, TokenArgs};
+use quiver_server::cli::view::{self, ViewArgs};
 use quiver_server::cli::{secrets, state_file};
 use quiver_server::net::agones::Agones;
 use quiver_server::net::commands;
@@ -59,6 +60,8 @@ enum Command {
     },
     /// Sweep dt, substeps, iterations, solver and tolerance on a scene: cost against accuracy.
     Tradeoff(TradeoffArgs),
+    /// Replay a recording, a CSV or a scene in the viewer page, or take its picture.
+    View(ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +73,7 @@ fn main() -> ExitCode {
         Some(Command::Token(args)) => run_token(args),
         Some(Command::StateDump { file }) => run_state_dump(file),
         Some(Command::Tradeoff(args)) => run_tradeoff(args),
+        Some(Command::View(args)) => run_view(args),
         None => run_serve(&cli.serve),
     };
     match result {
@@ -170,6 +174,7 @@ fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         writeln!(stdout, "cert-sha256: {hex}")?;
         if let Some(http_addr) = http_addr {
             writeln!(stdout, "http: {http_addr}")?;
+            writeln!(stdout, "view: http://{http_addr}/")?;
         }
         if let Some(r) = &resumed {
             writeln!(
@@ -262,15 +267,28 @@ fn run_state_dump(path: &std::path::Path) -> anyhow::Result<()> {
 
 fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     let simulation = simulate::prepare(args)?;
-    let out = &args.out;
-    let file = File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut csv = BufWriter::new(file);
-    let summary = simulation.run(&mut csv)?;
-    csv.flush()
-        .with_context(|| format!("cannot write {}", out.display()))?;
+    let create = |path: &std::path::Path| -> anyhow::Result<BufWriter<File>> {
+        let file =
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(BufWriter::new(file))
+    };
+    let mut csv = args.out.as_deref().map(create).transpose()?;
+    let mut record = args.record.as_deref().map(create).transpose()?;
+    let summary = simulation.run_to(
+        csv.as_mut().map(|w| w as &mut dyn Write),
+        record.as_mut().map(|w| w as &mut dyn Write),
+    )?;
+    let outputs = [(csv, &args.out, "csv"), (record, &args.record, "recording")];
     let mut stdout = std::io::stdout().lock();
     write!(stdout, "{summary}")?;
-    writeln!(stdout, "csv: {}", out.display())?;
+    for (writer, path, what) in outputs {
+        if let (Some(mut writer), Some(path)) = (writer, path) {
+            writer
+                .flush()
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            writeln!(stdout, "{what}: {}", path.display())?;
+        }
+    }
     Ok(())
 }
 
@@ -291,6 +309,27 @@ fn run_tradeoff(args: &TradeoffArgs) -> anyhow::Result<()> {
         std::fs::write(path, report.svg()?)
             .with_context(|| format!("cannot write {}", path.display()))?;
         writeln!(stdout, "svg: {}", path.display())?;
+    }
+    Ok(())
+}
+
+fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
+    let (recording, world) = view::load(args)?;
+    let replay = quiver_view::Replay::new(&recording, &world);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let viewed = runtime.block_on(async {
+        let shutdown = shutdown_signal()?;
+        view::serve(args, replay, shutdown).await
+    })?;
+    if let view::Viewed::Picture { path, at } = viewed {
+        println!(
+            "screenshot: {} ({} at {at:.2} s)",
+            path.display(),
+            recording.scene_name
+        );
     }
     Ok(())
 }

@@ -10,6 +10,7 @@
 
 pub mod agones_sidecar;
 pub mod bare_rope;
+pub mod browser;
 pub mod crowd;
 pub mod flood;
 pub mod harness;

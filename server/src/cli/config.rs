@@ -44,6 +44,7 @@ pub struct FileSettings {
     pub slow_world: Option<SlowWorld>,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
+    pub max_spectators: Option<usize>,
     pub agones: Option<bool>,
     /// Seconds.
     pub agones_timeout: Option<u64>,

@@ -9,7 +9,8 @@
 //! - [`step_budget`]: the world's step measured before listening, against
 //!   the tick (`--slow-world`);
 //! - [`secrets`]: the connect-token secret and admin-token files;
-//! - [`token`]: `quiver-server token`, a signed connect token.
+//! - [`token`]: `quiver-server token`, a signed connect token;
+//! - [`view`]: `quiver-server view`, an offline run in the viewer page, or its picture.
 
 pub mod config;
 pub mod secrets;
@@ -17,3 +18,4 @@ pub mod serve;
 pub mod state_file;
 pub mod step_budget;
 pub mod token;
+pub mod view;

@@ -15,8 +15,8 @@ use super::step_budget::{self, Plan, SlowWorld, TooSlow};
 use crate::core::{
     Authenticator, RateLimits, ResumeError, SavedState, ServerConfig, ServerCore, ServerError,
 };
-use crate::net::HttpEndpoint;
-use crate::net::{GateLimits, Identity, NetError, RetryPolicy, Server};
+use crate::net::spectators::{DEFAULT_MAX_SPECTATORS, Feed};
+use crate::net::{GateLimits, HttpEndpoint, Identity, NetError, RetryPolicy, Server, live};
 
 pub const DEFAULT_BIND: &str = "127.0.0.1:4433";
 pub const DEFAULT_DATA_DIR: &str = "./quiver-data";
@@ -87,7 +87,7 @@ pub struct ServeArgs {
     /// longer than a tick [default: refuse]
     #[arg(long, value_name = "WHAT", env = "QUIVER_SLOW_WORLD")]
     pub slow_world: Option<SlowWorld>,
-    /// Serve /healthz, /readyz and /metrics over HTTP here (off unless given;
+    /// Serve /healthz, /readyz, /metrics and the live view (/, /live) over HTTP here (off unless given;
     /// loopback unless the server is open to the network or --http-token-file)
     #[arg(long, value_name = "ADDR", env = "QUIVER_HTTP")]
     pub http: Option<SocketAddr>,
@@ -95,6 +95,10 @@ pub struct ServeArgs {
     /// `Authorization: Bearer` and the token in this file
     #[arg(long, value_name = "FILE", env = "QUIVER_HTTP_TOKEN_FILE")]
     pub http_token_file: Option<PathBuf>,
+    /// Browsers watching the live view (`/` and `/live` on --http) at once;
+    /// more are turned away [default: 8]
+    #[arg(long, value_name = "N")]
+    pub max_spectators: Option<usize>,
     /// Run as an Agones GameServer: Ready once listening, Health every
     /// second, player tracking, labels, Shutdown at the end (the SDK server
     /// on localhost:$AGONES_SDK_GRPC_PORT)
@@ -131,6 +135,7 @@ pub struct ServeSettings {
     pub slow_world: SlowWorld,
     pub http: Option<SocketAddr>,
     pub http_token_file: Option<PathBuf>,
+    pub max_spectators: usize,
     pub agones: bool,
     pub agones_timeout: Duration,
     pub exit_when_empty: Option<Duration>,
@@ -269,6 +274,10 @@ impl ServeSettings {
             slow_world: args.slow_world.or(file.slow_world).unwrap_or_default(),
             http: args.http.or(file.http),
             http_token_file: args.http_token_file.clone().or(file.http_token_file),
+            max_spectators: args
+                .max_spectators
+                .or(file.max_spectators)
+                .unwrap_or(DEFAULT_MAX_SPECTATORS),
             agones: args.agones || file.agones.unwrap_or(false),
             agones_timeout: args
                 .agones_timeout
@@ -445,7 +454,10 @@ pub fn start(settings: &ServeSettings) -> Result<Started, ServeError> {
     }
     let http = match settings.http {
         Some(addr) => {
-            let endpoint = HttpEndpoint::bind(addr, &server.telemetry())?;
+            // The viewer watches the very captures the players are sent.
+            let feed = Feed::new(server.core(), &settings.scene, settings.max_spectators);
+            server.spectate(feed.clone());
+            let endpoint = HttpEndpoint::bind(addr, &server.telemetry())?.merge(live::routes(feed));
             Some(match &settings.http_token_file {
                 Some(path) => endpoint.require_token(secrets::load_admin_token(path)?),
                 None => endpoint,

@@ -73,6 +73,25 @@ pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
 pub use snapshot::capture as capture_snapshot;
 
+/// The newest snapshot capture ([`ServerCore::latest_snapshot`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LatestSnapshot<'a> {
+    /// Captures made so far (this one included).
+    pub sequence: u64,
+    pub tick: u64,
+    /// The world's time at that tick.
+    pub time: f64,
+    pub state: &'a quiver_protocol::datagram::SnapshotBody,
+}
+
+/// What a client was sent last ([`ServerCore::last_sent`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LastSent {
+    pub tick: u64,
+    pub bodies: usize,
+    pub particles: usize,
+}
+
 /// Errors building a server.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -203,6 +222,52 @@ impl ServerCore {
 
     pub fn clients(&self) -> impl Iterator<Item = ClientId> + '_ {
         self.sessions.ids()
+    }
+
+    /// The newest snapshot capture, as sent to the players.
+    pub fn latest_snapshot(&self) -> Option<LatestSnapshot<'_>> {
+        let (sequence, frame) = self.snapshots.newest()?;
+        Some(LatestSnapshot {
+            sequence,
+            tick: frame.tick,
+            time: frame.time,
+            state: &frame.state,
+        })
+    }
+
+    /// The avatar pool's particles (after the scene's own).
+    pub fn avatar_particles(&self) -> &[quiver_physics::ParticleId] {
+        self.sim.avatar_particles()
+    }
+
+    pub fn snapshot_hz(&self) -> u32 {
+        self.config.snapshot_hz
+    }
+
+    /// What `client` was sent last: the tick and how many bodies and
+    /// particles (everything, when snapshots are not chosen per client).
+    pub fn last_sent(&self, client: ClientId) -> Option<LastSent> {
+        let session = self.sessions.get(client)?;
+        if session.phase != Phase::Playing {
+            return None;
+        }
+        let (_, newest) = self.snapshots.newest()?;
+        if self.snapshots.selective(&self.config) {
+            let (tick, entities) = session.view.last_sent()?;
+            // Entity ids number the bodies first.
+            let bodies = entities.partition_point(|&e| newest.is_body(e));
+            Some(LastSent {
+                tick,
+                bodies,
+                particles: entities.len() - bodies,
+            })
+        } else {
+            Some(LastSent {
+                tick: newest.tick,
+                bodies: newest.state.bodies.len(),
+                particles: newest.state.particles.len(),
+            })
+        }
     }
 
     /// A transport connection opened; returns its id. `max_datagram` is the

@@ -324,6 +324,12 @@ impl ClientView {
         chosen.sort_unstable();
     }
 
+    /// The newest snapshot sent to the client: its tick and entities
+    /// (increasing).
+    pub fn last_sent(&self) -> Option<(u64, &[EntityId])> {
+        self.flights.back().map(|f| (f.tick, f.entities.as_slice()))
+    }
+
     /// Notes that `chosen` went to the client as snapshot `seq` at `tick`.
     pub fn record_sent(&mut self, seq: u32, tick: u64, chosen: &[EntityId]) {
         for &e in chosen {

@@ -58,6 +58,19 @@ impl Snapshots {
         }
     }
 
+    /// Whether each client gets its own choice ([`super::selective`]): with
+    /// a budget or an interest radius.
+    pub fn selective(&self, config: &ServerConfig) -> bool {
+        config.snapshot_budget_bits().is_some() || self.interest_radius > 0.0
+    }
+
+    /// The newest capture and how many were made (this one included).
+    /// Spectators are shown this, the very state the players were sent.
+    pub fn newest(&self) -> Option<(u64, &Frame)> {
+        let frame = self.ring.newest()?;
+        Some((u64::from(self.ring.sequence()), frame))
+    }
+
     /// A resumed world at `time`: its first snapshot is due then.
     pub fn resume_at(&mut self, time: f64) {
         self.next_time = time;
@@ -80,7 +93,7 @@ impl Snapshots {
                     .capture(world, seq, tick, self.ring.newest().map(|f| &**f)),
             );
         let allowance = config.snapshot_budget_bits();
-        let sent = if allowance.is_some() || self.interest_radius > 0.0 {
+        let sent = if self.selective(config) {
             let selection = Selection {
                 frame: &frame,
                 ring: &self.ring,

@@ -23,6 +23,7 @@ use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outg
 use super::error::NetError;
 use super::gate::{Gate, GateLimits, Verdict};
 use super::log;
+use super::spectators::{Feed, Publisher};
 use super::telemetry::Telemetry;
 use super::tls::{self, Identity};
 use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit, status};
@@ -79,6 +80,8 @@ pub struct Server {
     gate: Gate,
     /// Saving the world (`--state-file`).
     saving: Option<Saving>,
+    /// The spectator feed (`/live`), if the viewer is served.
+    feed: Option<Feed>,
     telemetry: Telemetry,
 }
 
@@ -117,6 +120,7 @@ impl Server {
             fingerprint: identity.fingerprint(),
             gate: Gate::new(GateLimits::default()),
             saving: None,
+            feed: None,
             telemetry,
         })
     }
@@ -129,6 +133,16 @@ impl Server {
     /// Saves the world with `save` every `every` and when stopping.
     pub fn save_state_every(&mut self, every: Duration, save: SaveState) {
         self.saving = Some(Saving { every, save });
+    }
+
+    /// Publishes every snapshot capture and the overlay's numbers to `feed`.
+    pub fn spectate(&mut self, feed: Feed) {
+        self.feed = Some(feed);
+    }
+
+    /// The core, before it runs (to describe its world to spectators).
+    pub fn core(&self) -> &ServerCore {
+        &self.core
     }
 
     /// The address actually bound.
@@ -168,7 +182,9 @@ impl Server {
             events_tx,
             self.gate.clone(),
         ));
+        let publisher = self.feed.map(|feed| Publisher::new(feed, &self.core));
         let mut driver = Driver {
+            publisher,
             core: self.core,
             gate: self.gate,
             start: Instant::now(),
@@ -286,6 +302,7 @@ async fn accept_loop(endpoint: quinn::Endpoint, events: mpsc::Sender<ConnEvent>,
 /// The core and the connections it talks to.
 struct Driver {
     core: ServerCore,
+    publisher: Option<Publisher>,
     gate: Gate,
     start: Instant,
     peers: HashMap<ClientId, Peer>,
@@ -331,6 +348,9 @@ impl Driver {
         self.telemetry.observe_tick(elapsed);
         let sent = (self.sent.datagrams, self.sent.bytes);
         self.telemetry.publish(&self.core, self.peers.len(), sent);
+        if let Some(publisher) = &mut self.publisher {
+            publisher.after_tick(&self.core);
+        }
         if steps > 0 {
             // Path MTU discovery can grow (or a path change shrink) the limit.
             for (&client, peer) in &mut self.peers {
@@ -417,7 +437,11 @@ impl Driver {
                     Err(format!("kick: no client {client}"))
                 }
             }
-            OperatorCommand::Status => Ok(status::status_line(&self.core, &self.gate.counters().named())),
+            OperatorCommand::Status => {
+                let mut named = self.gate.counters().named().to_vec();
+                named.extend(self.spectator_counters());
+                Ok(status::status_line(&self.core, &named))
+            }
             OperatorCommand::Players => Ok(status::player_lines(&self.core)),
             OperatorCommand::Help => Ok(USAGE.to_string()),
             OperatorCommand::Quit => Ok("ok: shutting down".to_string()),
@@ -425,6 +449,25 @@ impl Driver {
         let quit = request.command == OperatorCommand::Quit;
         let _ = request.reply.send(answer);
         quit
+    }
+
+    /// The spectator feed's counts, for `status`.
+    fn spectator_counters(&self) -> Vec<(&'static str, u64)> {
+        let Some(publisher) = &self.publisher else {
+            return Vec::new();
+        };
+        let feed = publisher.feed();
+        let c = feed.counters();
+        let load = |a: &std::sync::atomic::AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
+        vec![
+            ("spectators", feed.spectators() as u64),
+            ("spectators_admitted", load(&c.admitted)),
+            ("spectators_refused", load(&c.refused)),
+            ("spectator_frames_sent", load(&c.frames_sent)),
+            ("spectator_frames_dropped", load(&c.frames_dropped)),
+            ("spectator_bad_messages", load(&c.bad_messages)),
+            ("spectators_stalled", load(&c.stalled)),
+        ]
     }
 
     /// Logs what happened and hands everything the core queued to the
@@ -483,6 +526,9 @@ impl Driver {
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
+        if let Some(publisher) = &mut self.publisher {
+            publisher.sent(client, bytes.len());
+        }
         let len = bytes.len() as u64;
         match peer.handle.quic.send_datagram(bytes) {
             Ok(()) => {

@@ -12,7 +12,9 @@
 //! - [`telemetry`]: what the tick loop publishes for readers outside it;
 //! - [`agones`]: `--agones`, the server as an Agones GameServer;
 //! - [`http`]: the HTTP endpoint (`--http`): health, readiness, metrics, and
-//!   the router other modules add routes to.
+//!   the router other modules add routes to;
+//! - [`spectators`]: the spectator feed the driver publishes to, and
+//!   [`live`]: a spectator's WebSocket (`/live`) and the viewer's routes.
 
 pub mod agones;
 pub mod commands;
@@ -21,7 +23,9 @@ pub mod driver;
 mod error;
 pub mod gate;
 pub mod http;
+pub mod live;
 mod log;
+pub mod spectators;
 pub mod telemetry;
 pub mod tls;
 
