@@ -6,7 +6,11 @@
 //! damping. Quiver runs 4 substeps × 4 iterations and rapier its default 4
 //! solver iterations (4 substeps of one PGS iteration) unless told otherwise,
 //! so the two can be compared at equal penetration as well as at equal
-//! settings; rapier's bodies may not sleep and CCD is off. Both on one thread.
+//! settings. Neither engine sleeps unless `--sleep` is given: Quiver's world
+//! sleeps by default, so it is turned off here (`SleepSettings::off`) to match
+//! rapier's bodies built with `can_sleep(false)`; with `--sleep` both sleep
+//! with their defaults (Quiver's `SleepSettings::default`, rapier's
+//! `can_sleep(true)`). CCD is off. Both on one thread.
 //!
 //! One untimed run of each engine measures, every step, the deepest overlap
 //! of any two boxes, by one separating-axis test on the poses both engines
@@ -16,13 +20,15 @@
 //! steps (the pour, the impacts, the settling); the figure printed is the
 //! median of the repeats.
 //!
-//! `cargo run --release --manifest-path compare/rapier/Cargo.toml --bin box_pile -- [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4]`
+//! `cargo run --release --manifest-path compare/rapier/Cargo.toml --bin box_pile -- [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4] [--sleep]`
 
 use std::time::Instant;
 
 use quiver_physics::bodies::{BodyId, Pose, box_overlap};
 use quiver_physics::stats::median;
-use quiver_physics::{DQuat, DVec3, Material, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::{
+    DQuat, DVec3, Material, SleepSettings, SolverSettings, World, WorldSettings, builders,
+};
 use rapier3d::na::Unit;
 use rapier3d::prelude::*;
 
@@ -41,6 +47,8 @@ struct Options {
     quiver_iterations: u32,
     quiver_substeps: u32,
     rapier_iterations: usize,
+    /// Both engines may sleep (each with its defaults); neither does otherwise.
+    sleep: bool,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -50,6 +58,7 @@ fn parse_args() -> Result<Options, String> {
         quiver_iterations: 4,
         quiver_substeps: 4,
         rapier_iterations: 4,
+        sleep: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -67,9 +76,10 @@ fn parse_args() -> Result<Options, String> {
             }
             "--quiver-substeps" => options.quiver_substeps = number("--quiver-substeps")? as u32,
             "--rapier-iterations" => options.rapier_iterations = number("--rapier-iterations")?,
+            "--sleep" => options.sleep = true,
             other => {
                 return Err(format!(
-                    "unknown argument {other}; usage: [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4]"
+                    "unknown argument {other}; usage: [--steps 600] [--repeats 5] [--quiver-iterations 4] [--quiver-substeps 4] [--rapier-iterations 4] [--sleep]"
                 ));
             }
         }
@@ -77,7 +87,7 @@ fn parse_args() -> Result<Options, String> {
     Ok(options)
 }
 
-fn quiver_world(iterations: u32, substeps: u32) -> (World, Vec<BodyId>) {
+fn quiver_world(iterations: u32, substeps: u32, sleep: bool) -> (World, Vec<BodyId>) {
     let settings = WorldSettings {
         solver: SolverSettings {
             iterations,
@@ -87,6 +97,11 @@ fn quiver_world(iterations: u32, substeps: u32) -> (World, Vec<BodyId>) {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, DT).expect("valid settings");
+    if !sleep {
+        world
+            .set_sleep_settings(SleepSettings::off())
+            .expect("valid settings");
+    }
     let material = Material {
         static_friction: FRICTION,
         kinetic_friction: 0.4,
@@ -111,8 +126,8 @@ fn vector(v: DVec3) -> Vector {
 
 /// The same scene in rapier: the cubes where Quiver's builder put them, the
 /// floor as a half-space, the walls as `open_box`'s cuboids.
-fn rapier_world(iterations: usize) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
-    let (reference, boxes) = quiver_world(4, 4);
+fn rapier_world(iterations: usize, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
+    let (reference, boxes) = quiver_world(4, 4, false);
     let mut world = PhysicsWorld::new();
     world.gravity = vector(reference.settings().gravity);
     world.integration_parameters.dt = DT as Real;
@@ -161,7 +176,7 @@ fn rapier_world(iterations: usize) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
                     RigidBodyBuilder::dynamic()
                         .translation(vector(pose.position))
                         .rotation(vector(axis * angle))
-                        .can_sleep(false),
+                        .can_sleep(sleep),
                     ColliderBuilder::cuboid(e, e, e)
                         .mass(MASS as Real)
                         .friction(FRICTION as Real)
@@ -225,11 +240,15 @@ enum Which {
 fn build(which: Which, options: &Options) -> Box<dyn Engine> {
     match which {
         Which::Quiver => {
-            let (world, boxes) = quiver_world(options.quiver_iterations, options.quiver_substeps);
+            let (world, boxes) = quiver_world(
+                options.quiver_iterations,
+                options.quiver_substeps,
+                options.sleep,
+            );
             Box::new(Quiver(world, boxes))
         }
         Which::Rapier => {
-            let (world, handles) = rapier_world(options.rapier_iterations);
+            let (world, handles) = rapier_world(options.rapier_iterations, options.sleep);
             Box::new(Rapier(world, handles))
         }
     }
@@ -293,13 +312,18 @@ fn main() {
     };
     println!(
         "scene: {COUNT} cubes of {SIZE} m, {MASS} kg, into a {} m wide box, dt 1/60 s, {} steps, \
-         {} repeats; quiver {} substeps x {} iterations, rapier {} iterations, no sleeping",
+         {} repeats; quiver {} substeps x {} iterations, rapier {} iterations, {}",
         2.0 * HALF_WIDTH,
         options.steps,
         options.repeats,
         options.quiver_substeps,
         options.quiver_iterations,
-        options.rapier_iterations
+        options.rapier_iterations,
+        if options.sleep {
+            "both sleeping (each engine's defaults)"
+        } else {
+            "no sleeping"
+        }
     );
     let engines = [Which::Quiver, Which::Rapier];
     let qualities: Vec<_> = engines.iter().map(|&e| quality(e, &options)).collect();
