@@ -19,14 +19,16 @@
 //! `Collected` divided by the step counts printed gives the instructions per
 //! step while moving and at rest; the run is deterministic, so both runs stop
 //! `moving` at the same step. `--no-sleep` turns sleeping off, for the cost of
-//! the same steps when nothing sleeps.
+//! the same steps when nothing sleeps; `--displacement D` sets
+//! [`SleepSettings::displacement`] (m/s), to see whether slow creep is what
+//! keeps the pile awake.
 
 use std::hint::black_box;
 
 use quiver_physics::{Material, SleepSettings, SolverSettings, World, WorldSettings, builders};
 
 /// Builds the pile; sleeping on unless `sleep` is false.
-fn pile(sleep: bool) -> World {
+fn pile(sleep: bool, displacement: Option<f64>) -> World {
     let settings = WorldSettings {
         solver: SolverSettings {
             iterations: 4,
@@ -36,11 +38,15 @@ fn pile(sleep: bool) -> World {
         ..WorldSettings::default()
     };
     let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
-    if !sleep {
-        world
-            .set_sleep_settings(SleepSettings::off())
-            .expect("valid settings");
+    let mut settings = if sleep {
+        SleepSettings::default()
+    } else {
+        SleepSettings::off()
+    };
+    if let Some(d) = displacement {
+        settings.displacement = d;
     }
+    world.set_sleep_settings(settings).expect("valid settings");
     let desc = builders::BoxPileDesc {
         count: 200,
         size: 0.2,
@@ -99,6 +105,7 @@ fn speeds(world: &World) -> (usize, f64) {
 
 fn main() {
     let (mut max_steps, mut rest_steps, mut sleep) = (1200u64, 600u64, true);
+    let mut displacement = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         let mut number = |name: &str| -> u64 {
@@ -114,15 +121,22 @@ fn main() {
             "--max-steps" => max_steps = number("--max-steps"),
             "--rest-steps" => rest_steps = number("--rest-steps"),
             "--no-sleep" => sleep = false,
+            "--displacement" => match args.next().and_then(|v| v.parse::<f64>().ok()) {
+                Some(d) if d > 0.0 && d <= 1.0 => displacement = Some(d),
+                _ => {
+                    eprintln!("--displacement needs a speed above 0 and at most 1 m/s");
+                    std::process::exit(2);
+                }
+            },
             other => {
                 eprintln!(
-                    "unknown argument {other}; usage: box_pile_rest [--max-steps 1200] [--rest-steps 600] [--no-sleep]"
+                    "unknown argument {other}; usage: box_pile_rest [--max-steps 1200] [--rest-steps 600] [--no-sleep] [--displacement 0.01]"
                 );
                 std::process::exit(2);
             }
         }
     }
-    let mut world = pile(sleep);
+    let mut world = pile(sleep, displacement);
     let (steps, slept) = moving(&mut world, max_steps);
     let awake_then = world.particles().len() - world.asleep_count();
     let (fast, fastest) = speeds(&world);
