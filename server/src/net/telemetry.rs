@@ -134,18 +134,26 @@ impl Telemetry {
     /// (`--exit-when-empty`): the match is over.
     pub async fn emptied(&self, empty: Duration) {
         let mut published = self.subscribe();
+        // Joins are counted rather than players watched: the channel keeps
+        // only the newest copy, so a player who joined and left between two
+        // looks would otherwise never have been seen.
+        let Ok(mut joins) = published
+            .wait_for(|p| p.counters.joins > 0)
+            .await
+            .map(|p| p.counters.joins)
+        else {
+            return std::future::pending().await;
+        };
         loop {
-            // Wait for a player.
-            if published.wait_for(|p| p.players > 0).await.is_err() {
-                return std::future::pending().await;
-            }
-            // Then for `empty` without one.
             if published.wait_for(|p| p.players == 0).await.is_err() {
                 return std::future::pending().await;
             }
-            let back = published.wait_for(|p| p.players > 0);
-            if tokio::time::timeout(empty, back).await.is_err() {
-                return;
+            let seen = joins;
+            let back = published.wait_for(|p| p.players > 0 || p.counters.joins > seen);
+            match tokio::time::timeout(empty, back).await {
+                Err(_) => return,
+                Ok(Err(_)) => return std::future::pending().await,
+                Ok(Ok(p)) => joins = p.counters.joins,
             }
         }
     }
