@@ -186,9 +186,13 @@ async fn a_tick_rate_change_from_stdin_is_announced_velocity_stays_continuous_an
     );
     // Free fall: every interval's acceleration is -g, across the change too
     // (without the dt-change correction the velocity would jump by half).
+    // A snapshot's velocity is the mean over the tick before it, the
+    // velocity half a tick earlier: each sample is dated there, at its own
+    // tick's length (60 Hz up to the change, 30 Hz after).
+    let dated = |tick: u64, time: f64| time - 0.5 / if tick <= at { 60.0 } else { 30.0 };
     for pair in fall.windows(2) {
         let ((t0, time0, v0), (t1, time1, v1)) = (pair[0], pair[1]);
-        let acceleration = (v1 - v0) / (time1 - time0);
+        let acceleration = (v1 - v0) / (dated(t1, time1) - dated(t0, time0));
         assert!(
             (acceleration + 9.81).abs() < 0.6,
             "ticks {t0}..{t1} (change at {at}): v {v0:.4} -> {v1:.4} m/s, a = {acceleration:.3}"
