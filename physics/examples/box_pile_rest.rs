@@ -20,8 +20,8 @@
 //! step while moving and at rest; the run is deterministic, so both runs stop
 //! `moving` at the same step. `--no-sleep` turns sleeping off, for the cost of
 //! the same steps when nothing sleeps; `--displacement D` sets
-//! [`SleepSettings::displacement`] (m/s), to see whether slow creep is what
-//! keeps the pile awake.
+//! [`SleepSettings::displacement`] (m/s), the net creep per second a box
+//! may have and still rest.
 
 use std::hint::black_box;
 
@@ -86,8 +86,9 @@ fn resting(world: &mut World, steps: u64) -> u32 {
         .unwrap_or(0)
 }
 
-/// How many movable particles the last step moved faster than the sleep
-/// speed, and the fastest speed (m/s): why an island stays awake.
+/// How many movable particles the last substep moved faster than the sleep
+/// speed, and the fastest speed (m/s): why an island stays awake. The
+/// previous positions are the last substep's, so the speed is over its `h`.
 fn speeds(world: &World) -> (usize, f64) {
     let p = world.particles();
     let limit = world.sleep_settings().velocity;
@@ -97,7 +98,7 @@ fn speeds(world: &World) -> (usize, f64) {
         .zip(p.previous_positions())
         .zip(p.inverse_masses())
         .filter(|(_, w)| **w > 0.0)
-        .map(|((x, x0), _)| (*x - *x0).length() / world.dt())
+        .map(|((x, x0), _)| (*x - *x0).length() / world.substep_dt())
         .collect();
     let fast = speeds.iter().filter(|&&v| v >= limit).count();
     (fast, speeds.iter().copied().fold(0.0, f64::max))

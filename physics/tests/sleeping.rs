@@ -85,10 +85,8 @@ fn with_sleeping_off_nothing_sleeps() {
     assert!(!world.is_asleep(id).expect("known"));
 }
 
-#[test]
-fn a_slow_creep_stays_awake_until_the_drift_allowed_covers_it() -> TestResult {
-    // 3 cm/s across frictionless ice: below the speed threshold (5 cm/s),
-    // above the drift allowed (1 cm/s), so it does not sleep.
+/// A world whose ground is frictionless ice, and the ice.
+fn ice_world() -> Result<(World, Material), Box<dyn std::error::Error>> {
     let mut world = earth_world(DT);
     let ice = Material {
         static_friction: 0.0,
@@ -102,6 +100,14 @@ fn a_slow_creep_stays_awake_until_the_drift_allowed_covers_it() -> TestResult {
         },
         ice,
     )?;
+    Ok((world, ice))
+}
+
+#[test]
+fn a_slow_creep_stays_awake_until_the_drift_allowed_covers_it() -> TestResult {
+    // 3 cm/s across frictionless ice: below the speed threshold (5 cm/s),
+    // above the drift allowed (1 cm/s), so it does not sleep.
+    let (mut world, ice) = ice_world()?;
     let id = ball(&mut world, DVec3::new(0.0, RADIUS, 0.0));
     world.set_material(id, ice)?;
     world.set_velocity(id, DVec3::new(0.03, 0.0, 0.0))?;
@@ -425,5 +431,143 @@ fn boxes_near_enough_to_wake_each_other_sleep_together_and_stay_asleep() -> Test
     for _ in 0..120 {
         assert_eq!(world.step().asleep, 16, "woke without a cause");
     }
+    Ok(())
+}
+
+#[test]
+fn a_creep_below_the_drift_allowed_sleeps_however_long_it_lasts() -> TestResult {
+    // Two balls side by side on frictionless ice, touching (one island),
+    // sliding at 0.9 cm/s: below the drift allowed (1 cm/s). The second
+    // starts its rest a quarter second after the first, so their rests are
+    // out of step: if the drift were measured from where each rest began,
+    // each would use up its 5 mm every 0.56 s, never both past the half
+    // second at once, and the island would never sleep.
+    let (mut world, ice) = ice_world()?;
+    let creep = DVec3::new(0.009, 0.0, 0.0);
+    let a = ball(&mut world, DVec3::new(0.0, RADIUS, 0.0));
+    let b = ball(&mut world, DVec3::new(0.0, RADIUS, 2.0 * RADIUS));
+    for id in [a, b] {
+        world.set_material(id, ice)?;
+        world.set_velocity(id, creep)?;
+    }
+    for _ in 0..15 {
+        world.step();
+    }
+    // One step at 10 cm/s restarts the second ball's rest.
+    world.set_velocity(b, DVec3::new(0.1, 0.0, 0.0))?;
+    world.step();
+    world.set_velocity(b, creep)?;
+    let steps = until_asleep(&mut world, a, 300);
+    assert!(world.is_asleep(b)?, "one island");
+    // The second ball rests from then on, and the island sleeps a half
+    // second (30 steps) later.
+    assert!(
+        (29..=32).contains(&steps),
+        "asleep {steps} steps after the kick"
+    );
+    Ok(())
+}
+
+/// A 40-box pile (`builders::box_pile`, 0.2 m cubes poured into an open box
+/// 1.2 m wide) on the box pile's settings, and its cubes.
+fn box_pile() -> Result<(World, Vec<quiver_physics::bodies::BodyId>), Box<dyn std::error::Error>> {
+    let solver = quiver_physics::SolverSettings {
+        iterations: 4,
+        substeps: 4,
+        ..quiver_physics::SolverSettings::default()
+    };
+    let settings = quiver_physics::WorldSettings {
+        solver,
+        ..quiver_physics::WorldSettings::default()
+    };
+    let mut world = World::new(settings, DT)?;
+    let material = Material {
+        static_friction: 0.5,
+        kinetic_friction: 0.4,
+        restitution: 0.0,
+    };
+    let desc = builders::BoxPileDesc {
+        count: 40,
+        size: 0.2,
+        mass: 0.5,
+        half_width: 0.6,
+        wall_height: 2.0,
+        seed: 7,
+        material,
+    };
+    let cubes = builders::box_pile(&mut world, &desc, None)?;
+    Ok((world, cubes))
+}
+
+/// Steps until every movable particle sleeps; returns the steps taken.
+fn until_all_asleep(world: &mut World, limit: usize) -> usize {
+    for step in 1..=limit {
+        let report = world.step();
+        if report.awake == 0 && report.asleep > 0 {
+            return step;
+        }
+    }
+    panic!(
+        "{} particles still awake after {limit} steps",
+        world.particles().len() - world.asleep_count()
+    );
+}
+
+#[test]
+fn a_box_dropped_on_the_sleeping_pile_wakes_what_it_hits_and_the_pile_settles_again() -> TestResult
+{
+    let (mut world, cubes) = box_pile()?;
+    let poured = until_all_asleep(&mut world, 1200);
+    let pile = world.asleep_count();
+    assert_eq!(pile, 8 * cubes.len());
+    let slept = world.particles().positions().to_vec();
+    let top = slept.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    // A cube dropped from 1 m above the top of the pile.
+    let dropped = world.add_box(
+        DVec3::new(0.05, top + 1.0, -0.05),
+        DVec3::splat(0.1),
+        quiver_physics::DQuat::from_rotation_y(0.3),
+        0.5,
+        Material {
+            static_friction: 0.5,
+            kinetic_friction: 0.4,
+            restitution: 0.0,
+        },
+    )?;
+    let corner = world.bodies().get(dropped).ok_or("cube")?.particles[0] as usize;
+    let mut woke = None;
+    for step in 1..=120 {
+        let report = world.step();
+        if report.asleep < pile as u32 {
+            woke = Some(step);
+            break;
+        }
+        assert_eq!(
+            &world.particles().positions()[..pile],
+            &slept[..],
+            "the pile does not move while it sleeps"
+        );
+    }
+    // Free fall through 1 m, less the reach of the wake test, takes about
+    // 0.4 s (27 steps): it wakes then, not before.
+    let woke = woke.ok_or("the pile never woke")?;
+    assert!((18..=30).contains(&woke), "woke at step {woke}");
+    assert!(
+        world.particles().positions()[corner].y > top - 0.2,
+        "woken before it passed through"
+    );
+    let settled = until_all_asleep(&mut world, 1200);
+    let moved = (world.particles().positions()[..pile].iter().zip(&slept))
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f64::max);
+    assert!(moved > 1.0e-4, "the pile took the new load: {moved} m");
+    let rest = world.particles().positions()[corner].y;
+    assert!(
+        rest > 0.1 && rest < top + 0.5,
+        "the dropped cube rests on the pile at {rest} m"
+    );
+    println!(
+        "pile asleep at step {poured}; woke {woke} steps after the drop; asleep again {settled} steps later; the pile moved at most {moved:.4} m"
+    );
     Ok(())
 }

@@ -9,9 +9,10 @@
 //! some particle has rested long enough to sleep (`islands.rs`).
 //!
 //! A particle **rests** while every step moves it less than
-//! [`SleepSettings::velocity`]` · dt` and it stays within
-//! `displacement · time` of where its rest began (so a slow creep below the
-//! velocity threshold still counts as motion). An island whose every particle
+//! [`SleepSettings::velocity`]` · dt` and each window of `time` moves it
+//! less than `displacement · time` net (so a steady creep below the velocity
+//! threshold but above `displacement` still counts as motion; a creep below
+//! it does not, however long it lasts). An island whose every particle
 //! has rested for [`SleepSettings::time`] goes to sleep, as in Box2D and
 //! rapier: its velocities are zeroed (previous position = position) and its
 //! positions kept exactly. From then on:
@@ -163,8 +164,10 @@ pub(crate) struct Sleep {
     rest: Vec<f64>,
     /// Where each particle was at the end of the last step.
     last: Vec<DVec3>,
-    /// Where each particle's rest began.
+    /// Where each particle's current drift window began, and the seconds
+    /// since (a window is [`SleepSettings::time`] long).
     anchor: Vec<DVec3>,
+    window: Vec<f64>,
     /// The sleeping island of each particle, or [`AWAKE`].
     island_of: Vec<u32>,
     /// Particles that may never sleep (none when absent).
@@ -215,6 +218,7 @@ impl Sleep {
         let n = particles.len();
         let positions = &particles.position;
         self.rest.resize(n, 0.0);
+        self.window.resize(n, 0.0);
         self.island_of.resize(n, AWAKE);
         for list in [&mut self.last, &mut self.anchor] {
             let known = list.len().min(n);
@@ -325,6 +329,7 @@ impl Sleep {
             self.island_of[i] = AWAKE;
             self.weights.set(particles, i, false);
             self.rest[i] = 0.0;
+            self.window[i] = 0.0;
             self.last[i] = particles.position[i];
             self.anchor[i] = particles.position[i];
         }
@@ -379,10 +384,21 @@ impl Sleep {
             let never = self.never.as_ref().is_some_and(|n| n[i]);
             if never || !(moved <= step_limit) || !(p.distance(self.anchor[i]) <= drift_limit) {
                 self.rest[i] = 0.0;
+                self.window[i] = 0.0;
                 self.anchor[i] = p;
                 continue;
             }
             self.rest[i] += dt;
+            // The drift allowance is a speed: each window of `time` is checked
+            // whole, then the next starts where this one ended. Measured from
+            // where the rest began instead, a creep far below the allowance
+            // (a settled pile of boxes settles by tenths of a millimetre a
+            // second for many seconds) uses it up and restarts the rest.
+            self.window[i] += dt;
+            if self.window[i] >= time {
+                self.window[i] = 0.0;
+                self.anchor[i] = p;
+            }
             candidates += usize::from(self.rest[i] >= time);
         }
         candidates
