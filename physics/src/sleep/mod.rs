@@ -34,6 +34,16 @@
 //! sleepers included, with the world's own dt-change correction, so an island
 //! wakes at rest (zero velocity stays zero) and resumes from where it slept.
 //!
+//! Rests are per particle, not per rigid body as in Box2D v3 and rapier, and
+//! that is enough: a body's particles always share an island, so the
+//! island's test (its slowest-resting particle) is the same as a test on
+//! per-body timers that each take their corners' slowest. Measuring a body's
+//! rigid motion instead (linear + angular · extent) would smooth the noise
+//! of a shape-matched corner, but in a settled 200-box pile that noise is
+//! 1–11% of the speed limit, so it decides nothing. Islands are found afresh
+//! from this step's couplings each time, so they split wherever contacts are
+//! gone without Box2D v3's deferred splitting.
+//!
 //! Everything is in particle order (union-find joins the lower root under the
 //! higher, islands are listed by their lowest particle), so a world that
 //! sleeps gives the same bits every run; a world where nothing sleeps gives
