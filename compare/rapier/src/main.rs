@@ -23,14 +23,11 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
+use quiver_compare_rapier::{open_box, vector};
 use quiver_physics::builders::PileDesc;
 use quiver_physics::{DVec3, SleepSettings, World, stats};
 use quiver_scene::{BodySpec, Scene, library};
-use rapier3d::na::Unit;
 use rapier3d::prelude::*;
-
-/// The wall thickness of `quiver_physics::builders::open_box`.
-const WALL_THICKNESS: f64 = 0.1;
 
 #[derive(Clone, Debug)]
 struct Options {
@@ -96,10 +93,6 @@ fn load() -> Result<PileScene, String> {
     Ok(PileScene { scene, pile })
 }
 
-fn vector(v: DVec3) -> Vector {
-    Vector::new(v.x as Real, v.y as Real, v.z as Real)
-}
-
 impl PileScene {
     fn quiver(&self, sleep: bool) -> World {
         let mut world = self.scene.build().expect("the library scene builds");
@@ -120,38 +113,12 @@ impl PileScene {
         let mut world = PhysicsWorld::new();
         world.gravity = vector(reference.settings().gravity);
         world.integration_parameters.dt = reference.dt() as Real;
-        let ground = world.insert_body(RigidBodyBuilder::fixed());
-        world.insert_collider(
-            ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Y)).friction(friction),
-            Some(ground),
+        open_box(
+            &mut world,
+            pile.half_width,
+            pile.wall_height,
+            pile.material.static_friction,
         );
-        let (half, t, h) = (pile.half_width, WALL_THICKNESS, pile.wall_height / 2.0);
-        for (center, extents) in [
-            (
-                DVec3::new(half + t, h, 0.0),
-                DVec3::new(t, h, half + 2.0 * t),
-            ),
-            (
-                DVec3::new(-half - t, h, 0.0),
-                DVec3::new(t, h, half + 2.0 * t),
-            ),
-            (
-                DVec3::new(0.0, h, half + t),
-                DVec3::new(half + 2.0 * t, h, t),
-            ),
-            (
-                DVec3::new(0.0, h, -half - t),
-                DVec3::new(half + 2.0 * t, h, t),
-            ),
-        ] {
-            let e = vector(extents);
-            world.insert_collider(
-                ColliderBuilder::cuboid(e.x, e.y, e.z)
-                    .translation(vector(center))
-                    .friction(friction),
-                Some(ground),
-            );
-        }
         // The same fraction of velocity lost per second: e^{-c} = 1 - d.
         let damping = -(1.0 - reference.settings().damping).ln() as Real;
         let handles = reference

@@ -24,12 +24,12 @@
 
 use std::time::Instant;
 
+use quiver_compare_rapier::{open_box, vector};
 use quiver_physics::bodies::{BodyId, Pose, box_overlap};
 use quiver_physics::stats::median;
 use quiver_physics::{
     DQuat, DVec3, Material, SleepSettings, SolverSettings, World, WorldSettings, builders,
 };
-use rapier3d::na::Unit;
 use rapier3d::prelude::*;
 
 const COUNT: usize = 200;
@@ -120,10 +120,6 @@ fn quiver_world(iterations: u32, substeps: u32, sleep: bool) -> (World, Vec<Body
     (world, boxes)
 }
 
-fn vector(v: DVec3) -> Vector {
-    Vector::new(v.x as Real, v.y as Real, v.z as Real)
-}
-
 /// The same scene in rapier: the cubes where Quiver's builder put them, the
 /// floor as a half-space, the walls as `open_box`'s cuboids.
 fn rapier_world(iterations: usize, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
@@ -132,39 +128,7 @@ fn rapier_world(iterations: usize, sleep: bool) -> (PhysicsWorld, Vec<RigidBodyH
     world.gravity = vector(reference.settings().gravity);
     world.integration_parameters.dt = DT as Real;
     world.integration_parameters.num_solver_iterations = iterations;
-    let ground = world.insert_body(RigidBodyBuilder::fixed());
-    world.insert_collider(
-        ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Y)).friction(FRICTION as Real),
-        Some(ground),
-    );
-    let (thickness, h) = (0.1, WALL_HEIGHT / 2.0);
-    let half = HALF_WIDTH;
-    for (center, extents) in [
-        (
-            DVec3::new(half + thickness, h, 0.0),
-            DVec3::new(thickness, h, half + 2.0 * thickness),
-        ),
-        (
-            DVec3::new(-half - thickness, h, 0.0),
-            DVec3::new(thickness, h, half + 2.0 * thickness),
-        ),
-        (
-            DVec3::new(0.0, h, half + thickness),
-            DVec3::new(half + 2.0 * thickness, h, thickness),
-        ),
-        (
-            DVec3::new(0.0, h, -half - thickness),
-            DVec3::new(half + 2.0 * thickness, h, thickness),
-        ),
-    ] {
-        let e = vector(extents);
-        world.insert_collider(
-            ColliderBuilder::cuboid(e.x, e.y, e.z)
-                .translation(vector(center))
-                .friction(FRICTION as Real),
-            Some(ground),
-        );
-    }
+    open_box(&mut world, HALF_WIDTH, WALL_HEIGHT, FRICTION);
     let handles = boxes
         .iter()
         .map(|&b| {
