@@ -232,14 +232,19 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
             connection.core().interpolation_delay()
         );
 
-        // A blackout past the client's idle timeout: a clear disconnect.
+        // A blackout past the client's idle timeout: a clear disconnect. This
+        // relay loses nothing: the 2 s idle timeout also bounds the handshake,
+        // and one lost Initial or Retry backs QUIC's probe off past it, which
+        // is not what this part tests.
+        drop(connection);
+        let clean = Impairment {
+            loss: 0.0,
+            ..impairment
+        };
+        let relay = Relay::start(server.addr, clean, 12).await?;
         let mut options = ConnectOptions::new(relay.addr, server.pin()?, "short-timeout");
         options.idle_timeout = Duration::from_secs(2);
-        drop(connection);
-        let relay = Relay::start(server.addr, impairment, 12).await?;
-        let mut options2 = options.clone();
-        options2.addr = relay.addr;
-        let mut connection = Connection::connect(options2).await?;
+        let mut connection = Connection::connect(options).await?;
         let (_, _, closed) = play(&mut connection, Instant::now() + Duration::from_secs(2)).await;
         assert_eq!(closed, None);
         relay.set_blackout(true);
