@@ -15,38 +15,30 @@
 //! and how many particles sleep at the end. `--no-sleep` steps the scene with
 //! sleeping off (every step integrated and solved, as before sleeping existed).
 
+use std::hash::Hasher;
 use std::hint::black_box;
+
+use fnv::FnvHasher;
 
 use quiver_physics::World;
 use quiver_scene::library;
-
-/// FNV-1a over `bytes`, continuing from `hash`.
-fn fnv1a(mut hash: u64, bytes: &[u8]) -> u64 {
-    for &byte in bytes {
-        hash ^= u64::from(byte);
-        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash
-}
-
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 /// Steps `world`; returns the hash of every step's report, the number of
 /// constraint iterations run and the first step after which everything slept.
 #[inline(never)]
 fn run(world: &mut World, steps: u64) -> (u64, u64, Option<u64>) {
-    let (mut reports, mut iterations, mut slept) = (FNV_OFFSET, 0, None);
+    let (mut reports, mut iterations, mut slept) = (FnvHasher::default(), 0, None);
     for step in 1..=steps {
         let report = black_box(world.step());
         if report.asleep > 0 && report.awake == 0 && slept.is_none() {
             slept = Some(step);
         }
         iterations += u64::from(report.iterations);
-        reports = fnv1a(reports, &report.iterations.to_le_bytes());
-        reports = fnv1a(reports, &report.max_violation.to_bits().to_le_bytes());
-        reports = fnv1a(reports, &[u8::from(report.converged)]);
+        reports.write(&report.iterations.to_le_bytes());
+        reports.write(&report.max_violation.to_bits().to_le_bytes());
+        reports.write(&[u8::from(report.converged)]);
     }
-    (reports, iterations, slept)
+    (reports.finish(), iterations, slept)
 }
 
 fn main() {
@@ -75,12 +67,13 @@ fn main() {
         world.set_sleep_settings(sleep).expect("valid settings");
     }
     let (reports, iterations, slept) = run(&mut world, steps);
-    let mut hash = FNV_OFFSET;
+    let mut hasher = FnvHasher::default();
     for p in world.particles().positions() {
         for v in [p.x, p.y, p.z] {
-            hash = fnv1a(hash, &v.to_bits().to_le_bytes());
+            hasher.write(&v.to_bits().to_le_bytes());
         }
     }
+    let hash = hasher.finish();
     let slept = slept.map_or_else(|| "never".to_owned(), |s| format!("from step {s}"));
     println!(
         "{name}: {steps} steps, {iterations} iterations, positions fnv1a {hash:#018x}, \

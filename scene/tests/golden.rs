@@ -15,6 +15,9 @@
 //! which prints the new value instead of failing; paste it into `GOLDEN` and
 //! say in the commit why the bits changed (see docs/scenes.md, "Golden hashes").
 
+use std::hash::Hasher;
+
+use fnv::FnvHasher;
 use quiver_physics::DVec3;
 use quiver_scene::library;
 
@@ -24,16 +27,13 @@ const GOLDEN: u64 = 0x44cc_db47_f8a2_d1dd;
 const GOLDEN_AWAKE: u64 = 0x1daa_8c10_d4da_0e79;
 
 fn fnv1a(positions: &[DVec3]) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut hasher = FnvHasher::default();
     for p in positions {
         for v in [p.x, p.y, p.z] {
-            for byte in v.to_bits().to_le_bytes() {
-                hash ^= u64::from(byte);
-                hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-            }
+            hasher.write(&v.to_bits().to_le_bytes());
         }
     }
-    hash
+    hasher.finish()
 }
 
 #[test]

@@ -9,24 +9,15 @@
 //! with a 10 m interest radius), six clients each over a 40 ms link with 2%
 //! loss and jitter, moving, jumping and grabbing on a fixed pattern, for 8 s.
 
+use std::hash::Hasher;
 use std::time::Duration;
 
+use fnv::FnvHasher;
 use quiver_client::core::{ClientTransmit, Controls};
 use quiver_scene::{Scene, library};
 use quiver_server::core::{ServerConfig, ServerCore, Transmit};
 use quiver_tests::harness::{Harness, Sent};
 use quiver_tests::link::LinkConfig;
-
-/// FNV-1a over `bytes`, continuing from `hash`.
-fn fnv1a(mut hash: u64, bytes: &[u8]) -> u64 {
-    for &byte in bytes {
-        hash ^= u64::from(byte);
-        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash
-}
-
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 fn server(client_kbps: u32, interest_radius: f64) -> ServerCore {
     let source = library::builtin(library::DEFAULT).expect("the default scene");
@@ -72,7 +63,11 @@ fn session(client_kbps: u32, interest_radius: f64) -> (u64, u64, u64) {
     for k in 0..6 {
         harness.add_client(&format!("p{k}"), link);
     }
-    let (mut down, mut up, mut views) = (FNV_OFFSET, FNV_OFFSET, FNV_OFFSET);
+    let (mut down, mut up, mut views) = (
+        FnvHasher::default(),
+        FnvHasher::default(),
+        FnvHasher::default(),
+    );
     let dt = Duration::from_micros(4_167);
     let mut frame = 0u64;
     while harness.now < Duration::from_secs(8) {
@@ -82,33 +77,36 @@ fn session(client_kbps: u32, interest_radius: f64) -> (u64, u64, u64) {
             let view = peer.core.view(now);
             for b in &view.bodies {
                 for v in b.position.to_array() {
-                    views = fnv1a(views, &v.to_bits().to_le_bytes());
+                    views.write(&v.to_bits().to_le_bytes());
                 }
             }
             if let Some(a) = &view.avatar {
                 for v in a.position.to_array() {
-                    views = fnv1a(views, &v.to_bits().to_le_bytes());
+                    views.write(&v.to_bits().to_le_bytes());
                 }
             }
         }
         harness.step_observed(dt, |sent| match sent {
             Sent::Client(ClientTransmit::Control(bytes) | ClientTransmit::Datagram(bytes)) => {
-                up = fnv1a(up, bytes);
+                up.write(bytes);
             }
-            Sent::Client(ClientTransmit::Close(reason)) => up = fnv1a(up, reason.as_bytes()),
+            Sent::Client(ClientTransmit::Close(reason)) => up.write(reason.as_bytes()),
             Sent::Server(Transmit::Datagram { client, bytes }) => {
-                down = fnv1a(fnv1a(down, &client.to_le_bytes()), bytes);
+                down.write(&client.to_le_bytes());
+                down.write(bytes);
             }
             Sent::Server(Transmit::Control { client, frame }) => {
-                down = fnv1a(fnv1a(down, &client.to_le_bytes()), frame);
+                down.write(&client.to_le_bytes());
+                down.write(frame);
             }
             Sent::Server(Transmit::Close { client, reason }) => {
-                down = fnv1a(fnv1a(down, &client.to_le_bytes()), reason.as_bytes());
+                down.write(&client.to_le_bytes());
+                down.write(reason.as_bytes());
             }
         });
         frame += 1;
     }
-    (down, up, views)
+    (down.finish(), up.finish(), views.finish())
 }
 
 fn main() {
