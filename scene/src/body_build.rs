@@ -1,6 +1,8 @@
 //! Building `[collision]`, `[sleep]`, `[[collider]]` and `[[body]]` into a world, each
 //! engine or builder refusal mapped back to the key that caused it.
 
+use std::ops::Range;
+
 use super::SceneError;
 use super::model_bodies::{BodySpec, SceneBody};
 use super::resolve::what;
@@ -172,12 +174,13 @@ fn movable_centre(world: &World, particles: &[ParticleId]) -> DVec3 {
     if mass > 0.0 { sum / mass } else { DVec3::ZERO }
 }
 
-/// Adds the scene's collision and sleep settings, colliders and bodies to `world`.
+/// Adds the scene's collision and sleep settings, colliders and bodies to
+/// `world`; returns the ids of the particles each body made.
 pub(super) fn build_all(
     world: &mut World,
     source: &str,
     scene: &super::Scene,
-) -> Result<(), SceneError> {
+) -> Result<Vec<Range<u32>>, SceneError> {
     world.set_collision_settings(scene.collision).map_err(|e| {
         let key = match what(&e) {
             "restitution threshold" => "restitution_threshold",
@@ -195,14 +198,17 @@ pub(super) fn build_all(
             .add_collider(c.shape, c.material)
             .map_err(|e| SceneError::physics(source, format!("collider[{i}]"), &e))?;
     }
+    let mut made = Vec::with_capacity(scene.bodies.len());
     for (i, body) in scene.bodies.iter().enumerate() {
-        build_body(world, body).map_err(|e| {
+        let ids = build_body(world, body).map_err(|e| {
             let field = match blame(&e) {
                 Some(key) => format!("body[{i}].{key}"),
                 None => format!("body[{i}]"),
             };
             SceneError::physics(source, field, &e)
         })?;
+        // A body's particles are consecutive: it adds them all, and nothing else does meanwhile.
+        made.push(ids.first().map_or(0, |p| p.0)..ids.last().map_or(0, |p| p.0 + 1));
     }
-    Ok(())
+    Ok(made)
 }

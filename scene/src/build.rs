@@ -2,16 +2,17 @@
 //! mapped back to the field of the file that caused it.
 
 use super::SceneError;
-use super::model::{Scene, SceneConstraint};
+use super::model::{ParticleSlot, Scene, SceneConstraint};
+use super::particle_ref::built_id;
 use super::resolve::what;
-use quiver_physics::PhysicsError;
 use quiver_physics::World;
+use quiver_physics::{PhysicsError, SpringDesc};
 
 impl Scene {
-    /// Builds the world: every particle (ids in file order), then the
-    /// constraints in file order, then the springs; then the collision
-    /// settings, the static colliders and the bodies (their particles after
-    /// the file's own).
+    /// Builds the world: every particle (ids in file order); the collision
+    /// and sleep settings, the static colliders and the bodies (their
+    /// particles after the file's own); then the constraints and the springs
+    /// in file order, so that they may name a body's particles.
     pub fn build(&self) -> Result<World, SceneError> {
         let source = self.source.as_str();
         let mut world = World::new(self.settings, self.dt)
@@ -22,23 +23,36 @@ impl Scene {
                 .add_particle(p.desc)
                 .map_err(|e| SceneError::physics(source, format!("particle[{i}]"), &e))?;
         }
+        let made = super::body_build::build_all(&mut world, source, self)?;
+        let id = |path: &str, slot: &ParticleSlot, key: &str| {
+            built_id(*slot, &self.bodies, &made)
+                .map_err(|reason| SceneError::at(source, format!("{path}.{key}"), reason))
+        };
         for (i, c) in self.constraints.iter().enumerate() {
-            add_constraint(&mut world, c).map_err(|(field, e)| {
-                SceneError::physics(source, format!("constraint[{i}].{field}"), &e)
-            })?;
+            let path = format!("constraint[{i}]");
+            let c = c.try_map(|slot, key| id(&path, slot, key))?;
+            add_constraint(&mut world, &c)
+                .map_err(|(field, e)| SceneError::physics(source, format!("{path}.{field}"), &e))?;
         }
         for (i, s) in self.springs.iter().enumerate() {
-            world.add_spring(*s).map_err(|e| {
+            let path = format!("spring[{i}]");
+            let desc = SpringDesc {
+                a: id(&path, &s.a, "a")?,
+                b: id(&path, &s.b, "b")?,
+                stiffness: s.stiffness,
+                damping: s.damping,
+                length: s.length,
+            };
+            world.add_spring(desc).map_err(|e| {
                 let field = match what(&e) {
                     "spring stiffness" => "stiffness",
                     "spring damping" => "damping",
                     "spring length" => "length",
                     _ => "a",
                 };
-                SceneError::physics(source, format!("spring[{i}].{field}"), &e)
+                SceneError::physics(source, format!("{path}.{field}"), &e)
             })?;
         }
-        super::body_build::build_all(&mut world, source, self)?;
         Ok(world)
     }
 }

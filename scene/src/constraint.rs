@@ -5,9 +5,8 @@ use glam::DVec3;
 
 use super::SceneError;
 use super::format::{ConstraintTable, ParticleRef};
-use super::model::SceneConstraint;
+use super::model::{ParticleSlot, SceneConstraint};
 use super::resolve::Resolver;
-use quiver_physics::ParticleId;
 use quiver_physics::constraints::ConstraintKind;
 
 /// The keys each constraint kind takes besides `kind`: (required, optional).
@@ -30,18 +29,18 @@ impl Resolver<'_> {
         &self,
         path: &str,
         cells: &[[ParticleRef; N]],
-        members: &[ParticleId],
-    ) -> Result<Vec<[ParticleId; N]>, SceneError> {
+        members: &[ParticleSlot],
+    ) -> Result<Vec<[ParticleSlot; N]>, SceneError> {
         let mut out = Vec::with_capacity(cells.len());
         for (k, cell) in cells.iter().enumerate() {
-            let mut ids = [ParticleId(0); N];
+            let mut ids = [ParticleSlot::File(quiver_physics::ParticleId(0)); N];
             for (corner, r) in cell.iter().enumerate() {
                 let field = format!("{path}[{k}][{corner}]");
                 let id = self.id(&field, r)?;
                 if !members.contains(&id) {
                     return Err(self.error(
                         field,
-                        format!("particle {} is not in this constraint's `particles`", id.0),
+                        format!("{id} is not in this constraint's `particles`"),
                     ));
                 }
                 ids[corner] = id;
@@ -55,7 +54,7 @@ impl Resolver<'_> {
         &self,
         i: usize,
         c: &ConstraintTable,
-    ) -> Result<SceneConstraint, SceneError> {
+    ) -> Result<SceneConstraint<ParticleSlot>, SceneError> {
         let path = format!("constraint[{i}]");
         let kind = c.kind;
         let (required, optional) = keys_of(kind);
@@ -202,7 +201,11 @@ impl Resolver<'_> {
         Ok((min.to_radians(), max.to_radians()))
     }
 
-    fn volume(&self, path: &str, c: &ConstraintTable) -> Result<SceneConstraint, SceneError> {
+    fn volume(
+        &self,
+        path: &str,
+        c: &ConstraintTable,
+    ) -> Result<SceneConstraint<ParticleSlot>, SceneError> {
         let refs = c.particles.as_deref().unwrap_or_default();
         let particles = self.list(&format!("{path}.particles"), refs)?;
         if particles.len() < 4 {

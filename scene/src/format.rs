@@ -78,15 +78,43 @@ pub(crate) struct ParticleTable {
     pub drag: Option<f64>,
 }
 
-/// A particle named by its index in the file (from 0) or by its `name`.
+/// A particle named by its index in the file (from 0), by its `name`, or as
+/// one of a body's particles: `{ body = "crate", particle = 3 }`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(
     untagged,
-    expecting = "a particle index (an integer from 0) or a particle name (a string)"
+    expecting = "a particle index (an integer from 0), a particle name (a string) \
+                 or a body's particle ({ body = NAME or INDEX, particle = INDEX or CORNER })"
 )]
 pub(crate) enum ParticleRef {
     Index(u32),
     Name(String),
+    Body(BodyParticleRef),
+}
+
+/// `{ body = ..., particle = ... }`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct BodyParticleRef {
+    pub body: BodyRef,
+    pub particle: LocalRef,
+}
+
+/// A `[[body]]` by its index among the file's bodies (from 0) or its `name`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum BodyRef {
+    Index(u32),
+    Name(String),
+}
+
+/// One of a body's particles: its index among them (from 0), or for a box a
+/// corner's name (`"+x-y+z"`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum LocalRef {
+    Index(u32),
+    Corner(String),
 }
 
 /// `[[constraint]]`: one flat table for every kind, so that a key that exists

@@ -35,6 +35,7 @@ mod format_bodies;
 pub mod library;
 mod model;
 mod model_bodies;
+mod particle_ref;
 mod resolve;
 #[cfg(test)]
 mod tests;

@@ -7,7 +7,6 @@ use glam::DVec3;
 
 use super::model_bodies::{AvatarTemplate, SceneBody, SceneCollider};
 use quiver_physics::PhysicsError;
-use quiver_physics::SpringDesc;
 use quiver_physics::collision::CollisionSettings;
 use quiver_physics::{ParticleDesc, ParticleId};
 use quiver_physics::{SleepSettings, SolverSettings, WorldSettings, validate_dt};
@@ -19,61 +18,195 @@ pub struct SceneParticle {
     pub desc: ParticleDesc,
 }
 
-/// A hard constraint of a scene, with particles as ids (their index in the
-/// scene's particle list, which is also their id in the built world).
+/// A particle a constraint or spring names: one of the file's `[[particle]]`
+/// tables (its id is its index), or one a `[[body]]` makes, known by its
+/// index among that body's particles until the bodies are built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParticleSlot {
+    File(ParticleId),
+    /// Particle `index` of `body` (its index among the scene's bodies).
+    Body {
+        body: usize,
+        index: u32,
+    },
+}
+
+impl std::fmt::Display for ParticleSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParticleSlot::File(id) => write!(f, "particle {}", id.0),
+            ParticleSlot::Body { body, index } => write!(f, "particle {index} of body[{body}]"),
+        }
+    }
+}
+
+/// A hard constraint of a scene. Its particles are [`ParticleSlot`]s as
+/// parsed, and ids (`P = ParticleId`) once the bodies they name are built.
 #[derive(Clone, Debug, PartialEq)]
-pub enum SceneConstraint {
+pub enum SceneConstraint<P = ParticleId> {
     /// `|a - b| = length`; `None` keeps the distance they start at.
     Distance {
-        a: ParticleId,
-        b: ParticleId,
+        a: P,
+        b: P,
         length: Option<f64>,
     },
     /// `|a - b| >= length`.
     MinDistance {
-        a: ParticleId,
-        b: ParticleId,
+        a: P,
+        b: P,
         length: Option<f64>,
     },
     /// `|a - b| <= length`.
     MaxDistance {
-        a: ParticleId,
-        b: ParticleId,
+        a: P,
+        b: P,
         length: Option<f64>,
     },
     /// `particle` held at `position` (where it starts when `None`).
     Pin {
-        particle: ParticleId,
+        particle: P,
         position: Option<DVec3>,
     },
     /// `particles` (every particle when `None`) kept on the side `normal` points to.
     Plane {
         point: DVec3,
         normal: DVec3,
-        particles: Option<Vec<ParticleId>>,
+        particles: Option<Vec<P>>,
     },
     /// The angle at `b` between `b→a` and `b→c` within `[min, max]`, in radians.
     Angle {
-        a: ParticleId,
-        b: ParticleId,
-        c: ParticleId,
+        a: P,
+        b: P,
+        c: P,
         min: f64,
         max: f64,
     },
     Coplanar {
-        particles: Vec<ParticleId>,
+        particles: Vec<P>,
     },
     Collinear {
-        particles: Vec<ParticleId>,
+        particles: Vec<P>,
     },
     /// `particles` keep the volume of `triangles` plus `tetrahedra` (rest
     /// volume `volume`, or the starting volume when `None`).
     Volume {
-        particles: Vec<ParticleId>,
-        triangles: Vec<[ParticleId; 3]>,
-        tetrahedra: Vec<[ParticleId; 4]>,
+        particles: Vec<P>,
+        triangles: Vec<[P; 3]>,
+        tetrahedra: Vec<[P; 4]>,
         volume: Option<f64>,
     },
+}
+
+impl<P> SceneConstraint<P> {
+    /// The same constraint with each particle mapped by `f`, which is given
+    /// the particle and its key in the constraint's table (`a`, `particles[2]`,
+    /// `triangles[0][1]`), so a refusal can name it.
+    pub(crate) fn try_map<Q, E>(
+        &self,
+        mut f: impl FnMut(&P, &str) -> Result<Q, E>,
+    ) -> Result<SceneConstraint<Q>, E> {
+        let f = &mut f;
+        Ok(match self {
+            SceneConstraint::Distance { a, b, length } => SceneConstraint::Distance {
+                a: f(a, "a")?,
+                b: f(b, "b")?,
+                length: *length,
+            },
+            SceneConstraint::MinDistance { a, b, length } => SceneConstraint::MinDistance {
+                a: f(a, "a")?,
+                b: f(b, "b")?,
+                length: *length,
+            },
+            SceneConstraint::MaxDistance { a, b, length } => SceneConstraint::MaxDistance {
+                a: f(a, "a")?,
+                b: f(b, "b")?,
+                length: *length,
+            },
+            SceneConstraint::Pin { particle, position } => SceneConstraint::Pin {
+                particle: f(particle, "particle")?,
+                position: *position,
+            },
+            SceneConstraint::Plane {
+                point,
+                normal,
+                particles,
+            } => SceneConstraint::Plane {
+                point: *point,
+                normal: *normal,
+                particles: match particles {
+                    Some(ps) => Some(map_list(f, "particles", ps)?),
+                    None => None,
+                },
+            },
+            SceneConstraint::Angle { a, b, c, min, max } => SceneConstraint::Angle {
+                a: f(a, "a")?,
+                b: f(b, "b")?,
+                c: f(c, "c")?,
+                min: *min,
+                max: *max,
+            },
+            SceneConstraint::Coplanar { particles } => SceneConstraint::Coplanar {
+                particles: map_list(f, "particles", particles)?,
+            },
+            SceneConstraint::Collinear { particles } => SceneConstraint::Collinear {
+                particles: map_list(f, "particles", particles)?,
+            },
+            SceneConstraint::Volume {
+                particles,
+                triangles,
+                tetrahedra,
+                volume,
+            } => SceneConstraint::Volume {
+                particles: map_list(f, "particles", particles)?,
+                triangles: map_cells(f, "triangles", triangles)?,
+                tetrahedra: map_cells(f, "tetrahedra", tetrahedra)?,
+                volume: *volume,
+            },
+        })
+    }
+}
+
+/// `ps` mapped by `f`, each named `key[k]`.
+fn map_list<P, Q, E>(
+    f: &mut impl FnMut(&P, &str) -> Result<Q, E>,
+    key: &str,
+    ps: &[P],
+) -> Result<Vec<Q>, E> {
+    ps.iter()
+        .enumerate()
+        .map(|(k, p)| f(p, &format!("{key}[{k}]")))
+        .collect()
+}
+
+/// Triangles or tetrahedra mapped by `f`, each corner named `key[k][corner]`.
+fn map_cells<P, Q, E, const N: usize>(
+    f: &mut impl FnMut(&P, &str) -> Result<Q, E>,
+    key: &str,
+    cells: &[[P; N]],
+) -> Result<Vec<[Q; N]>, E> {
+    let mut out = Vec::with_capacity(cells.len());
+    for (k, cell) in cells.iter().enumerate() {
+        let mut mapped = Vec::with_capacity(N);
+        for (corner, p) in cell.iter().enumerate() {
+            mapped.push(f(p, &format!("{key}[{k}][{corner}]"))?);
+        }
+        // `N` in, `N` out: the conversion cannot fail.
+        match <[Q; N]>::try_from(mapped) {
+            Ok(cell) => out.push(cell),
+            Err(_) => unreachable!("a cell of {N} corners maps to {N}"),
+        }
+    }
+    Ok(out)
+}
+
+/// A `[[spring]]`, its ends as parsed (see [`ParticleSlot`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneSpring {
+    pub a: ParticleSlot,
+    pub b: ParticleSlot,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub length: Option<f64>,
 }
 
 /// A scene: world settings, named particles, constraints, springs, bodies,
@@ -92,8 +225,8 @@ pub struct Scene {
     pub(crate) dt: f64,
     pub(crate) particles: Vec<SceneParticle>,
     pub(crate) names: BTreeMap<String, ParticleId>,
-    pub(crate) constraints: Vec<SceneConstraint>,
-    pub(crate) springs: Vec<SpringDesc>,
+    pub(crate) constraints: Vec<SceneConstraint<ParticleSlot>>,
+    pub(crate) springs: Vec<SceneSpring>,
     pub(crate) bodies: Vec<SceneBody>,
     pub(crate) colliders: Vec<SceneCollider>,
     pub(crate) collision: CollisionSettings,
@@ -148,11 +281,11 @@ impl Scene {
         self.particles.len()
     }
 
-    pub fn constraints(&self) -> &[SceneConstraint] {
+    pub fn constraints(&self) -> &[SceneConstraint<ParticleSlot>] {
         &self.constraints
     }
 
-    pub fn springs(&self) -> &[SpringDesc] {
+    pub fn springs(&self) -> &[SceneSpring] {
         &self.springs
     }
 

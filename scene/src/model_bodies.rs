@@ -95,3 +95,20 @@ pub struct AvatarTemplate {
     /// Most players the scene admits.
     pub max_players: u32,
 }
+
+/// What a constraint naming a body's particle needs to know of the body
+/// before it is built: its name, and whether it is a box (corners by name).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct BodyInfo {
+    pub name: Option<String>,
+    pub is_box: bool,
+}
+
+impl BodyInfo {
+    pub fn of(body: &SceneBody) -> BodyInfo {
+        BodyInfo {
+            name: body.name.clone(),
+            is_box: matches!(body.spec, BodySpec::Box { .. }),
+        }
+    }
+}

@@ -8,9 +8,9 @@ use glam::DVec3;
 
 use super::SceneError;
 use super::format::{ParticleRef, ParticleTable, SceneFile, SleepTable, SpringTable, WorldTable};
-use super::model::{Scene, SceneParticle};
+use super::model::{ParticleSlot, Scene, SceneParticle, SceneSpring};
+use super::model_bodies::BodyInfo;
 use quiver_physics::PhysicsError;
-use quiver_physics::SpringDesc;
 use quiver_physics::{ParticleDesc, ParticleId};
 use quiver_physics::{SleepSettings, WorldSettings, validate_dt};
 
@@ -25,6 +25,7 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         source,
         names: BTreeMap::new(),
         count: file.particle.len(),
+        bodies: Vec::new(),
     };
     let particles = file
         .particle
@@ -32,6 +33,13 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .enumerate()
         .map(|(i, p)| resolver.particle(i, p))
         .collect::<Result<Vec<_>, _>>()?;
+    let bodies = file
+        .body
+        .iter()
+        .enumerate()
+        .map(|(i, b)| resolver.body(i, b))
+        .collect::<Result<Vec<_>, _>>()?;
+    resolver.bodies = bodies.iter().map(BodyInfo::of).collect();
     let constraints = file
         .constraint
         .iter()
@@ -43,12 +51,6 @@ pub(crate) fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         .iter()
         .enumerate()
         .map(|(i, s)| resolver.spring(i, s))
-        .collect::<Result<Vec<_>, _>>()?;
-    let bodies = file
-        .body
-        .iter()
-        .enumerate()
-        .map(|(i, b)| resolver.body(i, b))
         .collect::<Result<Vec<_>, _>>()?;
     let colliders = file
         .collider
@@ -178,6 +180,8 @@ pub(super) struct Resolver<'a> {
     names: BTreeMap<String, ParticleId>,
     /// Particles in the file (all of them, so a constraint may name a later one).
     count: usize,
+    /// The file's bodies, resolved before the constraints and springs that name them.
+    pub(super) bodies: Vec<BodyInfo>,
 }
 
 impl Resolver<'_> {
@@ -230,9 +234,11 @@ impl Resolver<'_> {
 
     /// A particle reference at `field`. Names may refer to any particle of the
     /// file, since particles are resolved before constraints and springs.
-    pub(super) fn id(&self, field: &str, r: &ParticleRef) -> Result<ParticleId, SceneError> {
+    pub(super) fn id(&self, field: &str, r: &ParticleRef) -> Result<ParticleSlot, SceneError> {
         match r {
-            ParticleRef::Index(i) if (*i as usize) < self.count => Ok(ParticleId(*i)),
+            ParticleRef::Index(i) if (*i as usize) < self.count => {
+                Ok(ParticleSlot::File(ParticleId(*i)))
+            }
             ParticleRef::Index(i) => Err(self.error(
                 field,
                 match self.count {
@@ -246,8 +252,9 @@ impl Resolver<'_> {
             ParticleRef::Name(name) => self
                 .names
                 .get(name)
-                .copied()
+                .map(|&id| ParticleSlot::File(id))
                 .ok_or_else(|| self.error(field, format!("unknown particle name \"{name}\""))),
+            ParticleRef::Body(r) => self.body_particle(field, r),
         }
     }
 
@@ -256,14 +263,19 @@ impl Resolver<'_> {
         &self,
         path: &str,
         fields: &[(&str, &ParticleRef)],
-    ) -> Result<Vec<ParticleId>, SceneError> {
-        let mut ids: Vec<ParticleId> = Vec::with_capacity(fields.len());
+    ) -> Result<Vec<ParticleSlot>, SceneError> {
+        let mut ids: Vec<ParticleSlot> = Vec::with_capacity(fields.len());
         for (key, r) in fields {
             let id = self.id(&format!("{path}.{key}"), r)?;
             if let Some(j) = ids.iter().position(|&other| other == id) {
                 return Err(self.error(
                     format!("{path}.{key}"),
-                    format!("is the same particle ({}) as {}", id.0, fields[j].0),
+                    match id {
+                        ParticleSlot::File(p) => {
+                            format!("is the same particle ({}) as {}", p.0, fields[j].0)
+                        }
+                        body => format!("is the same particle ({body}) as {}", fields[j].0),
+                    },
                 ));
             }
             ids.push(id);
@@ -276,26 +288,25 @@ impl Resolver<'_> {
         &self,
         path: &str,
         refs: &[ParticleRef],
-    ) -> Result<Vec<ParticleId>, SceneError> {
-        let mut ids: Vec<ParticleId> = Vec::with_capacity(refs.len());
+    ) -> Result<Vec<ParticleSlot>, SceneError> {
+        let mut ids: Vec<ParticleSlot> = Vec::with_capacity(refs.len());
         for (k, r) in refs.iter().enumerate() {
             let field = format!("{path}[{k}]");
             let id = self.id(&field, r)?;
             if let Some(j) = ids.iter().position(|&other| other == id) {
-                return Err(self.error(
-                    field,
-                    format!("particle {} is listed twice (also at {path}[{j}])", id.0),
-                ));
+                return Err(
+                    self.error(field, format!("{id} is listed twice (also at {path}[{j}])"))
+                );
             }
             ids.push(id);
         }
         Ok(ids)
     }
 
-    fn spring(&self, i: usize, s: &SpringTable) -> Result<SpringDesc, SceneError> {
+    fn spring(&self, i: usize, s: &SpringTable) -> Result<SceneSpring, SceneError> {
         let path = format!("spring[{i}]");
         let ids = self.distinct(&path, &[("a", &s.a), ("b", &s.b)])?;
-        Ok(SpringDesc {
+        Ok(SceneSpring {
             a: ids[0],
             b: ids[1],
             stiffness: s.stiffness,

@@ -107,7 +107,7 @@ fn index_out_of_range_is_named() {
     assert_error(
         &with_particles("[[constraint]]\nkind = \"distance\"\na = -1\nb = 1\n"),
         "constraint[0].a",
-        "a particle index (an integer from 0) or a particle name",
+        "a particle index (an integer from 0), a particle name (a string) or a body's particle",
     );
     assert_error(
         "[[constraint]]\nkind = \"pin\"\nparticle = 0\n",
