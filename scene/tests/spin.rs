@@ -73,13 +73,16 @@ fn more_substeps_keep_more_spin() {
 }
 
 /// Target not reached: no library scene keeps 90% of a free box's spin (one
-/// turn a second) over 5 s; the best, 8 and 16 substeps, keep 75% and 85%
-/// without damping. Rotation is lost to projection at every substep (see
-/// docs/TRADEOFF.md, "Rotation lost to projection"); 90% would take about
-/// 25 substeps at 60 Hz, three times the stacks' stepping cost. Damping
-/// takes its own share on top (the balloon's 0.1/s: 85% -> 53%).
+/// turn a second) over 5 s at its own settings: from 27.0% (`rope-bridge`,
+/// 60 Hz × 1, damping 0.1) to 75.0% (`box-stack` and `pyramid`, 60 Hz × 8),
+/// 2026-12-18, each scene's figure in docs/scenes.md ("Spin and substeps");
+/// without damping, 8 and 16 substeps keep 75% and 85%. Rotation is lost to
+/// projection at every substep (docs/TRADEOFF.md, "Rotation lost to
+/// projection"); 90% would take about 25 substeps at 60 Hz, three times the
+/// stacks' stepping cost. Damping takes its own share on top (the balloon's
+/// 0.1/s: 85% -> 53%).
 #[test]
-#[ignore = "target not reached: see the doc comment and docs/TRADEOFF.md"]
+#[ignore = "target not reached: 27-75% kept at the scenes' own settings (see the doc comment and docs/scenes.md)"]
 fn library_scenes_keep_a_free_bodys_spin() {
     let mut report = Vec::new();
     for name in library::names() {
