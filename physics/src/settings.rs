@@ -34,7 +34,8 @@ pub enum ConstraintOrder {
     Batched,
     /// The order the constraints were added in.
     Sequential,
-    /// Every iteration, the most violated constraint first (sorted; costs a sort).
+    /// Every iteration, the most violated constraint first (sorted; costs a
+    /// sort). Saves no iterations on chains or stacks: docs/scenes.md, "Visiting order".
     MostViolatedFirst,
 }
 
