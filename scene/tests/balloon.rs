@@ -199,11 +199,18 @@ fn a_crushed_balloon_holds_its_volume_and_reinflates() {
     }
 }
 
-/// Target not reached yet: no skin particle faster than the plate. Under the
+/// Target not reached: no skin particle faster than the plate. Under the
 /// resting plate the skin particles pinched at the rim of the contact jitter
-/// at 3-4x the plate's landing speed (see the printed figures).
+/// faster than the plate ever moves: at the scene's 16 substeps × 10
+/// iterations, 20 kg from 1 cm: skin 5.53 m/s, plate 1.73 m/s (3.2×); 50 kg
+/// laid on: 7.55 and 2.20 m/s (3.4×). No stepping tried brings it under the
+/// plate, so the scene keeps its settings (`cargo run --release -p
+/// quiver-scene --example balloon_crush`, 2026-12-18, 20 kg / 50 kg): 20
+/// iterations 3.8× / 5.1×, 40 iterations 9.5× / 3.4×, 32 substeps 4.6× (20
+/// kg). A speed is a substep's displacement over `h`, so the same jitter
+/// reads faster the finer the stepping; stiffer solves pinch harder.
 #[test]
-#[ignore = "target not reached: pinched skin particles jitter faster than the plate (see the doc comment)"]
+#[ignore = "target not reached: pinched skin particles jitter at 3.2-3.4x the plate's speed (see the doc comment)"]
 fn a_crushed_balloon_never_outruns_the_plate() {
     for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
         let c = crush(mass, gap);
