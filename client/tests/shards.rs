@@ -83,7 +83,7 @@ fn two_load_processes_merge_into_one_report_of_all_their_bots() -> Result<()> {
     let addr = server.local_addr()?.to_string();
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let (_commands, command_rx) = tokio::sync::mpsc::channel(1);
-    let serving = runtime.spawn(server.run(command_rx, async {
+    let serving = runtime.spawn(server.run(command_rx, async move {
         let _ = stopped.await;
     }));
 
