@@ -19,9 +19,9 @@ use quiver_physics::DVec3;
 use quiver_scene::library;
 
 /// `box-stack` after 300 steps of 1/60 s, as the scene ships (sleeping on).
-const GOLDEN: u64 = 0x44cc_db47_f8a2_d1dd;
+const GOLDEN: u64 = 0xdc03_5b01_52cb_2948;
 /// The same with sleeping off.
-const GOLDEN_AWAKE: u64 = 0x1daa_8c10_d4da_0e79;
+const GOLDEN_AWAKE: u64 = 0x3960_eb73_70c8_22b6;
 
 fn fnv1a(positions: &[DVec3]) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;

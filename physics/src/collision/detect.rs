@@ -32,6 +32,11 @@ pub struct CollisionSettings {
     /// `exp(k · height)`, so the lower one counts as heavier and a tall pile is
     /// held up from the bottom in few iterations. 0 turns it off (exact momentum).
     pub stack_mass_scaling: f64,
+    /// Rigid contacts made by the same features in consecutive substeps keep
+    /// their points on both bodies and the anchor of their static friction
+    /// (`constraints/contact/body.rs`, "Persistence"), so resting stacks do not
+    /// creep. Off finds every contact afresh each substep.
+    pub persistent_contacts: bool,
 }
 
 impl Default for CollisionSettings {
@@ -41,6 +46,7 @@ impl Default for CollisionSettings {
             collide_connected: false,
             restitution_threshold: 0.5,
             stack_mass_scaling: 0.0,
+            persistent_contacts: true,
         }
     }
 }
@@ -104,9 +110,12 @@ impl CollisionState {
         if self.hulls.is_empty() {
             constraints.body_contact = None;
         } else {
+            // The hulls and colliders the last contacts' features name may
+            // have changed.
             constraints
                 .body_contact
-                .get_or_insert_with(Default::default);
+                .get_or_insert_with(Default::default)
+                .forget();
         }
         if self.materials.is_empty() {
             self.materials.push(Material::default());
@@ -348,6 +357,7 @@ pub(crate) fn body_contacts(
         h,
         // A resting body's predicted motion holds one substep of gravity.
         sticking: 0.01 + 1.5 * state.gravity * h,
+        persist: state.settings.persistent_contacts,
     };
     hulls.detect(particles, contacts, &search);
     state.hulls = hulls;

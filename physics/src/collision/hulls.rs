@@ -17,13 +17,18 @@
 //! substep is stopped at the surface it found first (speculative contacts:
 //! fast boxes do not tunnel through planks or each other). Two bodies made
 //! inside each other separate along the axis of least overlap.
+//!
+//! Every contact is named by the pair it is between and the features that
+//! made it ([`FeatureId`]: a manifold point's faces, edges or vertices from
+//! [`polytope`], a plane contact's vertex, a capsule's ball), so the contact
+//! set can keep a resting contact's points from one substep to the next.
 
 use glam::DVec3;
 
 use super::grid::SpatialHash;
 use super::polytope::{self, Frame, Manifold, Topology, Weights};
 use crate::bodies::{BodySet, Face};
-use crate::constraints::contact::{BodyContact, BodyContactSet, LOOSE, Side};
+use crate::constraints::contact::{BodyContact, BodyContactSet, FeatureId, LOOSE, Side};
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::shapes::{Shape, closest_on_segment};
@@ -141,6 +146,18 @@ pub(crate) struct Search<'a> {
     pub h: f64,
     /// Below this tangential speed (m/s) a new contact sticks.
     pub sticking: f64,
+    /// Whether contacts of the same features keep their points from one
+    /// substep to the next ([`BodyContactSet::begin`]).
+    pub persist: bool,
+}
+
+/// The kinds of contact besides the polytope manifolds' (whose kinds are
+/// [`polytope::feature`]'s), the top byte of [`FeatureId::features`].
+mod kind {
+    pub const SPHERE: u64 = 0x10;
+    pub const BALL: u64 = 0x11;
+    pub const PLANE: u64 = 0x12;
+    pub const LIMBS: u64 = 0x13;
 }
 
 impl Hulls {
@@ -286,8 +303,14 @@ impl Hulls {
         contacts: &mut BodyContactSet,
         search: &Search<'_>,
     ) {
-        contacts.clear();
+        let mut found = contacts.clear();
         if self.is_empty() {
+            contacts.begin(
+                found,
+                particles,
+                (search.h, search.sticking),
+                search.persist,
+            );
             return;
         }
         self.fill_frames(particles);
@@ -338,7 +361,6 @@ impl Hulls {
             &entries,
             2.0 * largest * (1.0 + search.margin) + 1.0e-6,
         );
-        let mut found = Vec::new();
         grid.for_each_pair(|[a, b], _| {
             let (a, b) = (a as usize, b as usize);
             if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + search.margin) {
@@ -354,7 +376,8 @@ impl Hulls {
                 }
                 (false, false) if a >= limbs_from && b >= limbs_from => {
                     let limbs = [self.limbs[a - limbs_from], self.limbs[b - limbs_from]];
-                    limb_pair(particles, limbs, search, &mut found);
+                    let pair = [(a - limbs_from) as u32, (b - limbs_from) as u32];
+                    limb_pair(particles, limbs, pair, search, &mut found);
                 }
                 (false, false) => {}
             }
@@ -363,7 +386,12 @@ impl Hulls {
         for hull in 0..hull_count {
             self.hull_fixed(particles, hull, search, &mut found);
         }
-        contacts.contacts = found;
+        contacts.begin(
+            found,
+            particles,
+            (search.h, search.sticking),
+            search.persist,
+        );
     }
 
     /// Stack mass scaling between bodies centred at `upper` and `lower`.
@@ -434,9 +462,8 @@ impl Hulls {
         let weight_scale =
             Self::scale(search, self.frames.centre[upper], self.frames.centre[lower]);
         self.push_manifold(
-            particles,
             &manifold,
-            (search.h, STABILIZE * size, search.sticking),
+            (STABILIZE * size, [first_a, first_b]),
             found,
             |point| {
                 (
@@ -450,20 +477,20 @@ impl Hulls {
         );
     }
 
-    /// Pushes the manifold's points as contacts, their sides made by `sides`
-    /// (upper side, lower side, offset, material, weight scale).
+    /// Pushes the manifold's points as contacts between the bodies `pair`
+    /// ([`FeatureId::pair`]), their sides made by `sides` (upper side, lower
+    /// side, offset, material, weight scale).
     fn push_manifold(
         &self,
-        particles: &Particles,
         manifold: &Manifold,
-        (h, slop, sticking): (f64, f64, f64),
+        (slop, pair): (f64, [u32; 2]),
         found: &mut Vec<BodyContact>,
         sides: impl Fn(&polytope::ManifoldPoint) -> (Side, Side, DVec3, Material, [f64; 2]),
     ) {
         let first = found.len();
         for point in manifold.points.iter().flatten() {
             let (a, b, offset, material, weight_scale) = sides(point);
-            let mut contact = BodyContact {
+            let contact = BodyContact {
                 a,
                 b,
                 normal: manifold.normal,
@@ -472,9 +499,12 @@ impl Hulls {
                 material,
                 weight_scale,
                 slop,
+                feature: FeatureId {
+                    pair,
+                    features: point.feature,
+                },
                 ..BodyContact::unsolved()
             };
-            BodyContactSet::start(&mut contact, particles, h, sticking);
             found.push(contact);
         }
         close_patch(found, first);
@@ -506,7 +536,7 @@ impl Hulls {
             return;
         }
         let first = self.hulls[hull].particles[0] as usize;
-        let mut contact = BodyContact {
+        let contact = BodyContact {
             a: Side::one(sphere),
             b: self.side(hull, &weights),
             normal,
@@ -515,9 +545,12 @@ impl Hulls {
             material: (search.materials)(s).combine(&(search.materials)(first)),
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
             slop: STABILIZE * size,
+            feature: FeatureId {
+                pair: [sphere, first as u32],
+                features: kind::SPHERE << 56,
+            },
             ..BodyContact::unsolved()
         };
-        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
         found.push(contact);
     }
 
@@ -525,10 +558,10 @@ impl Hulls {
     /// contact at the hull's point nearest the centre, when within `reach`.
     fn ball_hull(
         &self,
-        particles: &Particles,
         frame: &Frame<'_>,
         hull: usize,
         (centre, radius, material): (DVec3, f64, Material),
+        feature: FeatureId,
         search: &Search<'_>,
         found: &mut Vec<BodyContact>,
     ) {
@@ -538,7 +571,7 @@ impl Hulls {
         if distance - radius >= reach {
             return;
         }
-        let mut contact = BodyContact {
+        let contact = BodyContact {
             a: Side::default(),
             b: self.side(hull, &weights),
             normal,
@@ -547,9 +580,9 @@ impl Hulls {
             material,
             weight_scale: [1.0, 1.0],
             slop: STABILIZE * size,
+            feature,
             ..BodyContact::unsolved()
         };
-        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
         found.push(contact);
     }
 
@@ -569,7 +602,12 @@ impl Hulls {
         let size = self.hulls[hull].bound_radius;
         let reach = Self::slop(search, size) + self.frames.motion[hull];
         let first = self.hulls[hull].particles[0] as usize;
-        for fixed in &self.fixed {
+        for (j, fixed) in self.fixed.iter().enumerate() {
+            let pair = [first as u32, FeatureId::STATIC | j as u32];
+            let on = |kind: u64, k: usize| FeatureId {
+                pair,
+                features: kind << 56 | k as u64,
+            };
             match fixed {
                 Fixed::Box {
                     vertices,
@@ -607,32 +645,26 @@ impl Hulls {
                             acc + vertices[w.vertex[k] as usize] * w.weight[k]
                         })
                     };
-                    self.push_manifold(
-                        particles,
-                        &manifold,
-                        (search.h, STABILIZE * size, search.sticking),
-                        found,
-                        |point| {
-                            if manifold.first_is_lower {
-                                // The hull is below: the box's points are the fixed upper side.
-                                (
-                                    Side::default(),
-                                    self.side(hull, &point.lower),
-                                    at(&point.upper),
-                                    material,
-                                    [1.0, 1.0],
-                                )
-                            } else {
-                                (
-                                    self.side(hull, &point.upper),
-                                    Side::default(),
-                                    -at(&point.lower),
-                                    material,
-                                    [1.0, 1.0],
-                                )
-                            }
-                        },
-                    );
+                    self.push_manifold(&manifold, (STABILIZE * size, pair), found, |point| {
+                        if manifold.first_is_lower {
+                            // The hull is below: the box's points are the fixed upper side.
+                            (
+                                Side::default(),
+                                self.side(hull, &point.lower),
+                                at(&point.upper),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        } else {
+                            (
+                                self.side(hull, &point.upper),
+                                Side::default(),
+                                -at(&point.lower),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        }
+                    });
                 }
                 Fixed::Sphere {
                     centre,
@@ -644,7 +676,7 @@ impl Hulls {
                     }
                     let material = material.combine(&(search.materials)(first));
                     let ball = (*centre, *radius, material);
-                    self.ball_hull(particles, &frame, hull, ball, search, found);
+                    self.ball_hull(&frame, hull, ball, on(kind::BALL, 0), search, found);
                 }
                 Fixed::Capsule {
                     a,
@@ -658,9 +690,9 @@ impl Hulls {
                     }
                     let material = material.combine(&(search.materials)(first));
                     let patch = found.len();
-                    for centre in capsule_points(&frame, *a, *b) {
+                    for (k, centre) in capsule_points(&frame, *a, *b).into_iter().enumerate() {
                         let ball = (centre, *radius, material);
-                        self.ball_hull(particles, &frame, hull, ball, search, found);
+                        self.ball_hull(&frame, hull, ball, on(kind::BALL, k), search, found);
                     }
                     close_patch(found, patch);
                 }
@@ -680,7 +712,7 @@ impl Hulls {
                             weight: [1.0, 0.0, 0.0],
                             count: 1,
                         };
-                        let mut contact = BodyContact {
+                        let contact = BodyContact {
                             a: self.side(hull, &weights),
                             b: Side::default(),
                             normal: *normal,
@@ -689,9 +721,9 @@ impl Hulls {
                             material,
                             weight_scale: [1.0, 1.0],
                             slop: STABILIZE * size,
+                            feature: on(kind::PLANE, k),
                             ..BodyContact::unsolved()
                         };
-                        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
                         found.push(contact);
                     }
                     close_patch(found, patch);
@@ -758,6 +790,7 @@ fn close_patch(found: &mut [BodyContact], first: usize) {
 fn limb_pair(
     particles: &Particles,
     [la, lb]: [[u32; 2]; 2],
+    pair: [u32; 2],
     search: &Search<'_>,
     found: &mut Vec<BodyContact>,
 ) {
@@ -788,19 +821,31 @@ fn limb_pair(
         t = deepest_parameter(b0, b1, kb, a0.lerp(a1, s));
     }
     if inner(s) && inner(t) {
-        limb_contact(particles, [la, lb], [s, t], search, found);
+        let feature = limb_feature(pair, 0);
+        limb_contact(particles, [la, lb], [s, t], feature, search, found);
     }
-    for (end, u) in [(a0, 0.0), (a1, 1.0)] {
+    for (k, (end, u)) in [(a0, 0.0), (a1, 1.0)].into_iter().enumerate() {
         let t = deepest_parameter(b0, b1, kb, end);
         if inner(t) {
-            limb_contact(particles, [la, lb], [u, t], search, found);
+            let feature = limb_feature(pair, 1 + k);
+            limb_contact(particles, [la, lb], [u, t], feature, search, found);
         }
     }
-    for (end, u) in [(b0, 0.0), (b1, 1.0)] {
+    for (k, (end, u)) in [(b0, 0.0), (b1, 1.0)].into_iter().enumerate() {
         let s = deepest_parameter(a0, a1, ka, end);
         if inner(s) {
-            limb_contact(particles, [la, lb], [s, u], search, found);
+            let feature = limb_feature(pair, 3 + k);
+            limb_contact(particles, [la, lb], [s, u], feature, search, found);
         }
+    }
+}
+
+/// The feature of a limb contact: the two limbs' indices and which point
+/// (the crossing, or an end of either).
+fn limb_feature(pair: [u32; 2], point: usize) -> FeatureId {
+    FeatureId {
+        pair,
+        features: kind::LIMBS << 56 | point as u64,
     }
 }
 
@@ -830,6 +875,7 @@ fn limb_contact(
     particles: &Particles,
     [la, lb]: [[u32; 2]; 2],
     [s, t]: [f64; 2],
+    feature: FeatureId,
     search: &Search<'_>,
     found: &mut Vec<BodyContact>,
 ) {
@@ -870,7 +916,7 @@ fn limb_contact(
     if distance - (ra + rb) >= reach {
         return;
     }
-    let mut contact = BodyContact {
+    let contact = BodyContact {
         a,
         b,
         normal,
@@ -879,8 +925,8 @@ fn limb_contact(
         material: (search.materials)(la[0] as usize).combine(&(search.materials)(lb[0] as usize)),
         weight_scale: Hulls::scale(search, pa, pb),
         slop: STABILIZE * size,
+        feature,
         ..BodyContact::unsolved()
     };
-    BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
     found.push(contact);
 }

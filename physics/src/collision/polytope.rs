@@ -19,6 +19,9 @@
 //! opposed to the reference normal) against the reference face's side planes
 //! (Sutherland–Hodgman) and keeps at most four points: the deepest, the one
 //! farthest from it, and the two that span the largest area with them.
+//! Each clipped point carries the two lines it lies on (incident edges,
+//! reference sides), which with the two faces name it as its feature, the
+//! same while the same features touch, whatever the clipping order.
 
 use glam::DVec3;
 
@@ -213,13 +216,39 @@ impl Weights {
 }
 
 /// One point of a manifold: where it lies on the lower body (the one the
-/// normal points away from) and on the upper one, and their separation
-/// along the normal (negative: overlapping).
+/// normal points away from) and on the upper one, their separation along the
+/// normal (negative: overlapping), and the features that made it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct ManifoldPoint {
     pub lower: Weights,
     pub upper: Weights,
     pub separation: f64,
+    /// Which features of the two polytopes made the point ([`feature`]):
+    /// the same while the same faces, edges or vertices touch, so a point
+    /// can be matched from one substep to the next (Box2D's
+    /// `b2ContactFeature`).
+    pub feature: u64,
+}
+
+/// The kinds of manifold point, the top byte of a [`ManifoldPoint::feature`].
+pub(crate) mod feature {
+    /// A face point with the first polytope's face as the reference.
+    pub const FIRST_FACE: u64 = 1;
+    /// A face point with the second polytope's face as the reference.
+    pub const SECOND_FACE: u64 = 2;
+    /// The closest points of an edge of each.
+    pub const EDGES: u64 = 3;
+    /// The incident polytope's deepest vertex, beside the clipped face.
+    pub const FIRST_VERTEX: u64 = 4;
+    pub const SECOND_VERTEX: u64 = 5;
+    /// A label of a clipped point's line: the reference face's side `k`
+    /// (incident edges are labelled by their position on the incident face).
+    pub const SIDE: u16 = 0x100;
+
+    /// `kind`, then three 16-bit fields.
+    pub fn pack(kind: u64, x: u16, y: u16, z: u16) -> u64 {
+        kind << 56 | u64::from(x) << 32 | u64::from(y) << 16 | u64::from(z)
+    }
 }
 
 /// Up to four points and their common normal, from `lower` to `upper`.
@@ -397,6 +426,7 @@ fn edge_manifold(a: &Frame<'_>, b: &Frame<'_>, ca: u16, cb: u16, n: DVec3) -> Op
         lower: Weights::edge(a0, a1, s),
         upper: Weights::edge(b0, b1, t),
         separation: (xb - xa).dot(n),
+        feature: feature::pack(feature::EDGES, ea, eb, 0),
     });
     Some(manifold)
 }
@@ -444,17 +474,51 @@ pub(crate) fn polygon_weights(vertices: &[DVec3], face: &[u16], x: DVec3) -> Wei
     w
 }
 
-/// Clips `polygon` to the half-space `(p - point)·inward >= 0`.
-fn clip(polygon: &mut Vec<DVec3>, scratch: &mut Vec<DVec3>, point: DVec3, inward: DVec3) {
+/// A vertex of the clipped incident face and the labels of the lines it
+/// lies on: the edge coming into it and the one going out (an incident edge
+/// by its position on the face, or a reference side, [`feature::SIDE`]` | k`).
+/// The two labels name the point whatever the clipping order: an incident
+/// vertex is two incident edges, a crossing an incident edge and a side, a
+/// reference corner inside the incident face two sides.
+#[derive(Clone, Copy, Debug)]
+struct Clipped {
+    at: DVec3,
+    into: u16,
+    out: u16,
+}
+
+impl Clipped {
+    fn labels(&self) -> (u16, u16) {
+        (self.into.min(self.out), self.into.max(self.out))
+    }
+}
+
+/// Clips `polygon` to the half-space `(p - point)·inward >= 0`, the
+/// reference face's side labelled `side`.
+fn clip(
+    polygon: &mut Vec<Clipped>,
+    scratch: &mut Vec<Clipped>,
+    point: DVec3,
+    inward: DVec3,
+    side: u16,
+) {
     scratch.clear();
     for k in 0..polygon.len() {
         let (p, q) = (polygon[k], polygon[(k + 1) % polygon.len()]);
-        let (dp, dq) = ((p - point).dot(inward), (q - point).dot(inward));
+        let (dp, dq) = ((p.at - point).dot(inward), (q.at - point).dot(inward));
         if dp >= 0.0 {
             scratch.push(p);
         }
         if (dp >= 0.0) != (dq >= 0.0) {
-            scratch.push(p + (q - p) * (dp / (dp - dq)));
+            let at = p.at + (q.at - p.at) * (dp / (dp - dq));
+            // The crossing lies on `p`'s outgoing line and on the side: leaving,
+            // the clipped face goes on along the side; entering, along `p`'s line.
+            let (into, out) = if dp >= 0.0 {
+                (p.out, side)
+            } else {
+                (side, p.out)
+            };
+            scratch.push(Clipped { at, into, out });
         }
     }
     std::mem::swap(polygon, scratch);
@@ -478,37 +542,67 @@ fn face_manifold(
         })
         .unwrap_or(0);
     let incident_vertices = incident.topology.face(incident_face);
-    let mut polygon: Vec<DVec3> = incident_vertices
+    let count = incident_vertices.len() as u16;
+    let mut polygon: Vec<Clipped> = incident_vertices
         .iter()
-        .map(|&i| incident.vertices[i as usize])
+        .enumerate()
+        .map(|(k, &i)| Clipped {
+            at: incident.vertices[i as usize],
+            into: (k as u16 + count - 1) % count,
+            out: k as u16,
+        })
         .collect();
     let mut scratch = Vec::with_capacity(polygon.len() * 2);
     let reference_vertices = reference.topology.face(face);
     for k in 0..reference_vertices.len() {
         let p = reference.vertices[reference_vertices[k] as usize];
         let q = reference.vertices[reference_vertices[(k + 1) % reference_vertices.len()] as usize];
-        clip(&mut polygon, &mut scratch, p, n.cross(q - p));
+        clip(
+            &mut polygon,
+            &mut scratch,
+            p,
+            n.cross(q - p),
+            feature::SIDE | k as u16,
+        );
         if polygon.is_empty() {
             break;
         }
     }
-    let mut candidates: Vec<(DVec3, f64)> = polygon
+    let (face_kind, vertex_kind) = if first_is_lower {
+        (feature::FIRST_FACE, feature::FIRST_VERTEX)
+    } else {
+        (feature::SECOND_FACE, feature::SECOND_VERTEX)
+    };
+    let (face, incident_face) = (face as u16, incident_face as u16);
+    let mut candidates: Vec<Candidate> = polygon
         .into_iter()
-        .map(|p| (p, (p - centre).dot(n)))
-        .filter(|&(_, s)| s < reach)
+        .map(|p| {
+            let (lo, hi) = p.labels();
+            Candidate {
+                at: p.at,
+                separation: (p.at - centre).dot(n),
+                feature: feature::pack(face_kind, face << 8 | incident_face, lo, hi),
+            }
+        })
+        .filter(|c| c.separation < reach)
         .collect();
     if candidates.is_empty() {
         // The clipped incident face lies wholly beyond reach; the nearest
         // incident vertex can still be the contact (a corner on a face).
-        let (deepest, s) = incident
+        let (vertex, deepest, s) = incident
             .vertices
             .iter()
-            .map(|v| (*v, (*v - centre).dot(n)))
-            .min_by(|l, r| l.1.total_cmp(&r.1))?;
+            .enumerate()
+            .map(|(i, v)| (i as u16, *v, (*v - centre).dot(n)))
+            .min_by(|l, r| l.2.total_cmp(&r.2))?;
         if s >= reach {
             return None;
         }
-        candidates.push((deepest, s));
+        candidates.push(Candidate {
+            at: deepest,
+            separation: s,
+            feature: feature::pack(vertex_kind, face, vertex, 0),
+        });
     }
     reduce(&mut candidates, n);
     let mut manifold = Manifold {
@@ -516,43 +610,54 @@ fn face_manifold(
         first_is_lower,
         ..Manifold::default()
     };
-    for (slot, &(p, s)) in manifold.points.iter_mut().zip(&candidates) {
+    for (slot, c) in manifold.points.iter_mut().zip(&candidates) {
+        let (p, s) = (c.at, c.separation);
         *slot = Some(ManifoldPoint {
             lower: polygon_weights(reference.vertices, reference_vertices, p - n * s),
             upper: polygon_weights(incident.vertices, incident_vertices, p),
             separation: s,
+            feature: c.feature,
         });
     }
     Some(manifold)
 }
 
-/// Keeps at most four of `points` (position, separation): the deepest, the
+/// A point of the clipped incident face: where, its separation from the
+/// reference face, and its [`ManifoldPoint::feature`].
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    at: DVec3,
+    separation: f64,
+    feature: u64,
+}
+
+/// Keeps at most four of `points`: the deepest, the
 /// farthest from it, then those spanning the largest area with them.
-fn reduce(points: &mut Vec<(DVec3, f64)>, n: DVec3) {
+fn reduce(points: &mut Vec<Candidate>, n: DVec3) {
     if points.len() <= 4 {
         return;
     }
-    let take = |points: &mut Vec<(DVec3, f64)>, k: usize, kept: &mut Vec<(DVec3, f64)>| {
+    let take = |points: &mut Vec<Candidate>, k: usize, kept: &mut Vec<Candidate>| {
         kept.push(points.swap_remove(k));
     };
     let mut kept = Vec::with_capacity(4);
     let deepest = (0..points.len())
-        .min_by(|&l, &r| points[l].1.total_cmp(&points[r].1))
+        .min_by(|&l, &r| points[l].separation.total_cmp(&points[r].separation))
         .unwrap_or(0);
     take(points, deepest, &mut kept);
-    let farthest = |points: &[(DVec3, f64)], score: &dyn Fn(DVec3) -> f64| {
+    let farthest = |points: &[Candidate], score: &dyn Fn(DVec3) -> f64| {
         (0..points.len())
-            .max_by(|&l, &r| score(points[l].0).total_cmp(&score(points[r].0)))
+            .max_by(|&l, &r| score(points[l].at).total_cmp(&score(points[r].at)))
             .unwrap_or(0)
     };
-    let p0 = kept[0].0;
+    let p0 = kept[0].at;
     let k = farthest(points, &|p| (p - p0).length_squared());
     take(points, k, &mut kept);
-    let p1 = kept[1].0;
+    let p1 = kept[1].at;
     let area = |a: DVec3, b: DVec3, c: DVec3| (b - a).cross(c - a).dot(n);
     let k = farthest(points, &|p| area(p0, p1, p).abs());
     take(points, k, &mut kept);
-    let p2 = kept[2].0;
+    let p2 = kept[2].at;
     // The fourth: the one adding most area outside the triangle's edges.
     let sign = area(p0, p1, p2).signum();
     let outside = |p: DVec3| {

@@ -27,8 +27,11 @@
 //! correction each contact accumulates is the load it carries, not the rods'
 //! echo: what positional friction is measured against.
 //!
-//! Friction acts on the relative tangential motion of `x_a` and `x_b` over the
-//! substep, removed along its own direction with the same rule. As projected
+//! Friction acts on the relative tangential motion of `x_a` and `x_b` since
+//! the contact's anchor (where they were at the start of the substep, or,
+//! for a contact kept from the last substep by its features, where static
+//! friction first took hold), removed along its own direction with the same
+//! rule. As projected
 //! Gauss-Seidel clamps accumulated impulses, each contact keeps the sums of
 //! its normal and tangential multipliers over the substep, clamps the
 //! normal sum at zero (a point may give back what it pushed) and the
@@ -40,6 +43,16 @@
 //! the iteration count. Restitution acts on the relative normal velocity
 //! after the solve (on the previous positions). Every contact lists its particles explicitly
 //! ([`BodyContact::particles`]).
+//!
+//! Persistence. Each contact carries the [`FeatureId`] of the features that
+//! made it. A contact whose features touched in the last substep too, and
+//! whose friction held there, keeps that contact's barycentric points and
+//! anchor ([`BodyContactSet::begin`]): the same material points of both
+//! bodies stay in contact while they stick, rather than the lower point
+//! being found afresh under wherever the upper one slid to, so the residue
+//! friction leaves in one substep is pulled back in the next instead of
+//! adding up. Matching is by a sorted list of the last substep's features:
+//! deterministic, no hashing.
 
 use glam::{DMat3, DVec3};
 
@@ -123,6 +136,24 @@ pub(crate) struct RigidBody {
     inv_inertia: DMat3,
 }
 
+/// Which features made a contact: the two bodies or shapes it is between
+/// (`pair`: a hull's or sphere's first particle, a static collider's index
+/// with [`FeatureId::STATIC`] set) and the features on them (`features`:
+/// faces, edges, vertices, packed by the narrow phase). Equal from one
+/// substep to the next while the same features touch, as Box2D's
+/// `b2ContactFeature` and rapier's `FeatureId`: what the set matches a new
+/// contact to the last substep's by ([`BodyContactSet::begin`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct FeatureId {
+    pub pair: [u32; 2],
+    pub features: u64,
+}
+
+impl FeatureId {
+    /// Set in a `pair` entry that is a static collider's index.
+    pub const STATIC: u32 = 1 << 31;
+}
+
 /// A contact between two features.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyContact {
@@ -160,6 +191,16 @@ pub struct BodyContact {
     /// Overlap at the start of the substep deeper than this (m) is separated
     /// before the solve, without adding velocity ([`BodyContactSet::stabilize`]).
     pub slop: f64,
+    /// The features that made the contact.
+    pub feature: FeatureId,
+    /// The tangential part of `x_a - x_b + offset` where static friction
+    /// took hold: friction holds the points' tangential offset to it, so
+    /// what one substep's friction leaves sliding is taken back by the next
+    /// while the contact is kept ([`BodyContactSet::begin`]).
+    pub anchor: DVec3,
+    /// Whether friction held within its cone at the last projection (the
+    /// contact sticks: its points and anchor are kept into the next substep).
+    pub held: bool,
 }
 
 impl BodyContact {
@@ -181,6 +222,9 @@ impl BodyContact {
             patch: [0, 0],
             weight_scale: [1.0, 1.0],
             slop: 0.0,
+            feature: FeatureId::default(),
+            anchor: DVec3::ZERO,
+            held: false,
         }
     }
 
@@ -194,7 +238,17 @@ impl BodyContact {
 
     /// `C` now: negative when the features are closer than `gap`.
     pub fn separation(&self, position: &[DVec3]) -> f64 {
-        (self.a.at(position) - self.b.at(position) + self.offset).dot(self.normal) - self.gap
+        self.offset_at(position).dot(self.normal) - self.gap
+    }
+
+    /// `x_a - x_b + offset` at `position`.
+    fn offset_at(&self, position: &[DVec3]) -> DVec3 {
+        self.a.at(position) - self.b.at(position) + self.offset
+    }
+
+    /// The part of `v` across the normal.
+    fn tangential(&self, v: DVec3) -> DVec3 {
+        v - self.normal * v.dot(self.normal)
     }
 }
 
@@ -215,6 +269,14 @@ struct Answer {
 #[derive(Debug, Default)]
 pub struct BodyContactSet {
     pub(crate) contacts: Vec<BodyContact>,
+    /// The last substep's contacts, and their features sorted (with each
+    /// contact's index), to match this substep's to.
+    previous: Vec<BodyContact>,
+    previous_features: Vec<(FeatureId, u32)>,
+    /// This substep's contacts that kept an earlier substep's points.
+    kept: usize,
+    /// The world changed since the last contacts were made: match none.
+    forgotten: bool,
     pub(crate) bodies: Vec<RigidBody>,
     /// The rigid bodies' particles, and their masses, flat.
     pub(crate) members: Vec<u32>,
@@ -248,12 +310,86 @@ impl BodyContactSet {
         side(&c.a).into_iter().chain(side(&c.b))
     }
 
-    /// Empties the set for a substep's contacts.
-    pub(crate) fn clear(&mut self) {
+    /// How many of this substep's contacts kept the points and anchor of
+    /// the last substep's contact of the same features.
+    pub fn kept(&self) -> usize {
+        self.kept
+    }
+
+    /// Empties the set for a substep's contacts; the last substep's are
+    /// kept aside for [`Self::begin`]. Returns the emptied contact list for
+    /// the narrow phase to fill.
+    pub(crate) fn clear(&mut self) -> Vec<BodyContact> {
+        std::mem::swap(&mut self.contacts, &mut self.previous);
+        self.kept = 0;
         self.contacts.clear();
         self.bodies.clear();
         self.members.clear();
         self.masses.clear();
+        std::mem::take(&mut self.contacts)
+    }
+
+    /// Drops the last substep's contacts: the world's bodies or colliders
+    /// changed, so their features may name others now.
+    pub(crate) fn forget(&mut self) {
+        self.forgotten = true;
+    }
+
+    /// Takes the narrow phase's contacts for this substep and starts each
+    /// ([`Self::start`]). With `persist`, a contact whose features made a
+    /// contact in the last substep that ended holding (friction within its
+    /// cone, carrying load) keeps that contact's points on both bodies, its
+    /// anchor and its static friction: a resting point stays the same
+    /// material point of each body instead of being found afresh where the
+    /// last substep's small slide left it, so slides do not add up and the
+    /// manifold does not shift under a resting stack.
+    pub(crate) fn begin(
+        &mut self,
+        contacts: Vec<BodyContact>,
+        particles: &Particles,
+        (h, sticking): (f64, f64),
+        persist: bool,
+    ) {
+        self.contacts = contacts;
+        self.previous_features.clear();
+        if persist && !std::mem::take(&mut self.forgotten) {
+            self.previous_features.extend(
+                self.previous
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.held)
+                    .map(|(k, c)| (c.feature, k as u32)),
+            );
+            self.previous_features.sort_unstable();
+        }
+        let mut kept = 0;
+        for c in &mut self.contacts {
+            Self::start(c, particles, h, sticking);
+            let found = self
+                .previous_features
+                .binary_search_by(|(f, _)| f.cmp(&c.feature))
+                .ok();
+            let Some(k) = found else { continue };
+            let old = &self.previous[self.previous_features[k].1 as usize];
+            // Past the slop, what moved the points apart was not a substep's
+            // residue (a teleport, an impulse): take hold afresh.
+            let slid = c.tangential(old.offset_at(&particles.previous) - old.anchor);
+            if slid.length() > c.slop {
+                continue;
+            }
+            // The points' particles and weights, not the bodies' indices:
+            // those are this substep's.
+            for (side, old) in [(&mut c.a, &old.a), (&mut c.b, &old.b)] {
+                side.particles = old.particles;
+                side.weights = old.weights;
+                side.count = old.count;
+            }
+            c.offset = old.offset;
+            c.anchor = old.anchor;
+            c.friction_limit = c.material.friction().static_friction;
+            kept += 1;
+        }
+        self.kept = kept;
     }
 
     /// Registers a rigid body of `particles` for this substep: its masses
@@ -473,11 +609,12 @@ impl BodyContactSet {
         // point's turn lifted clear gives back the friction it held.
         let carries = load > 0.0 && c.normal_impulse > 0.0;
         if !carries && c.tangent_impulse == DVec3::ZERO {
+            self.contacts[k].held = false;
             return;
         }
-        let relative =
-            c.a.motion(particles, &particles.position) - c.b.motion(particles, &particles.position);
-        let tangential = relative - c.normal * relative.dot(c.normal);
+        // The slide since the anchor: this substep's tangential motion, and
+        // what earlier substeps of a kept contact left.
+        let tangential = c.tangential(c.offset_at(&particles.position) - c.anchor);
         let length = tangential.length();
         let [sa, sb] = c.weight_scale;
         let inv_mass = &particles.inv_mass;
@@ -507,6 +644,7 @@ impl BodyContactSet {
         } else {
             0.0
         };
+        self.contacts[k].held = carries && size <= limit;
         if size > limit {
             wanted *= limit / size;
         }
@@ -592,11 +730,12 @@ impl BodyContactSet {
     /// move apart tangentially faster than `sticking` (m/s, which covers what
     /// one substep of gravity adds to a body at rest). A sliding contact's
     /// friction holds within `μk` of its load, a sticking one's within `μs`.
-    pub(crate) fn start(c: &mut BodyContact, particles: &Particles, h: f64, sticking: f64) {
+    fn start(c: &mut BodyContact, particles: &Particles, h: f64, sticking: f64) {
         let position = &particles.position;
         let relative = (c.a.motion(particles, position) - c.b.motion(particles, position)) / h;
         c.approach = relative.dot(c.normal);
         let tangential = (relative - c.normal * c.approach).length();
+        c.anchor = c.tangential(c.offset_at(&particles.previous));
         let friction = c.material.friction();
         c.friction_limit = if tangential > sticking {
             friction.kinetic_friction

@@ -20,7 +20,7 @@ pub(crate) mod local;
 pub mod sphere;
 pub mod statics;
 
-pub use body::{BodyContact, BodyContactSet, LOOSE, Side};
+pub use body::{BodyContact, BodyContactSet, FeatureId, LOOSE, Side};
 pub use sphere::{Contact, ContactSet, Contacts};
 pub(crate) use sphere::{NewContact, Pair};
 pub use statics::{StaticContact, StaticContactSet};
