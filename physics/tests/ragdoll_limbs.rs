@@ -1,5 +1,6 @@
-//! Ragdoll limbs against each other: capsule limbs of different collision
-//! groups meet along their whole length, not only at their particles.
+//! Ragdoll limbs against each other and against rigid boxes: capsule limbs
+//! of different collision groups meet along their whole length, not only at
+//! their particles.
 
 use quiver_physics::bodies::BodyKind;
 use quiver_physics::builders::{RagdollDesc, ragdoll};
@@ -242,4 +243,48 @@ fn a_ragdoll_folding_onto_itself_keeps_unjoined_limbs_apart() {
     );
     assert!(worst.0 < 0.01, "{worst:?}");
     assert!(worst.0 > -0.5, "the limbs never came close: {worst:?}");
+}
+
+/// A 0.8 m limb dropped across the top of a 0.5 m box, its particles beyond
+/// the box on both sides: it rests on the box's two edges along its length
+/// at every yaw of the box (its axis one radius above the top face), and
+/// falls through the box when it meets hulls at its end particles alone.
+#[test]
+fn a_limb_lying_across_a_box_rests_on_its_edges() {
+    for (yaw, with_capsule) in [(0.0, true), (30.0, true), (0.0, false)] {
+        let mut w = world();
+        let turned = DQuat::from_rotation_y(f64::to_radians(yaw));
+        w.add_box(
+            DVec3::new(0.0, 0.25, 0.0),
+            DVec3::splat(0.25),
+            turned,
+            1.0,
+            quiver_physics::Material::default(),
+        )
+        .expect("box");
+        let above = DVec3::new(0.0, 0.6, 0.0);
+        let ends = limb(
+            &mut w,
+            above - DVec3::X * 0.4,
+            above + DVec3::X * 0.4,
+            with_capsule,
+        );
+        let mut lowest = f64::INFINITY;
+        for _ in 0..120 {
+            w.step();
+            lowest = lowest.min(height(&w, ends));
+        }
+        let end = height(&w, ends);
+        println!(
+            "limb across a box at yaw {yaw}°, capsule contacts {with_capsule}: \
+             lowest {lowest:.4} m, end {end:.4} m (on the box: 0.55)"
+        );
+        if with_capsule {
+            // Sunk below its rest on the edges by at most 2% of its radius.
+            assert!(lowest > 0.55 - 0.001, "the limb sank to {lowest}");
+            assert!((end - 0.55).abs() < 0.001, "the limb ended at {end}");
+        } else {
+            assert!(end < 0.1, "particles alone: the limb ended at {end}");
+        }
+    }
 }

@@ -5,7 +5,8 @@
 //! hull's point nearest the sphere's centre), and capsule limbs (a ragdoll's
 //! arms and legs, [`Body::limbs`](crate::bodies::Body::limbs)) of different
 //! collision groups against each other where they reach deepest into each
-//! other (limbs sharing a particle, joined at a joint, do not meet). Each contact is a
+//! other (limbs sharing a particle, joined at a joint, do not meet) and
+//! against hulls along their length. Each contact is a
 //! [`BodyContact`] between barycentric combinations of particles, solved by
 //! `constraints/contact/body.rs`.
 //!
@@ -158,6 +159,7 @@ mod kind {
     pub const BALL: u64 = 0x11;
     pub const PLANE: u64 = 0x12;
     pub const LIMBS: u64 = 0x13;
+    pub const LIMB_HULL: u64 = 0x14;
 }
 
 impl Hulls {
@@ -368,6 +370,14 @@ impl Hulls {
             }
             match (a < hull_count, b < hull_count) {
                 (true, true) => self.hull_pair(particles, a, b, search, &mut found),
+                (true, false) if b >= limbs_from => {
+                    let limb = (self.limbs[b - limbs_from], (b - limbs_from) as u32);
+                    self.limb_hull(particles, limb, a, search, &mut found)
+                }
+                (false, true) if a >= limbs_from => {
+                    let limb = (self.limbs[a - limbs_from], (a - limbs_from) as u32);
+                    self.limb_hull(particles, limb, b, search, &mut found)
+                }
                 (true, false) => {
                     self.sphere_hull(particles, free[b - hull_count], a, search, &mut found)
                 }
@@ -554,6 +564,72 @@ impl Hulls {
         found.push(contact);
     }
 
+    /// A capsule limb `(particles, index)` against a hull: balls of the
+    /// limb's radius where it is (linear between its particles') at the
+    /// axis points of [`capsule_points`], each the hull's nearest point to
+    /// it, so a limb lying across a box's edge rests on the edge, not only
+    /// where its end particles' spheres reach. The ends are those spheres'
+    /// (they meet hulls as free spheres), so only inner points are added.
+    fn limb_hull(
+        &self,
+        particles: &Particles,
+        ([p, q], index): ([u32; 2], u32),
+        hull: usize,
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        let first = self.hulls[hull].particles[0];
+        let (pu, qu) = (p as usize, q as usize);
+        if (search.same_group)(p, first)
+            || (particles.inv_mass[pu] == 0.0
+                && particles.inv_mass[qu] == 0.0
+                && !self.movable(particles, hull))
+        {
+            return;
+        }
+        let frame = self.frame(hull);
+        let (a, b) = (particles.previous[pu], particles.previous[qu]);
+        let (ra, rb) = (particles.radius[pu], particles.radius[qu]);
+        let motion = (particles.position[pu] - a)
+            .length()
+            .max((particles.position[qu] - b).length());
+        let size = self.hulls[hull].bound_radius.min(ra.min(rb).max(1e-6));
+        let reach = Self::slop(search, size) + motion + self.frames.motion[hull];
+        let material = (search.materials)(pu).combine(&(search.materials)(first as usize));
+        let patch = found.len();
+        for (k, (t, centre)) in capsule_points(&frame, a, b).into_iter().enumerate() {
+            if t <= 1e-9 || t >= 1.0 - 1e-9 {
+                continue;
+            }
+            let radius = ra + (rb - ra) * t;
+            let (weights, _, normal, distance) = polytope::closest_to_point(&frame, centre);
+            if distance - radius >= reach {
+                continue;
+            }
+            found.push(BodyContact {
+                a: Side {
+                    particles: [p, q, 0],
+                    weights: [1.0 - t, t, 0.0],
+                    count: 2,
+                    body: LOOSE,
+                },
+                b: self.side(hull, &weights),
+                normal,
+                offset: DVec3::ZERO,
+                gap: radius,
+                material,
+                weight_scale: Self::scale(search, centre, self.frames.centre[hull]),
+                slop: STABILIZE * size,
+                feature: FeatureId {
+                    pair: [index, first],
+                    features: kind::LIMB_HULL << 56 | k as u64,
+                },
+                ..BodyContact::unsolved()
+            });
+        }
+        close_patch(found, patch);
+    }
+
     /// A hull against a static ball `(centre, radius, material)`: one
     /// contact at the hull's point nearest the centre, when within `reach`.
     fn ball_hull(
@@ -690,7 +766,7 @@ impl Hulls {
                     }
                     let material = material.combine(&(search.materials)(first));
                     let patch = found.len();
-                    for (k, centre) in capsule_points(&frame, *a, *b).into_iter().enumerate() {
+                    for (k, (_, centre)) in capsule_points(&frame, *a, *b).into_iter().enumerate() {
                         let ball = (centre, *radius, material);
                         self.ball_hull(&frame, hull, ball, on(kind::BALL, k), search, found);
                     }
@@ -736,37 +812,39 @@ impl Hulls {
 /// Points spread over the stretch of a capsule's axis that a hull spans.
 const CAPSULE_SPAN_POINTS: usize = 5;
 
-/// Where a capsule's axis `a`–`b` meets a hull as balls: the axis point
-/// nearest the hull (alternating nearest points, which converge for two
-/// convex sets while they are apart), and points spread over the stretch of
-/// axis the hull spans, so a hull lying along a capsule rests on a line of
-/// support, and one that has sunk into it (where the alternation finds a
-/// point inside, not the deepest) is pushed out along that line.
-fn capsule_points(frame: &Frame<'_>, a: DVec3, b: DVec3) -> Vec<DVec3> {
+/// Where a capsule's axis `a`–`b` meets a hull as balls, each as its
+/// parameter on the axis and its point: the axis point nearest the hull
+/// (alternating nearest points, which converge for two convex sets while
+/// they are apart), and points spread over the stretch of axis the hull
+/// spans, so a hull lying along a capsule rests on a line of support, and
+/// one that has sunk into it (where the alternation finds a point inside,
+/// not the deepest) is pushed out along that line.
+fn capsule_points(frame: &Frame<'_>, a: DVec3, b: DVec3) -> Vec<(f64, DVec3)> {
     let mut nearest = closest_on_segment(a, b, frame.centre);
     for _ in 0..4 {
         let (_, on_hull, _, _) = polytope::closest_to_point(frame, nearest);
         nearest = closest_on_segment(a, b, on_hull);
     }
-    let mut points = vec![nearest];
     let axis = b - a;
     let length = axis.length_squared();
-    if length > 0.0 {
-        let along = |v: &DVec3| (*v - a).dot(axis) / length;
-        let (lo, hi) = frame
-            .vertices
-            .iter()
-            .map(along)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
-                (lo.min(t), hi.max(t))
-            });
-        let (lo, hi) = (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0));
-        for k in 0..CAPSULE_SPAN_POINTS {
-            let t = lo + (hi - lo) * k as f64 / (CAPSULE_SPAN_POINTS - 1) as f64;
-            let p = a + axis * t;
-            if (p - nearest).length() > 1e-9 {
-                points.push(p);
-            }
+    let along = |v: &DVec3| (*v - a).dot(axis) / length;
+    if length <= 0.0 {
+        return vec![(0.0, nearest)];
+    }
+    let mut points = vec![(along(&nearest).clamp(0.0, 1.0), nearest)];
+    let (lo, hi) = frame
+        .vertices
+        .iter()
+        .map(along)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+            (lo.min(t), hi.max(t))
+        });
+    let (lo, hi) = (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0));
+    for k in 0..CAPSULE_SPAN_POINTS {
+        let t = lo + (hi - lo) * k as f64 / (CAPSULE_SPAN_POINTS - 1) as f64;
+        let p = a + axis * t;
+        if (p - nearest).length() > 1e-9 {
+            points.push((t, p));
         }
     }
     points
