@@ -16,7 +16,7 @@
 use std::time::Instant;
 
 use quiver_physics::bodies::{BodyId, box_overlap};
-use quiver_physics::{DVec3, Material, Shape, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::{DVec3, Material, World, WorldSettings, builders};
 
 const PILE_BOXES: usize = 200;
 const PILE_SIZE: f64 = 0.2;
@@ -24,27 +24,10 @@ const PILE_HALF_WIDTH: f64 = 1.0;
 const PILE_WALL: f64 = 4.0;
 
 fn pyramid() -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: 5,
-            substeps: 8,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("settings");
+    let mut world = builders::grounded_world(8, 5, 1.0 / 60.0).expect("settings");
     let mut collision = *world.collision_settings();
     collision.stack_mass_scaling = 2.0;
     world.set_collision_settings(collision).expect("collision");
-    world
-        .add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("ground");
     builders::pyramid(
         &mut world,
         &builders::PyramidDesc {
@@ -62,15 +45,7 @@ fn pyramid() -> World {
 }
 
 fn box_pile() -> (World, Vec<BodyId>) {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: 4,
-            substeps: 4,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("settings");
+    let mut world = World::new(WorldSettings::stepping(4, 4), 1.0 / 60.0).expect("settings");
     let boxes = builders::box_pile(&mut world, &pile_desc(), None).expect("pile");
     (world, boxes)
 }

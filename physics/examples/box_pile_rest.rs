@@ -25,19 +25,11 @@
 
 use std::hint::black_box;
 
-use quiver_physics::{Material, SleepSettings, SolverSettings, World, WorldSettings, builders};
+use quiver_physics::{Material, SleepSettings, World, WorldSettings, builders};
 
 /// Builds the pile; sleeping on unless `sleep` is false.
 fn pile(sleep: bool, displacement: Option<f64>) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: 4,
-            substeps: 4,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    let mut world = World::new(WorldSettings::stepping(4, 4), 1.0 / 60.0).expect("valid settings");
     let mut settings = if sleep {
         SleepSettings::default()
     } else {

@@ -139,6 +139,18 @@ impl Default for WorldSettings {
 }
 
 impl WorldSettings {
+    /// The default settings with `substeps` × `iterations` per step.
+    pub fn stepping(substeps: u32, iterations: u32) -> Self {
+        Self {
+            solver: SolverSettings {
+                iterations,
+                substeps,
+                ..SolverSettings::default()
+            },
+            ..Self::default()
+        }
+    }
+
     pub fn validate(&self) -> Result<(), PhysicsError> {
         finite_vec("gravity", self.gravity)?;
         in_range(

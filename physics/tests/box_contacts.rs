@@ -7,24 +7,8 @@ use quiver_physics::bodies::{BodyId, box_overlap};
 use quiver_physics::{DVec3, Material, ParticleId, Shape, SolverSettings, World, WorldSettings};
 
 fn world(iterations: u32, substeps: u32) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations,
-            substeps,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut w = World::new(settings, 1.0 / 60.0).expect("valid settings");
-    w.add_collider(
-        Shape::HalfSpace {
-            point: DVec3::ZERO,
-            normal: DVec3::Y,
-        },
-        Material::default(),
-    )
-    .expect("ground");
-    w
+    quiver_physics::builders::grounded_world(substeps, iterations, 1.0 / 60.0)
+        .expect("valid settings")
 }
 
 fn cube(w: &mut World, centre: DVec3, rotation: DQuat) -> BodyId {

@@ -6,9 +6,7 @@
 //! the share that kept their points from the substep before.
 
 use glam::DQuat;
-use quiver_physics::{
-    DVec3, Material, Shape, SleepSettings, SolverSettings, World, WorldSettings, builders,
-};
+use quiver_physics::{DVec3, Material, SleepSettings, World, builders};
 
 const SETTLE_STEPS: usize = 120;
 const MEASURE_STEPS: usize = 300;
@@ -25,15 +23,7 @@ struct Rest {
 }
 
 fn world(persist: bool, stack_mass_scaling: f64) -> World {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: 5,
-            substeps: 8,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut w = World::new(settings, 1.0 / 60.0).expect("valid settings");
+    let mut w = builders::grounded_world(8, 5, 1.0 / 60.0).expect("valid settings");
     // Awake throughout: a sleeping stack does not move at all.
     w.set_sleep_settings(SleepSettings::off())
         .expect("valid settings");
@@ -41,14 +31,6 @@ fn world(persist: bool, stack_mass_scaling: f64) -> World {
     collision.persistent_contacts = persist;
     collision.stack_mass_scaling = stack_mass_scaling;
     w.set_collision_settings(collision).expect("collision");
-    w.add_collider(
-        Shape::HalfSpace {
-            point: DVec3::ZERO,
-            normal: DVec3::Y,
-        },
-        Material::default(),
-    )
-    .expect("ground");
     w
 }
 

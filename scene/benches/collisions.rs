@@ -93,24 +93,7 @@ fn pyramid() -> (World, &'static str) {
             .expect("valid settings");
         return (world, "scene-library");
     }
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            iterations: 5,
-            substeps: 8,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("valid settings");
-    world
-        .add_collider(
-            quiver_physics::Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("floor");
+    let mut world = builders::grounded_world(8, 5, 1.0 / 60.0).expect("valid settings");
     let (half, rows) = (0.25, 10);
     for row in 0..rows {
         let count = rows - row;

@@ -1,8 +1,7 @@
 //! A ragdoll dropped from 5 m never bends a joint past its limit.
 
 use quiver_physics::builders::{self, RagdollDesc};
-use quiver_physics::{DVec3, SolverSettings, World, WorldSettings};
-use quiver_physics::{Material, Shape};
+use quiver_physics::{DVec3, World};
 
 fn angle_at(world: &World, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let _ = world;
@@ -57,24 +56,7 @@ fn ragdoll_dropped_from_five_metres_keeps_its_joint_limits() {
 
 #[test]
 fn ragdoll_is_one_collision_group_and_collides_with_the_ground() {
-    let settings = WorldSettings {
-        solver: SolverSettings {
-            substeps: 4,
-            iterations: 10,
-            ..SolverSettings::default()
-        },
-        ..WorldSettings::default()
-    };
-    let mut world = World::new(settings, 1.0 / 60.0).expect("world");
-    world
-        .add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("ground");
+    let mut world = builders::grounded_world(4, 10, 1.0 / 60.0).expect("world");
     let ragdoll = builders::ragdoll(
         &mut world,
         &RagdollDesc::new(DVec3::new(0.0, 1.0, 0.0), 70.0),

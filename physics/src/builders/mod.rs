@@ -10,6 +10,7 @@
 
 mod balloon;
 mod cloth;
+mod ground;
 mod pile;
 mod ragdoll;
 mod rigid;
@@ -19,6 +20,7 @@ mod stacks;
 
 pub use balloon::{BalloonDesc, balloon, icosphere};
 pub use cloth::{ClothDesc, ClothPin, cloth, cloth_body};
+pub use ground::grounded_world;
 pub use pile::{PileDesc, open_box, pile, sphere_pile};
 pub use ragdoll::{Joint, Ragdoll, RagdollDesc, ragdoll, ragdoll_particle_names};
 pub use rigid::{convex, sphere, tetrahedron};

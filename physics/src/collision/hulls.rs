@@ -152,6 +152,20 @@ pub(crate) struct Search<'a> {
     pub persist: bool,
 }
 
+/// A ball meeting a hull: its centre at the start of the substep and its
+/// radius, the side its centre is on (a sphere's particle, a point of a
+/// limb; none for static geometry, whose centre `offset` then carries), and
+/// what the contact takes from the pair.
+struct Ball {
+    side: Side,
+    centre: DVec3,
+    radius: f64,
+    offset: DVec3,
+    material: Material,
+    weight_scale: [f64; 2],
+    feature: FeatureId,
+}
+
 /// The kinds of contact besides the polytope manifolds' (whose kinds are
 /// [`polytope::feature`]'s), the top byte of [`FeatureId::features`].
 mod kind {
@@ -536,32 +550,24 @@ impl Hulls {
             return;
         }
         let radius = particles.radius[s];
-        let frame = self.frame(hull);
-        let (weights, _, normal, distance) =
-            polytope::closest_to_point(&frame, particles.previous[s]);
         let motion = (particles.position[s] - particles.previous[s]).length();
         let size = self.hulls[hull].bound_radius.min(radius.max(1e-6));
         let reach = Self::slop(search, size) + motion + self.frames.motion[hull];
-        if distance - radius >= reach {
-            return;
-        }
         let first = self.hulls[hull].particles[0] as usize;
-        let contact = BodyContact {
-            a: Side::one(sphere),
-            b: self.side(hull, &weights),
-            normal,
+        let ball = Ball {
+            side: Side::one(sphere),
+            centre: particles.previous[s],
+            radius,
             offset: DVec3::ZERO,
-            gap: radius,
             material: (search.materials)(s).combine(&(search.materials)(first)),
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
-            slop: STABILIZE * size,
             feature: FeatureId {
                 pair: [sphere, first as u32],
                 features: kind::SPHERE << 56,
             },
-            ..BodyContact::unsolved()
         };
-        found.push(contact);
+        let frame = self.frame(hull);
+        found.extend(self.ball_contact(&frame, hull, ball, (reach, STABILIZE * size)));
     }
 
     /// A capsule limb `(particles, index)` against a hull: balls of the
@@ -601,37 +607,30 @@ impl Hulls {
             if t <= 1e-9 || t >= 1.0 - 1e-9 {
                 continue;
             }
-            let radius = ra + (rb - ra) * t;
-            let (weights, _, normal, distance) = polytope::closest_to_point(&frame, centre);
-            if distance - radius >= reach {
-                continue;
-            }
-            found.push(BodyContact {
-                a: Side {
+            let ball = Ball {
+                side: Side {
                     particles: [p, q, 0],
                     weights: [1.0 - t, t, 0.0],
                     count: 2,
                     body: LOOSE,
                 },
-                b: self.side(hull, &weights),
-                normal,
+                centre,
+                radius: ra + (rb - ra) * t,
                 offset: DVec3::ZERO,
-                gap: radius,
                 material,
                 weight_scale: Self::scale(search, centre, self.frames.centre[hull]),
-                slop: STABILIZE * size,
                 feature: FeatureId {
                     pair: [index, first],
                     features: kind::LIMB_HULL << 56 | k as u64,
                 },
-                ..BodyContact::unsolved()
-            });
+            };
+            found.extend(self.ball_contact(&frame, hull, ball, (reach, STABILIZE * size)));
         }
         close_patch(found, patch);
     }
 
     /// A hull against a static ball `(centre, radius, material)`: one
-    /// contact at the hull's point nearest the centre, when within `reach`.
+    /// contact at the hull's point nearest the centre, when within reach.
     fn ball_hull(
         &self,
         frame: &Frame<'_>,
@@ -643,23 +642,40 @@ impl Hulls {
     ) {
         let size = self.hulls[hull].bound_radius;
         let reach = Self::slop(search, size) + self.frames.motion[hull];
-        let (weights, _, normal, distance) = polytope::closest_to_point(frame, centre);
-        if distance - radius >= reach {
-            return;
-        }
-        let contact = BodyContact {
-            a: Side::default(),
-            b: self.side(hull, &weights),
-            normal,
+        let ball = Ball {
+            side: Side::default(),
+            centre,
+            radius,
             offset: centre,
-            gap: radius,
             material,
             weight_scale: [1.0, 1.0],
-            slop: STABILIZE * size,
             feature,
-            ..BodyContact::unsolved()
         };
-        found.push(contact);
+        found.extend(self.ball_contact(frame, hull, ball, (reach, STABILIZE * size)));
+    }
+
+    /// The contact of `ball` with the hull's point nearest its centre, when
+    /// they are within `reach`; `slop` is [`BodyContact::slop`].
+    fn ball_contact(
+        &self,
+        frame: &Frame<'_>,
+        hull: usize,
+        ball: Ball,
+        (reach, slop): (f64, f64),
+    ) -> Option<BodyContact> {
+        let (weights, _, normal, distance) = polytope::closest_to_point(frame, ball.centre);
+        (distance - ball.radius < reach).then(|| BodyContact {
+            a: ball.side,
+            b: self.side(hull, &weights),
+            normal,
+            offset: ball.offset,
+            gap: ball.radius,
+            material: ball.material,
+            weight_scale: ball.weight_scale,
+            slop,
+            feature: ball.feature,
+            ..BodyContact::unsolved()
+        })
     }
 
     /// A hull against the static boxes, spheres, planes and capsules.
