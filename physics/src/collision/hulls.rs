@@ -5,7 +5,8 @@
 //! hull's point nearest the sphere's centre), and capsule limbs (a ragdoll's
 //! arms and legs, [`Body::limbs`](crate::bodies::Body::limbs)) of different
 //! collision groups against each other where they reach deepest into each
-//! other (limbs sharing a particle, joined at a joint, do not meet). Each contact is a
+//! other (limbs sharing a particle, joined at a joint, do not meet) and
+//! against hulls along their length. Each contact is a
 //! [`BodyContact`] between barycentric combinations of particles, solved by
 //! `constraints/contact/body.rs`.
 //!
@@ -17,13 +18,18 @@
 //! substep is stopped at the surface it found first (speculative contacts:
 //! fast boxes do not tunnel through planks or each other). Two bodies made
 //! inside each other separate along the axis of least overlap.
+//!
+//! Every contact is named by the pair it is between and the features that
+//! made it ([`FeatureId`]: a manifold point's faces, edges or vertices from
+//! [`polytope`], a plane contact's vertex, a capsule's ball), so the contact
+//! set can keep a resting contact's points from one substep to the next.
 
 use glam::DVec3;
 
 use super::grid::SpatialHash;
 use super::polytope::{self, Frame, Manifold, Topology, Weights};
 use crate::bodies::{BodySet, Face};
-use crate::constraints::contact::{BodyContact, BodyContactSet, LOOSE, Side};
+use crate::constraints::contact::{BodyContact, BodyContactSet, FeatureId, LOOSE, Side};
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::shapes::{Shape, closest_on_segment};
@@ -141,6 +147,33 @@ pub(crate) struct Search<'a> {
     pub h: f64,
     /// Below this tangential speed (m/s) a new contact sticks.
     pub sticking: f64,
+    /// Whether contacts of the same features keep their points from one
+    /// substep to the next ([`BodyContactSet::begin`]).
+    pub persist: bool,
+}
+
+/// A ball meeting a hull: its centre at the start of the substep and its
+/// radius, the side its centre is on (a sphere's particle, a point of a
+/// limb; none for static geometry, whose centre `offset` then carries), and
+/// what the contact takes from the pair.
+struct Ball {
+    side: Side,
+    centre: DVec3,
+    radius: f64,
+    offset: DVec3,
+    material: Material,
+    weight_scale: [f64; 2],
+    feature: FeatureId,
+}
+
+/// The kinds of contact besides the polytope manifolds' (whose kinds are
+/// [`polytope::feature`]'s), the top byte of [`FeatureId::features`].
+mod kind {
+    pub const SPHERE: u64 = 0x10;
+    pub const BALL: u64 = 0x11;
+    pub const PLANE: u64 = 0x12;
+    pub const LIMBS: u64 = 0x13;
+    pub const LIMB_HULL: u64 = 0x14;
 }
 
 impl Hulls {
@@ -286,8 +319,14 @@ impl Hulls {
         contacts: &mut BodyContactSet,
         search: &Search<'_>,
     ) {
-        contacts.clear();
+        let mut found = contacts.clear();
         if self.is_empty() {
+            contacts.begin(
+                found,
+                particles,
+                (search.h, search.sticking),
+                search.persist,
+            );
             return;
         }
         self.fill_frames(particles);
@@ -338,7 +377,6 @@ impl Hulls {
             &entries,
             2.0 * largest * (1.0 + search.margin) + 1.0e-6,
         );
-        let mut found = Vec::new();
         grid.for_each_pair(|[a, b], _| {
             let (a, b) = (a as usize, b as usize);
             if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + search.margin) {
@@ -346,6 +384,14 @@ impl Hulls {
             }
             match (a < hull_count, b < hull_count) {
                 (true, true) => self.hull_pair(particles, a, b, search, &mut found),
+                (true, false) if b >= limbs_from => {
+                    let limb = (self.limbs[b - limbs_from], (b - limbs_from) as u32);
+                    self.limb_hull(particles, limb, a, search, &mut found)
+                }
+                (false, true) if a >= limbs_from => {
+                    let limb = (self.limbs[a - limbs_from], (a - limbs_from) as u32);
+                    self.limb_hull(particles, limb, b, search, &mut found)
+                }
                 (true, false) => {
                     self.sphere_hull(particles, free[b - hull_count], a, search, &mut found)
                 }
@@ -354,7 +400,8 @@ impl Hulls {
                 }
                 (false, false) if a >= limbs_from && b >= limbs_from => {
                     let limbs = [self.limbs[a - limbs_from], self.limbs[b - limbs_from]];
-                    limb_pair(particles, limbs, search, &mut found);
+                    let pair = [(a - limbs_from) as u32, (b - limbs_from) as u32];
+                    limb_pair(particles, limbs, pair, search, &mut found);
                 }
                 (false, false) => {}
             }
@@ -363,7 +410,12 @@ impl Hulls {
         for hull in 0..hull_count {
             self.hull_fixed(particles, hull, search, &mut found);
         }
-        contacts.contacts = found;
+        contacts.begin(
+            found,
+            particles,
+            (search.h, search.sticking),
+            search.persist,
+        );
     }
 
     /// Stack mass scaling between bodies centred at `upper` and `lower`.
@@ -434,9 +486,8 @@ impl Hulls {
         let weight_scale =
             Self::scale(search, self.frames.centre[upper], self.frames.centre[lower]);
         self.push_manifold(
-            particles,
             &manifold,
-            (search.h, STABILIZE * size, search.sticking),
+            (STABILIZE * size, [first_a, first_b]),
             found,
             |point| {
                 (
@@ -450,20 +501,20 @@ impl Hulls {
         );
     }
 
-    /// Pushes the manifold's points as contacts, their sides made by `sides`
-    /// (upper side, lower side, offset, material, weight scale).
+    /// Pushes the manifold's points as contacts between the bodies `pair`
+    /// ([`FeatureId::pair`]), their sides made by `sides` (upper side, lower
+    /// side, offset, material, weight scale).
     fn push_manifold(
         &self,
-        particles: &Particles,
         manifold: &Manifold,
-        (h, slop, sticking): (f64, f64, f64),
+        (slop, pair): (f64, [u32; 2]),
         found: &mut Vec<BodyContact>,
         sides: impl Fn(&polytope::ManifoldPoint) -> (Side, Side, DVec3, Material, [f64; 2]),
     ) {
         let first = found.len();
         for point in manifold.points.iter().flatten() {
             let (a, b, offset, material, weight_scale) = sides(point);
-            let mut contact = BodyContact {
+            let contact = BodyContact {
                 a,
                 b,
                 normal: manifold.normal,
@@ -472,9 +523,12 @@ impl Hulls {
                 material,
                 weight_scale,
                 slop,
+                feature: FeatureId {
+                    pair,
+                    features: point.feature,
+                },
                 ..BodyContact::unsolved()
             };
-            BodyContactSet::start(&mut contact, particles, h, sticking);
             found.push(contact);
         }
         close_patch(found, first);
@@ -496,61 +550,132 @@ impl Hulls {
             return;
         }
         let radius = particles.radius[s];
-        let frame = self.frame(hull);
-        let (weights, _, normal, distance) =
-            polytope::closest_to_point(&frame, particles.previous[s]);
         let motion = (particles.position[s] - particles.previous[s]).length();
         let size = self.hulls[hull].bound_radius.min(radius.max(1e-6));
         let reach = Self::slop(search, size) + motion + self.frames.motion[hull];
-        if distance - radius >= reach {
-            return;
-        }
         let first = self.hulls[hull].particles[0] as usize;
-        let mut contact = BodyContact {
-            a: Side::one(sphere),
-            b: self.side(hull, &weights),
-            normal,
+        let ball = Ball {
+            side: Side::one(sphere),
+            centre: particles.previous[s],
+            radius,
             offset: DVec3::ZERO,
-            gap: radius,
             material: (search.materials)(s).combine(&(search.materials)(first)),
             weight_scale: Self::scale(search, particles.previous[s], self.frames.centre[hull]),
-            slop: STABILIZE * size,
-            ..BodyContact::unsolved()
+            feature: FeatureId {
+                pair: [sphere, first as u32],
+                features: kind::SPHERE << 56,
+            },
         };
-        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
-        found.push(contact);
+        let frame = self.frame(hull);
+        found.extend(self.ball_contact(&frame, hull, ball, (reach, STABILIZE * size)));
+    }
+
+    /// A capsule limb `(particles, index)` against a hull: balls of the
+    /// limb's radius where it is (linear between its particles') at the
+    /// axis points of [`capsule_points`], each the hull's nearest point to
+    /// it, so a limb lying across a box's edge rests on the edge, not only
+    /// where its end particles' spheres reach. The ends are those spheres'
+    /// (they meet hulls as free spheres), so only inner points are added.
+    fn limb_hull(
+        &self,
+        particles: &Particles,
+        ([p, q], index): ([u32; 2], u32),
+        hull: usize,
+        search: &Search<'_>,
+        found: &mut Vec<BodyContact>,
+    ) {
+        let first = self.hulls[hull].particles[0];
+        let (pu, qu) = (p as usize, q as usize);
+        if (search.same_group)(p, first)
+            || (particles.inv_mass[pu] == 0.0
+                && particles.inv_mass[qu] == 0.0
+                && !self.movable(particles, hull))
+        {
+            return;
+        }
+        let frame = self.frame(hull);
+        let (a, b) = (particles.previous[pu], particles.previous[qu]);
+        let (ra, rb) = (particles.radius[pu], particles.radius[qu]);
+        let motion = (particles.position[pu] - a)
+            .length()
+            .max((particles.position[qu] - b).length());
+        let size = self.hulls[hull].bound_radius.min(ra.min(rb).max(1e-6));
+        let reach = Self::slop(search, size) + motion + self.frames.motion[hull];
+        let material = (search.materials)(pu).combine(&(search.materials)(first as usize));
+        let patch = found.len();
+        for (k, (t, centre)) in capsule_points(&frame, a, b).into_iter().enumerate() {
+            if t <= 1e-9 || t >= 1.0 - 1e-9 {
+                continue;
+            }
+            let ball = Ball {
+                side: Side {
+                    particles: [p, q, 0],
+                    weights: [1.0 - t, t, 0.0],
+                    count: 2,
+                    body: LOOSE,
+                },
+                centre,
+                radius: ra + (rb - ra) * t,
+                offset: DVec3::ZERO,
+                material,
+                weight_scale: Self::scale(search, centre, self.frames.centre[hull]),
+                feature: FeatureId {
+                    pair: [index, first],
+                    features: kind::LIMB_HULL << 56 | k as u64,
+                },
+            };
+            found.extend(self.ball_contact(&frame, hull, ball, (reach, STABILIZE * size)));
+        }
+        close_patch(found, patch);
     }
 
     /// A hull against a static ball `(centre, radius, material)`: one
-    /// contact at the hull's point nearest the centre, when within `reach`.
+    /// contact at the hull's point nearest the centre, when within reach.
     fn ball_hull(
         &self,
-        particles: &Particles,
         frame: &Frame<'_>,
         hull: usize,
         (centre, radius, material): (DVec3, f64, Material),
+        feature: FeatureId,
         search: &Search<'_>,
         found: &mut Vec<BodyContact>,
     ) {
         let size = self.hulls[hull].bound_radius;
         let reach = Self::slop(search, size) + self.frames.motion[hull];
-        let (weights, _, normal, distance) = polytope::closest_to_point(frame, centre);
-        if distance - radius >= reach {
-            return;
-        }
-        let mut contact = BodyContact {
-            a: Side::default(),
-            b: self.side(hull, &weights),
-            normal,
+        let ball = Ball {
+            side: Side::default(),
+            centre,
+            radius,
             offset: centre,
-            gap: radius,
             material,
             weight_scale: [1.0, 1.0],
-            slop: STABILIZE * size,
-            ..BodyContact::unsolved()
+            feature,
         };
-        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
-        found.push(contact);
+        found.extend(self.ball_contact(frame, hull, ball, (reach, STABILIZE * size)));
+    }
+
+    /// The contact of `ball` with the hull's point nearest its centre, when
+    /// they are within `reach`; `slop` is [`BodyContact::slop`].
+    fn ball_contact(
+        &self,
+        frame: &Frame<'_>,
+        hull: usize,
+        ball: Ball,
+        (reach, slop): (f64, f64),
+    ) -> Option<BodyContact> {
+        let (weights, _, normal, distance) = polytope::closest_to_point(frame, ball.centre);
+        (distance - ball.radius < reach).then(|| BodyContact {
+            a: ball.side,
+            b: self.side(hull, &weights),
+            normal,
+            offset: ball.offset,
+            gap: ball.radius,
+            material: ball.material,
+            weight_scale: ball.weight_scale,
+            slop,
+            feature: ball.feature,
+            ..BodyContact::unsolved()
+        })
     }
 
     /// A hull against the static boxes, spheres, planes and capsules.
@@ -569,7 +694,12 @@ impl Hulls {
         let size = self.hulls[hull].bound_radius;
         let reach = Self::slop(search, size) + self.frames.motion[hull];
         let first = self.hulls[hull].particles[0] as usize;
-        for fixed in &self.fixed {
+        for (j, fixed) in self.fixed.iter().enumerate() {
+            let pair = [first as u32, FeatureId::STATIC | j as u32];
+            let on = |kind: u64, k: usize| FeatureId {
+                pair,
+                features: kind << 56 | k as u64,
+            };
             match fixed {
                 Fixed::Box {
                     vertices,
@@ -607,32 +737,26 @@ impl Hulls {
                             acc + vertices[w.vertex[k] as usize] * w.weight[k]
                         })
                     };
-                    self.push_manifold(
-                        particles,
-                        &manifold,
-                        (search.h, STABILIZE * size, search.sticking),
-                        found,
-                        |point| {
-                            if manifold.first_is_lower {
-                                // The hull is below: the box's points are the fixed upper side.
-                                (
-                                    Side::default(),
-                                    self.side(hull, &point.lower),
-                                    at(&point.upper),
-                                    material,
-                                    [1.0, 1.0],
-                                )
-                            } else {
-                                (
-                                    self.side(hull, &point.upper),
-                                    Side::default(),
-                                    -at(&point.lower),
-                                    material,
-                                    [1.0, 1.0],
-                                )
-                            }
-                        },
-                    );
+                    self.push_manifold(&manifold, (STABILIZE * size, pair), found, |point| {
+                        if manifold.first_is_lower {
+                            // The hull is below: the box's points are the fixed upper side.
+                            (
+                                Side::default(),
+                                self.side(hull, &point.lower),
+                                at(&point.upper),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        } else {
+                            (
+                                self.side(hull, &point.upper),
+                                Side::default(),
+                                -at(&point.lower),
+                                material,
+                                [1.0, 1.0],
+                            )
+                        }
+                    });
                 }
                 Fixed::Sphere {
                     centre,
@@ -644,7 +768,7 @@ impl Hulls {
                     }
                     let material = material.combine(&(search.materials)(first));
                     let ball = (*centre, *radius, material);
-                    self.ball_hull(particles, &frame, hull, ball, search, found);
+                    self.ball_hull(&frame, hull, ball, on(kind::BALL, 0), search, found);
                 }
                 Fixed::Capsule {
                     a,
@@ -658,9 +782,9 @@ impl Hulls {
                     }
                     let material = material.combine(&(search.materials)(first));
                     let patch = found.len();
-                    for centre in capsule_points(&frame, *a, *b) {
+                    for (k, (_, centre)) in capsule_points(&frame, *a, *b).into_iter().enumerate() {
                         let ball = (centre, *radius, material);
-                        self.ball_hull(particles, &frame, hull, ball, search, found);
+                        self.ball_hull(&frame, hull, ball, on(kind::BALL, k), search, found);
                     }
                     close_patch(found, patch);
                 }
@@ -680,7 +804,7 @@ impl Hulls {
                             weight: [1.0, 0.0, 0.0],
                             count: 1,
                         };
-                        let mut contact = BodyContact {
+                        let contact = BodyContact {
                             a: self.side(hull, &weights),
                             b: Side::default(),
                             normal: *normal,
@@ -689,9 +813,9 @@ impl Hulls {
                             material,
                             weight_scale: [1.0, 1.0],
                             slop: STABILIZE * size,
+                            feature: on(kind::PLANE, k),
                             ..BodyContact::unsolved()
                         };
-                        BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
                         found.push(contact);
                     }
                     close_patch(found, patch);
@@ -704,37 +828,39 @@ impl Hulls {
 /// Points spread over the stretch of a capsule's axis that a hull spans.
 const CAPSULE_SPAN_POINTS: usize = 5;
 
-/// Where a capsule's axis `a`–`b` meets a hull as balls: the axis point
-/// nearest the hull (alternating nearest points, which converge for two
-/// convex sets while they are apart), and points spread over the stretch of
-/// axis the hull spans, so a hull lying along a capsule rests on a line of
-/// support, and one that has sunk into it (where the alternation finds a
-/// point inside, not the deepest) is pushed out along that line.
-fn capsule_points(frame: &Frame<'_>, a: DVec3, b: DVec3) -> Vec<DVec3> {
+/// Where a capsule's axis `a`–`b` meets a hull as balls, each as its
+/// parameter on the axis and its point: the axis point nearest the hull
+/// (alternating nearest points, which converge for two convex sets while
+/// they are apart), and points spread over the stretch of axis the hull
+/// spans, so a hull lying along a capsule rests on a line of support, and
+/// one that has sunk into it (where the alternation finds a point inside,
+/// not the deepest) is pushed out along that line.
+fn capsule_points(frame: &Frame<'_>, a: DVec3, b: DVec3) -> Vec<(f64, DVec3)> {
     let mut nearest = closest_on_segment(a, b, frame.centre);
     for _ in 0..4 {
         let (_, on_hull, _, _) = polytope::closest_to_point(frame, nearest);
         nearest = closest_on_segment(a, b, on_hull);
     }
-    let mut points = vec![nearest];
     let axis = b - a;
     let length = axis.length_squared();
-    if length > 0.0 {
-        let along = |v: &DVec3| (*v - a).dot(axis) / length;
-        let (lo, hi) = frame
-            .vertices
-            .iter()
-            .map(along)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
-                (lo.min(t), hi.max(t))
-            });
-        let (lo, hi) = (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0));
-        for k in 0..CAPSULE_SPAN_POINTS {
-            let t = lo + (hi - lo) * k as f64 / (CAPSULE_SPAN_POINTS - 1) as f64;
-            let p = a + axis * t;
-            if (p - nearest).length() > 1e-9 {
-                points.push(p);
-            }
+    let along = |v: &DVec3| (*v - a).dot(axis) / length;
+    if length <= 0.0 {
+        return vec![(0.0, nearest)];
+    }
+    let mut points = vec![(along(&nearest).clamp(0.0, 1.0), nearest)];
+    let (lo, hi) = frame
+        .vertices
+        .iter()
+        .map(along)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+            (lo.min(t), hi.max(t))
+        });
+    let (lo, hi) = (lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0));
+    for k in 0..CAPSULE_SPAN_POINTS {
+        let t = lo + (hi - lo) * k as f64 / (CAPSULE_SPAN_POINTS - 1) as f64;
+        let p = a + axis * t;
+        if (p - nearest).length() > 1e-9 {
+            points.push((t, p));
         }
     }
     points
@@ -758,6 +884,7 @@ fn close_patch(found: &mut [BodyContact], first: usize) {
 fn limb_pair(
     particles: &Particles,
     [la, lb]: [[u32; 2]; 2],
+    pair: [u32; 2],
     search: &Search<'_>,
     found: &mut Vec<BodyContact>,
 ) {
@@ -788,19 +915,31 @@ fn limb_pair(
         t = deepest_parameter(b0, b1, kb, a0.lerp(a1, s));
     }
     if inner(s) && inner(t) {
-        limb_contact(particles, [la, lb], [s, t], search, found);
+        let feature = limb_feature(pair, 0);
+        limb_contact(particles, [la, lb], [s, t], feature, search, found);
     }
-    for (end, u) in [(a0, 0.0), (a1, 1.0)] {
+    for (k, (end, u)) in [(a0, 0.0), (a1, 1.0)].into_iter().enumerate() {
         let t = deepest_parameter(b0, b1, kb, end);
         if inner(t) {
-            limb_contact(particles, [la, lb], [u, t], search, found);
+            let feature = limb_feature(pair, 1 + k);
+            limb_contact(particles, [la, lb], [u, t], feature, search, found);
         }
     }
-    for (end, u) in [(b0, 0.0), (b1, 1.0)] {
+    for (k, (end, u)) in [(b0, 0.0), (b1, 1.0)].into_iter().enumerate() {
         let s = deepest_parameter(a0, a1, ka, end);
         if inner(s) {
-            limb_contact(particles, [la, lb], [s, u], search, found);
+            let feature = limb_feature(pair, 3 + k);
+            limb_contact(particles, [la, lb], [s, u], feature, search, found);
         }
+    }
+}
+
+/// The feature of a limb contact: the two limbs' indices and which point
+/// (the crossing, or an end of either).
+fn limb_feature(pair: [u32; 2], point: usize) -> FeatureId {
+    FeatureId {
+        pair,
+        features: kind::LIMBS << 56 | point as u64,
     }
 }
 
@@ -830,6 +969,7 @@ fn limb_contact(
     particles: &Particles,
     [la, lb]: [[u32; 2]; 2],
     [s, t]: [f64; 2],
+    feature: FeatureId,
     search: &Search<'_>,
     found: &mut Vec<BodyContact>,
 ) {
@@ -870,7 +1010,7 @@ fn limb_contact(
     if distance - (ra + rb) >= reach {
         return;
     }
-    let mut contact = BodyContact {
+    let contact = BodyContact {
         a,
         b,
         normal,
@@ -879,8 +1019,8 @@ fn limb_contact(
         material: (search.materials)(la[0] as usize).combine(&(search.materials)(lb[0] as usize)),
         weight_scale: Hulls::scale(search, pa, pb),
         slop: STABILIZE * size,
+        feature,
         ..BodyContact::unsolved()
     };
-    BodyContactSet::start(&mut contact, particles, search.h, search.sticking);
     found.push(contact);
 }
