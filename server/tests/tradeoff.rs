@@ -39,9 +39,13 @@ fn reference_against_itself_has_zero_error() {
     let row = &r.rows[0];
     assert!(row.is_stable());
     assert_eq!(row.steps, 480);
+    assert_eq!(row.error, 0.0);
     assert_eq!(row.rms_error, 0.0);
     assert_eq!(row.max_error, 0.0);
     assert_eq!(row.energy_drift_vs_reference, 0.0);
+    // Its error is below the reference's own: it cannot be told from it.
+    assert!(r.check.own_error > 0.0, "{:?}", r.check);
+    assert!(row.unresolved);
     // A different setting against the same reference is not zero.
     let other = report(&[
         "hanging-chain",
@@ -77,7 +81,7 @@ fn rope_error_falls_or_stays_as_iterations_rise() {
         assert!(fewer.is_stable() && more.is_stable());
         // The stretch (the solver's own error) falls strictly; the distance from
         // the reference falls until the step's own error dominates, then stays
-        // (within 10%).
+        // (within 10%), at the end and over the horizon alike.
         let (s0, s1) = (
             fewer.max_stretch.expect("a rope has rods"),
             more.max_stretch.expect("a rope has rods"),
@@ -88,6 +92,13 @@ fn rope_error_falls_or_stays_as_iterations_rise() {
             "error {} -> {} at {}",
             fewer.rms_error,
             more.rms_error,
+            more.setting
+        );
+        assert!(
+            more.error <= fewer.error * 1.1,
+            "horizon error {} -> {} at {}",
+            fewer.error,
+            more.error,
             more.setting
         );
     }
@@ -256,4 +267,150 @@ fn a_world_built_at_its_step_falls_as_a_switched_one_does() {
     let off = seed - exact;
     assert!((off - 0.5 * 9.81 * (1.0 / 60.0 - h)).abs() < 1e-6, "{off}");
     assert!(scene.with_stepping(scene.settings().solver, 0.0).is_err());
+}
+
+/// A scene file of the test's own in a scratch directory (deleted with it).
+fn scene_file(name: &str, text: &str) -> (quiver_tests::ScratchDir, String) {
+    let dir = scratch_dir(&format!("tradeoff-{name}"));
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).expect("scene written");
+    let path = path.to_str().expect("UTF-8 path").to_owned();
+    (dir, path)
+}
+
+/// A 1 kg bob on a 1 m rod released at 60°, no damping.
+const PENDULUM_60: &str = "[world]\nname = \"pendulum-60\"\ndamping = 0.0\n\
+[[particle]]\nname = \"pivot\"\nposition = [0.0, 2.0, 0.0]\nmass = 0.0\n\
+[[particle]]\nname = \"bob\"\nposition = [0.8660254037844386, 1.5, 0.0]\nmass = 1.0\n\
+[[constraint]]\nkind = \"distance\"\na = \"pivot\"\nb = \"bob\"\nlength = 1.0\n";
+
+#[test]
+fn a_pendulums_end_error_wraps_but_its_horizon_error_falls_with_the_rate() {
+    let (_dir, path) = scene_file("pendulum-60", PENDULUM_60);
+    let r = report(&[
+        &path,
+        "--seconds=12",
+        "--dt=30hz,60hz,120hz,240hz",
+        "--substeps=1",
+        "--iterations=20",
+        "--solver=gs",
+        "--runs=1",
+        "--reference-dt=1920hz",
+    ]);
+    // No chaos: the nudge never reaches the threshold, the horizon is the run.
+    let h = r.check.horizon;
+    assert!(!h.reached, "{h:?}");
+    assert!((h.time - 12.0).abs() < 1e-9, "{h:?}");
+    let end: Vec<f64> = r.rows.iter().map(|row| row.rms_error).collect();
+    let averaged: Vec<f64> = r.rows.iter().map(|row| row.error).collect();
+    println!("end {end:?}\nhorizon {averaged:?}");
+    // The end error is a phase that wraps: it does not fall with the rate.
+    assert!(end.windows(2).any(|p| p[1] > p[0]), "{end:?}");
+    // Averaged over the horizon it falls at every doubling.
+    assert!(averaged.windows(2).all(|p| p[1] < p[0]), "{averaged:?}");
+    // The more accurate rates lose less of the swing too.
+    let swing: Vec<f64> = r.rows.iter().map(|row| row.retention.swing).collect();
+    assert!(swing.windows(2).all(|p| p[1] > p[0]), "{swing:?}");
+}
+
+#[test]
+fn rope_bridge_grows_a_nudge_and_its_reference_does_not_resolve_fine_settings() {
+    let r = report(&[
+        "rope-bridge",
+        "--seconds=8",
+        "--dt=60hz,240hz",
+        "--substeps=1,4",
+        "--iterations=20",
+        "--solver=gs",
+        "--runs=1",
+        "--reference-dt=480hz",
+        "--reference-iterations=40",
+        "--target-stretch=50%",
+    ]);
+    let h = r.check.horizon;
+    let tau = h.e_folding.expect("the bridge amplifies a nudge");
+    println!("{h:?} own error {:.3e}", r.check.own_error);
+    assert!(tau > 0.1 && tau < 5.0, "e-folding {tau} s");
+    for row in &r.rows {
+        println!(
+            "{} error {:.3e} unresolved {}",
+            row.setting, row.error, row.unresolved
+        );
+        assert_eq!(
+            row.unresolved,
+            row.error <= r.check.own_error,
+            "{}",
+            row.setting
+        );
+    }
+    // Finer settings come closer to the 480 Hz reference than the 240 Hz
+    // reference does: unresolved, and never named though they meet the target.
+    assert!(r.rows[1..].iter().any(|row| row.unresolved), "{:?}", r.rows);
+    let coarse = &r.rows[0];
+    assert!(!coarse.unresolved, "{coarse:?}");
+    let chosen = r.chosen.map(|i| &r.rows[i]);
+    assert!(chosen.is_none_or(|c| !c.unresolved), "{chosen:?}");
+    let mut text = Vec::new();
+    r.write_text(&mut text).expect("text");
+    let text = String::from_utf8(text).expect("UTF-8");
+    assert!(text.contains("e-folding time"), "{text}");
+    assert!(text.contains("unresolved"), "{text}");
+}
+
+#[test]
+fn energy_above_the_limit_is_flagged_as_a_gain() {
+    // A particle thrown upwards trades kinetic for potential energy, its total
+    // constant; a limit just under its energy is crossed at once, one well
+    // above it never.
+    let text = "[world]\ndt = 0.016666666666666666\n[[particle]]\nposition = [0.0, 1.0, 0.0]\nvelocity = [0.0, 5.0, 0.0]\nmass = 1.0\n";
+    let scene = quiver_scene::Scene::from_str(text, "throw").expect("valid scene");
+    let run = |margin: f64| {
+        let mut world = scene.build().expect("builds");
+        let start = tradeoff::metrics::midpoint_energy(&world).total();
+        let limits = tradeoff::measure::Limits {
+            max_energy: start + margin,
+            bounds: tradeoff::metrics::Bounds {
+                min: quiver_physics::DVec3::splat(-1e3),
+                max: quiver_physics::DVec3::splat(1e3),
+            },
+        };
+        tradeoff::measure::accuracy_run(&mut world, 60, Some(&limits), 0.1)
+    };
+    let (kind, at) = run(-1e-6).unstable.expect("flagged");
+    assert_eq!(kind, tradeoff::measure::Instability::EnergyGain);
+    assert!(at < 0.02, "{at}");
+    let fine = run(1e-6);
+    assert_eq!(fine.unstable, None, "{fine:?}");
+    assert_eq!(fine.samples.len(), 11);
+}
+
+#[test]
+fn spin_and_swing_retention_rise_with_substeps() {
+    let (_dir, path) = scene_file("pendulum-spin", PENDULUM_60);
+    let r = report(&[
+        &path,
+        "--seconds=0.1",
+        "--dt=60hz",
+        "--substeps=1,2,4,8",
+        "--iterations=4",
+        "--solver=gs",
+        "--runs=1",
+    ]);
+    let spin: Vec<f64> = r.rows.iter().map(|row| row.retention.spin).collect();
+    let swing: Vec<f64> = r.rows.iter().map(|row| row.retention.swing).collect();
+    println!("spin {spin:?}\nswing {swing:?}");
+    assert!(spin.windows(2).all(|p| p[1] > p[0]), "{spin:?}");
+    assert!(swing.windows(2).all(|p| p[1] > p[0]), "{swing:?}");
+    // The fit of docs/TRADEOFF.md: 1 / sqrt(1 + 1.8 h w^2 t), w one turn a
+    // second, t = 5 s (the scene has no damping).
+    for (row, kept) in r.rows.iter().zip(&spin) {
+        let h = row.setting.substep_dt();
+        let w = std::f64::consts::TAU;
+        let fit = 1.0 / (1.0 + 1.8 * h * w * w * 5.0).sqrt();
+        assert!(
+            (kept - fit).abs() < 0.03,
+            "{}: {kept} against {fit}",
+            row.setting
+        );
+    }
 }

@@ -1,6 +1,21 @@
 //! One run of a scene at one setting: the accuracy run (metrics between steps,
-//! instability checks) and the timing runs (nothing but `World::step` inside
-//! the timed loop).
+//! positions sampled on a common clock, instability checks) and the timing
+//! runs (nothing but `World::step` inside the timed loop).
+//!
+//! Samples are taken every `period` seconds from 0 on, the same instants in
+//! every run of an invocation, so a setting and the reference are compared at
+//! equal times whatever their steps. A sample time that falls between two
+//! steps is interpolated linearly between them (the setting's own trajectory
+//! between its steps, which is all a renderer would have).
+//!
+//! Energy is read at the middle of the last substep (see
+//! [`metrics::midpoint_energy`]): the Verlet velocity is the mean over that
+//! substep, so pairing it with the end position would read a swinging
+//! pendulum's energy `m v·g h / 2` high and low in turn, enough to hide a gain.
+//! Every scene the tool runs is passive (no input, gravity and springs
+//! conservative, restitution at most 1), so energy rising beyond
+//! [`ENERGY_GAIN_TOLERANCE`] of the scene's energy scale is the numerics making
+//! it: the run is unstable.
 
 use std::fmt;
 use std::time::{Duration, Instant};
@@ -17,8 +32,9 @@ use super::metrics::{self, Bounds};
 pub enum Instability {
     /// A position or velocity became NaN or infinite.
     NotFinite,
-    /// The mechanical energy rose past the limit (energy made by the numerics).
-    BlowUp,
+    /// The mechanical energy rose past the tolerance (energy made by the
+    /// numerics: the scenes are passive).
+    EnergyGain,
     /// A particle left the reference's bounds, grown by their own size.
     Escape,
 }
@@ -27,24 +43,31 @@ impl fmt::Display for Instability {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Instability::NotFinite => "nan",
-            Instability::BlowUp => "blow-up",
+            Instability::EnergyGain => "energy-gain",
             Instability::Escape => "escape",
         })
     }
 }
 
+/// The share of a scene's energy scale a run may gain before it is flagged
+/// unstable: lifting every movable mass by 1% of the scene's size.
+pub const ENERGY_GAIN_TOLERANCE: f64 = 0.01;
+
 /// The limits a run must stay within, derived from the reference run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
-    /// Largest mechanical energy allowed (J): a passive scene cannot gain energy.
+    /// Largest mechanical energy allowed (J): the higher of the start's and the
+    /// reference's highest (contacts that start overlapping push apart, in the
+    /// reference too), plus [`ENERGY_GAIN_TOLERANCE`] of the energy scale.
     pub max_energy: f64,
     pub bounds: Bounds,
 }
 
 impl Limits {
-    /// The reference's bounds grown by their diagonal (at least 1 m); an energy
-    /// gain at most that of lifting every movable mass by that size (or of
-    /// giving it 1 m/s, in a world without gravity) over the start.
+    /// The reference's bounds grown by their diagonal (at least 1 m); the
+    /// energy scale is that of lifting every movable mass by that size (or of
+    /// giving it 1 m/s, in a world without gravity), plus the kinetic energy
+    /// at the start.
     pub fn new(reference: &Trajectory, world: &World) -> Limits {
         let size = reference.bounds.diagonal().max(1.0);
         let mass: f64 = world
@@ -54,9 +77,11 @@ impl Limits {
             .filter(|w| **w > 0.0)
             .map(|w| 1.0 / w)
             .sum();
-        let gain = (mass * world.settings().gravity.length() * size).max(0.5 * mass);
+        let start = metrics::midpoint_energy(world);
+        let scale =
+            (mass * world.settings().gravity.length() * size).max(0.5 * mass) + start.kinetic;
         Limits {
-            max_energy: world.energy().total() + gain,
+            max_energy: start.total().max(reference.max_energy) + ENERGY_GAIN_TOLERANCE * scale,
             bounds: reference.bounds.grown(size),
         }
     }
@@ -71,9 +96,11 @@ pub struct Trajectory {
     pub time: f64,
     pub end_positions: Vec<DVec3>,
     pub end_velocities: Vec<DVec3>,
-    /// Mechanical energy before the first step and after the last (J).
+    /// Mechanical energy before the first step and after the last, and the
+    /// highest after any step (J, [`metrics::midpoint_energy`]).
     pub energy_start: f64,
     pub energy_end: f64,
+    pub max_energy: f64,
     /// Largest relative stretch after any step; `None` without rods or ropes.
     pub max_stretch: Option<f64>,
     /// Deepest penetration after any step (m); `None` when nothing collides.
@@ -83,6 +110,8 @@ pub struct Trajectory {
     pub bounds: Bounds,
     /// The first instability and the simulated time it was seen at.
     pub unstable: Option<(Instability, f64)>,
+    /// Positions at `0, period, 2 period, ...` up to the time reached.
+    pub samples: Vec<Vec<DVec3>>,
 }
 
 impl Trajectory {
@@ -107,21 +136,52 @@ pub fn build(scene: &Scene, setting: &Setting) -> anyhow::Result<World> {
         .with_context(|| format!("cannot build the scene at {setting}"))
 }
 
-/// Runs `steps` steps, measuring after each; stops at the first instability
-/// when `limits` are given.
-pub fn accuracy_run(world: &mut World, steps: u64, limits: Option<&Limits>) -> Trajectory {
-    let energy_start = world.energy().total();
+/// Runs `steps` steps, measuring after each and sampling positions every
+/// `period` seconds; stops at the first instability when `limits` are given.
+pub fn accuracy_run(
+    world: &mut World,
+    steps: u64,
+    limits: Option<&Limits>,
+    period: f64,
+) -> Trajectory {
+    let energy_start = metrics::midpoint_energy(world).total();
+    let mut max_energy = energy_start;
     let mut bounds = Bounds::of(world.particles().positions());
     let mut max_stretch = metrics::max_relative_stretch(world);
     let mut max_penetration: Option<f64> = None;
     let collides = metrics::collides(world);
     let mut max_rms_speed = metrics::rms_speed(world).0;
     let mut unstable = None;
+    let mut samples = vec![world.particles().positions().to_vec()];
+    let mut before: Vec<DVec3> = Vec::new();
     let mut done = 0;
+    // Half a nanosecond of slack: sample and step times are sums of floats.
+    let slack = 0.5e-9;
     while done < steps {
+        let t0 = world.time();
+        let next = samples.len() as f64 * period;
+        let sampling = t0 + world.dt() >= next - slack;
+        if sampling {
+            before.clear();
+            before.extend_from_slice(world.particles().positions());
+        }
         world.step();
         done += 1;
         let positions = world.particles().positions();
+        if sampling {
+            let t1 = world.time();
+            while (samples.len() as f64 * period) <= t1 + slack {
+                let t = samples.len() as f64 * period;
+                let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+                samples.push(
+                    before
+                        .iter()
+                        .zip(positions)
+                        .map(|(a, b)| a.lerp(*b, f))
+                        .collect(),
+                );
+            }
+        }
         bounds.include(positions);
         if let Some(s) = metrics::max_relative_stretch(world) {
             max_stretch = Some(max_stretch.unwrap_or(0.0).max(s));
@@ -131,11 +191,13 @@ pub fn accuracy_run(world: &mut World, steps: u64, limits: Option<&Limits>) -> T
         }
         let (speed, finite) = metrics::rms_speed(world);
         max_rms_speed = max_rms_speed.max(speed);
+        let energy = metrics::midpoint_energy(world).total();
+        max_energy = max_energy.max(energy);
         if let Some(limits) = limits {
             let found = if !finite {
                 Some(Instability::NotFinite)
-            } else if world.energy().total() > limits.max_energy {
-                Some(Instability::BlowUp)
+            } else if energy > limits.max_energy {
+                Some(Instability::EnergyGain)
             } else if !limits.bounds.contains_all(positions) {
                 Some(Instability::Escape)
             } else {
@@ -153,12 +215,14 @@ pub fn accuracy_run(world: &mut World, steps: u64, limits: Option<&Limits>) -> T
         end_positions: world.particles().positions().to_vec(),
         end_velocities: world.velocities(),
         energy_start,
-        energy_end: world.energy().total(),
+        energy_end: metrics::midpoint_energy(world).total(),
+        max_energy,
         max_stretch,
         max_penetration,
         max_rms_speed,
         bounds,
         unstable,
+        samples,
     }
 }
 

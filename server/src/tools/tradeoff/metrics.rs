@@ -1,9 +1,36 @@
 //! What is measured on a world between steps (never inside a timed step):
 //! relative stretch of distance constraints, penetration of contacts, speed,
-//! bounds, finiteness.
+//! bounds, finiteness, energy; and the distances between two runs' positions.
 
 use quiver_physics::constraints::{ConstraintSet, PairConstraint};
-use quiver_physics::{DVec3, World};
+use quiver_physics::{DVec3, Energy, World};
+
+/// The mechanical energy at the middle of the last substep (J): kinetic from
+/// the Verlet velocity `(p - p_old) / h` (the mean over that substep), gravity
+/// at the midpoint `(p + p_old) / 2`, springs at the end positions. Under
+/// constant acceleration both halves are then read at one instant, so a free
+/// fall's energy is constant to rounding at any step, where pairing the mean
+/// velocity with the end position is off by `m v·g h / 2`.
+pub fn midpoint_energy(world: &World) -> Energy {
+    let inv_h = 1.0 / world.substep_dt();
+    let g = world.settings().gravity;
+    let particles = world.particles();
+    let mut energy = Energy::default();
+    for ((p, o), &w) in particles
+        .positions()
+        .iter()
+        .zip(particles.previous_positions())
+        .zip(particles.inverse_masses())
+    {
+        if w > 0.0 {
+            let m = 1.0 / w;
+            energy.kinetic += 0.5 * m * ((*p - *o) * inv_h).length_squared();
+            energy.gravitational -= m * g.dot(0.5 * (*p + *o));
+        }
+    }
+    energy.elastic = world.energy().elastic;
+    energy
+}
 
 /// The largest relative stretch `(|a-b| - L) / L` of the scene's rods (either
 /// way) and ropes (stretch only); `None` when the scene has neither.
@@ -165,6 +192,17 @@ pub fn position_error(a: &[DVec3], b: &[DVec3]) -> (f64, f64) {
     ((sum / a.len() as f64).sqrt(), largest)
 }
 
+/// The time average of the RMS distance between two sampled runs over their
+/// first `count` samples after the start (the start itself, equal in both, is
+/// left out); NaN when either run has fewer.
+pub fn mean_error(a: &[Vec<DVec3>], b: &[Vec<DVec3>], count: usize) -> f64 {
+    if count == 0 || a.len() <= count || b.len() <= count {
+        return f64::NAN;
+    }
+    let sum: f64 = (1..=count).map(|j| position_error(&a[j], &b[j]).0).sum();
+    sum / count as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -178,6 +216,35 @@ mod tests {
         assert_eq!(max, 5.0);
         assert_eq!(position_error(&a, &a), (0.0, 0.0));
         assert!(position_error(&a, &b[..1]).0.is_nan());
+    }
+
+    #[test]
+    fn mean_error_averages_after_the_start() {
+        let at = |x: f64| vec![DVec3::new(x, 0.0, 0.0)];
+        let a = vec![at(0.0), at(1.0), at(2.0), at(3.0)];
+        let b = vec![at(0.0), at(0.0), at(0.0), at(0.0)];
+        assert_eq!(mean_error(&a, &b, 2), 1.5);
+        assert_eq!(mean_error(&a, &b, 3), 2.0);
+        assert!(mean_error(&a, &b, 4).is_nan());
+        assert!(mean_error(&a, &b, 0).is_nan());
+    }
+
+    #[test]
+    fn midpoint_energy_of_a_free_fall_is_constant() {
+        let mut world =
+            World::new(quiver_physics::WorldSettings::default(), 1.0 / 30.0).expect("world");
+        world
+            .add_particle(quiver_physics::ParticleDesc::new(
+                DVec3::new(0.0, 100.0, 0.0),
+                2.0,
+            ))
+            .expect("particle");
+        world.step();
+        let start = midpoint_energy(&world).total();
+        for _ in 0..60 {
+            world.step();
+        }
+        assert!((midpoint_energy(&world).total() - start).abs() < 1e-9);
     }
 
     #[test]

@@ -4,19 +4,26 @@
 //! Every combination of the grid ([`grid`]) runs for `--seconds` simulated
 //! seconds; its cost is the median wall time of `--runs` timing runs
 //! ([`measure`]), its accuracy the distance from a reference run of the same
-//! scene at a very small step with many iterations ([`reference`]), plus the
-//! largest stretch, the deepest penetration, the energy drift and whether it
-//! went unstable ([`metrics`]). The rows ([`sweep`]) go to a table and CSV
+//! scene at a very small step with many iterations ([`reference`]), averaged
+//! over the time the scene can be predicted at all ([`horizon`]: a nudged
+//! reference), plus the largest stretch, the deepest penetration, the energy
+//! drift and whether it went unstable ([`metrics`]; a passive scene gaining
+//! energy is unstable). The reference at twice its step gives the
+//! reference's own error: settings closer than that are `unresolved` and never
+//! chosen. Each setting also steps a spinning box and a 60° pendulum of the
+//! tool's own ([`retention`]). The rows ([`sweep`]) go to a table and CSV
 //! ([`table`]) and a log–log picture with the Pareto front ([`pareto`],
 //! [`plot`]); `--dt-shift` adds the dt-change experiment ([`dt_shift`]).
 
 pub mod dt_shift;
 pub mod grid;
+pub mod horizon;
 pub mod measure;
 pub mod metrics;
 pub mod pareto;
 pub mod plot;
 pub mod reference;
+pub mod retention;
 pub mod sweep;
 pub mod table;
 
@@ -30,7 +37,7 @@ use quiver_scene::{Scene, library};
 use dt_shift::{ShiftPlan, ShiftRow};
 use grid::Grid;
 use pareto::{ErrorMetric, Targets};
-use reference::{ReferenceCache, ReferenceConfig};
+use reference::{ReferenceCache, ReferenceCheck, ReferenceConfig};
 use sweep::{Row, SweepConfig};
 
 /// A step change `FROM:TO` for `--dt-shift`.
@@ -84,7 +91,8 @@ pub struct TradeoffArgs {
     /// The error of the Pareto front and the picture.
     #[arg(long, value_enum, default_value_t = ErrorMetric::Position)]
     pub metric: ErrorMetric,
-    /// Name the cheapest setting whose RMS position error is at most this (1cm, 5mm, 0.01).
+    /// Name the cheapest resolved setting whose RMS position error over the
+    /// horizon is at most this (1cm, 5mm, 0.01).
     #[arg(long, value_parser = grid::parse_length)]
     pub target_error: Option<f64>,
     /// Name the cheapest setting whose largest stretch is at most this (1%, 0.5%).
@@ -96,10 +104,6 @@ pub struct TradeoffArgs {
     /// Draw the picture (SVG) here.
     #[arg(long)]
     pub svg: Option<PathBuf>,
-    /// Also run a second reference at half the step and twice the iterations,
-    /// and print how far the two end apart (the reference's own error).
-    #[arg(long)]
-    pub check_reference: bool,
     /// Also measure a change of step half-way, FROM:TO (e.g. 60hz:30hz), with
     /// and without the dt-change correction.
     #[arg(long, value_parser = parse_dt_pair)]
@@ -115,8 +119,10 @@ pub struct Report {
     pub reference: ReferenceConfig,
     /// `(setting, wall seconds, energy drift J/s)` of each reference run.
     pub references: Vec<(grid::Setting, f64, f64)>,
-    /// RMS and largest distance between the reference and a finer one (m).
-    pub reference_check: Option<(f64, f64)>,
+    /// The horizon and the reference's own error.
+    pub check: ReferenceCheck,
+    /// Seconds between the position samples errors are averaged over.
+    pub period: f64,
     pub metric: ErrorMetric,
     pub rows: Vec<Row>,
     pub targets: Targets,
@@ -172,8 +178,16 @@ pub fn run(args: &TradeoffArgs) -> anyhow::Result<Report> {
         seconds: args.seconds,
         runs: args.runs as usize,
     };
-    let mut cache = ReferenceCache::new(&scene, reference);
-    let mut rows = sweep::sweep(&scene, &settings, &config, &mut cache)?;
+    // Every setting lands on the coarsest step's ticks (exactly when the
+    // steps divide it), so errors are averaged at instants all runs reach.
+    let period = args.dt.iter().copied().fold(0.0, f64::max);
+    let mut cache = ReferenceCache::new(&scene, reference, period);
+    let end = settings
+        .iter()
+        .map(|s| s.steps_for(args.seconds) as f64 * s.dt)
+        .fold(0.0, f64::max);
+    let check = cache.check(end)?;
+    let mut rows = sweep::sweep(&scene, &settings, &config, &mut cache, &check)?;
     pareto::mark_front(&mut rows, args.metric);
     let targets = Targets {
         position: args.target_error,
@@ -183,13 +197,6 @@ pub fn run(args: &TradeoffArgs) -> anyhow::Result<Report> {
         .any()
         .then(|| pareto::cheapest_meeting(&rows, &targets))
         .flatten();
-    let reference_check = match (args.check_reference, settings.first()) {
-        (true, Some(first)) => {
-            let end = first.steps_for(args.seconds) as f64 * first.dt;
-            Some(cache.self_check(end)?)
-        }
-        _ => None,
-    };
     let references = cache
         .made()
         .map(|r| (r.setting, r.wall.as_secs_f64(), r.trajectory.energy_drift()))
@@ -207,7 +214,8 @@ pub fn run(args: &TradeoffArgs) -> anyhow::Result<Report> {
         seconds: args.seconds,
         reference,
         references,
-        reference_check,
+        check,
+        period,
         metric: args.metric,
         rows,
         targets,
@@ -235,25 +243,67 @@ impl Report {
                 setting.dt, setting.iterations, wall, drift
             )?;
         }
-        if let Some((rms, max)) = self.reference_check {
-            writeln!(
-                out,
-                "reference self-check: a reference at half the step and twice the iterations ends {rms:.3e} m RMS ({max:.3e} m max) from it"
-            )?;
-        }
-        table::write_table(out, &self.rows, self.chosen)?;
-        let unstable = self.rows.iter().filter(|r| !r.is_stable()).count();
+        let c = &self.check;
+        let h = &c.horizon;
+        let growth = match h.e_folding {
+            Some(tau) => format!("grows with an e-folding time of {tau:.3} s"),
+            None => "does not grow measurably".to_owned(),
+        };
+        let until = if h.reached {
+            format!(
+                "horizon {:.2} s (the nudge reached {:.1e} m, {:.0e} of the scene's {:.2} m)",
+                h.time,
+                h.threshold,
+                horizon::HORIZON_FRACTION,
+                c.size
+            )
+        } else {
+            format!(
+                "horizon: the whole run, {:.2} s (the nudge stayed below {:.1e} m, {:.0e} of the scene's {:.2} m)",
+                h.time,
+                h.threshold,
+                horizon::HORIZON_FRACTION,
+                c.size
+            )
+        };
         writeln!(
             out,
-            "* Pareto front ({:?} error against cost); {} of {} settings unstable",
+            "predictability: a {:.0e} m nudge {growth}; {until}",
+            horizon::NUDGE
+        )?;
+        writeln!(
+            out,
+            "errors: RMS distance from the reference averaged every {:.4} s over the horizon",
+            self.period
+        )?;
+        writeln!(
+            out,
+            "reference's own error: {:.3e} m (the reference at {} Hz, averaged over the horizon; {:.3e} m RMS apart at the end); closer settings are unresolved",
+            c.own_error,
+            grid::format_hz(c.coarse.dt),
+            c.end_distance.0
+        )?;
+        table::write_table(out, &self.rows, self.chosen)?;
+        let unstable = self.rows.iter().filter(|r| !r.is_stable()).count();
+        let unresolved = self.rows.iter().filter(|r| r.unresolved).count();
+        writeln!(
+            out,
+            "* Pareto front ({:?} error against cost); {} of {} settings unstable, {} unresolved",
             self.metric,
             unstable,
-            self.rows.len()
+            self.rows.len(),
+            unresolved
+        )?;
+        writeln!(
+            out,
+            "spin: a free box's angular momentum kept after {} s; swing: a 60° pendulum's amplitude kept after {} s",
+            retention::SPIN_SECONDS,
+            retention::SWING_SECONDS
         )?;
         if self.targets.any() {
             let mut wanted = Vec::new();
             if let Some(t) = self.targets.position {
-                wanted.push(format!("RMS error <= {t} m"));
+                wanted.push(format!("error <= {t} m"));
             }
             if let Some(t) = self.targets.stretch {
                 wanted.push(format!("stretch <= {}%", t * 100.0));
@@ -268,6 +318,13 @@ impl Report {
                 )?,
                 None => writeln!(out, "no setting reaches {}", wanted.join(" and "))?,
             }
+            let hidden = pareto::unresolved_meeting(&self.rows, &self.targets);
+            if hidden > 0 {
+                writeln!(
+                    out,
+                    "  ({hidden} unresolved settings meet it too: their error is below the reference's own, so none is named)"
+                )?;
+            }
         }
         if let Some((plan, rows)) = &self.shift {
             writeln!(out)?;
@@ -281,6 +338,7 @@ impl Report {
             "{}: error against cost, {} s simulated",
             self.scene, self.seconds
         );
-        plot::svg(&title, &self.rows, self.metric, self.chosen)
+        let floor = (self.metric == ErrorMetric::Position).then_some(self.check.own_error);
+        plot::svg(&title, &self.rows, self.metric, self.chosen, floor)
     }
 }

@@ -1,12 +1,14 @@
 //! The Pareto front of cost against error, and the cheapest setting that meets
-//! the user's targets.
+//! the user's targets. An unresolved setting (closer to the reference than the
+//! reference's own error) is never on the position front nor chosen: how good
+//! it is cannot be told.
 
 use super::sweep::Row;
 
 /// Which error the front and the picture use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ErrorMetric {
-    /// RMS distance from the reference's end positions.
+    /// RMS distance from the reference, averaged over the horizon.
     Position,
     /// Largest relative stretch of rods and ropes.
     Stretch,
@@ -22,7 +24,7 @@ impl ErrorMetric {
             return None;
         }
         let value = match self {
-            ErrorMetric::Position => Some(row.rms_error),
+            ErrorMetric::Position => Some(row.error),
             ErrorMetric::Stretch => row.max_stretch,
             ErrorMetric::Penetration => row.max_penetration,
         };
@@ -31,18 +33,26 @@ impl ErrorMetric {
 
     pub fn axis_label(self) -> &'static str {
         match self {
-            ErrorMetric::Position => "RMS position error at the end (m)",
+            ErrorMetric::Position => "RMS position error over the horizon (m)",
             ErrorMetric::Stretch => "largest relative stretch",
             ErrorMetric::Penetration => "deepest penetration (m)",
         }
     }
+
+    /// Whether the row's value can be trusted: the reference resolves the
+    /// position error; stretch and penetration are the run's own.
+    pub fn resolved(self, row: &Row) -> bool {
+        self != ErrorMetric::Position || row.is_resolved()
+    }
 }
 
-/// Marks the stable rows no other stable row beats on both cost and error
-/// (one strictly). Returns how many were marked.
+/// Marks the stable (and, for position, resolved) rows no other such row
+/// beats on both cost and error (one strictly). Returns how many were marked.
 pub fn mark_front(rows: &mut [Row], metric: ErrorMetric) -> usize {
     let mut order: Vec<usize> = (0..rows.len())
-        .filter(|&i| metric.of(&rows[i]).is_some() && rows[i].cost.is_finite())
+        .filter(|&i| {
+            metric.of(&rows[i]).is_some() && metric.resolved(&rows[i]) && rows[i].cost.is_finite()
+        })
         .collect();
     order.sort_by(|&a, &b| {
         rows[a]
@@ -73,7 +83,7 @@ fn error(row: &Row, metric: ErrorMetric) -> f64 {
 /// What a setting must reach to be chosen.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Targets {
-    /// Largest RMS position error (m).
+    /// Largest RMS position error over the horizon (m).
     pub position: Option<f64>,
     /// Largest relative stretch.
     pub stretch: Option<f64>,
@@ -84,22 +94,29 @@ impl Targets {
         self.position.is_some() || self.stretch.is_some()
     }
 
-    /// Whether a stable row meets every target given. A stretch target on a
-    /// scene without rods or ropes is met trivially.
+    /// Whether a stable row meets every target given, unresolved or not. A
+    /// stretch target on a scene without rods or ropes is met trivially.
     pub fn met_by(&self, row: &Row) -> bool {
         row.is_stable()
-            && self.position.is_none_or(|t| row.rms_error <= t)
+            && self.position.is_none_or(|t| row.error <= t)
             && self
                 .stretch
                 .is_none_or(|t| row.max_stretch.is_none_or(|s| s <= t))
     }
 }
 
-/// The index of the cheapest row that meets the targets.
+/// The index of the cheapest resolved row that meets the targets.
 pub fn cheapest_meeting(rows: &[Row], targets: &Targets) -> Option<usize> {
     (0..rows.len())
-        .filter(|&i| targets.met_by(&rows[i]))
+        .filter(|&i| rows[i].is_resolved() && targets.met_by(&rows[i]))
         .min_by(|&a, &b| rows[a].cost.total_cmp(&rows[b].cost))
+}
+
+/// How many unresolved rows meet the targets (none of them can be chosen).
+pub fn unresolved_meeting(rows: &[Row], targets: &Targets) -> usize {
+    rows.iter()
+        .filter(|r| r.unresolved && targets.met_by(r))
+        .count()
 }
 
 #[cfg(test)]
@@ -107,6 +124,7 @@ mod tests {
     use super::*;
     use crate::tools::tradeoff::grid::Setting;
     use crate::tools::tradeoff::measure::Instability;
+    use crate::tools::tradeoff::retention::Retention;
     use quiver_physics::SolverKind;
 
     fn row(cost: f64, error: f64, unstable: bool) -> Row {
@@ -122,13 +140,19 @@ mod tests {
             time: 1.0,
             step_seconds: cost / 60.0,
             cost,
+            error,
+            unresolved: false,
             rms_error: error,
             max_error: error,
             max_stretch: Some(error / 10.0),
             max_penetration: None,
             energy_drift: 0.0,
             energy_drift_vs_reference: 0.0,
-            unstable: unstable.then_some((Instability::BlowUp, 0.5)),
+            unstable: unstable.then_some((Instability::EnergyGain, 0.5)),
+            retention: Retention {
+                spin: 0.5,
+                swing: 0.5,
+            },
             pareto: false,
         }
     }
@@ -171,5 +195,21 @@ mod tests {
             stretch: None,
         };
         assert_eq!(cheapest_meeting(&rows, &impossible), None);
+    }
+
+    #[test]
+    fn an_unresolved_row_is_never_chosen_nor_on_the_front() {
+        let mut rows = vec![row(1.0, 0.5, false), row(3.0, 0.001, false)];
+        rows[1].unresolved = true;
+        let targets = Targets {
+            position: Some(0.01),
+            stretch: None,
+        };
+        assert_eq!(cheapest_meeting(&rows, &targets), None);
+        assert_eq!(unresolved_meeting(&rows, &targets), 1);
+        assert_eq!(mark_front(&mut rows, ErrorMetric::Position), 1);
+        assert!(rows[0].pareto && !rows[1].pareto);
+        // Its stretch is its own: on the stretch front it may stand.
+        assert_eq!(mark_front(&mut rows, ErrorMetric::Stretch), 2);
     }
 }

@@ -1,6 +1,7 @@
 //! The picture (`--svg`): error against cost, log–log, one point per setting,
 //! the Pareto front joined by a line, unstable settings as red crosses along
-//! the top edge at their cost (so they are seen, not dropped). Drawn with
+//! the top edge at their cost (so they are seen, not dropped), unresolved ones
+//! as grey rings under a dashed line at the reference's own error. Drawn with
 //! plotters' SVG backend; text is SVG `<text>`, rendered by the viewer.
 
 use plotters::prelude::*;
@@ -18,9 +19,10 @@ pub fn svg(
     rows: &[Row],
     metric: ErrorMetric,
     chosen: Option<usize>,
+    own_error: Option<f64>,
 ) -> anyhow::Result<String> {
     let mut text = String::new();
-    draw(&mut text, title, rows, metric, chosen)
+    draw(&mut text, title, rows, metric, chosen, own_error)
         .map_err(|e| anyhow::anyhow!("cannot draw the picture: {e}"))?;
     Ok(text)
 }
@@ -44,11 +46,17 @@ fn draw(
     rows: &[Row],
     metric: ErrorMetric,
     chosen: Option<usize>,
+    own_error: Option<f64>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let ms = |row: &Row| row.cost * 1e3;
     let value = |row: &Row| metric.of(row).map(|e| e.max(ERROR_FLOOR));
     let (x0, x1) = log_range(rows.iter().map(ms), (1e-3, 1.0));
-    let (y0, y1) = log_range(rows.iter().filter_map(value), (1e-6, 1.0));
+    let (y0, y1) = log_range(
+        rows.iter()
+            .filter_map(value)
+            .chain(own_error.map(|e| e.max(ERROR_FLOOR))),
+        (1e-6, 1.0),
+    );
     let root = SVGBackend::with_string(out, (960, 640)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -87,7 +95,7 @@ fn draw(
     ] {
         let points: Vec<(f64, f64)> = rows
             .iter()
-            .filter(|r| r.setting.solver == kind)
+            .filter(|r| r.setting.solver == kind && metric.resolved(r))
             .filter_map(|r| value(r).map(|e| (ms(r), e)))
             .collect();
         if points.is_empty() {
@@ -97,6 +105,35 @@ fn draw(
             .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))?
             .label(name)
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+    }
+
+    let grey = RGBColor(150, 150, 150);
+    let hidden: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| !metric.resolved(r))
+        .filter_map(|r| value(r).map(|e| (ms(r), e)))
+        .collect();
+    if !hidden.is_empty() {
+        chart
+            .draw_series(
+                hidden
+                    .iter()
+                    .map(|&p| Circle::new(p, 4, grey.stroke_width(1))),
+            )?
+            .label("unresolved (below the reference's own error)")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, grey.stroke_width(1)));
+    }
+    if let Some(e) = own_error.filter(|e| e.is_finite() && *e > 0.0) {
+        let e = e.max(ERROR_FLOOR);
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(x0, e), (x1, e)],
+                6,
+                4,
+                grey.stroke_width(1),
+            ))?
+            .label("the reference's own error")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
     }
 
     let unstable: Vec<f64> = rows.iter().filter(|r| !r.is_stable()).map(ms).collect();

@@ -1,6 +1,14 @@
 //! The reference run a setting is compared with: the same scene at a very
 //! small step (one substep) and many Gauss-Seidel iterations, positions in
 //! f64 like every run. Run once per end time and kept for the invocation.
+//!
+//! Two more runs check it ([`ReferenceCache::check`]): the reference nudged
+//! (the predictability [`Horizon`]), and the reference at twice its step, the
+//! same iterations. For a method that converges (first order in `h` here) the
+//! two rates' distance is about the coarser one's error and at least the
+//! reference's own, so it is taken as the reference's error: a setting
+//! closer to the reference than that is `unresolved`, its true error unknown.
+//! Both distances are averaged over the horizon, like the settings' errors.
 
 use std::time::{Duration, Instant};
 
@@ -8,6 +16,7 @@ use quiver_physics::SolverKind;
 use quiver_scene::Scene;
 
 use super::grid::Setting;
+use super::horizon::{self, Horizon};
 use super::measure::{self, Trajectory};
 use super::metrics;
 
@@ -43,25 +52,48 @@ pub struct Reference {
     pub wall: Duration,
 }
 
+/// What the nudged and the coarser reference showed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceCheck {
+    pub horizon: Horizon,
+    /// The scene's size: the diagonal of the reference's bounds (m).
+    pub size: f64,
+    /// The coarser reference's setting.
+    pub coarse: Setting,
+    /// Its distance from the reference averaged over the horizon (m): the
+    /// reference's own error.
+    pub own_error: f64,
+    /// RMS and largest distance of their end positions (m).
+    pub end_distance: (f64, f64),
+    pub wall: Duration,
+}
+
 /// References by end time, made on first use.
 #[derive(Debug)]
 pub struct ReferenceCache<'a> {
     scene: &'a Scene,
     config: ReferenceConfig,
+    /// Seconds between position samples, in every run.
+    period: f64,
     runs: Vec<(f64, Reference)>,
 }
 
 impl<'a> ReferenceCache<'a> {
-    pub fn new(scene: &'a Scene, config: ReferenceConfig) -> Self {
+    pub fn new(scene: &'a Scene, config: ReferenceConfig, period: f64) -> Self {
         Self {
             scene,
             config,
+            period,
             runs: Vec::new(),
         }
     }
 
     pub fn config(&self) -> ReferenceConfig {
         self.config
+    }
+
+    pub fn period(&self) -> f64 {
+        self.period
     }
 
     /// The reference that ends at `end` (s), run now if no earlier call made it.
@@ -77,7 +109,7 @@ impl<'a> ReferenceCache<'a> {
                 tracing::info!(%setting, steps, end, "reference run");
                 let start = Instant::now();
                 let mut world = measure::build(self.scene, &setting)?;
-                let trajectory = measure::accuracy_run(&mut world, steps, None);
+                let trajectory = measure::accuracy_run(&mut world, steps, None, self.period);
                 let reference = Reference {
                     setting,
                     trajectory,
@@ -90,23 +122,42 @@ impl<'a> ReferenceCache<'a> {
         Ok(&self.runs[index].1)
     }
 
-    /// How far the reference ending at `end` is from one at half its step and
-    /// twice its iterations: RMS and largest end-position distance (m). Errors
-    /// of this size or less are within the reference's own error.
-    pub fn self_check(&mut self, end: f64) -> anyhow::Result<(f64, f64)> {
-        let finer = ReferenceConfig {
-            dt: self.config.dt / 2.0,
-            iterations: self.config.iterations.saturating_mul(2),
-        };
-        let (setting, steps) = finer.setting_to(end);
-        tracing::info!(%setting, steps, end, "reference self-check run");
+    /// The horizon and the reference's own error, from the reference ending
+    /// at `end` nudged and at twice its step.
+    pub fn check(&mut self, end: f64) -> anyhow::Result<ReferenceCheck> {
+        let start = Instant::now();
+        let (setting, steps) = self.config.setting_to(end);
         let mut world = measure::build(self.scene, &setting)?;
-        let finer_run = measure::accuracy_run(&mut world, steps, None);
-        let reference = self.get(end)?;
-        Ok(metrics::position_error(
-            &finer_run.end_positions,
-            &reference.trajectory.end_positions,
-        ))
+        horizon::nudge(&mut world)?;
+        tracing::info!(%setting, steps, end, "nudged reference run");
+        let nudged = measure::accuracy_run(&mut world, steps, None, self.period);
+        let coarser = ReferenceConfig {
+            dt: self.config.dt * 2.0,
+            iterations: self.config.iterations,
+        };
+        let (coarse, coarse_steps) = coarser.setting_to(end);
+        tracing::info!(setting = %coarse, steps = coarse_steps, end, "coarser reference run");
+        let mut world = measure::build(self.scene, &coarse)?;
+        let coarse_run = measure::accuracy_run(&mut world, coarse_steps, None, self.period);
+        let period = self.period;
+        let reference = &self.get(end)?.trajectory;
+        let size = reference.bounds.diagonal();
+        let horizon = Horizon::measure(&reference.samples, &nudged.samples, period, size);
+        Ok(ReferenceCheck {
+            horizon,
+            size,
+            coarse,
+            own_error: metrics::mean_error(
+                &coarse_run.samples,
+                &reference.samples,
+                horizon.samples,
+            ),
+            end_distance: metrics::position_error(
+                &coarse_run.end_positions,
+                &reference.end_positions,
+            ),
+            wall: start.elapsed(),
+        })
     }
 
     /// Every reference made so far, by end time.

@@ -7,8 +7,9 @@ use super::sweep::Row;
 
 /// The CSV header, exactly.
 pub const CSV_HEADER: &str = "hz,dt,substeps,iterations,solver,tolerance,steps,simulated_s,\
-step_us,ms_per_simulated_s,rms_error_m,max_error_m,max_stretch,max_penetration_m,\
-energy_drift_j_per_s,energy_drift_vs_reference_j_per_s,status,unstable_at_s,pareto";
+step_us,ms_per_simulated_s,horizon_error_m,unresolved,rms_error_m,max_error_m,max_stretch,\
+max_penetration_m,energy_drift_j_per_s,energy_drift_vs_reference_j_per_s,spin_kept,swing_kept,\
+status,unstable_at_s,pareto";
 
 /// `12.3` for a value, `-` for none.
 fn opt(value: Option<f64>, format: impl Fn(f64) -> String) -> String {
@@ -18,23 +19,28 @@ fn opt(value: Option<f64>, format: impl Fn(f64) -> String) -> String {
 fn status(row: &Row) -> String {
     match row.unstable {
         Some((kind, at)) => format!("UNSTABLE {kind} @{at:.2}s"),
+        None if row.unresolved => "unresolved".to_owned(),
         None => "ok".to_owned(),
     }
 }
 
-/// The table, one line per setting; `*` marks the Pareto front, `<` the chosen one.
+/// The table, one line per setting; `*` marks the Pareto front, `<` the
+/// chosen one. `err m` is the score (RMS over the horizon), `end err m` the
+/// RMS distance at the end.
 pub fn write_table(out: &mut impl Write, rows: &[Row], chosen: Option<usize>) -> io::Result<()> {
     writeln!(
         out,
-        "{:<24} {:>10} {:>11} {:>10} {:>10} {:>9} {:>9} {:>10}  status",
+        "{:<24} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8} {:>9} {:>6} {:>7}  status",
         "setting (Hz sub x it)",
         "step us",
         "ms/sim-s",
-        "rms err m",
-        "max err m",
+        "err m",
+        "end err m",
         "stretch %",
         "pen. mm",
         "drift J/s",
+        "spin %",
+        "swing %",
     )?;
     for (i, row) in rows.iter().enumerate() {
         let mark = match (row.pareto, chosen == Some(i)) {
@@ -53,15 +59,17 @@ pub fn write_table(out: &mut impl Write, rows: &[Row], chosen: Option<usize>) ->
         };
         writeln!(
             out,
-            "{mark}{:<22} {:>10.2} {:>11.3} {:>10} {:>10} {:>9} {:>9} {:>10}  {}",
+            "{mark}{:<22} {:>9.2} {:>10.3} {:>10} {:>10} {:>9} {:>8} {:>9} {:>6.1} {:>7.1}  {}",
             row.setting.to_string(),
             row.step_seconds * 1e6,
             row.cost * 1e3,
+            err(row.error),
             err(row.rms_error),
-            err(row.max_error),
             opt(row.max_stretch, |s| format!("{:.3}", s * 100.0)),
             opt(row.max_penetration, |p| format!("{:.2}", p * 1e3)),
             format!("{:+.3}", row.energy_drift),
+            row.retention.spin * 100.0,
+            row.retention.swing * 100.0,
             status(row),
         )?;
     }
@@ -80,7 +88,7 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
         };
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             format_hz(s.dt),
             s.dt,
             s.substeps,
@@ -91,6 +99,8 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
             row.time,
             row.step_seconds * 1e6,
             row.cost * 1e3,
+            row.error,
+            row.unresolved,
             row.rms_error,
             row.max_error,
             row.max_stretch.map(|v| v.to_string()).unwrap_or_default(),
@@ -99,6 +109,8 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
                 .unwrap_or_default(),
             row.energy_drift,
             row.energy_drift_vs_reference,
+            row.retention.spin,
+            row.retention.swing,
             state,
             at,
             row.pareto,
