@@ -26,7 +26,7 @@ use quiver_client::core::{ClientOptions, PredictionScope};
 use quiver_client::net::{CertPin, ConnectOptions, admin};
 use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
 use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig, Thresholds};
-use quiver_flags::console::{self, LogFormat};
+use quiver_flags::console::{self, LogArgs};
 use quiver_protocol::control::AdminCommand;
 use quiver_protocol::token::TokenSecret;
 
@@ -42,15 +42,8 @@ struct Cli {
     /// server shares the machine)
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
-    /// Logs on standard error as text or as one JSON object a line
-    #[arg(
-        long,
-        global = true,
-        value_enum,
-        default_value = "text",
-        env = "QUIVER_LOG_FORMAT"
-    )]
-    log_format: LogFormat,
+    #[command(flatten)]
+    log: LogArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -416,7 +409,7 @@ fn describe_attack(a: &AttackOutcome) -> String {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    console::init_logging(cli.log_format, "warn");
+    cli.log.init("warn");
     match run_cli(cli) {
         Ok(code) => code,
         Err(error) => {

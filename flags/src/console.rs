@@ -22,6 +22,31 @@ pub enum LogFormat {
     Json,
 }
 
+/// The logging flags both binaries take, declared once so that
+/// `--log-format` (and `QUIVER_LOG_FORMAT`) means the same on both.
+/// `#[command(flatten)]` it into a binary's top-level parser; it is global,
+/// so it may follow the subcommand.
+#[derive(Clone, Copy, Debug, Default, clap::Args)]
+pub struct LogArgs {
+    /// Logs on standard error as text or as one JSON object a line
+    #[arg(
+        long,
+        global = true,
+        value_enum,
+        default_value = "text",
+        env = "QUIVER_LOG_FORMAT"
+    )]
+    pub log_format: LogFormat,
+}
+
+impl LogArgs {
+    /// Starts logging as these flags say, at `RUST_LOG`'s levels or else at
+    /// `default_level`.
+    pub fn init(self, default_level: &str) {
+        init_logging(self.log_format, default_level);
+    }
+}
+
 /// Logs to standard error in `format`, at `RUST_LOG`'s levels or else at
 /// `default_level`.
 pub fn init_logging(format: LogFormat, default_level: &str) {
@@ -67,6 +92,42 @@ mod tests {
     #[derive(Debug, thiserror::Error)]
     #[error("cannot start")]
     struct Start(#[source] Bind);
+
+    #[derive(Debug, clap::Parser)]
+    struct Binary {
+        #[command(flatten)]
+        log: LogArgs,
+        #[command(subcommand)]
+        command: Option<Sub>,
+    }
+
+    #[derive(Debug, clap::Subcommand)]
+    enum Sub {
+        Run,
+    }
+
+    fn parsed(args: &[&str]) -> Result<LogFormat, clap::Error> {
+        use clap::Parser;
+        Binary::try_parse_from(args).map(|b| b.log.log_format)
+    }
+
+    #[test]
+    fn log_format_is_read_before_or_after_the_subcommand() {
+        // QUIVER_LOG_FORMAT would change the default; CI never sets it.
+        if std::env::var_os("QUIVER_LOG_FORMAT").is_none() {
+            assert_eq!(parsed(&["bin"]).unwrap(), LogFormat::Text);
+        }
+        assert_eq!(
+            parsed(&["bin", "--log-format", "json", "run"]).unwrap(),
+            LogFormat::Json
+        );
+        assert_eq!(
+            parsed(&["bin", "run", "--log-format", "json"]).unwrap(),
+            LogFormat::Json
+        );
+        let refused = parsed(&["bin", "--log-format", "xml"]).unwrap_err();
+        assert!(refused.to_string().contains("xml"), "{refused}");
+    }
 
     #[test]
     fn each_cause_is_said_once() {

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use quiver_flags::console::{self, LogFormat};
+use quiver_flags::console::{self, LogArgs};
 use quiver_protocol::fingerprint;
 use quiver_server::cli::serve::{self, ServeArgs, ServeSettings};
 use quiver_server::cli::token::{self, TokenArgs};
@@ -30,15 +30,8 @@ use tokio::sync::mpsc;
                   Standard input takes commands while serving: tick-rate HZ | kick ID [REASON] | players | status | quit"
 )]
 struct Cli {
-    /// Logs on standard error as text or as one JSON object a line
-    #[arg(
-        long,
-        global = true,
-        value_enum,
-        default_value = "text",
-        env = "QUIVER_LOG_FORMAT"
-    )]
-    log_format: LogFormat,
+    #[command(flatten)]
+    log: LogArgs,
     #[command(subcommand)]
     command: Option<Command>,
     #[command(flatten)]
@@ -66,7 +59,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    console::init_logging(cli.log_format, "info");
+    cli.log.init("info");
     let result = match &cli.command {
         Some(Command::Simulate(args)) => run_simulate(args),
         Some(Command::Serve(args)) => run_serve(args),
