@@ -294,3 +294,61 @@ async fn a_replayed_csv_shows_the_run() -> anyhow::Result<()> {
     assert_eq!(elsewhere, 0, "pixels changed where nothing moved");
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_a_token_the_page_opens_from_its_link_and_not_without() -> anyhow::Result<()> {
+    let data = scratch_dir("browser-token");
+    std::fs::create_dir_all(&data)?;
+    let token = "viewer-token-9f3a61c2d84e";
+    let token_file = data.join("http-token");
+    std::fs::write(&token_file, token)?;
+    let token_path = token_file.to_str().context("UTF-8 path")?;
+    let mut server = ServerProcess::start(
+        &data,
+        &["--http", "127.0.0.1:0", "--http-token-file", token_path],
+    )?;
+    let http = line_starting(&server.stdout, "http:", WAIT)?;
+
+    let browser = Browser::start(WIDTH, HEIGHT).await?;
+    let checked = async {
+        // No token: refused, and the page's script never runs.
+        browser.goto(&format!("http://{http}/")).await?;
+        let refused = browser.eval("document.body.innerText").await?;
+        let scripted = browser.eval("window.quiver !== undefined").await?;
+        // The token once in the address: the page loads, draws and is fed
+        // over /live, and the address no longer shows the token.
+        let (_, counts) = check_page(
+            &browser,
+            &format!("http://{http}/?token={token}&overlays=0"),
+        )
+        .await?;
+        let address = browser.eval("location.href").await?;
+        // From then on the cookie alone opens it.
+        let (_, again) = check_page(&browser, &format!("http://{http}/?overlays=0")).await?;
+        no_console_errors(&browser).await?;
+        anyhow::Ok((refused, scripted, counts, address, again))
+    }
+    .await;
+    browser.close().await?;
+    let (refused, scripted, counts, address, again) = checked?;
+
+    assert!(
+        refused
+            .as_str()
+            .is_some_and(|t| t.contains("needs Authorization")),
+        "{refused}"
+    );
+    assert_eq!(scripted, false, "the page ran without the token");
+    assert!(counts["frames"].as_u64() > Some(0), "{counts}");
+    assert_eq!(counts["meshes"], counts["bodies"]);
+    assert_eq!(address, format!("http://{http}/?overlays=0"));
+    assert!(again["frames"].as_u64() > Some(0), "{again}");
+
+    // The token is in no line the server wrote.
+    server.signal("TERM")?;
+    server.wait_exit(Duration::from_secs(10))?;
+    // Both readers end at the pipes' end, now that the process is gone.
+    let said: Vec<String> = server.stdout.iter().chain(server.stderr.iter()).collect();
+    assert!(!said.iter().any(|l| l.contains(token)), "{said:#?}");
+    Ok(())
+}

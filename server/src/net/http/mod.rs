@@ -7,9 +7,11 @@
 //! waits on or holds up a tick. The port is bound when the endpoint is made
 //! (a busy port is an error at start, before the server listens for
 //! players). With a token ([`HttpEndpoint::require_token`]) every route but
-//! the health checks asks for `Authorization: Bearer TOKEN`.
+//! the health checks asks for `Authorization: Bearer TOKEN` or, from a
+//! browser, the cookie that `/?token=TOKEN` sets ([`token`]).
 
 mod metrics;
+mod token;
 
 use std::future::Future;
 use std::net::SocketAddr;
@@ -17,18 +19,18 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::Router;
-use axum::extract::{Request, State};
-use axum::http::{StatusCode, header};
-use axum::middleware::{self, Next};
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::middleware;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{MethodRouter, get};
 use tokio::task::JoinHandle;
 
 use super::error::NetError;
 use super::telemetry::Telemetry;
-use crate::core::constant_time_eq;
 
 pub use metrics::Metrics;
+use token::HttpToken;
 
 /// A bound HTTP endpoint and its routes, ready to [`spawn`](Self::spawn).
 #[derive(Debug)]
@@ -39,7 +41,7 @@ pub struct HttpEndpoint {
     probes: Router,
     /// Everything else.
     routes: Router,
-    token: Option<Arc<str>>,
+    token: Option<Arc<HttpToken>>,
 }
 
 impl HttpEndpoint {
@@ -84,9 +86,10 @@ impl HttpEndpoint {
         self
     }
 
-    /// Every route but the health checks asks for `Bearer token`.
+    /// Every route but the health checks asks for `Bearer token` (or the
+    /// browser's cookie that `/?token=` trades it for).
     pub fn require_token(mut self, token: String) -> Self {
-        self.token = Some(token.into());
+        self.token = Some(Arc::new(HttpToken::new(token)));
         self
     }
 
@@ -101,7 +104,7 @@ impl HttpEndpoint {
         let routes = match self.token {
             Some(token) => self
                 .routes
-                .layer(middleware::from_fn_with_state(token, bearer)),
+                .layer(middleware::from_fn_with_state(token, token::require)),
             None => self.routes,
         };
         let app = self.probes.merge(routes);
@@ -136,25 +139,5 @@ async fn readyz(State(telemetry): State<Telemetry>) -> Response {
     } else {
         let body = format!("full: {}/{} players\n", p.players, p.max_clients);
         (StatusCode::SERVICE_UNAVAILABLE, body).into_response()
-    }
-}
-
-/// Lets through requests that carry the bearer token.
-async fn bearer(State(token): State<Arc<str>>, request: Request, next: Next) -> Response {
-    let given = request
-        .headers()
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
-    match given {
-        Some(given) if constant_time_eq(given.as_bytes(), token.as_bytes()) => {
-            next.run(request).await
-        }
-        _ => (
-            StatusCode::UNAUTHORIZED,
-            [(header::WWW_AUTHENTICATE, "Bearer")],
-            "this endpoint needs Authorization: Bearer TOKEN (--http-token-file)\n",
-        )
-            .into_response(),
     }
 }
