@@ -5,18 +5,25 @@
 #
 #   docker build -t quiver-server .
 #   docker run --rm -p 4433:4433/udp -e QUIVER_INSECURE_OPEN=true quiver-server
+#
+# The base images are arguments, for a registry mirror or local stand-ins
+# (deploy/docker-smoke makes them where Docker Hub is out of reach); the
+# builder must be Debian bookworm like the runtime, so that the binary finds
+# the same glibc.
+ARG RUST_IMAGE=rust:1-bookworm
+ARG RUNTIME_IMAGE=debian:bookworm-slim
 
-FROM rust:1-bookworm AS build
+FROM ${RUST_IMAGE} AS build
 # The agones crate compiles Agones's protobuf definitions: it needs protoc.
-RUN apt-get update \
+RUN command -v protoc >/dev/null || { apt-get update \
     && apt-get install -y --no-install-recommends protobuf-compiler \
-    && rm -rf /var/lib/apt/lists/*
+    && rm -rf /var/lib/apt/lists/*; }
 WORKDIR /src
 COPY . .
 RUN cargo build --release --locked -p quiver-server \
     && cp target/release/quiver-server /quiver-server
 
-FROM debian:bookworm-slim
+FROM ${RUNTIME_IMAGE}
 RUN useradd --system --uid 10001 --home-dir /data quiver \
     && mkdir -p /data && chown quiver /data
 COPY --from=build /quiver-server /usr/local/bin/quiver-server
