@@ -112,21 +112,24 @@ mod tests {
     }
 
     #[test]
-    fn log_format_is_read_before_or_after_the_subcommand() {
+    fn log_format_is_read_before_or_after_the_subcommand() -> Result<(), clap::Error> {
         // QUIVER_LOG_FORMAT would change the default; CI never sets it.
         if std::env::var_os("QUIVER_LOG_FORMAT").is_none() {
-            assert_eq!(parsed(&["bin"]).unwrap(), LogFormat::Text);
+            assert_eq!(parsed(&["bin"])?, LogFormat::Text);
         }
         assert_eq!(
-            parsed(&["bin", "--log-format", "json", "run"]).unwrap(),
+            parsed(&["bin", "--log-format", "json", "run"])?,
             LogFormat::Json
         );
         assert_eq!(
-            parsed(&["bin", "run", "--log-format", "json"]).unwrap(),
+            parsed(&["bin", "run", "--log-format", "json"])?,
             LogFormat::Json
         );
-        let refused = parsed(&["bin", "--log-format", "xml"]).unwrap_err();
-        assert!(refused.to_string().contains("xml"), "{refused}");
+        match parsed(&["bin", "--log-format", "xml"]) {
+            Ok(format) => panic!("xml was read as {format:?}"),
+            Err(refused) => assert!(refused.to_string().contains("xml"), "{refused}"),
+        }
+        Ok(())
     }
 
     #[test]
