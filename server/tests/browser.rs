@@ -21,6 +21,11 @@ mod support;
 
 use support::{ServerProcess, WAIT, line_starting};
 
+/// One browser at a time: each draws in software GL, and two or three side
+/// by side on a 2-core machine starve one page's renderer for seconds (its
+/// screenshots stop changing though its frames arrive).
+static ONE_BROWSER: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 const WIDTH: u32 = 800;
 const HEIGHT: u32 = 500;
 
@@ -178,6 +183,7 @@ async fn no_console_errors(browser: &Browser) -> anyhow::Result<()> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_live_view_shows_the_world_as_it_moves() -> anyhow::Result<()> {
+    let _turn = ONE_BROWSER.lock().await;
     let data = scratch_dir("browser-live");
     let server = ServerProcess::start(&data, &["--http", "127.0.0.1:0"])?;
     let http = line_starting(&server.stdout, "http:", WAIT)?;
@@ -236,6 +242,7 @@ async fn the_live_view_shows_the_world_as_it_moves() -> anyhow::Result<()> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_replayed_csv_shows_the_run() -> anyhow::Result<()> {
+    let _turn = ONE_BROWSER.lock().await;
     let data = scratch_dir("browser-replay");
     let csv = data.join("ragdoll.csv");
     let simulated = std::process::Command::new(env!("CARGO_BIN_EXE_quiver-server"))
@@ -297,6 +304,7 @@ async fn a_replayed_csv_shows_the_run() -> anyhow::Result<()> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn with_a_token_the_page_opens_from_its_link_and_not_without() -> anyhow::Result<()> {
+    let _turn = ONE_BROWSER.lock().await;
     let data = scratch_dir("browser-token");
     std::fs::create_dir_all(&data)?;
     let token = "viewer-token-9f3a61c2d84e";
@@ -315,6 +323,13 @@ async fn with_a_token_the_page_opens_from_its_link_and_not_without() -> anyhow::
         browser.goto(&format!("http://{http}/")).await?;
         let refused = browser.eval("document.body.innerText").await?;
         let scripted = browser.eval("window.quiver !== undefined").await?;
+        // The browser logs the refusal (401 for the page and its favicon):
+        // what it said so far is read off here, and only 401s are expected.
+        let refusal_log = browser.console_errors().await?;
+        anyhow::ensure!(
+            refusal_log.iter().all(|e| e.contains("401")),
+            "console errors without the token: {refusal_log:#?}"
+        );
         // The token once in the address: the page loads, draws and is fed
         // over /live, and the address no longer shows the token.
         let (_, counts) = check_page(

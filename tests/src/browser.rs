@@ -228,8 +228,14 @@ impl Browser {
     pub async fn wait_for(&self, expression: &str, timeout: Duration) -> anyhow::Result<bool> {
         let end = Instant::now() + timeout;
         loop {
-            if self.eval(expression).await?.as_bool() == Some(true) {
-                return Ok(true);
+            match self.eval(expression).await {
+                Ok(value) if value.as_bool() == Some(true) => return Ok(true),
+                Ok(_) => {}
+                // A page busy rendering in software GL on a loaded machine
+                // can hold its main thread past WebDriver's script timeout:
+                // that is "not yet", asked again until `timeout`.
+                Err(e) if is_script_timeout(&e) && Instant::now() < end => {}
+                Err(e) => return Err(e),
             }
             if Instant::now() > end {
                 return Ok(false);
@@ -282,4 +288,14 @@ impl Drop for Browser {
         let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
         let _ = self.driver.wait();
     }
+}
+
+fn is_script_timeout(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        matches!(
+            cause.downcast_ref::<fantoccini::error::CmdError>(),
+            Some(fantoccini::error::CmdError::Standard(e))
+                if e.error == fantoccini::error::ErrorStatus::ScriptTimeout
+        )
+    })
 }

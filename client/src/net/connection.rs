@@ -117,6 +117,11 @@ impl std::fmt::Debug for Outgoing {
     }
 }
 
+/// The first wait before asking again after the server refused a new
+/// connection, doubled each time up to [`REFUSED_BACKOFF_MAX`].
+const REFUSED_BACKOFF: Duration = Duration::from_millis(50);
+const REFUSED_BACKOFF_MAX: Duration = Duration::from_millis(800);
+
 impl Connection {
     /// Connects, opens the control stream and sends `Hello`. The `Welcome`
     /// arrives later, as [`ClientEvent::Welcome`] from [`Connection::next_event`].
@@ -138,26 +143,48 @@ impl Connection {
         let mut config = quinn::ClientConfig::new(Arc::new(quic));
         config.transport_config(Arc::new(client_transport(&options)?));
         let fail = |reason: String| NetError::Connect { addr, reason };
-        let connecting = endpoint
-            .connect_with(config, addr, &options.server_name)
-            .map_err(|e| fail(e.to_string()))?;
         let timeout = options.handshake_timeout;
-        let quic = tokio::select! {
-            done = tokio::time::timeout(timeout, connecting) => done
-                .map_err(|_| fail(format!(
-                    "no answer within {} s (is the server running, and its UDP port reachable?)",
-                    timeout.as_secs_f64()
-                )))?
-                .map_err(|e| match refused.fingerprint() {
-                    Some(presented) => NetError::FingerprintMismatch {
-                        addr,
-                        presented: fingerprint::to_hex(&presented),
-                        expected: fingerprint::to_hex(&options.pin.fingerprint()),
-                    },
-                    None => fail(e.to_string()),
-                })?,
-            () = port_closed(addr, options.probe_closed_port) => {
-                return Err(NetError::NotListening { addr });
+        let deadline = tokio::time::Instant::now() + timeout;
+        let no_answer = || {
+            fail(format!(
+                "no answer within {} s (is the server running, and its UDP port reachable?)",
+                timeout.as_secs_f64()
+            ))
+        };
+        let mut backoff = REFUSED_BACKOFF;
+        let quic = loop {
+            let connecting = endpoint
+                .connect_with(config.clone(), addr, &options.server_name)
+                .map_err(|e| fail(e.to_string()))?;
+            let attempt = tokio::select! {
+                done = tokio::time::timeout_at(deadline, connecting) => done.map_err(|_| no_answer())?,
+                () = port_closed(addr, options.probe_closed_port) => {
+                    return Err(NetError::NotListening { addr });
+                }
+            };
+            match attempt {
+                Ok(quic) => break quic,
+                // The server's admission gate refuses a source with too many
+                // connections being set up at once (a load test's bots share
+                // one address): those finish within a round trip or two, so
+                // asking again shortly, within the same deadline, gets in.
+                Err(quinn::ConnectionError::ConnectionClosed(close))
+                    if close.error_code == quinn::TransportErrorCode::CONNECTION_REFUSED
+                        && tokio::time::Instant::now() + backoff < deadline =>
+                {
+                    tokio::time::sleep(backoff).await;
+                    backoff = (backoff * 2).min(REFUSED_BACKOFF_MAX);
+                }
+                Err(e) => {
+                    return Err(match refused.fingerprint() {
+                        Some(presented) => NetError::FingerprintMismatch {
+                            addr,
+                            presented: fingerprint::to_hex(&presented),
+                            expected: fingerprint::to_hex(&options.pin.fingerprint()),
+                        },
+                        None => fail(e.to_string()),
+                    });
+                }
             }
         };
         if quic.max_datagram_size().is_none() {
