@@ -174,9 +174,10 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         let relay = Relay::start(server.addr, impairment, 11).await?;
         let mut options = ConnectOptions::new(relay.addr, server.pin()?, "through-relay");
         options.keep_alive = Duration::from_millis(500);
-        // Two lost handshake packets back QUIC's probe timer off past the
-        // default 5 s (1 s, then 2 s, then 4 s): this part is about the view
-        // once connected, so the handshake may take longer.
+        // At 5% loss a handshake with a Retry can lose a flight three times,
+        // and QUIC's probe timer backs off 1 s, 2 s, 4 s: past the default
+        // 5 s. This part is about the view once connected, so the handshake
+        // may take longer.
         options.handshake_timeout = Duration::from_secs(20);
         let mut connection = Connection::connect(options).await?;
         let (mut jumps, _, closed) =
