@@ -3,6 +3,10 @@
 //! - `quiver-client bot --server ADDR --cert-sha256 HEX --count N --duration 30s`
 //! - `quiver-client load --server ADDR --cert-sha256 HEX --bots N --ramp PER_SEC --duration 30s`
 //! - `quiver-client admin --server ADDR --cert-sha256 HEX --admin-token-file FILE players`
+//! - `quiver-client load ... --shard 2/4 --report b.json` runs the second
+//!   quarter of a load split over processes or machines;
+//!   `quiver-client report merge a.json b.json ... --report all.json` reads
+//!   their reports as one (percentiles from the merged histograms).
 //!
 //! `--server` takes `host:port` or `IP:port`. Errors are one line on
 //! standard error ([`quiver_flags::console`]).
@@ -22,7 +26,7 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use quiver_client::bot::Behaviour;
-use quiver_client::core::{ClientOptions, PredictionScope};
+use quiver_client::core::{ClientOptions, InputRate, PredictionScope};
 use quiver_client::net::{CertPin, ConnectOptions, admin};
 use quiver_client::swarm::attack::{self, AttackConfig, AttackOutcome};
 use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig, Thresholds};
@@ -59,6 +63,42 @@ enum Command {
     Attack(AttackArgs),
     /// One operator command to a running server, with its admin token.
     Admin(AdminArgs),
+    /// Load reports: `merge` the reports of a load's shards into one.
+    #[command(subcommand)]
+    Report(ReportVerb),
+}
+
+#[derive(Subcommand, Debug)]
+enum ReportVerb {
+    /// Merge the JSON reports of `load --shard K/N` runs (or any load runs
+    /// against one server): counts add, percentiles come from the merged
+    /// histograms.
+    Merge {
+        /// The reports, as `load --report` wrote them.
+        #[arg(required = true, num_args = 1..)]
+        reports: Vec<PathBuf>,
+        /// Write the merged JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+}
+
+/// `--shard K/N`: this process runs the K-th of N equal parts of a load.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Shard {
+    k: usize,
+    n: usize,
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    let wrong = || format!("`{text}` is not a shard: write K/N with 1 <= K <= N, like 2/4");
+    let (k, n) = text.split_once('/').ok_or_else(wrong)?;
+    let k: usize = k.trim().parse().map_err(|_| wrong())?;
+    let n: usize = n.trim().parse().map_err(|_| wrong())?;
+    if k == 0 || k > n {
+        return Err(wrong());
+    }
+    Ok(Shard { k, n })
 }
 
 /// Which server, and how to trust it.
@@ -189,10 +229,16 @@ struct ConnectArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// What each bot predicts besides its avatar: `players` (the static world
-    /// and nearby players; cheap) or `scene` (also the scene's bodies, as a
-    /// game client does; about ten times the CPU per bot).
+    /// and nearby players; cheap), `scene` (also the scene's bodies, as a
+    /// game client does; about ten times the CPU per bot) or `none` (no
+    /// prediction: pure load, and the report says so).
     #[arg(long, default_value = "players", value_parser = parse_scope)]
-    predict: PredictionScope,
+    predict: Prediction,
+    /// Input datagrams once per snapshot, carrying the inputs up to the next
+    /// one (`snapshot`: half the datagrams and wake-ups), or every tick
+    /// (`tick`, as a game client sends them).
+    #[arg(long, value_enum, default_value = "snapshot")]
+    input_rate: InputRateArg,
     /// Write the JSON report here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -244,15 +290,40 @@ struct LoadArgs {
     /// When after the start the attack begins (`5`, `5s`, at most 1h).
     #[arg(long, default_value = "5", value_parser = quiver_flags::duration)]
     attack_after: Duration,
+    /// Run the K-th of N processes of one load (`2/4`): `--bots` each, with
+    /// bot indices (names, minted client ids, seeds) from `(K - 1) * bots`;
+    /// merge their reports with `report merge`.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    shard: Option<Shard>,
 }
 
-fn parse_scope(text: &str) -> Result<PredictionScope, String> {
+/// `--predict`: a scope, or none at all.
+#[derive(Clone, Copy, Debug)]
+struct Prediction(Option<PredictionScope>);
+
+fn parse_scope(text: &str) -> Result<Prediction, String> {
     match text {
-        "scene" => Ok(PredictionScope::Scene),
-        "players" => Ok(PredictionScope::Players),
+        "scene" => Ok(Prediction(Some(PredictionScope::Scene))),
+        "players" => Ok(Prediction(Some(PredictionScope::Players))),
+        "none" => Ok(Prediction(None)),
         other => Err(format!(
-            "unknown prediction scope `{other}` (expected players or scene)"
+            "unknown prediction scope `{other}` (expected players, scene or none)"
         )),
+    }
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum InputRateArg {
+    Tick,
+    Snapshot,
+}
+
+impl InputRateArg {
+    fn rate(self) -> InputRate {
+        match self {
+            InputRateArg::Tick => InputRate::Tick,
+            InputRateArg::Snapshot => InputRate::Snapshot,
+        }
     }
 }
 
@@ -297,8 +368,9 @@ fn swarm_config(
         behaviour: connect.behaviour,
         seed: connect.seed,
         client: ClientOptions {
-            prediction: Some(connect.predict),
+            prediction: connect.predict.0,
             replay_speed: quiver_client::core::replay_budget::BOT_REPLAY_SPEED,
+            input_rate: connect.input_rate.rate(),
             ..ClientOptions::default()
         },
         token: connect.token.clone(),
@@ -320,6 +392,7 @@ fn swarm_config(
             Some(name) => Names::Exact(name.clone()),
             None => Names::Prefix(connect.name_prefix.clone()),
         },
+        first_index: 0,
     })
 }
 
@@ -377,6 +450,13 @@ async fn run(
     let live = Arc::new(Live::default());
     let bar = progress(live.clone(), config.bots, quiet);
     let started = Instant::now();
+    let cpu_before = quiver_flags::process::cpu_seconds();
+    let prediction = match config.client.prediction {
+        None => "none",
+        Some(PredictionScope::Players) => "players",
+        Some(PredictionScope::Scene) => "scene",
+    };
+    let input_rate = format!("{:?}", config.client.input_rate).to_lowercase();
     let attack = async move {
         match attack {
             Some((after, config)) => {
@@ -390,7 +470,12 @@ async fn run(
     // Every bot is done (the counts may miss one that failed oddly): stop the bar.
     bar.abort();
     let _ = bar.await;
-    let report = Report::from_outcomes(&outcomes?, started.elapsed().as_secs_f64());
+    let mut report = Report::from_outcomes(&outcomes?, started.elapsed().as_secs_f64());
+    report.prediction = prediction.to_string();
+    report.input_rate = input_rate;
+    if let (Some(before), Some(after)) = (cpu_before, quiver_flags::process::cpu_seconds()) {
+        report.set_own_cpu(after - before);
+    }
     let attacked = attacked.transpose().context("the attack")?;
     Ok((report, attacked))
 }
@@ -460,7 +545,10 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Load(args) => {
             check_count("bots", args.bots)?;
             let duration = check_duration("duration", args.duration)?;
-            let config = swarm_config(&args.connect, args.bots, args.ramp, duration)?;
+            let mut config = swarm_config(&args.connect, args.bots, args.ramp, duration)?;
+            if let Some(shard) = args.shard {
+                config.first_index = (shard.k - 1) * args.bots;
+            }
             let attack = (args.attack_garbage > 0 || args.attack_bad_tokens > 0).then(|| {
                 (
                     args.attack_after.min(Duration::from_secs(3600)),
@@ -476,6 +564,9 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 )
             });
             let (mut report, attacked) = runtime.block_on(run(config, args.quiet, attack))?;
+            if let Some(shard) = args.shard {
+                report.shards = vec![format!("{}/{}", shard.k, shard.n)];
+            }
             if let Some(a) = &attacked {
                 println!("{}", describe_attack(a));
                 report.attack = Some(swarm::report::AttackSummary::from(a));
@@ -504,6 +595,19 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let answer =
                 runtime.block_on(admin::request(options, command, Duration::from_secs(10)))?;
             println!("{answer}");
+        }
+        Command::Report(ReportVerb::Merge { reports, report }) => {
+            let mut parts = Vec::with_capacity(reports.len());
+            for path in &reports {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let part: Report = serde_json::from_str(&text)
+                    .with_context(|| format!("{} is not a load report", path.display()))?;
+                parts.push(part);
+            }
+            let merged = Report::merge(&parts).context("no reports to merge")?;
+            print!("{}", merged.table());
+            write_report(&report, &merged)?;
         }
         Command::Attack(args) => {
             let config = AttackConfig {
@@ -534,4 +638,19 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shard_is_k_of_n_counted_from_one() {
+        assert_eq!(parse_shard("2/4"), Ok(Shard { k: 2, n: 4 }));
+        assert_eq!(parse_shard("1/1"), Ok(Shard { k: 1, n: 1 }));
+        for bad in ["0/4", "5/4", "2", "a/b", "2/"] {
+            let e = parse_shard(bad).expect_err(bad);
+            assert!(e.contains(bad), "{e}");
+        }
+    }
 }

@@ -14,11 +14,13 @@
 //!   spelling to use.
 //!
 //! Each parser has the `fn(&str) -> Result<T, FlagError>` shape that clap's
-//! `value_parser` takes. [`console`] is how both print errors and logs.
+//! `value_parser` takes. [`console`] is how both print errors and logs;
+//! [`process`] what both report of their own CPU.
 
 use std::time::Duration;
 
 pub mod console;
+pub mod process;
 
 /// A flag value that does not read.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

@@ -60,11 +60,14 @@ pub enum ServerControl {
         dt: f64,
         tick: u64,
     },
-    /// The server's own tick cost, for load tests (milliseconds).
+    /// The server's own tick cost, for load tests (milliseconds), and its
+    /// process's CPU time so far (s; `None` where the platform does not say),
+    /// which a load test divides by the player-seconds between two messages.
     Stats {
         tick_ms_p50: f64,
         tick_ms_p99: f64,
         clients: u32,
+        process_cpu_s: Option<f64>,
     },
     /// The server closes this session; `reason` says why.
     Kick {

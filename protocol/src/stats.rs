@@ -1,5 +1,13 @@
 //! A small log-bucket histogram for timings and intervals: constant memory,
 //! O(1) record, quantiles within one bucket (about 5%).
+//!
+//! It serialises as its non-empty buckets (`[[index, count], ...]`) with the
+//! count, sum and maximum, so that reports written by separate processes
+//! merge into exact quantiles of the whole (never averages of quantiles);
+//! reading one back refuses a bucket index out of range or counts that do
+//! not add up.
+
+use serde::{Deserialize, Serialize};
 
 /// Buckets grow by this factor.
 const GROWTH: f64 = 1.05;
@@ -8,7 +16,8 @@ const SMALLEST: f64 = 1.0e-3;
 const BUCKETS: usize = 512;
 
 /// Records non-negative values (e.g. milliseconds) and answers quantiles.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "Sparse", try_from = "Sparse")]
 pub struct Histogram {
     counts: Vec<u64>,
     total: u64,
@@ -41,6 +50,64 @@ fn edge(b: usize) -> f64 {
         SMALLEST
     } else {
         SMALLEST * GROWTH.powi(b as i32)
+    }
+}
+
+/// A histogram as written: its non-empty buckets.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Sparse {
+    buckets: Vec<(usize, u64)>,
+    total: u64,
+    max: f64,
+    sum: f64,
+}
+
+impl From<Histogram> for Sparse {
+    fn from(h: Histogram) -> Self {
+        Self {
+            buckets: h
+                .counts
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| **n > 0)
+                .map(|(b, n)| (b, *n))
+                .collect(),
+            total: h.total,
+            max: h.max,
+            sum: h.sum,
+        }
+    }
+}
+
+impl TryFrom<Sparse> for Histogram {
+    type Error = String;
+
+    fn try_from(s: Sparse) -> Result<Self, String> {
+        let mut h = Histogram::default();
+        for (b, n) in s.buckets {
+            let slot = h
+                .counts
+                .get_mut(b)
+                .ok_or_else(|| format!("histogram bucket {b} is past the last, {}", BUCKETS - 1))?;
+            *slot += n;
+        }
+        let counted: u64 = h.counts.iter().sum();
+        if counted != s.total {
+            return Err(format!(
+                "histogram buckets hold {counted} values but its total says {}",
+                s.total
+            ));
+        }
+        if !(s.max.is_finite() && s.sum.is_finite() && s.max >= 0.0 && s.sum >= 0.0) {
+            return Err(format!(
+                "histogram max {} and sum {} must be finite and not negative",
+                s.max, s.sum
+            ));
+        }
+        h.total = s.total;
+        h.max = s.max;
+        h.sum = s.sum;
+        Ok(h)
     }
 }
 
@@ -130,5 +197,54 @@ mod tests {
         h.record(-1.0);
         assert_eq!(h.count(), 1);
         assert_eq!(h.quantile(1.0), 0.0);
+    }
+
+    #[test]
+    fn written_and_read_back_it_merges_as_the_whole() {
+        let (mut a, mut b, mut whole) = (
+            Histogram::default(),
+            Histogram::default(),
+            Histogram::default(),
+        );
+        for i in 0..500 {
+            let v = 0.1 + f64::from(i) * 0.37 % 40.0;
+            if i % 3 == 0 {
+                a.record(v)
+            } else {
+                b.record(v)
+            }
+            whole.record(v);
+        }
+        let read = |h: &Histogram| -> Histogram {
+            let bytes = crate::codec::encode(h, "histogram").expect("encodes");
+            crate::codec::decode(&bytes, 1 << 20, "histogram").expect("decodes")
+        };
+        let mut merged = read(&a);
+        merged.merge(&read(&b));
+        assert_eq!(merged.count(), whole.count());
+        for q in [0.5, 0.9, 0.99, 1.0] {
+            assert_eq!(merged.quantile(q), whole.quantile(q), "q {q}");
+        }
+        assert!((merged.mean() - whole.mean()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_bucket_out_of_range_or_a_wrong_total_is_refused() {
+        let bad = Sparse {
+            buckets: vec![(BUCKETS, 1)],
+            total: 1,
+            max: 1.0,
+            sum: 1.0,
+        };
+        let e = Histogram::try_from(bad).expect_err("out of range");
+        assert!(e.contains("bucket 512"), "{e}");
+        let bad = Sparse {
+            buckets: vec![(3, 2)],
+            total: 5,
+            max: 1.0,
+            sum: 1.0,
+        };
+        let e = Histogram::try_from(bad).expect_err("wrong total");
+        assert!(e.contains("total says 5"), "{e}");
     }
 }

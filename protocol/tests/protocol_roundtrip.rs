@@ -142,13 +142,20 @@ fn server_control() -> impl Strategy<Value = ServerControl> {
         welcome().prop_map(ServerControl::Welcome),
         (any::<u32>(), finite(), any::<u64>())
             .prop_map(|(tick_hz, dt, tick)| { ServerControl::TickRate { tick_hz, dt, tick } }),
-        (finite(), finite(), any::<u32>()).prop_map(|(tick_ms_p50, tick_ms_p99, clients)| {
-            ServerControl::Stats {
-                tick_ms_p50,
-                tick_ms_p99,
-                clients,
-            }
-        }),
+        (
+            finite(),
+            finite(),
+            any::<u32>(),
+            proptest::option::of(finite())
+        )
+            .prop_map(|(tick_ms_p50, tick_ms_p99, clients, process_cpu_s)| {
+                ServerControl::Stats {
+                    tick_ms_p50,
+                    tick_ms_p99,
+                    clients,
+                    process_cpu_s,
+                }
+            }),
         ".{0,80}".prop_map(|reason| ServerControl::Kick { reason }),
         ".{0,80}".prop_map(|reason| ServerControl::Bye { reason }),
         any::<u64>().prop_map(|nonce| ServerControl::Pong { nonce }),

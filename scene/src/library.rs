@@ -30,6 +30,7 @@ const BUILTINS: &[(&str, &str)] = &[
     ("sphere-pile", include_str!("../../scenes/sphere-pile.toml")),
     ("balloon", include_str!("../../scenes/balloon.toml")),
     ("cubes-901", include_str!("../../scenes/cubes-901.toml")),
+    ("arena-10k", include_str!("../../scenes/arena-10k.toml")),
 ];
 
 /// The names of the built-in scenes, the default first.

@@ -90,6 +90,7 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
         token: None,
         mint: None,
         names: Names::default(),
+        first_index: 0,
     };
     let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
     let report = Report::from_outcomes(&outcomes, 10.0);

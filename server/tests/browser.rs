@@ -200,6 +200,7 @@ async fn the_live_view_shows_the_world_as_it_moves() -> anyhow::Result<()> {
         token: None,
         mint: None,
         names: Names::default(),
+        first_index: 0,
     };
     let bot = tokio::spawn(swarm::run(config, Arc::new(Live::default())));
 

@@ -88,6 +88,7 @@ fn metrics_follow_a_bot_run_and_match_its_report() -> anyhow::Result<()> {
         token: None,
         mint: None,
         names: Names::default(),
+        first_index: 0,
     };
     let run = std::thread::spawn(move || -> anyhow::Result<Report> {
         let runtime = tokio::runtime::Runtime::new()?;

@@ -316,6 +316,7 @@ fn bots(server: &ServerProcess, bots: usize, seconds: u64) -> anyhow::Result<Rep
         token: None,
         mint: None,
         names: Names::default(),
+        first_index: 0,
     };
     let run = std::thread::spawn(move || -> anyhow::Result<Report> {
         let runtime = tokio::runtime::Runtime::new()?;

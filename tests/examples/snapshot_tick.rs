@@ -1,17 +1,21 @@
 //! The server's tick with many in-memory players ([`quiver_tests::crowd`]),
 //! for callgrind: instruction counts of the step and of the snapshot path do
 //! not depend on the machine's load, where the criterion bench
-//! (`cargo bench -p quiver-server --bench tick`) does. Prints the median
-//! wall time of the ticks with and without a snapshot, the datagrams sent
-//! and the bytes per player per snapshot.
+//! (`cargo bench -p quiver-server --bench tick`) does. Prints, for each
+//! player count, the median wall time of the ticks with and without a
+//! snapshot, each per player, the datagrams sent and the bytes per player
+//! per snapshot.
 //!
 //! ```sh
 //! cargo build --release -p quiver-tests --example snapshot_tick
+//! target/release/examples/snapshot_tick --players 100,1000,10000
 //! valgrind --tool=callgrind --toggle-collect='*ServerCore::step_once*' \
 //!     target/release/examples/snapshot_tick --players 1000 --ticks 20
 //! ```
 //!
-//! Flags: `--scene NAME` (built-in, default `playground`), `--players N`,
+//! Flags: `--scene NAME` (built-in; by default `playground` up to its 1,024
+//! players and `arena-10k`, the same density over ten times the area,
+//! beyond), `--players N[,N...]`,
 //! `--ticks N` (timed, after `--settle N` untimed), `--client-kbps K` and
 //! `--interest-radius M` (the server's defaults unless given), `--threads N`
 //! (the snapshot path's thread pool).
@@ -25,8 +29,8 @@ use quiver_tests::crowd::Crowd;
 
 #[derive(Debug)]
 struct Args {
-    scene: String,
-    players: usize,
+    scene: Option<String>,
+    players: Vec<usize>,
     ticks: usize,
     settle: usize,
     client_kbps: Option<u32>,
@@ -36,8 +40,8 @@ struct Args {
 
 fn parse_args() -> Result<Args> {
     let mut args = Args {
-        scene: "playground".into(),
-        players: 1000,
+        scene: None,
+        players: vec![1000],
         ticks: 20,
         settle: 120,
         client_kbps: None,
@@ -57,8 +61,14 @@ fn parse_args() -> Result<Args> {
                 .with_context(|| format!("{what} `{value}` is not a non-negative number"))
         };
         match flag.as_str() {
-            "--scene" => args.scene = value.clone(),
-            "--players" => args.players = number("--players")? as usize,
+            "--scene" => args.scene = Some(value.clone()),
+            "--players" => {
+                args.players = value
+                    .split(',')
+                    .map(|n| n.trim().parse::<usize>())
+                    .collect::<Result<_, _>>()
+                    .with_context(|| format!("--players `{value}` is not a list of counts"))?;
+            }
             "--ticks" => args.ticks = number("--ticks")? as usize,
             "--settle" => args.settle = number("--settle")? as usize,
             "--client-kbps" => args.client_kbps = Some(number("--client-kbps")? as u32),
@@ -67,10 +77,20 @@ fn parse_args() -> Result<Args> {
             other => bail!("unknown flag {other}"),
         }
     }
-    if !(1..=20_000).contains(&args.players) {
-        bail!("--players {} is not in 1..=20000", args.players);
+    if let Some(n) = args.players.iter().find(|n| !(1..=20_000).contains(*n)) {
+        bail!("--players {n} is not in 1..=20000");
     }
     Ok(args)
+}
+
+/// The scene `players` play on unless `--scene` says: the playground while
+/// they fit in it.
+fn scene_for(args: &Args, players: usize) -> String {
+    match &args.scene {
+        Some(scene) => scene.clone(),
+        None if players <= 1024 => "playground".into(),
+        None => "arena-10k".into(),
+    }
 }
 
 fn main() -> Result<()> {
@@ -86,38 +106,45 @@ fn main() -> Result<()> {
         .num_threads(args.threads)
         .build()
         .context("building the thread pool")?;
-    pool.install(|| {
-        let mut crowd = Crowd::new(&args.scene, args.players, config, args.settle);
-        let (mut with, mut without) = (Vec::new(), Vec::new());
-        let (mut datagrams, mut bytes, mut snapshots) = (0usize, 0usize, 0usize);
-        for _ in 0..args.ticks {
-            crowd.prepare();
-            let start = Instant::now();
-            let sent = crowd.step();
-            let ms = start.elapsed().as_secs_f64() * 1e3;
-            if sent.datagrams > 0 {
-                with.push(ms);
-                datagrams += sent.datagrams;
-                bytes += sent.bytes;
-                snapshots += 1;
-            } else {
-                without.push(ms);
-            }
-        }
-        let per_player = |n: usize| n as f64 / (snapshots.max(1) * crowd.players()) as f64;
-        println!(
-            "{} on {}, {} threads: tick with a snapshot {:.3} ms, without {:.3} ms (medians of {} and {}); \
-             {:.2} datagrams and {:.0} bytes per player per snapshot",
-            crowd.players(),
-            args.scene,
-            args.threads,
-            median(&mut with),
-            median(&mut without),
-            with.len(),
-            without.len(),
-            per_player(datagrams),
-            per_player(bytes),
-        );
-    });
+    println!(
+        "| players | scene | threads | tick with a snapshot (ms) | per player (µs) | tick without (ms) | per player (µs) | datagrams / bytes per player per snapshot |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for &players in &args.players {
+        let scene = scene_for(&args, players);
+        pool.install(|| measure(&args, &scene, players, config.clone()));
+    }
     Ok(())
+}
+
+/// One row: `players` on `scene`, `--ticks` timed after `--settle`.
+fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
+    let mut crowd = Crowd::new(scene, players, config, args.settle);
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    let (mut datagrams, mut bytes, mut snapshots) = (0usize, 0usize, 0usize);
+    for _ in 0..args.ticks {
+        crowd.prepare();
+        let start = Instant::now();
+        let sent = crowd.step();
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        if sent.datagrams > 0 {
+            with.push(ms);
+            datagrams += sent.datagrams;
+            bytes += sent.bytes;
+            snapshots += 1;
+        } else {
+            without.push(ms);
+        }
+    }
+    let per_snapshot = |n: usize| n as f64 / (snapshots.max(1) * players) as f64;
+    let (with, without) = (median(&mut with), median(&mut without));
+    let per_player = |ms: f64| ms * 1e3 / players as f64;
+    println!(
+        "| {players} | {scene} | {} | {with:.3} | {:.2} | {without:.3} | {:.2} | {:.2} / {:.0} |",
+        args.threads,
+        per_player(with),
+        per_player(without),
+        per_snapshot(datagrams),
+        per_snapshot(bytes),
+    );
 }

@@ -11,8 +11,12 @@
 //! `--snapshot-hz` times a second, from one task, as the server's driver
 //! does. No decoding, no physics, no prediction: the cheapest possible
 //! client and server on this transport. After every connection is up it
-//! counts for `--seconds` and prints what each side sent and received and
-//! the process's CPU time per second of wall time.
+//! counts for `--seconds` and prints what each side sent and received, the
+//! process's CPU time per second of wall time, and that CPU split per side:
+//! the server runtime's threads (named [`SERVER_THREADS`]) against the rest
+//! (the client runtime, on the main thread or its own workers), each per
+//! connection-second: the floors a bot and the server's per-player cost are
+//! held against.
 //!
 //! ```sh
 //! cargo run --release -p quiver-tests --example transport_ceiling -- --connections 400
@@ -112,20 +116,40 @@ impl Counts {
     }
 }
 
-/// User + system CPU seconds of this process so far.
-fn cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return f64::NAN;
-    };
+/// The server runtime's thread name, by which its CPU is told apart.
+const SERVER_THREADS: &str = "ceiling-server";
+
+/// User + system CPU seconds in one `/proc` stat line (100 ticks a second),
+/// with the thread's name.
+fn stat_cpu(stat: &str) -> Option<(String, f64)> {
+    let name = stat.split_once('(')?.1.rsplit_once(')')?.0.to_string();
     // Fields after the command's closing parenthesis; utime and stime are
     // the 14th and 15th fields of the whole line.
-    let after = stat.rsplit(')').next().unwrap_or("");
+    let after = stat.rsplit(')').next()?;
     let fields: Vec<&str> = after.split_whitespace().collect();
     let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok());
-    match (ticks(11), ticks(12)) {
-        (Some(user), Some(system)) => (user + system) / 100.0,
-        _ => f64::NAN,
+    Some((name, (ticks(11)? + ticks(12)?) / 100.0))
+}
+
+/// CPU seconds so far: the whole process, and its server threads'.
+fn cpu_seconds() -> (f64, f64) {
+    let total = std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| stat_cpu(&s))
+        .map_or(f64::NAN, |(_, cpu)| cpu);
+    let mut server = 0.0;
+    if let Ok(tasks) = std::fs::read_dir("/proc/self/task") {
+        for task in tasks.flatten() {
+            if let Some((name, cpu)) = std::fs::read_to_string(task.path().join("stat"))
+                .ok()
+                .and_then(|s| stat_cpu(&s))
+                && name == SERVER_THREADS
+            {
+                server += cpu;
+            }
+        }
     }
+    (total, server)
 }
 
 /// The server side: accepts connections, counts their datagrams, and sends
@@ -214,6 +238,7 @@ fn main() -> Result<()> {
     ))?;
     let server_runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(traffic.server_threads.max(1))
+        .thread_name(SERVER_THREADS)
         .enable_all()
         .build()?;
     let client_runtime = match traffic.client_threads {
@@ -284,17 +309,20 @@ fn main() -> Result<()> {
         }
         client.wait_idle().await;
         let n = traffic.connections as f64;
-        let cpu = (cpu_after - cpu_before) / wall;
+        let cpu = (cpu_after.0 - cpu_before.0) / wall;
+        let server_cpu = (cpu_after.1 - cpu_before.1) / wall;
         let due_down = n * traffic.snapshot_hz * wall;
         let due_up = n * traffic.input_hz * wall;
         println!(
-            "connections {} seconds {wall:.1}: down sent {down_sent} ({:.1}% of due) received {down_received} ({:.2}% of sent); up sent {up_sent} ({:.1}% of due) received {up_received} ({:.2}% of sent); cpu {cpu:.2} cores ({:.0} us per connection-second)",
+            "connections {} seconds {wall:.1}: down sent {down_sent} ({:.1}% of due) received {down_received} ({:.2}% of sent); up sent {up_sent} ({:.1}% of due) received {up_received} ({:.2}% of sent); cpu {cpu:.2} cores ({:.0} us per connection-second: server {:.0}, client {:.0})",
             traffic.connections,
             100.0 * down_sent as f64 / due_down,
             100.0 * down_received as f64 / down_sent.max(1) as f64,
             100.0 * up_sent as f64 / due_up,
             100.0 * up_received as f64 / up_sent.max(1) as f64,
             cpu * 1e6 / n,
+            server_cpu * 1e6 / n,
+            (cpu - server_cpu) * 1e6 / n,
         );
         anyhow::Ok(())
     })?;

@@ -10,14 +10,11 @@
 
 use std::time::Duration;
 
-use quiver_protocol::PROTOCOL_VERSION;
-use quiver_protocol::control::ClientControl;
 use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_scene::{Scene, library};
 use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
 
-/// The datagram size of a 1,200-byte QUIC path.
-pub const MAX_DATAGRAM: usize = 1160;
+use crate::harness;
 /// One tick at 60 Hz.
 pub const TICK: Duration = Duration::from_micros(16_667);
 
@@ -54,23 +51,8 @@ impl Crowd {
         config.max_clients = config.max_clients.max(players);
         config.adaptive_tick_rate = false;
         let mut server = ServerCore::new(config, source.to_string(), world).expect("a server");
-        let mut joined = Vec::with_capacity(players);
-        for i in 0..players {
-            let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
-            server.handle_control(
-                Duration::ZERO,
-                client,
-                ClientControl::Hello {
-                    version: PROTOCOL_VERSION,
-                    name: format!("bot{i}"),
-                    token: None,
-                },
-            );
-            let angle = i as f32 * 0.618;
-            joined.push((client, [angle.cos(), 0.0, angle.sin()]));
-        }
+        let joined = harness::join_pushers(&mut server, players);
         assert_eq!(server.players(), players, "every player joined");
-        while server.poll_transmit().is_some() {}
         let mut crowd = Self {
             server,
             players: joined,

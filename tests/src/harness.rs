@@ -34,10 +34,9 @@ pub fn playground_server(max_clients: usize) -> ServerCore {
 
 /// Joins `players` in-memory players (no links: their datagrams are handed
 /// to the core by the caller) named `bot0`, `bot1`, …; returns each one's id
-/// and the input datagram it sends every tick, pushing in a direction of
-/// its own. What the server benches and measurements play with.
-pub fn join_players(server: &mut ServerCore, players: usize) -> Vec<(ClientId, Vec<u8>)> {
-    let mut inputs = Vec::with_capacity(players);
+/// and the direction it pushes in, one of its own.
+pub fn join_pushers(server: &mut ServerCore, players: usize) -> Vec<(ClientId, [f32; 3])> {
+    let mut joined = Vec::with_capacity(players);
     for i in 0..players {
         let client = server.connect(Duration::ZERO, MAX_DATAGRAM);
         server.handle_control(
@@ -50,22 +49,33 @@ pub fn join_players(server: &mut ServerCore, players: usize) -> Vec<(ClientId, V
             },
         );
         let angle = i as f32 * 0.618;
-        let input = Input {
-            sequence: 1,
-            tick: 1,
-            movement: [angle.cos(), 0.0, angle.sin()],
-            jump: false,
-            grab: false,
-        };
-        let bytes = datagram::encode_client(&ClientDatagram::Input {
-            inputs: vec![input],
-            ack_snapshot_tick: 0,
-        })
-        .expect("an input datagram encodes");
-        inputs.push((client, bytes));
+        joined.push((client, [angle.cos(), 0.0, angle.sin()]));
     }
     while server.poll_transmit().is_some() {}
-    inputs
+    joined
+}
+
+/// [`join_pushers`], with the one input datagram each player sends every
+/// tick. What the server measurements play with.
+pub fn join_players(server: &mut ServerCore, players: usize) -> Vec<(ClientId, Vec<u8>)> {
+    join_pushers(server, players)
+        .into_iter()
+        .map(|(client, movement)| {
+            let input = Input {
+                sequence: 1,
+                tick: 1,
+                movement,
+                jump: false,
+                grab: false,
+            };
+            let bytes = datagram::encode_client(&ClientDatagram::Input {
+                inputs: vec![input],
+                ack_snapshot_tick: 0,
+            })
+            .expect("an input datagram encodes");
+            (client, bytes)
+        })
+        .collect()
 }
 
 /// Something a core handed out, as [`Harness::step_observed`] shows it.

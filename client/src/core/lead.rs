@@ -14,6 +14,13 @@
 //! [`INPUT_HISTORY`] of them go in every input datagram (newest first, so a
 //! lost datagram costs nothing), and all of them are what prediction replays
 //! and late inputs are judged by.
+//!
+//! How often a datagram goes is the [`InputRate`]: every tick (the lowest
+//! latency from a key press to the server), or once per snapshot with the
+//! inputs of the ticks up to the next datagram filed ahead from the same
+//! controls (half the datagrams at 60 Hz ticks and 30 Hz snapshots; each
+//! input still rides in [`INPUT_HISTORY`]` / 2` datagrams, and the server
+//! keeps the first copy of each tick's input it gets).
 
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -23,6 +30,7 @@ use quiver_protocol::datagram::{self, ClientDatagram, INPUT_HISTORY, Input};
 
 use super::interpolation;
 use super::timesync::TimeSync;
+use super::update::{Controls, snapshot_spacing};
 
 /// Most ticks one `update` sends or predicts to catch up; beyond it the
 /// client skips ahead (after a stall) instead of spiralling.
@@ -38,6 +46,35 @@ const LEAD_GROWTH: f64 = 0.1;
 /// Extra input lead added per late input, and its ceiling (s).
 const LATE_STEP: f64 = 0.004;
 const MAX_LATE_EXTRA: f64 = 0.1;
+
+/// How often a client sends its input datagram.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum InputRate {
+    /// One datagram per server tick: a game client, whose controls change
+    /// from frame to frame.
+    #[default]
+    Tick,
+    /// One datagram per snapshot interval carrying the inputs up to the next
+    /// one: bots and load tests, where a datagram fewer per tick is CPU on
+    /// both sides.
+    Snapshot,
+}
+
+impl InputRate {
+    /// Ticks one datagram covers at `snapshot_hz` snapshots and a `dt`
+    /// step (at least 1, at most half the history, so every input is
+    /// repeated in a second datagram).
+    pub fn ticks_per_datagram(self, snapshot_hz: u32, dt: f64) -> u64 {
+        match self {
+            InputRate::Tick => 1,
+            InputRate::Snapshot if dt > 0.0 => {
+                let per_snapshot = (snapshot_spacing(snapshot_hz, dt) / dt).round() as u64;
+                per_snapshot.clamp(1, INPUT_HISTORY as u64 / 2)
+            }
+            InputRate::Snapshot => 1,
+        }
+    }
+}
 
 #[derive(Debug)]
 pub struct InputLead {
@@ -166,6 +203,39 @@ impl InputLead {
         (self.input_tick < target).then_some(self.input_tick + 1)
     }
 
+    /// Files the inputs of every tick due up to `target` and, when one fell
+    /// due, those of the `per_datagram - 1` ticks beyond it, all from
+    /// `controls`. Returns how many it filed and their datagrams (one per
+    /// [`INPUT_HISTORY`] filed), acknowledging snapshot `ack`.
+    pub fn file_due(
+        &mut self,
+        target: u64,
+        per_datagram: u64,
+        controls: Controls,
+        ack: u64,
+    ) -> Result<(u64, Vec<Vec<u8>>), ProtocolError> {
+        let mut datagrams = Vec::new();
+        if self.next_due(target).is_none() {
+            return Ok((0, datagrams));
+        }
+        let through = target + per_datagram.max(1) - 1;
+        let (mut filed, mut unsent) = (0, 0);
+        while let Some(tick) = self.next_due(through) {
+            self.file(tick, controls.movement, controls.jump, controls.grab);
+            self.sent_up_to(tick);
+            filed += 1;
+            unsent += 1;
+            if unsent == INPUT_HISTORY {
+                datagrams.push(self.datagram(ack)?);
+                unsent = 0;
+            }
+        }
+        if unsent > 0 {
+            datagrams.push(self.datagram(ack)?);
+        }
+        Ok((filed, datagrams))
+    }
+
     /// The input for `tick` (from [`InputLead::next_due`]) went out.
     pub fn sent_up_to(&mut self, tick: u64) {
         self.input_tick = tick;
@@ -224,6 +294,34 @@ mod tests {
             "an older one was applied"
         );
         assert!(!lead.check_ack(11, 1), "no input was sent for tick 11");
+    }
+
+    #[test]
+    fn due_inputs_are_filed_ahead_and_sent_in_one_datagram() {
+        let mut lead = InputLead::default();
+        lead.start(10);
+        let controls = Controls::default();
+        let (filed, datagrams) = lead.file_due(11, 2, controls, 0).expect("encodes");
+        assert_eq!((filed, datagrams.len()), (2, 1));
+        assert_eq!(decoded_inputs(&datagrams[0])[0].tick, 12, "one tick ahead");
+        // Nothing new is due until the target passes what was filed.
+        assert_eq!(lead.file_due(12, 2, controls, 0).expect("encodes").0, 0);
+        // A long catch-up fills more than one datagram's history.
+        let (filed, datagrams) = lead.file_due(25, 1, controls, 0).expect("encodes");
+        assert_eq!((filed, datagrams.len()), (13, 2));
+    }
+
+    #[test]
+    fn a_snapshot_rate_datagram_covers_half_the_history_at_most() {
+        let dt = 1.0 / 60.0;
+        assert_eq!(InputRate::Tick.ticks_per_datagram(30, dt), 1);
+        assert_eq!(InputRate::Snapshot.ticks_per_datagram(30, dt), 2);
+        assert_eq!(InputRate::Snapshot.ticks_per_datagram(60, dt), 1);
+        assert_eq!(InputRate::Snapshot.ticks_per_datagram(30, 0.0), 1);
+        assert_eq!(
+            InputRate::Snapshot.ticks_per_datagram(1, dt),
+            INPUT_HISTORY as u64 / 2
+        );
     }
 
     #[test]

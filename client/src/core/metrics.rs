@@ -62,11 +62,68 @@ pub struct ClientMetrics {
     /// median, and the largest p99 any message gave (ms).
     pub server_tick_ms_p50: Histogram,
     pub server_tick_ms_p99_max: f64,
+    /// The server's process CPU over this session, from its stats messages.
+    pub server_cpu: ServerCpu,
     /// Why prediction is off, when it was asked for and could not start.
     pub prediction_unavailable: Option<String>,
 }
 
+/// The server's CPU time between the first and the newest stats message
+/// this client got, and the player-seconds the server hosted meanwhile (each
+/// message's player count held until the next): their ratio is the server's
+/// CPU per player-second.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ServerCpu {
+    first_cpu_s: Option<f64>,
+    newest: Option<(Duration, f64, u32)>,
+    /// CPU seconds of the server's process over the window.
+    pub cpu_s: f64,
+    pub player_seconds: f64,
+}
+
+impl ServerCpu {
+    /// A stats message at `now`: `clients` players, `cpu_s` of CPU so far.
+    pub fn on_stats(&mut self, now: Duration, clients: u32, cpu_s: f64) {
+        if !cpu_s.is_finite() {
+            return;
+        }
+        let first = *self.first_cpu_s.get_or_insert(cpu_s);
+        if let Some((at, _, players)) = self.newest {
+            self.player_seconds += f64::from(players) * now.saturating_sub(at).as_secs_f64();
+        }
+        self.newest = Some((now, cpu_s, clients));
+        self.cpu_s = (cpu_s - first).max(0.0);
+    }
+
+    /// Milliseconds of server CPU per player-second (0 before two messages).
+    pub fn ms_per_player_s(&self) -> f64 {
+        if self.player_seconds > 0.0 {
+            self.cpu_s * 1e3 / self.player_seconds
+        } else {
+            0.0
+        }
+    }
+}
+
 impl ClientMetrics {
+    /// A stats message of the server's, at `now`.
+    pub(crate) fn on_stats(
+        &mut self,
+        now: Duration,
+        tick_ms_p50: f64,
+        tick_ms_p99: f64,
+        clients: u32,
+        process_cpu_s: Option<f64>,
+    ) {
+        if tick_ms_p50.is_finite() && tick_ms_p99.is_finite() {
+            self.server_tick_ms_p50.record(tick_ms_p50);
+            self.server_tick_ms_p99_max = self.server_tick_ms_p99_max.max(tick_ms_p99);
+        }
+        if let Some(cpu) = process_cpu_s {
+            self.server_cpu.on_stats(now, clients, cpu);
+        }
+    }
+
     pub(crate) fn on_new_snapshot(&mut self, now: Duration, server_time: f64) {
         self.snapshots_received += 1;
         if self.first_snapshot_time.is_none_or(|t| server_time < t) {
@@ -164,5 +221,20 @@ mod tests {
         m.on_reconciled(Duration::from_millis(3500), 0.2);
         assert!((m.longest_error_run - 0.3).abs() < 1e-9);
         assert!((m.largest_error_after_warm_up - 0.3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn server_cpu_is_divided_by_the_players_held_between_messages() {
+        let mut cpu = ServerCpu::default();
+        let s = Duration::from_secs;
+        cpu.on_stats(s(10), 100, 5.0);
+        assert_eq!(cpu.ms_per_player_s(), 0.0, "one message is no window");
+        // 100 players for 1 s, then 200 for 2 s: 500 player-seconds, 2 s CPU.
+        cpu.on_stats(s(11), 200, 5.5);
+        cpu.on_stats(s(13), 0, 7.0);
+        cpu.on_stats(s(14), 0, f64::NAN);
+        assert!((cpu.player_seconds - 500.0).abs() < 1e-9);
+        assert!((cpu.cpu_s - 2.0).abs() < 1e-9);
+        assert!((cpu.ms_per_player_s() - 4.0).abs() < 1e-9);
     }
 }

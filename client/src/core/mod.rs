@@ -9,12 +9,13 @@
 //! - [`lead`]: the inputs sent and how far ahead of the server they go;
 //! - [`welcome`]: what a `Welcome` starts (the server's scene built once);
 //! - [`timesync`]: the server's clock, tick and the round-trip time;
-//! - [`snapshots`] and [`interpolation`]: the jitter buffer and remote
-//!   bodies at `server time - delay`;
+//! - [`remote`]: the world as received, [`snapshots`] in the jitter buffer
+//!   and remote bodies [`interpolation`]-ed at `server time - delay`;
 //! - [`own_avatar`]: the own avatar predicted ([`prediction`], rewind and
 //!   replay, within a [`replay_budget`]), shown with a smoothed [`correction`];
 //! - [`update`]: what a frame takes and gives; [`outbox`]: what waits for
-//!   the driver; [`metrics`]: what a bot or load test reports.
+//!   the driver; [`metrics`]: what a bot or load test reports; [`session`]:
+//!   the phase, options and counters.
 
 pub mod correction;
 pub mod interpolation;
@@ -24,7 +25,9 @@ mod outbox;
 mod own_avatar;
 mod pings;
 pub mod prediction;
+mod remote;
 pub mod replay_budget;
+mod session;
 mod snapshots;
 pub mod timesync;
 mod update;
@@ -36,70 +39,24 @@ use quiver_physics::DVec3;
 use quiver_protocol::control::{self, ClientControl, ServerControl, Welcome};
 use quiver_protocol::datagram::{self, ServerDatagram};
 use quiver_protocol::framing::FrameDecoder;
-use quiver_protocol::snapshot::quantize;
 use quiver_protocol::{MAX_CONTROL_FRAME, PROTOCOL_VERSION, ProtocolError};
 
 use lead::InputLead;
+pub use lead::InputRate;
 use outbox::Outbox;
 use own_avatar::OwnAvatar;
 use pings::Pings;
+use remote::Remote;
 
 pub use correction::{Correction, SmoothingConfig};
 pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};
-pub use metrics::ClientMetrics;
+pub use metrics::{ClientMetrics, ServerCpu};
 pub use outbox::{ClientEvent, ClientTransmit, MAX_EVENTS};
 pub use prediction::{PredictionScope, Predictor, Reconciled};
+pub use session::{ClientCounters, ClientOptions, ClientPhase};
 pub use snapshots::{ReceivedSnapshot, SnapshotBuffer, SnapshotRefused};
 pub use timesync::TimeSync;
 pub use update::{Controls, View, snapshot_spacing};
-
-/// Where the session is.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ClientPhase {
-    /// `Hello` sent, waiting for `Welcome`.
-    Joining,
-    Playing,
-    /// Kicked, told bye, or broken; the reason.
-    Closed(String),
-}
-
-/// What the client has seen.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct ClientCounters {
-    pub snapshot_datagrams: u64,
-    pub snapshots_complete: u64,
-    pub datagrams_malformed: u64,
-    pub inputs_sent: u64,
-    pub tick_rate_changes: u64,
-}
-
-/// How a client behaves beyond the protocol.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ClientOptions {
-    /// Predict the own avatar (`None`: show it interpolated like the rest).
-    pub prediction: Option<PredictionScope>,
-    pub smoothing: SmoothingConfig,
-    /// How often the round-trip time is probed.
-    pub ping_interval: Duration,
-    /// Extra lead of inputs beyond half the round trip and the jitter (s).
-    pub input_margin: f64,
-    /// Simulated seconds of replay allowed per second (see
-    /// [`replay_budget`]): a game client's default is generous; bots that
-    /// share a core by the hundred use [`replay_budget::BOT_REPLAY_SPEED`].
-    pub replay_speed: f64,
-}
-
-impl Default for ClientOptions {
-    fn default() -> Self {
-        Self {
-            prediction: Some(PredictionScope::Scene),
-            smoothing: SmoothingConfig::default(),
-            ping_interval: Duration::from_millis(500),
-            input_margin: 0.005,
-            replay_speed: replay_budget::REPLAY_SPEED,
-        }
-    }
-}
 
 /// The client state machine.
 #[derive(Debug)]
@@ -113,17 +70,13 @@ pub struct ClientCore {
     outbox: Outbox,
     counters: ClientCounters,
     metrics: ClientMetrics,
-    /// The server's own tick time, from its stats messages (ms).
-    pub server_tick_ms: Option<(f64, f64)>,
     last_heard: Duration,
     last_update: Option<Duration>,
     pings: Pings,
     inputs: InputLead,
-    snapshots: SnapshotBuffer,
-    /// Once playing: the server's clock, the jitter buffer, and the own
-    /// avatar predicted (with prediction on and the scene built here).
-    sync: Option<TimeSync>,
-    interpolator: Option<Interpolator>,
+    remote: Remote,
+    /// Once playing, with prediction on and the scene built here: the own
+    /// avatar predicted.
     own: Option<OwnAvatar>,
     /// Particles of the scene itself; the server's avatars come after them.
     scene_particles: Option<u32>,
@@ -152,14 +105,11 @@ impl ClientCore {
             outbox: Outbox::default(),
             counters: ClientCounters::default(),
             metrics: ClientMetrics::default(),
-            server_tick_ms: None,
             last_heard: now,
             last_update: None,
             pings: Pings::new(now),
             inputs: InputLead::default(),
-            snapshots: SnapshotBuffer::default(),
-            sync: None,
-            interpolator: None,
+            remote: Remote::default(),
             own: None,
             scene_particles: None,
         };
@@ -197,7 +147,7 @@ impl ClientCore {
 
     /// The server's time now, as this client estimates it (once synced).
     pub fn server_time(&self, now: Duration) -> Option<f64> {
-        self.sync.as_ref()?.server_time(now)
+        self.remote.sync.as_ref()?.server_time(now)
     }
 
     pub fn options(&self) -> &ClientOptions {
@@ -205,7 +155,7 @@ impl ClientCore {
     }
 
     pub fn snapshots(&self) -> &SnapshotBuffer {
-        &self.snapshots
+        &self.remote.snapshots
     }
 
     pub fn last_heard(&self) -> Duration {
@@ -238,9 +188,7 @@ impl ClientCore {
                 self.tick_hz = tick_hz;
                 self.dt = dt;
                 self.counters.tick_rate_changes += 1;
-                if let Some(sync) = &mut self.sync {
-                    sync.on_tick_rate(tick, dt);
-                }
+                self.remote.on_tick_rate(tick, dt);
                 if let Some(own) = &mut self.own {
                     own.set_dt(dt);
                 }
@@ -251,13 +199,10 @@ impl ClientCore {
                 tick_ms_p50,
                 tick_ms_p99,
                 clients,
+                process_cpu_s,
             } => {
-                self.server_tick_ms = Some((tick_ms_p50, tick_ms_p99));
-                if tick_ms_p50.is_finite() && tick_ms_p99.is_finite() {
-                    self.metrics.server_tick_ms_p50.record(tick_ms_p50);
-                    self.metrics.server_tick_ms_p99_max =
-                        self.metrics.server_tick_ms_p99_max.max(tick_ms_p99);
-                }
+                self.metrics
+                    .on_stats(now, tick_ms_p50, tick_ms_p99, clients, process_cpu_s);
                 self.outbox.event(ClientEvent::Stats {
                     tick_ms_p50,
                     tick_ms_p99,
@@ -267,9 +212,7 @@ impl ClientCore {
             ServerControl::Pong { nonce } => {
                 if let Some(rtt) = self.pings.answer(now, nonce) {
                     self.metrics.rtt_ms.record(rtt.as_secs_f64() * 1e3);
-                    if let Some(sync) = &mut self.sync {
-                        sync.on_rtt(now, rtt);
-                    }
+                    self.remote.on_rtt(now, rtt);
                 }
             }
             ServerControl::AdminReply { ok, text } => {
@@ -286,8 +229,8 @@ impl ClientCore {
         self.tick_hz = welcome.tick_hz;
         self.dt = welcome.dt;
         let started = welcome::start(&welcome, self.options.prediction, self.options.smoothing);
-        self.sync = Some(started.sync);
-        self.interpolator = Some(started.interpolator);
+        self.remote.sync = Some(started.sync);
+        self.remote.interpolator = Some(started.interpolator);
         self.metrics.playing_since = Some(self.last_heard);
         self.inputs.start(welcome.tick);
         self.scene_particles = started.scene_particles;
@@ -321,20 +264,12 @@ impl ClientCore {
         self.counters.snapshot_datagrams += 1;
         self.metrics.snapshot_bytes_down += bytes.len() as u64;
         let tick = header.tick;
-        let time = header.time;
         let first_part = (header.part == 0).then_some(header.ack_input);
-        let first_of_tick = self.snapshots.get(tick).is_none();
-        let complete = self.snapshots.insert(now, header, &payload);
+        let (complete, new_snapshot) = self.remote.receive(now, header, &payload);
         if complete {
             self.counters.snapshots_complete += 1;
         }
-        if first_of_tick && self.snapshots.get(tick).is_some() {
-            if let Some(sync) = &mut self.sync {
-                sync.on_snapshot(now, tick, time);
-            }
-            if let Some(interpolator) = &mut self.interpolator {
-                interpolator.on_snapshot(now, time);
-            }
+        if let Some(time) = new_snapshot {
             self.metrics.on_new_snapshot(now, time);
         }
         if let Some(ack) = first_part
@@ -342,7 +277,7 @@ impl ClientCore {
         {
             self.metrics.inputs_late += 1;
         }
-        if let (Some(own), Some(snapshot)) = (&mut self.own, self.snapshots.get(tick)) {
+        if let (Some(own), Some(snapshot)) = (&mut self.own, self.remote.snapshots.get(tick)) {
             own.reconcile(now, snapshot, self.options.replay_speed, &mut self.metrics);
         }
         self.outbox.event(ClientEvent::Snapshot { tick, complete });
@@ -358,11 +293,49 @@ impl ClientCore {
         grab: bool,
     ) -> Result<u32, ProtocolError> {
         let input = self.inputs.file(tick, movement, jump, grab);
-        let bytes = self.inputs.datagram(self.snapshots.ack_tick())?;
+        self.counters.inputs_sent += 1;
+        let bytes = self.inputs.datagram(self.remote.snapshots.ack_tick())?;
+        self.queue_inputs(bytes);
+        Ok(input.sequence)
+    }
+
+    /// One input datagram out.
+    fn queue_inputs(&mut self, bytes: Vec<u8>) {
         self.metrics.bytes_up += bytes.len() as u64;
         self.outbox.send(ClientTransmit::Datagram(bytes));
-        self.counters.inputs_sent += 1;
-        Ok(input.sequence)
+        self.counters.input_datagrams += 1;
+    }
+
+    /// How often [`ClientCore::update`] need run: every tick, or every
+    /// input datagram's worth of ticks at [`InputRate::Snapshot`] (a bot
+    /// wakes half as often). `None` before the `Welcome`.
+    pub fn update_interval(&self) -> Option<Duration> {
+        (self.dt > 0.0).then(|| Duration::from_secs_f64(self.dt * self.ticks_per_datagram() as f64))
+    }
+
+    /// Server ticks one input datagram covers ([`InputRate`]).
+    fn ticks_per_datagram(&self) -> u64 {
+        let snapshot_hz = self.welcome.as_ref().map_or(0, |w| w.snapshot_hz);
+        self.options
+            .input_rate
+            .ticks_per_datagram(snapshot_hz, self.dt)
+    }
+
+    /// Sends the inputs due up to `target` ([`InputLead::file_due`]).
+    fn send_due_inputs(&mut self, target: u64, controls: Controls) {
+        let per_datagram = self.ticks_per_datagram();
+        let ack = self.remote.snapshots.ack_tick();
+        match self.inputs.file_due(target, per_datagram, controls, ack) {
+            Ok((filed, datagrams)) => {
+                self.counters.inputs_sent += filed;
+                for bytes in datagrams {
+                    self.queue_inputs(bytes);
+                }
+            }
+            // At most the history's inputs always encode; were they not to,
+            // the next datagram repeats them.
+            Err(e) => tracing::warn!("an input datagram did not encode: {e}"),
+        }
     }
 
     /// The frame's work at `now`: probe the round trip when due, send the
@@ -385,24 +358,18 @@ impl ClientCore {
         if let Some(own) = &mut self.own {
             own.advance_correction(elapsed);
         }
-        let Some(sync) = &self.sync else { return };
+        let Some(sync) = &self.remote.sync else {
+            return;
+        };
         let jitter = sync.jitter(interpolation::JITTER_QUANTILE);
-        if let Some(interpolator) = &mut self.interpolator {
+        if let Some(interpolator) = &mut self.remote.interpolator {
             interpolator.adapt(now, jitter);
         }
         let margin = self.options.input_margin;
         let Some(target) = self.inputs.aim(sync, now, jitter, margin, elapsed) else {
             return;
         };
-        while let Some(tick) = self.inputs.next_due(target) {
-            if self
-                .send_input(tick, controls.movement, controls.jump, controls.grab)
-                .is_err()
-            {
-                break;
-            }
-            self.inputs.sent_up_to(tick);
-        }
+        self.send_due_inputs(target, controls);
         if let Some(own) = &mut self.own {
             own.step_to(target, controls, elapsed, &self.inputs);
         }
@@ -443,17 +410,16 @@ impl ClientCore {
 
     /// The server time remote state is shown at, for local time `now`.
     pub fn render_time(&self, now: Duration) -> Option<f64> {
-        let arrival = self.sync.as_ref()?.arrival_time(now)?;
-        Some(arrival - self.interpolator.as_ref().map_or(0.0, Interpolator::delay))
+        self.remote.render_time(now)
     }
 
     /// The interpolation delay (s), once playing.
     pub fn interpolation_delay(&self) -> Option<f64> {
-        self.interpolator.as_ref().map(Interpolator::delay)
+        self.remote.delay()
     }
 
     pub fn time_sync(&self) -> Option<&TimeSync> {
-        self.sync.as_ref()
+        self.remote.sync.as_ref()
     }
 
     pub fn predictor(&self) -> Option<&Predictor> {
@@ -476,53 +442,35 @@ impl ClientCore {
         {
             return Some(shown);
         }
-        interpolation::particle_at(&self.snapshots, self.render_time(now)?, index)
+        self.remote.particle_at(now, index)
     }
 
     /// Free particle `index` (not the own avatar) as shown at `now`.
     pub fn particle_view(&self, now: Duration, index: u32) -> Option<RenderedParticle> {
-        interpolation::particle_at(&self.snapshots, self.render_time(now)?, index)
+        self.remote.particle_at(now, index)
     }
 
     /// Rigid body `id` as shown at `now`.
     pub fn body_view(&self, now: Duration, id: u32) -> Option<RenderedBody> {
-        interpolation::body_at(&self.snapshots, self.render_time(now)?, id)
+        self.remote.body_at(now, id)
     }
 
     /// Everything as shown at `now`.
     pub fn view(&self, now: Duration) -> View {
-        let Some(render_time) = self.render_time(now) else {
-            return View::default();
-        };
-        let own = self.avatar_index();
-        View {
-            render_time,
-            delay: self.interpolation_delay().unwrap_or(0.0),
-            bodies: interpolation::bodies_at(&self.snapshots, render_time),
-            particles: interpolation::particles_at(&self.snapshots, render_time)
-                .into_iter()
-                .filter(|p| Some(p.index) != own)
-                .collect(),
-            avatar: self.avatar_view(now),
-        }
+        self.remote
+            .view(now, self.avatar_index(), self.avatar_view(now))
     }
 
     /// Positions of the other players' avatars in the newest snapshot
     /// (particles past the scene's own).
     pub fn other_avatars(&self) -> Vec<(u32, DVec3)> {
-        let (Some(welcome), Some(newest), Some(first_avatar)) = (
-            self.welcome.as_ref(),
-            self.snapshots.newest(),
-            self.scene_particles,
-        ) else {
-            return Vec::new();
-        };
-        newest
-            .particles
-            .values()
-            .filter(|p| p.index >= first_avatar && p.index != welcome.avatar)
-            .map(|p| (p.index, quantize::position_from(p.position)))
-            .collect()
+        match (self.welcome.as_ref(), self.scene_particles) {
+            (Some(welcome), Some(first_avatar)) => self
+                .remote
+                .snapshots
+                .avatars_except(first_avatar, welcome.avatar),
+            _ => Vec::new(),
+        }
     }
 
     /// Enters `Closed` once: the first reason is kept and announced.

@@ -15,9 +15,10 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use quiver_physics::DVec3;
 use quiver_protocol::ProtocolError;
 use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody, SnapshotHeader};
-use quiver_protocol::snapshot::codec;
+use quiver_protocol::snapshot::{codec, quantize};
 
 /// How many snapshot ticks are kept (at least the server's baseline ring).
 const KEEP: usize = 64;
@@ -216,6 +217,20 @@ impl SnapshotBuffer {
 
     pub fn newest_tick(&self) -> Option<u64> {
         self.by_tick.last_key_value().map(|(&t, _)| t)
+    }
+
+    /// Positions of the avatars in the newest snapshot (particles from
+    /// `first_avatar` on) but the one of particle `own`.
+    pub fn avatars_except(&self, first_avatar: u32, own: u32) -> Vec<(u32, DVec3)> {
+        let Some(newest) = self.newest() else {
+            return Vec::new();
+        };
+        newest
+            .particles
+            .values()
+            .filter(|p| p.index >= first_avatar && p.index != own)
+            .map(|p| (p.index, quantize::position_from(p.position)))
+            .collect()
     }
 
     pub fn newest(&self) -> Option<&ReceivedSnapshot> {

@@ -4,7 +4,8 @@
 //! them) and the [`View`] a renderer draws, from
 //! [`ClientCore::view`](super::ClientCore::view).
 
-use super::interpolation::{RenderedBody, RenderedParticle};
+use super::interpolation::{self, RenderedBody, RenderedParticle};
+use super::snapshots::SnapshotBuffer;
 
 /// What the player wants this frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -27,6 +28,30 @@ pub struct View {
     pub particles: Vec<RenderedParticle>,
     /// The own avatar: predicted (with its smoothed correction) or interpolated.
     pub avatar: Option<RenderedParticle>,
+}
+
+impl View {
+    /// The remote bodies and particles of `snapshots` at `render_time`,
+    /// `delay` behind the newest arrivals, with the own avatar (particle
+    /// `own`) shown as `avatar` instead of interpolated.
+    pub(crate) fn at(
+        snapshots: &SnapshotBuffer,
+        render_time: f64,
+        delay: f64,
+        own: Option<u32>,
+        avatar: Option<RenderedParticle>,
+    ) -> Self {
+        View {
+            render_time,
+            delay,
+            bodies: interpolation::bodies_at(snapshots, render_time),
+            particles: interpolation::particles_at(snapshots, render_time)
+                .into_iter()
+                .filter(|p| Some(p.index) != own)
+                .collect(),
+            avatar,
+        }
+    }
 }
 
 /// Server time between snapshots: the snapshot period, rounded up to whole ticks.

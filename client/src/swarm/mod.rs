@@ -1,6 +1,7 @@
 //! Many bots in one process on one quinn endpoint: what `quiver-client bot`
-//! and `quiver-client load` run. Each bot is a full client (interpolation and
-//! prediction on) in its own task, updating at the server's tick rate; the
+//! and `quiver-client load` run. Each bot is a full client (interpolation,
+//! and prediction unless `--predict none`) in its own task, updating as
+//! often as its inputs go (every tick, or once per snapshot); the
 //! swarm ramps them up, shows live counts, and gathers each bot's metrics for
 //! the [`report`].
 
@@ -45,6 +46,10 @@ pub struct SwarmConfig {
     /// with `--auth-secret-file`.
     pub mint: Option<(TokenSecret, u64)>,
     pub names: Names,
+    /// The first bot's index across all the processes of one load (`load
+    /// --shard K/N` starts shard K at `(K - 1) * bots`): names, minted client
+    /// ids and seeds follow the index, so shards never collide.
+    pub first_index: usize,
 }
 
 /// What the bots are called (and the names their minted tokens carry).
@@ -89,15 +94,16 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
     let endpoint = client_endpoint(config.server)?;
     let started = Instant::now();
     let mut tasks = Vec::with_capacity(config.bots);
-    for i in 0..config.bots {
+    for k in 0..config.bots {
+        let i = config.first_index + k;
         if config.ramp_per_s > 0.0 {
-            let due = started + Duration::from_secs_f64(i as f64 / config.ramp_per_s);
+            let due = started + Duration::from_secs_f64(k as f64 / config.ramp_per_s);
             tokio::time::sleep_until(due.into()).await;
         }
         let name = config.names.of(i);
         let mut options = ConnectOptions::new(config.server, config.pin.clone(), &name);
         // One probe for a closed port says it for the whole swarm.
-        options.probe_closed_port = i == 0;
+        options.probe_closed_port = k == 0;
         options.token = match &config.mint {
             Some((secret, now)) => Some(mint_token(secret, *now, i, &name, config.seed)?),
             None => config.token.clone(),
@@ -116,11 +122,11 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
         )));
     }
     let mut outcomes = Vec::with_capacity(tasks.len());
-    for (i, task) in tasks.into_iter().enumerate() {
+    for (k, task) in tasks.into_iter().enumerate() {
         match task.await {
             Ok(outcome) => outcomes.push(outcome),
             Err(e) => outcomes.push(BotOutcome::failed(
-                config.names.of(i),
+                config.names.of(config.first_index + k),
                 format!("bot task failed: {e}"),
             )),
         }
@@ -167,6 +173,18 @@ impl BotOutcome {
     }
 }
 
+/// A bot's frames: as often as its core needs updating (the tick, or the
+/// input datagram's interval); a late frame is skipped, never bunched.
+fn frame_timer(core: &crate::core::ClientCore) -> tokio::time::Interval {
+    let period = core
+        .update_interval()
+        .unwrap_or(Duration::from_secs_f64(1.0 / 60.0))
+        .max(Duration::from_millis(1));
+    let mut frame = tokio::time::interval(period);
+    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    frame
+}
+
 /// One bot: connect, wait for `Welcome`, play for `duration`, leave.
 async fn run_bot(
     endpoint: quinn::Endpoint,
@@ -206,17 +224,14 @@ async fn run_bot(
                     tracing::debug!("{name}: joined as client {client_id}, avatar {avatar}");
                     welcomed_at = Some(Instant::now());
                     live.connected.fetch_add(1, Ordering::Relaxed);
-                    let hz = connection.core().tick_hz().max(1);
-                    frame = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(hz)));
-                    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+                    frame = frame_timer(connection.core());
                 }
                 Some(ClientEvent::Snapshot { complete: true, .. }) => {
                     live.snapshots.fetch_add(1, Ordering::Relaxed);
                 }
                 Some(ClientEvent::TickRate { tick_hz, .. }) => {
                     tracing::debug!("{name}: tick rate now {tick_hz} Hz");
-                    frame = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(tick_hz.max(1))));
-                    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+                    frame = frame_timer(connection.core());
                 }
                 Some(ClientEvent::Closed { reason }) => {
                     tracing::debug!("{name}: closed: {reason}");

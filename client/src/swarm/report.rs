@@ -4,10 +4,16 @@
 //! `snapshot_interval_ms` and `rtt_ms` (each `{p50, p99, max}`),
 //! `bytes_down_per_s`, `bytes_up_per_s` (per client, mean), `corrections`
 //! (`{count, p99_m}`), `server_tick_ms` (`{p50, p99}`); the rest are extras.
+//!
+//! The report carries its distributions whole (`histograms`), so the reports
+//! of several load processes (`load --shard K/N`) merge ([`Report::merge`])
+//! into the percentiles of all their bots together: counts add, histograms
+//! merge, per-client rates are weighted by the bot-seconds behind them, the
+//! worst client and the largest errors are the worst of any part.
 
 use std::time::Duration;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use quiver_protocol::stats::Histogram;
 
@@ -31,7 +37,7 @@ pub struct BotOutcome {
     pub datagrams_shed: u64,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Spread {
     pub p50: f64,
     pub p99: f64,
@@ -51,20 +57,30 @@ impl Spread {
     }
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Corrections {
     pub count: u64,
     pub p99_m: f64,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ServerTick {
     pub p50: f64,
     pub p99: f64,
 }
 
+/// The distributions the spreads above are read from, over all bots.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Histograms {
+    pub snapshot_interval_ms: Histogram,
+    pub rtt_ms: Histogram,
+    pub prediction_error_m: Histogram,
+    /// Each stats message's median tick time, as every bot heard it.
+    pub server_tick_ms: Histogram,
+}
+
 /// Everything the load test reports.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     pub bots: usize,
     pub connected: usize,
@@ -105,14 +121,36 @@ pub struct Report {
     /// what `--client-kbps` limits.
     pub snapshot_bytes_down_per_s: f64,
     pub duration_s: f64,
+    /// What the bots predicted: `players`, `scene`, or `none` (pure load:
+    /// their CPU is the transport and decoding, not a game client's).
+    pub prediction: String,
+    /// How often they sent inputs: `tick` or `snapshot`.
+    pub input_rate: String,
+    /// Seconds played, summed over the bots.
+    pub bot_seconds: f64,
+    /// This process's CPU time over the run (s), and per bot-second played
+    /// (ms): ramp-up, handshakes and leaving included.
+    pub cpu_s: f64,
+    pub cpu_ms_per_bot_s: f64,
+    /// The server's process CPU (s) over the longest window any bot saw in
+    /// its stats messages, the player-seconds it hosted in that window, and
+    /// their ratio (ms per player-second).
+    pub server_cpu_s: f64,
+    pub server_player_seconds: f64,
+    pub server_cpu_ms_per_player_s: f64,
     pub first_errors: Vec<String>,
+    /// Which shards (`K/N`) of a load split over processes this report
+    /// holds: none for a whole run, several once merged.
+    #[serde(default)]
+    pub shards: Vec<String>,
+    pub histograms: Histograms,
     /// The hostile traffic sent during the run, when there was any.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub attack: Option<AttackSummary>,
 }
 
 /// The attack of a load-under-attack run, in the report.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct AttackSummary {
     pub udp_garbage: usize,
     pub quic_garbage: usize,
@@ -133,12 +171,16 @@ impl From<&super::attack::AttackOutcome> for AttackSummary {
     }
 }
 
+/// Bytes over all bots, divided by their bot-seconds at the end.
+#[derive(Clone, Copy, Debug, Default)]
+struct Totals {
+    down: f64,
+    up: f64,
+    snapshot_down: f64,
+}
+
 impl Report {
     pub fn from_outcomes(outcomes: &[BotOutcome], duration_s: f64) -> Self {
-        let mut intervals = Histogram::default();
-        let mut rtts = Histogram::default();
-        let mut errors = Histogram::default();
-        let mut ticks = Histogram::default();
         let mut report = Report {
             bots: outcomes.len(),
             connections_attempted: outcomes.len(),
@@ -146,15 +188,12 @@ impl Report {
             worst_client_delivery: 1.0,
             ..Report::default()
         };
-        let (mut down, mut up, mut played) = (0u64, 0u64, 0.0f64);
-        let mut snapshot_down = 0u64;
+        let mut totals = Totals::default();
         for o in outcomes {
             if !o.connected {
                 report.connect_errors += 1;
-                if report.first_errors.len() < 5
-                    && let Some(e) = &o.connect_error
-                {
-                    report.first_errors.push(format!("{}: {e}", o.name));
+                if let Some(e) = &o.connect_error {
+                    report.note_error(format!("{}: {e}", o.name));
                 }
                 continue;
             }
@@ -162,11 +201,7 @@ impl Report {
             report.connections_established += 1;
             if let Some(reason) = &o.dropped {
                 report.dropped += 1;
-                if report.first_errors.len() < 5 {
-                    report
-                        .first_errors
-                        .push(format!("{}: dropped: {reason}", o.name));
-                }
+                report.note_error(format!("{}: dropped: {reason}", o.name));
             }
             let m = &o.metrics;
             let expected = m.snapshots_expected(o.snapshot_spacing);
@@ -178,10 +213,11 @@ impl Report {
                     .worst_client_delivery
                     .min(received as f64 / expected as f64);
             }
-            intervals.merge(&m.snapshot_interval_ms);
-            rtts.merge(&m.rtt_ms);
-            errors.merge(&m.prediction_error_m);
-            ticks.merge(&m.server_tick_ms_p50);
+            let h = &mut report.histograms;
+            h.snapshot_interval_ms.merge(&m.snapshot_interval_ms);
+            h.rtt_ms.merge(&m.rtt_ms);
+            h.prediction_error_m.merge(&m.prediction_error_m);
+            h.server_tick_ms.merge(&m.server_tick_ms_p50);
             report.corrections.count += m.corrections;
             report.server_tick_ms.p99 = report.server_tick_ms.p99.max(m.server_tick_ms_p99_max);
             report.largest_prediction_error_m = report
@@ -194,37 +230,147 @@ impl Report {
             report.predictions_confirmed += m.predictions_confirmed;
             report.reconciliations_deferred += m.reconciliations_deferred;
             report.datagrams_shed += o.datagrams_shed;
-            down += m.bytes_down;
-            snapshot_down += m.snapshot_bytes_down;
-            up += m.bytes_up;
-            played += o.played.as_secs_f64();
+            report.take_server_cpu(
+                m.server_cpu.cpu_s,
+                m.server_cpu.player_seconds,
+                m.server_cpu.ms_per_player_s(),
+            );
+            totals.down += m.bytes_down as f64;
+            totals.snapshot_down += m.snapshot_bytes_down as f64;
+            totals.up += m.bytes_up as f64;
+            report.bot_seconds += o.played.as_secs_f64();
         }
-        report.snapshot_interval_ms = Spread::of(&intervals);
-        report.rtt_ms = Spread::of(&rtts);
-        report.corrections.p99_m = if errors.count() > 0 {
-            errors.quantile(0.99)
+        report.finish(totals);
+        report
+    }
+
+    /// The reports of the shards of one load (or of any runs against one
+    /// server) as one: see the module doc. `None` for no reports.
+    pub fn merge(parts: &[Report]) -> Option<Self> {
+        let first = parts.first()?;
+        let mut report = Report {
+            worst_client_delivery: 1.0,
+            prediction: first.prediction.clone(),
+            input_rate: first.input_rate.clone(),
+            ..Report::default()
+        };
+        let mut totals = Totals::default();
+        for p in parts {
+            report.bots += p.bots;
+            report.connected += p.connected;
+            report.dropped += p.dropped;
+            report.snapshots_expected += p.snapshots_expected;
+            report.snapshots_received += p.snapshots_received;
+            report.corrections.count += p.corrections.count;
+            report.connections_attempted += p.connections_attempted;
+            report.connections_established += p.connections_established;
+            report.connect_errors += p.connect_errors;
+            report.inputs_late += p.inputs_late;
+            report.reconciliations += p.reconciliations;
+            report.ticks_replayed += p.ticks_replayed;
+            report.predictions_confirmed += p.predictions_confirmed;
+            report.reconciliations_deferred += p.reconciliations_deferred;
+            report.datagrams_shed += p.datagrams_shed;
+            report.bot_seconds += p.bot_seconds;
+            report.cpu_s += p.cpu_s;
+            if p.connected > 0 {
+                report.worst_client_delivery =
+                    report.worst_client_delivery.min(p.worst_client_delivery);
+            }
+            report.largest_prediction_error_m = report
+                .largest_prediction_error_m
+                .max(p.largest_prediction_error_m);
+            report.longest_error_run_s = report.longest_error_run_s.max(p.longest_error_run_s);
+            report.server_tick_ms.p99 = report.server_tick_ms.p99.max(p.server_tick_ms.p99);
+            report.duration_s = report.duration_s.max(p.duration_s);
+            report.take_server_cpu(
+                p.server_cpu_s,
+                p.server_player_seconds,
+                p.server_cpu_ms_per_player_s,
+            );
+            let h = &mut report.histograms;
+            h.snapshot_interval_ms
+                .merge(&p.histograms.snapshot_interval_ms);
+            h.rtt_ms.merge(&p.histograms.rtt_ms);
+            h.prediction_error_m.merge(&p.histograms.prediction_error_m);
+            h.server_tick_ms.merge(&p.histograms.server_tick_ms);
+            totals.down += p.bytes_down_per_s * p.bot_seconds;
+            totals.up += p.bytes_up_per_s * p.bot_seconds;
+            totals.snapshot_down += p.snapshot_bytes_down_per_s * p.bot_seconds;
+            for e in &p.first_errors {
+                report.note_error(e.clone());
+            }
+            report.shards.extend(p.shards.iter().cloned());
+            if p.prediction != report.prediction {
+                report.prediction = "mixed".into();
+            }
+            if p.input_rate != report.input_rate {
+                report.input_rate = "mixed".into();
+            }
+            if report.attack.is_none() {
+                report.attack.clone_from(&p.attack);
+            }
+        }
+        let cpu_s = report.cpu_s;
+        report.finish(totals);
+        report.set_own_cpu(cpu_s);
+        Some(report)
+    }
+
+    /// Keeps the first five errors.
+    fn note_error(&mut self, error: String) {
+        if self.first_errors.len() < 5 {
+            self.first_errors.push(error);
+        }
+    }
+
+    /// The server's CPU from the longest window seen so far.
+    fn take_server_cpu(&mut self, cpu_s: f64, player_seconds: f64, ms_per_player_s: f64) {
+        if player_seconds > self.server_player_seconds {
+            self.server_player_seconds = player_seconds;
+            self.server_cpu_s = cpu_s;
+            self.server_cpu_ms_per_player_s = ms_per_player_s;
+        }
+    }
+
+    /// The figures read from the sums and histograms gathered.
+    fn finish(&mut self, totals: Totals) {
+        let h = &self.histograms;
+        self.snapshot_interval_ms = Spread::of(&h.snapshot_interval_ms);
+        self.rtt_ms = Spread::of(&h.rtt_ms);
+        self.corrections.p99_m = if h.prediction_error_m.count() > 0 {
+            h.prediction_error_m.quantile(0.99)
         } else {
             0.0
         };
-        report.server_tick_ms.p50 = if ticks.count() > 0 {
-            ticks.quantile(0.5)
+        self.server_tick_ms.p50 = if h.server_tick_ms.count() > 0 {
+            h.server_tick_ms.quantile(0.5)
         } else {
             0.0
         };
-        if played > 0.0 {
-            report.bytes_down_per_s = down as f64 / played;
-            report.bytes_up_per_s = up as f64 / played;
-            report.snapshot_bytes_down_per_s = snapshot_down as f64 / played;
+        if self.bot_seconds > 0.0 {
+            self.bytes_down_per_s = totals.down / self.bot_seconds;
+            self.bytes_up_per_s = totals.up / self.bot_seconds;
+            self.snapshot_bytes_down_per_s = totals.snapshot_down / self.bot_seconds;
         }
-        report.delivery = if report.snapshots_expected > 0 {
-            report.snapshots_received as f64 / report.snapshots_expected as f64
+        self.delivery = if self.snapshots_expected > 0 {
+            self.snapshots_received as f64 / self.snapshots_expected as f64
         } else {
             1.0
         };
-        if report.connected == 0 {
-            report.worst_client_delivery = 0.0;
+        if self.connected == 0 {
+            self.worst_client_delivery = 0.0;
         }
-        report
+    }
+
+    /// The load test's own CPU time over the run, `cpu_s` seconds.
+    pub fn set_own_cpu(&mut self, cpu_s: f64) {
+        self.cpu_s = cpu_s;
+        self.cpu_ms_per_bot_s = if self.bot_seconds > 0.0 {
+            cpu_s * 1e3 / self.bot_seconds
+        } else {
+            0.0
+        };
     }
 
     /// The table printed at the end of a run.
@@ -290,6 +436,29 @@ impl Report {
                     self.server_tick_ms.p50, self.server_tick_ms.p99
                 ),
             ),
+            (
+                "load test CPU per bot-second",
+                format!(
+                    "{:.3} ms ({:.1} s over {:.0} bot-s; prediction {}{}, inputs per {})",
+                    self.cpu_ms_per_bot_s,
+                    self.cpu_s,
+                    self.bot_seconds,
+                    self.prediction,
+                    if self.prediction == "none" {
+                        ": pure load"
+                    } else {
+                        ""
+                    },
+                    self.input_rate
+                ),
+            ),
+            (
+                "server CPU per player-second",
+                format!(
+                    "{:.3} ms ({:.1} s over {:.0} player-s)",
+                    self.server_cpu_ms_per_player_s, self.server_cpu_s, self.server_player_seconds
+                ),
+            ),
         ];
         let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         let mut out = String::new();
@@ -300,5 +469,64 @@ impl Report {
             out.push_str(&format!("  {e}\n"));
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bot that got `snapshots` at 30 Hz, saw these round trips and
+    /// received `down` bytes over 10 s.
+    fn bot(name: &str, snapshots: u32, rtts: &[f64], down: u64) -> BotOutcome {
+        let mut metrics = ClientMetrics::default();
+        for k in 0..snapshots {
+            let at = Duration::from_millis(u64::from(k) * 33);
+            metrics.on_new_snapshot(at, f64::from(k) / 30.0);
+        }
+        for rtt in rtts {
+            metrics.rtt_ms.record(*rtt);
+        }
+        metrics.bytes_down = down;
+        BotOutcome {
+            name: name.into(),
+            connected: true,
+            dropped: None,
+            connect_error: None,
+            played: Duration::from_secs(10),
+            metrics,
+            counters: ClientCounters::default(),
+            snapshot_spacing: 1.0 / 30.0,
+            datagrams_shed: 0,
+        }
+    }
+
+    #[test]
+    fn merged_parts_read_as_the_whole_run() {
+        let bots = [
+            bot("a", 300, &[1.0, 2.0, 3.0], 1_000),
+            bot("b", 280, &[40.0, 41.0], 3_000),
+            bot("c", 290, &[5.0; 20], 2_000),
+        ];
+        let whole = Report::from_outcomes(&bots, 12.0);
+        let written = |r: &Report| -> Report {
+            let json = serde_json::to_string(r).expect("writes");
+            serde_json::from_str(&json).expect("reads back")
+        };
+        let parts = [
+            written(&Report::from_outcomes(&bots[..1], 12.0)),
+            written(&Report::from_outcomes(&bots[1..], 11.0)),
+        ];
+        let merged = Report::merge(&parts).expect("two parts");
+        assert_eq!(merged.bots, 3);
+        assert_eq!(merged.snapshots_received, whole.snapshots_received);
+        assert_eq!(merged.snapshots_expected, whole.snapshots_expected);
+        assert_eq!(merged.rtt_ms, whole.rtt_ms, "percentiles of all samples");
+        assert_eq!(merged.worst_client_delivery, whole.worst_client_delivery);
+        assert!((merged.bytes_down_per_s - whole.bytes_down_per_s).abs() < 1e-9);
+        assert!((merged.delivery - whole.delivery).abs() < 1e-12);
+        // An average of the parts' p99s would be (3 + 41) / 2 = 22 ms.
+        assert!(merged.rtt_ms.p99 > 35.0, "{:?}", merged.rtt_ms);
+        assert!(Report::merge(&[]).is_none());
     }
 }

@@ -34,6 +34,8 @@ pub struct TickLoad {
     window_ms: VecDeque<f64>,
     calm_windows: u32,
     last_stats: Duration,
+    /// The process's CPU time (s) as the driver last read it.
+    pub process_cpu_s: Option<f64>,
 }
 
 impl TickLoad {

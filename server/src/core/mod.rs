@@ -608,6 +608,13 @@ impl ServerCore {
         }
     }
 
+    /// The process's CPU time so far (s), which the driver reads before each
+    /// tick (the core has no clock of its own): it goes in the next stats
+    /// message.
+    pub fn set_process_cpu(&mut self, seconds: Option<f64>) {
+        self.load.process_cpu_s = seconds;
+    }
+
     /// This period's step cost to every player.
     fn send_stats(&mut self) {
         let (tick_ms_p50, tick_ms_p99) = self.load.take_period();
@@ -615,6 +622,7 @@ impl ServerCore {
             tick_ms_p50,
             tick_ms_p99,
             clients: self.sessions.players() as u32,
+            process_cpu_s: self.load.process_cpu_s,
         };
         for session in self.sessions.playing() {
             self.outbox.control(session.id, &message);

@@ -222,3 +222,51 @@ impl Session {
         Some(chosen)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input(sequence: u32, tick: u64, x: f32) -> Input {
+        Input {
+            sequence,
+            tick,
+            movement: [x, 0.0, 0.0],
+            jump: false,
+            grab: false,
+        }
+    }
+
+    /// Datagrams at the snapshot rate overlap: each carries the newest eight
+    /// inputs, two of them new. Every tick's input is applied once, the first
+    /// copy received, whatever order and repetition the copies arrive in.
+    #[test]
+    fn overlapping_datagrams_give_each_tick_its_input_once() {
+        let mut session = Session::new(1, Duration::ZERO, 1200, RateLimits::default());
+        let inputs: Vec<Input> = (1..=12)
+            .map(|s| input(s, 100 + u64::from(s), 0.1))
+            .collect();
+        // Newest first, two new per datagram; the second one arrives twice and
+        // before the first.
+        let datagram = |newest: usize| -> Vec<Input> {
+            inputs[newest.saturating_sub(8)..newest]
+                .iter()
+                .rev()
+                .copied()
+                .collect()
+        };
+        for newest in [4, 2, 4, 6, 8, 10, 12] {
+            session.receive_inputs(&datagram(newest), 100);
+        }
+        // A late copy naming a filed tick with other contents is not taken.
+        session.receive_inputs(&[input(5, 105, 0.9)], 100);
+        let applied: Vec<u32> = (101..=112)
+            .map(|tick| session.input_for(tick).expect("an input").sequence)
+            .collect();
+        assert_eq!(applied, (1..=12).collect::<Vec<u32>>());
+        assert_eq!(session.pending.len(), 0);
+        // Repeats of applied inputs are dropped on arrival.
+        session.receive_inputs(&datagram(12), 112);
+        assert!(session.pending.is_empty());
+    }
+}

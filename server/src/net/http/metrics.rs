@@ -186,7 +186,7 @@ fn counters(e: &mut DescriptorEncoder, p: &Published) -> Result<(), std::fmt::Er
 
 /// The process's CPU time and age.
 fn process(e: &mut DescriptorEncoder, telemetry: &Telemetry) -> Result<(), std::fmt::Error> {
-    if let Some(seconds) = cpu_seconds() {
+    if let Some(seconds) = quiver_flags::process::cpu_seconds() {
         let metric = ConstCounter::new(seconds);
         metric.encode(e.encode_descriptor(
             "process_cpu_seconds",
@@ -202,21 +202,6 @@ fn process(e: &mut DescriptorEncoder, telemetry: &Telemetry) -> Result<(), std::
         None,
         uptime.metric_type(),
     )?)
-}
-
-/// User plus system CPU time of this process.
-#[cfg(unix)]
-fn cpu_seconds() -> Option<f64> {
-    use nix::sys::resource::{UsageWho, getrusage};
-    use nix::sys::time::TimeValLike;
-    let usage = getrusage(UsageWho::RUSAGE_SELF).ok()?;
-    let micros = usage.user_time().num_microseconds() + usage.system_time().num_microseconds();
-    Some(micros as f64 / 1e6)
-}
-
-#[cfg(not(unix))]
-fn cpu_seconds() -> Option<f64> {
-    None
 }
 
 fn gauge(e: &mut DescriptorEncoder, name: &str, help: &str, v: i64) -> std::fmt::Result {
