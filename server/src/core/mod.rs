@@ -27,6 +27,7 @@ mod avatars;
 pub mod clock;
 pub mod config;
 mod counters;
+mod error;
 mod events;
 mod interest;
 pub mod limits;
@@ -46,9 +47,9 @@ pub mod status;
 use std::time::Duration;
 
 use quiver_physics::World;
+use quiver_protocol::MAX_CONTROL_FRAME;
 use quiver_protocol::control::{self, AdminCommand, ClientControl, ServerControl};
 use quiver_protocol::stats::Histogram;
-use quiver_protocol::{MAX_CONTROL_FRAME, ProtocolError};
 
 use admission::{Admission, Hello, Refusal};
 use events::Events;
@@ -59,6 +60,7 @@ use sessions::Sessions;
 use simulation::Simulation;
 pub use simulation::SleepCounts;
 use snapshots::Snapshots;
+pub use snapshots::{LastSent, LatestSnapshot};
 
 pub(crate) use admission::constant_time_eq;
 pub use auth::{AuthError, Authenticator};
@@ -66,47 +68,13 @@ pub use avatars::AvatarPool;
 pub use clock::TickClock;
 pub use config::{AvatarConfig, ConfigError, ServerConfig};
 pub use counters::Counters;
+pub use error::ServerError;
 pub use events::{RateCause, ServerEvent};
 pub use limits::RateLimits;
 pub use outbox::Transmit;
 pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
 pub use snapshot::capture as capture_snapshot;
-
-/// The newest snapshot capture ([`ServerCore::latest_snapshot`]).
-#[derive(Clone, Copy, Debug)]
-pub struct LatestSnapshot<'a> {
-    /// Captures made so far (this one included).
-    pub sequence: u64,
-    pub tick: u64,
-    /// The world's time at that tick.
-    pub time: f64,
-    pub state: &'a quiver_protocol::datagram::SnapshotBody,
-}
-
-/// What a client was sent last ([`ServerCore::last_sent`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct LastSent {
-    pub tick: u64,
-    pub bodies: usize,
-    pub particles: usize,
-}
-
-/// Errors building a server.
-#[derive(Debug, thiserror::Error)]
-pub enum ServerError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error("the world refused the avatars: {0}")]
-    Physics(#[from] quiver_physics::PhysicsError),
-    #[error(transparent)]
-    Protocol(#[from] ProtocolError),
-    #[error(
-        "the scene is too large for clients: its Welcome (the scene's source and \
-         description) takes {bytes} bytes, over the {limit} bytes a client accepts"
-    )]
-    SceneTooLarge { bytes: usize, limit: usize },
-}
 
 /// The authoritative server.
 #[derive(Debug)]
@@ -226,13 +194,7 @@ impl ServerCore {
 
     /// The newest snapshot capture, as sent to the players.
     pub fn latest_snapshot(&self) -> Option<LatestSnapshot<'_>> {
-        let (sequence, frame) = self.snapshots.newest()?;
-        Some(LatestSnapshot {
-            sequence,
-            tick: frame.tick,
-            time: frame.time,
-            state: &frame.state,
-        })
+        self.snapshots.latest()
     }
 
     /// The avatar pool's particles (after the scene's own).
@@ -248,26 +210,7 @@ impl ServerCore {
     /// particles (everything, when snapshots are not chosen per client).
     pub fn last_sent(&self, client: ClientId) -> Option<LastSent> {
         let session = self.sessions.get(client)?;
-        if session.phase != Phase::Playing {
-            return None;
-        }
-        let (_, newest) = self.snapshots.newest()?;
-        if self.snapshots.selective(&self.config) {
-            let (tick, entities) = session.view.last_sent()?;
-            // Entity ids number the bodies first.
-            let bodies = entities.partition_point(|&e| newest.is_body(e));
-            Some(LastSent {
-                tick,
-                bodies,
-                particles: entities.len() - bodies,
-            })
-        } else {
-            Some(LastSent {
-                tick: newest.tick,
-                bodies: newest.state.bodies.len(),
-                particles: newest.state.particles.len(),
-            })
-        }
+        self.snapshots.last_sent(session, &self.config)
     }
 
     /// A transport connection opened; returns its id. `max_datagram` is the

@@ -16,8 +16,28 @@ use quiver_protocol::datagram::EncodedSnapshot;
 use super::config::ServerConfig;
 use super::outbox::Outbox;
 use super::selective::{self, Selection};
+use super::session::{Phase, Session};
 use super::sessions::Sessions;
 use super::snapshot::{Frame, Sent, SnapshotLayout, SnapshotRing};
+
+/// The newest snapshot capture ([`super::ServerCore::latest_snapshot`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LatestSnapshot<'a> {
+    /// Captures made so far (this one included).
+    pub sequence: u64,
+    pub tick: u64,
+    /// The world's time at that tick.
+    pub time: f64,
+    pub state: &'a quiver_protocol::datagram::SnapshotBody,
+}
+
+/// What a client was sent last ([`super::ServerCore::last_sent`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LastSent {
+    pub tick: u64,
+    pub bodies: usize,
+    pub particles: usize,
+}
 
 /// The snapshot state of a server: the layout it captures with, the ring of
 /// baselines, the interest radius in force and when the next snapshot is
@@ -69,6 +89,42 @@ impl Snapshots {
     pub fn newest(&self) -> Option<(u64, &Frame)> {
         let frame = self.ring.newest()?;
         Some((u64::from(self.ring.sequence()), frame))
+    }
+
+    /// The newest capture, as the players were sent it.
+    pub fn latest(&self) -> Option<LatestSnapshot<'_>> {
+        let (sequence, frame) = self.newest()?;
+        Some(LatestSnapshot {
+            sequence,
+            tick: frame.tick,
+            time: frame.time,
+            state: &frame.state,
+        })
+    }
+
+    /// What `session` was sent last: the tick and how many bodies and
+    /// particles (everything, when snapshots are not chosen per client).
+    pub fn last_sent(&self, session: &Session, config: &ServerConfig) -> Option<LastSent> {
+        if session.phase != Phase::Playing {
+            return None;
+        }
+        let (_, newest) = self.newest()?;
+        if self.selective(config) {
+            let (tick, entities) = session.view.last_sent()?;
+            // Entity ids number the bodies first.
+            let bodies = entities.partition_point(|&e| newest.is_body(e));
+            Some(LastSent {
+                tick,
+                bodies,
+                particles: entities.len() - bodies,
+            })
+        } else {
+            Some(LastSent {
+                tick: newest.tick,
+                bodies: newest.state.bodies.len(),
+                particles: newest.state.particles.len(),
+            })
+        }
     }
 
     /// A resumed world at `time`: its first snapshot is due then.
