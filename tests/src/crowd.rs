@@ -10,11 +10,11 @@
 
 use std::time::Duration;
 
-use quiver_protocol::datagram::{self, ClientDatagram, Input};
 use quiver_scene::{Scene, library};
 use quiver_server::core::{ClientId, ServerConfig, ServerCore, Transmit};
 
 use crate::harness;
+
 /// One tick at 60 Hz.
 pub const TICK: Duration = Duration::from_micros(16_667);
 
@@ -80,20 +80,7 @@ impl Crowd {
         self.inputs = self
             .players
             .iter()
-            .map(|&(_, movement)| {
-                let input = Input {
-                    sequence: self.sequence,
-                    tick,
-                    movement,
-                    jump: false,
-                    grab: false,
-                };
-                datagram::encode_client(&ClientDatagram::Input {
-                    inputs: vec![input],
-                    ack_snapshot_tick: ack,
-                })
-                .expect("an input encodes")
-            })
+            .map(|&(_, movement)| harness::push_datagram(self.sequence, tick, movement, ack))
             .collect();
     }
 

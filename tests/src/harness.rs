@@ -60,22 +60,25 @@ pub fn join_pushers(server: &mut ServerCore, players: usize) -> Vec<(ClientId, [
 pub fn join_players(server: &mut ServerCore, players: usize) -> Vec<(ClientId, Vec<u8>)> {
     join_pushers(server, players)
         .into_iter()
-        .map(|(client, movement)| {
-            let input = Input {
-                sequence: 1,
-                tick: 1,
-                movement,
-                jump: false,
-                grab: false,
-            };
-            let bytes = datagram::encode_client(&ClientDatagram::Input {
-                inputs: vec![input],
-                ack_snapshot_tick: 0,
-            })
-            .expect("an input datagram encodes");
-            (client, bytes)
-        })
+        .map(|(client, movement)| (client, push_datagram(1, 1, movement, 0)))
         .collect()
+}
+
+/// One input datagram of a pusher: input `sequence` for `tick`, moving
+/// along `movement`, acknowledging snapshot `ack`.
+pub fn push_datagram(sequence: u32, tick: u64, movement: [f32; 3], ack: u64) -> Vec<u8> {
+    let input = Input {
+        sequence,
+        tick,
+        movement,
+        jump: false,
+        grab: false,
+    };
+    datagram::encode_client(&ClientDatagram::Input {
+        inputs: vec![input],
+        ack_snapshot_tick: ack,
+    })
+    .expect("an input datagram encodes")
 }
 
 /// Something a core handed out, as [`Harness::step_observed`] shows it.

@@ -85,13 +85,18 @@ fn half_the_datagrams_still_bring_every_input_in_time_through_loss() {
     let filed_ratio =
         per_snapshot.counters.inputs_sent as f64 / per_tick.counters.inputs_sent as f64;
     assert!((0.95..1.05).contains(&filed_ratio), "{filed_ratio:.3}");
-    // At a fifth lost each way the four copies of an input almost never all
-    // miss: late inputs stay as rare as with a datagram every tick.
-    let snapshots = per_snapshot.metrics.snapshots_received.max(1);
+    // At a fifth lost each way an input whose first two copies are lost is
+    // late whatever the rate: about 4% of snapshots report one in both runs,
+    // since the lead covers the snapshot rate's wider spacing of copies. At
+    // these counts (5 to 9 of ~190 for either rate over link seeds 1 to 6)
+    // the bound allows the spread between two seeded runs, not a trend.
+    let (late_tick, late_snapshot) = (
+        per_tick.metrics.inputs_late,
+        per_snapshot.metrics.inputs_late,
+    );
     assert!(
-        per_snapshot.metrics.inputs_late * 50 <= snapshots,
-        "{} late of {snapshots}",
-        per_snapshot.metrics.inputs_late
+        late_snapshot <= late_tick * 3 / 2 + 2,
+        "late inputs: {late_snapshot} at the snapshot rate, {late_tick} at the tick rate"
     );
     // Duplicated and repeated copies are applied once: one input per tick.
     assert!(

@@ -173,8 +173,9 @@ fn a_wrong_protocol_version_is_refused_with_both_versions_named() {
         }
     }
     assert_eq!(reasons.len(), 1);
+    let speaks = format!("speaks {}", quiver_protocol::PROTOCOL_VERSION);
     assert!(
-        reasons[0].contains("99") && reasons[0].contains("speaks 2"),
+        reasons[0].contains("99") && reasons[0].contains(&speaks),
         "{}",
         reasons[0]
     );

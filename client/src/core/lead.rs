@@ -20,7 +20,10 @@
 //! inputs of the ticks up to the next datagram filed ahead from the same
 //! controls (half the datagrams at 60 Hz ticks and 30 Hz snapshots; each
 //! input still rides in [`INPUT_HISTORY`]` / 2` datagrams, and the server
-//! keeps the first copy of each tick's input it gets).
+//! keeps the first copy of each tick's input it gets). An input's second
+//! copy then goes a datagram interval after its first, not a tick, so the
+//! caller adds that interval less one tick to the lead's margin: a lost
+//! datagram makes an input late no more often than at the tick rate.
 
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -206,7 +209,10 @@ impl InputLead {
     /// Files the inputs of every tick due up to `target` and, when one fell
     /// due, those of the `per_datagram - 1` ticks beyond it, all from
     /// `controls`. Returns how many it filed and their datagrams (one per
-    /// [`INPUT_HISTORY`] filed), acknowledging snapshot `ack`.
+    /// `per_datagram` filed and one for the rest, acknowledging snapshot
+    /// `ack`): at the tick rate every input goes out the moment it is due,
+    /// and a catch-up after a stall spreads its inputs over as many
+    /// datagrams as the ticks it covers would have sent.
     pub fn file_due(
         &mut self,
         target: u64,
@@ -218,14 +224,15 @@ impl InputLead {
         if self.next_due(target).is_none() {
             return Ok((0, datagrams));
         }
-        let through = target + per_datagram.max(1) - 1;
+        let per_datagram = per_datagram.clamp(1, INPUT_HISTORY as u64);
+        let through = target + per_datagram - 1;
         let (mut filed, mut unsent) = (0, 0);
         while let Some(tick) = self.next_due(through) {
             self.file(tick, controls.movement, controls.jump, controls.grab);
             self.sent_up_to(tick);
             filed += 1;
             unsent += 1;
-            if unsent == INPUT_HISTORY {
+            if unsent == per_datagram {
                 datagrams.push(self.datagram(ack)?);
                 unsent = 0;
             }
@@ -306,9 +313,18 @@ mod tests {
         assert_eq!(decoded_inputs(&datagrams[0])[0].tick, 12, "one tick ahead");
         // Nothing new is due until the target passes what was filed.
         assert_eq!(lead.file_due(12, 2, controls, 0).expect("encodes").0, 0);
-        // A long catch-up fills more than one datagram's history.
-        let (filed, datagrams) = lead.file_due(25, 1, controls, 0).expect("encodes");
-        assert_eq!((filed, datagrams.len()), (13, 2));
+        // A catch-up sends a datagram per two ticks and one for the rest.
+        let (filed, datagrams) = lead.file_due(16, 2, controls, 0).expect("encodes");
+        assert_eq!((filed, datagrams.len()), (5, 3));
+        assert_eq!(decoded_inputs(&datagrams[2])[0].tick, 17);
+        // At the tick rate each tick's input has its datagram.
+        let (filed, datagrams) = lead.file_due(20, 1, controls, 0).expect("encodes");
+        assert_eq!((filed, datagrams.len()), (3, 3));
+        let newest: Vec<u64> = datagrams
+            .iter()
+            .map(|d| decoded_inputs(d)[0].tick)
+            .collect();
+        assert_eq!(newest, [18, 19, 20]);
     }
 
     #[test]

@@ -365,7 +365,11 @@ impl ClientCore {
         if let Some(interpolator) = &mut self.remote.interpolator {
             interpolator.adapt(now, jitter);
         }
-        let margin = self.options.input_margin;
+        // At the snapshot rate an input's next copy goes a datagram interval
+        // later, not a tick: the lead covers the difference, so that one lost
+        // datagram is no likelier to make an input late than at the tick rate.
+        let spacing = self.ticks_per_datagram().saturating_sub(1) as f64 * self.dt;
+        let margin = self.options.input_margin + spacing;
         let Some(target) = self.inputs.aim(sync, now, jitter, margin, elapsed) else {
             return;
         };
