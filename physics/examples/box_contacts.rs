@@ -30,14 +30,7 @@ fn pyramid() -> World {
     world.set_collision_settings(collision).expect("collision");
     builders::pyramid(
         &mut world,
-        &builders::PyramidDesc {
-            base: DVec3::ZERO,
-            levels: 10,
-            size: 0.5,
-            gap: 0.025,
-            mass: 1.0,
-            material: Material::default(),
-        },
+        &builders::PyramidDesc::new(DVec3::ZERO, 10, 0.5, 0.025),
         None,
     )
     .expect("pyramid");

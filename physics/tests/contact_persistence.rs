@@ -55,14 +55,7 @@ fn pyramid(persist: bool) -> World {
     let mut w = world(persist, 2.0);
     builders::pyramid(
         &mut w,
-        &builders::PyramidDesc {
-            base: DVec3::ZERO,
-            levels: 10,
-            size: 0.5,
-            gap: 0.025,
-            mass: 1.0,
-            material: Material::default(),
-        },
+        &builders::PyramidDesc::new(DVec3::ZERO, 10, 0.5, 0.025),
         None,
     )
     .expect("pyramid");

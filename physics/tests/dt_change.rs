@@ -8,8 +8,8 @@ mod common;
 
 use common::{G, Rng, TestResult, earth_world, still_world};
 use quiver_physics::{
-    DQuat, DVec3, DtCorrection, Material, ParticleDesc, ParticleId, Shape, SolverSettings,
-    SpringDesc, World, WorldSettings,
+    DQuat, DVec3, DtCorrection, Material, ParticleDesc, ParticleId, SolverSettings, SpringDesc,
+    World, WorldSettings, builders,
 };
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -365,14 +365,11 @@ fn a_pendulum_keeps_its_energy_across_changes() -> TestResult {
 #[test]
 fn a_resting_box_stays_at_rest_across_changes() -> TestResult {
     for correction in [DtCorrection::Trajectory, DtCorrection::Seed] {
-        let mut world = world_with(1.0 / 60.0, correction);
-        world.add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )?;
+        let settings = WorldSettings {
+            dt_correction: correction,
+            ..WorldSettings::default()
+        };
+        let mut world = builders::grounded_world_with(settings, 1.0 / 60.0)?;
         let half = DVec3::splat(0.25);
         world.add_box(
             DVec3::new(0.0, 0.25, 0.0),

@@ -9,8 +9,8 @@
 //! Speeds are each particle's velocity over its last substep, the most any
 //! particle reached over 3 s; the volume's worst relative error from 1 s on.
 
-use quiver_physics::builders::{self, BalloonDesc};
-use quiver_physics::{DQuat, DVec3, Material, ParticleId, Shape, World, WorldSettings};
+use quiver_physics::builders::{self, BalloonUnderPlate};
+use quiver_physics::{ParticleId, World, WorldSettings};
 use quiver_scene::library;
 
 fn fastest(world: &World, particles: &[ParticleId]) -> f64 {
@@ -23,41 +23,12 @@ fn fastest(world: &World, particles: &[ParticleId]) -> f64 {
 /// (fastest skin, fastest plate, worst volume error) under `mass` kg dropped
 /// from `gap` m, at `settings`.
 fn crush(settings: WorldSettings, dt: f64, mass: f64, gap: f64) -> (f64, f64, f64) {
-    let mut world = World::new(settings, dt).expect("world");
-    world
-        .add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("ground");
-    let desc = BalloonDesc {
-        pressure: 0.9,
-        slack: 0.1,
-        ..BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5)
-    };
-    let balloon = builders::balloon(&mut world, &desc, None).expect("balloon");
+    let BalloonUnderPlate {
+        mut world,
+        balloon,
+        plate,
+    } = builders::balloon_under_plate(settings, dt, mass, gap).expect("balloon under a plate");
     let steps_per_second = (1.0 / dt).round() as usize;
-    for _ in 0..2 * steps_per_second {
-        world.step();
-    }
-    let skin_radius = world.particles().radii()[balloon.particles[0].index()];
-    let top = balloon
-        .particles
-        .iter()
-        .map(|&p| world.position(p).expect("particle").y + skin_radius)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let first = world.particle_count();
-    let half = DVec3::new(0.6, 0.05, 0.6);
-    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
-    world
-        .add_box(centre, half, DQuat::IDENTITY, mass, Material::default())
-        .expect("plate");
-    let plate: Vec<ParticleId> = (first..world.particle_count())
-        .map(|i| ParticleId(i as u32))
-        .collect();
     let rest = world
         .constraints()
         .volume
@@ -68,7 +39,7 @@ fn crush(settings: WorldSettings, dt: f64, mass: f64, gap: f64) -> (f64, f64, f6
     let (_, triangles) = builders::icosphere(2);
     let volume = |w: &World| {
         let p = w.particles().positions();
-        let at = |i: u32| p[balloon.particles[i as usize].index()];
+        let at = |i: u32| p[balloon[i as usize].index()];
         triangles
             .iter()
             .map(|t| at(t[0]).dot(at(t[1]).cross(at(t[2]))))
@@ -78,7 +49,7 @@ fn crush(settings: WorldSettings, dt: f64, mass: f64, gap: f64) -> (f64, f64, f6
     let (mut skin, mut weight, mut worst) = (0.0f64, 0.0f64, 0.0f64);
     for step in 0..3 * steps_per_second {
         world.step();
-        skin = skin.max(fastest(&world, &balloon.particles));
+        skin = skin.max(fastest(&world, &balloon));
         weight = weight.max(fastest(&world, &plate));
         if step >= steps_per_second {
             worst = worst.max((volume(&world) / rest - 1.0).abs());

@@ -1,9 +1,9 @@
 //! Balloons keep their volume while squashed under a box or a heavy plate,
 //! send nothing flying when crushed, and take their shape back when freed.
 
-use quiver_physics::builders::{self, BalloonDesc, SoftDesc};
-use quiver_physics::{DQuat, DVec3, ParticleId, SolverSettings, World, WorldSettings};
-use quiver_physics::{Material, Shape};
+use quiver_physics::Material;
+use quiver_physics::builders::{self, BalloonDesc, BalloonUnderPlate, SoftDesc};
+use quiver_physics::{DVec3, ParticleId, SolverSettings, World, WorldSettings};
 use quiver_scene::library;
 
 /// The enclosed volume of a closed icosphere mesh over `particles`.
@@ -64,55 +64,6 @@ fn balloon_scene_keeps_its_volume_under_the_box() {
     );
 }
 
-/// An empty world with a ground plane at y = 0.
-fn on_the_ground(settings: WorldSettings, dt: f64) -> World {
-    let mut world = World::new(settings, dt).expect("world");
-    world
-        .add_collider(
-            Shape::HalfSpace {
-                point: DVec3::ZERO,
-                normal: DVec3::Y,
-            },
-            Material::default(),
-        )
-        .expect("ground");
-    world
-}
-
-/// The library balloon (at the `balloon` scene's settings) settled on the
-/// ground for 2 s, then a 1.2 m square plate of `mass` kg whose underside is
-/// `gap` m above the top of its skin particles. Returns the world, the
-/// balloon's particles and the plate's.
-fn balloon_under_a_plate(mass: f64, gap: f64) -> (World, Vec<ParticleId>, Vec<ParticleId>) {
-    let scene = library::load_scene("balloon").expect("loads");
-    let mut world = on_the_ground(*scene.settings(), scene.dt());
-    let desc = BalloonDesc {
-        pressure: 0.9,
-        slack: 0.1,
-        ..BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5)
-    };
-    let balloon = builders::balloon(&mut world, &desc, None).expect("balloon");
-    for _ in 0..120 {
-        world.step();
-    }
-    let skin = world.particles().radii()[balloon.particles[0].index()];
-    let top = balloon
-        .particles
-        .iter()
-        .map(|&p| world.position(p).expect("particle").y + skin)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let first = world.particle_count();
-    let half = DVec3::new(0.6, 0.05, 0.6);
-    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
-    world
-        .add_box(centre, half, DQuat::IDENTITY, mass, Material::default())
-        .expect("plate");
-    let plate = (first..world.particle_count())
-        .map(|i| ParticleId(i as u32))
-        .collect();
-    (world, balloon.particles, plate)
-}
-
 /// The rest volume of the world's one volume constraint.
 fn rest_volume(world: &World) -> f64 {
     let volumes = world.constraints().volume.as_ref().expect("a balloon");
@@ -138,7 +89,13 @@ struct Crush {
 }
 
 fn crush(mass: f64, gap: f64) -> Crush {
-    let (mut world, balloon, plate) = balloon_under_a_plate(mass, gap);
+    let scene = library::load_scene("balloon").expect("loads");
+    let BalloonUnderPlate {
+        mut world,
+        balloon,
+        plate,
+    } = builders::balloon_under_plate(*scene.settings(), scene.dt(), mass, gap)
+        .expect("balloon under a plate");
     let rest = rest_volume(&world);
     let (mut skin, mut weight, mut worst) = (0.0f64, 0.0f64, 0.0f64);
     for step in 0..180 {
@@ -238,7 +195,7 @@ fn soft_balloon_keeps_its_volume_under_a_weight() {
         },
         ..WorldSettings::default()
     };
-    let mut world = on_the_ground(settings, 1.0 / 60.0);
+    let mut world = builders::grounded_world_with(settings, 1.0 / 60.0).expect("world");
     let desc = BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5);
     let soft = SoftDesc {
         stiffness: 200.0,

@@ -13,13 +13,14 @@
 
 use std::collections::BTreeSet;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 use super::{Built, check_count, check_mass, name_body};
 use crate::bodies::BodyKind;
 use crate::error::{PhysicsError, finite_vec, in_range};
 use crate::material::Material;
 use crate::particles::{ParticleDesc, ParticleId};
+use crate::settings::WorldSettings;
 use crate::world::World;
 
 /// A balloon.
@@ -230,5 +231,52 @@ pub fn balloon(
     Ok(Built {
         body,
         particles: shell.particles,
+    })
+}
+
+/// [`balloon_under_plate`]'s world: the balloon's particles and the plate's.
+#[derive(Debug)]
+pub struct BalloonUnderPlate {
+    pub world: World,
+    pub balloon: Vec<ParticleId>,
+    pub plate: Vec<ParticleId>,
+}
+
+/// The crush test's setting: on a [`super::grounded_world_with`] at
+/// `settings` and `dt`, a 0.5 kg balloon of radius 0.5 m (90% pressure, 10%
+/// slack) settled for 2 s, then a 1.2 m square, 0.1 m thick plate of `mass`
+/// kg whose underside is `gap` m above the top of its skin particles.
+pub fn balloon_under_plate(
+    settings: WorldSettings,
+    dt: f64,
+    mass: f64,
+    gap: f64,
+) -> Result<BalloonUnderPlate, PhysicsError> {
+    let mut world = super::grounded_world_with(settings, dt)?;
+    let desc = BalloonDesc {
+        pressure: 0.9,
+        slack: 0.1,
+        ..BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5)
+    };
+    let balloon = balloon(&mut world, &desc, None)?;
+    for _ in 0..(2.0 / dt).round() as usize {
+        world.step();
+    }
+    let skin = world.particles().radii()[balloon.particles[0].index()];
+    let mut top = f64::NEG_INFINITY;
+    for &p in &balloon.particles {
+        top = top.max(world.position(p)?.y + skin);
+    }
+    let first = world.particle_count();
+    let half = DVec3::new(0.6, 0.05, 0.6);
+    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
+    world.add_box(centre, half, DQuat::IDENTITY, mass, Material::default())?;
+    let plate = (first..world.particle_count())
+        .map(|i| ParticleId(i as u32))
+        .collect();
+    Ok(BalloonUnderPlate {
+        world,
+        balloon: balloon.particles,
+        plate,
     })
 }

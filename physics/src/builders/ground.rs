@@ -12,7 +12,12 @@ use crate::world::World;
 /// A world of [`WorldSettings::stepping`] at `dt` on the ground: a static
 /// half-space below `y = 0` of the default material.
 pub fn grounded_world(substeps: u32, iterations: u32, dt: f64) -> Result<World, PhysicsError> {
-    let mut world = World::new(WorldSettings::stepping(substeps, iterations), dt)?;
+    grounded_world_with(WorldSettings::stepping(substeps, iterations), dt)
+}
+
+/// [`grounded_world`] at any `settings`.
+pub fn grounded_world_with(settings: WorldSettings, dt: f64) -> Result<World, PhysicsError> {
+    let mut world = World::new(settings, dt)?;
     world.add_collider(
         Shape::HalfSpace {
             point: DVec3::ZERO,

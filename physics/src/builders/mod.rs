@@ -18,9 +18,9 @@ mod rope;
 mod soft;
 mod stacks;
 
-pub use balloon::{BalloonDesc, balloon, icosphere};
+pub use balloon::{BalloonDesc, BalloonUnderPlate, balloon, balloon_under_plate, icosphere};
 pub use cloth::{ClothDesc, ClothPin, cloth, cloth_body};
-pub use ground::grounded_world;
+pub use ground::{grounded_world, grounded_world_with};
 pub use pile::{PileDesc, open_box, pile, sphere_pile};
 pub use ragdoll::{Joint, Ragdoll, RagdollDesc, ragdoll, ragdoll_particle_names};
 pub use rigid::{convex, sphere, tetrahedron};

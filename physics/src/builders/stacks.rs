@@ -27,6 +27,21 @@ pub struct PyramidDesc {
     pub material: Material,
 }
 
+impl PyramidDesc {
+    /// `levels` rows of 1 kg cubes of edge `size`, `gap` apart in a row, with
+    /// the bottom row's bottom faces centred on `base`.
+    pub fn new(base: DVec3, levels: usize, size: f64, gap: f64) -> Self {
+        Self {
+            base,
+            levels,
+            size,
+            gap,
+            mass: 1.0,
+            material: Material::default(),
+        }
+    }
+}
+
 /// Builds a pyramid; returns the boxes from the bottom row up, left to right.
 /// With a `name`, box `k` is called `name[k]`.
 pub fn pyramid(
