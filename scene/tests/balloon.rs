@@ -2,9 +2,11 @@
 //! send nothing flying when crushed, and take their shape back when freed.
 
 use quiver_physics::Material;
-use quiver_physics::builders::{self, BalloonDesc, BalloonUnderPlate, SoftDesc};
+use quiver_physics::builders::{self, BalloonDesc, SoftDesc};
 use quiver_physics::{DVec3, ParticleId, SolverSettings, World, WorldSettings};
 use quiver_scene::library;
+
+mod crush;
 
 /// The enclosed volume of a closed icosphere mesh over `particles`.
 fn volume(world: &World, particles: &[ParticleId], level: u32) -> f64 {
@@ -64,79 +66,18 @@ fn balloon_scene_keeps_its_volume_under_the_box() {
     );
 }
 
-/// The rest volume of the world's one volume constraint.
-fn rest_volume(world: &World) -> f64 {
-    let volumes = world.constraints().volume.as_ref().expect("a balloon");
-    volumes.constraints()[0].rest_volume
-}
-
-fn fastest(world: &World, particles: &[ParticleId]) -> f64 {
-    particles
-        .iter()
-        .map(|&p| world.velocity(p).expect("particle").length())
-        .fold(0.0, f64::max)
-}
-
-/// What 3 s under a plate of `mass` kg dropped from `gap` m did: the fastest
-/// skin particle and the fastest plate particle (m/s), the volume's worst
-/// relative error after the first second, and the volume (a fraction of the
-/// rest volume) 1 s after the plate is lifted away.
-struct Crush {
-    skin: f64,
-    plate: f64,
-    worst: f64,
-    freed: f64,
-}
-
-fn crush(mass: f64, gap: f64) -> Crush {
-    let scene = library::load_scene("balloon").expect("loads");
-    let BalloonUnderPlate {
-        mut world,
-        balloon,
-        plate,
-    } = builders::balloon_under_plate(*scene.settings(), scene.dt(), mass, gap)
-        .expect("balloon under a plate");
-    let rest = rest_volume(&world);
-    let (mut skin, mut weight, mut worst) = (0.0f64, 0.0f64, 0.0f64);
-    for step in 0..180 {
-        world.step();
-        skin = skin.max(fastest(&world, &balloon));
-        weight = weight.max(fastest(&world, &plate));
-        if step >= 60 {
-            worst = worst.max((volume(&world, &balloon, 2) / rest - 1.0).abs());
-        }
-    }
-    for &p in &plate {
-        let lifted = world.position(p).expect("plate") + DVec3::Y * 5.0;
-        world.teleport(p, lifted).expect("lift");
-        world.set_mass(p, 0.0).expect("hold the plate up there");
-    }
-    for _ in 0..60 {
-        world.step();
-    }
-    let freed = volume(&world, &balloon, 2) / rest;
-    println!(
-        "{mass} kg from {gap} m: skin at most {skin:.3} m/s, plate {weight:.3} m/s, volume off by \
-         at most {:.2}% after the first second; lifted off, {:.2}% of its volume after 1 s",
-        100.0 * worst,
-        100.0 * freed
-    );
-    Crush {
-        skin,
-        plate: weight,
-        worst,
-        freed,
-    }
-}
-
 /// A 20 kg plate dropped from 1 cm onto the 0.5 kg balloon and a 50 kg one
-/// laid on it: the volume holds within 1%, nothing is thrown off (the skin's
-/// fastest particle stays within a few times the plate's speed), and once
-/// the plate is lifted off the balloon takes its volume back.
+/// laid on it, at the scene's settings: the volume holds within 1%, once the
+/// plate is lifted off the balloon takes its volume back, and nothing is
+/// thrown off: over 0.1 s no skin particle travels faster than the plate
+/// (`cargo run --release -p quiver-scene --example balloon_crush`,
+/// 2026-12-18: 20 kg 1.35 against 1.58 m/s, 50 kg 1.84 against 1.99 m/s).
 #[test]
-fn a_crushed_balloon_holds_its_volume_and_reinflates() {
+fn a_crushed_balloon_holds_its_volume_throws_nothing_and_reinflates() {
+    let scene = library::load_scene("balloon").expect("loads");
     for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
-        let c = crush(mass, gap);
+        let c = crush::crush(*scene.settings(), scene.dt(), mass, gap);
+        println!("{mass} kg from {gap} m: {c:?}");
         assert!(
             c.worst < 0.01,
             "{mass} kg: volume off by {:.2}%",
@@ -148,34 +89,40 @@ fn a_crushed_balloon_holds_its_volume_and_reinflates() {
             100.0 * c.freed
         );
         assert!(
-            c.skin < 5.0 * c.plate,
-            "{mass} kg: skin {} m/s, plate {} m/s",
-            c.skin,
-            c.plate
+            c.skin.window <= c.plate.window,
+            "{mass} kg: over {} s skin {} m/s, plate {} m/s",
+            crush::WINDOW,
+            c.skin.window,
+            c.plate.window
+        );
+        assert!(
+            c.skin.step < 3.0 * c.plate.step,
+            "{mass} kg: per step skin {} m/s, plate {} m/s",
+            c.skin.step,
+            c.plate.step
         );
     }
 }
 
-/// Target not reached: no skin particle faster than the plate. Under the
-/// resting plate the skin particles pinched at the rim of the contact jitter
-/// faster than the plate ever moves: at the scene's 16 substeps × 10
-/// iterations, 20 kg from 1 cm: skin 5.53 m/s, plate 1.73 m/s (3.2×); 50 kg
-/// laid on: 7.55 and 2.20 m/s (3.4×). No stepping tried brings it under the
-/// plate, so the scene keeps its settings (`cargo run --release -p
-/// quiver-scene --example balloon_crush`, 2026-12-18, 20 kg / 50 kg): 20
-/// iterations 3.8× / 5.1×, 40 iterations 9.5× / 3.4×, 32 substeps 4.6× (20
-/// kg). A speed is a substep's displacement over `h`, so the same jitter
-/// reads faster the finer the stepping; stiffer solves pinch harder.
+/// Target not reached: no skin particle faster than the plate over a single
+/// step. The slack skin's free flanks fall under gravity and are pushed back
+/// out by the gas, a few centimetres in one step, so per step the skin's
+/// fastest particle moves at 2.4× the plate's (20 kg: 4.20 against 1.77 m/s)
+/// and 2.2× (50 kg: 4.79 against 2.21 m/s) while over 0.1 s it travels no
+/// faster than the plate. Neither more iterations (20, 40), more substeps
+/// (32) nor more damping (0.3, 0.5) brings it under 2× (`cargo run --release
+/// -p quiver-scene --example balloon_crush`, 2026-12-18).
 #[test]
-#[ignore = "target not reached: pinched skin particles jitter at 3.2-3.4x the plate's speed (see the doc comment)"]
-fn a_crushed_balloon_never_outruns_the_plate() {
+#[ignore = "target not reached: per step the flapping skin moves at 2.2-2.4x the plate (see the doc comment)"]
+fn a_crushed_balloon_never_outruns_the_plate_in_a_step() {
+    let scene = library::load_scene("balloon").expect("loads");
     for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
-        let c = crush(mass, gap);
+        let c = crush::crush(*scene.settings(), scene.dt(), mass, gap);
         assert!(
-            c.skin <= c.plate,
-            "{mass} kg: skin {} m/s, plate {} m/s",
-            c.skin,
-            c.plate
+            c.skin.step <= c.plate.step,
+            "{mass} kg: per step skin {} m/s, plate {} m/s",
+            c.skin.step,
+            c.plate.step
         );
     }
 }
