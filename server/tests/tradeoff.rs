@@ -384,6 +384,59 @@ fn energy_above_the_limit_is_flagged_as_a_gain() {
     assert_eq!(fine.samples.len(), 11);
 }
 
+/// A double pendulum of two 1 kg bobs on 1 m rods, released horizontal, no
+/// damping, with the Jacobi relaxation factor `{relaxation}`.
+fn double_pendulum(relaxation: f64) -> String {
+    format!(
+        "[world]\nname = \"double-pendulum\"\ndamping = 0.0\nrelaxation = {relaxation:?}\n\
+         [[particle]]\nname = \"pivot\"\nposition = [0.0, 2.0, 0.0]\nmass = 0.0\n\
+         [[particle]]\nname = \"a\"\nposition = [1.0, 2.0, 0.0]\nmass = 1.0\n\
+         [[particle]]\nname = \"b\"\nposition = [2.0, 2.0, 0.0]\nmass = 1.0\n\
+         [[constraint]]\nkind = \"distance\"\na = \"pivot\"\nb = \"a\"\nlength = 1.0\n\
+         [[constraint]]\nkind = \"distance\"\na = \"a\"\nb = \"b\"\nlength = 1.0\n"
+    )
+}
+
+#[test]
+fn over_relaxed_jacobi_gains_energy_on_a_passive_pendulum_and_is_flagged() {
+    // Relaxation 2 reflects each rod's violation instead of removing it: with
+    // one iteration nothing damps the reflection and the swing gains energy;
+    // more iterations and Gauss-Seidel stay passive, as does relaxation 1.
+    let flags = |path: &str| {
+        report(&[
+            path,
+            "--seconds=2",
+            "--dt=30hz,60hz",
+            "--substeps=1",
+            "--iterations=1,4",
+            "--solver=gs,jacobi",
+            "--runs=1",
+            "--reference-dt=960hz",
+        ])
+    };
+    let (_dir, path) = scene_file("double-pendulum-2", &double_pendulum(2.0));
+    let r = flags(&path);
+    for row in &r.rows {
+        let gains =
+            row.setting.solver == quiver_physics::SolverKind::Jacobi && row.setting.iterations == 1;
+        match row.unstable {
+            Some((kind, at)) => {
+                assert!(gains, "{} flagged {kind} at {at} s", row.setting);
+                assert_eq!(kind, tradeoff::measure::Instability::EnergyGain);
+                assert!(at < 1.0, "{}: {at} s", row.setting);
+            }
+            None => assert!(!gains, "{} not flagged", row.setting),
+        }
+    }
+    let mut text = Vec::new();
+    r.write_text(&mut text).expect("text");
+    let text = String::from_utf8(text).expect("UTF-8");
+    assert!(text.contains("UNSTABLE energy-gain"), "{text}");
+    let (_dir, path) = scene_file("double-pendulum-1", &double_pendulum(1.0));
+    let r = flags(&path);
+    assert!(r.rows.iter().all(|row| row.is_stable()), "{:?}", r.rows);
+}
+
 #[test]
 fn spin_and_swing_retention_rise_with_substeps() {
     let (_dir, path) = scene_file("pendulum-spin", PENDULUM_60);
