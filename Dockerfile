@@ -14,14 +14,20 @@ ARG RUST_IMAGE=rust:1-bookworm
 ARG RUNTIME_IMAGE=debian:bookworm-slim
 
 FROM ${RUST_IMAGE} AS build
-# The agones crate compiles Agones's protobuf definitions: it needs protoc.
-RUN command -v protoc >/dev/null || { apt-get update \
-    && apt-get install -y --no-install-recommends protobuf-compiler \
+# The agones crate compiles Agones's protobuf definitions: it needs protoc
+# and protobuf's own definitions (google/protobuf/*.proto, libprotobuf-dev).
+RUN { command -v protoc && [ -f /usr/include/google/protobuf/descriptor.proto ]; } >/dev/null \
+    || { apt-get update \
+    && apt-get install -y --no-install-recommends protobuf-compiler libprotobuf-dev \
     && rm -rf /var/lib/apt/lists/*; }
 WORKDIR /src
 COPY . .
 RUN cargo build --release --locked -p quiver-server \
     && cp target/release/quiver-server /quiver-server
+# The release profile keeps line tables for readable backtraces on the
+# host; the image drops them (about four fifths of the binary) and keeps
+# the symbols, so a backtrace still names its functions.
+RUN strip --strip-debug /quiver-server
 
 FROM ${RUNTIME_IMAGE}
 RUN useradd --system --uid 10001 --home-dir /data quiver \
