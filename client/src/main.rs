@@ -451,12 +451,11 @@ async fn run(
     let bar = progress(live.clone(), config.bots, quiet);
     let started = Instant::now();
     let cpu_before = quiver_flags::process::cpu_seconds();
-    let prediction = match config.client.prediction {
-        None => "none",
-        Some(PredictionScope::Players) => "players",
-        Some(PredictionScope::Scene) => "scene",
-    };
-    let input_rate = format!("{:?}", config.client.input_rate).to_lowercase();
+    let prediction = config
+        .client
+        .prediction
+        .map_or("none", PredictionScope::name);
+    let input_rate = config.client.input_rate.name();
     let attack = async move {
         match attack {
             Some((after, config)) => {
@@ -472,7 +471,7 @@ async fn run(
     let _ = bar.await;
     let mut report = Report::from_outcomes(&outcomes?, started.elapsed().as_secs_f64());
     report.prediction = prediction.to_string();
-    report.input_rate = input_rate;
+    report.input_rate = input_rate.to_string();
     if let (Some(before), Some(after)) = (cpu_before, quiver_flags::process::cpu_seconds()) {
         report.set_own_cpu(after - before);
     }

@@ -64,6 +64,14 @@ pub enum InputRate {
 }
 
 impl InputRate {
+    /// The rate's name, as flags and reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            InputRate::Tick => "tick",
+            InputRate::Snapshot => "snapshot",
+        }
+    }
+
     /// Ticks one datagram covers at `snapshot_hz` snapshots and a `dt`
     /// step (at least 1, at most half the history, so every input is
     /// repeated in a second datagram).

@@ -75,7 +75,8 @@ pub struct ClientMetrics {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ServerCpu {
     first_cpu_s: Option<f64>,
-    newest: Option<(Duration, f64, u32)>,
+    /// When the newest message came and the players it counted.
+    newest: Option<(Duration, u32)>,
     /// CPU seconds of the server's process over the window.
     pub cpu_s: f64,
     pub player_seconds: f64,
@@ -88,10 +89,10 @@ impl ServerCpu {
             return;
         }
         let first = *self.first_cpu_s.get_or_insert(cpu_s);
-        if let Some((at, _, players)) = self.newest {
+        if let Some((at, players)) = self.newest {
             self.player_seconds += f64::from(players) * now.saturating_sub(at).as_secs_f64();
         }
-        self.newest = Some((now, cpu_s, clients));
+        self.newest = Some((now, clients));
         self.cpu_s = (cpu_s - first).max(0.0);
     }
 

@@ -65,6 +65,16 @@ pub enum PredictionScope {
     Players,
 }
 
+impl PredictionScope {
+    /// The scope's name, as flags and reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PredictionScope::Scene => "scene",
+            PredictionScope::Players => "players",
+        }
+    }
+}
+
 /// Why prediction could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
