@@ -119,9 +119,9 @@ impl Counts {
 /// The server runtime's thread name, by which its CPU is told apart.
 const SERVER_THREADS: &str = "ceiling-server";
 
-/// User + system CPU seconds in one `/proc` stat line (100 ticks a second),
-/// with the thread's name.
-fn stat_cpu(stat: &str) -> Option<(String, f64)> {
+/// User + system CPU seconds of one thread's `/proc` stat line (100 ticks
+/// a second), with the thread's name.
+fn thread_cpu(stat: &str) -> Option<(String, f64)> {
     let name = stat.split_once('(')?.1.rsplit_once(')')?.0.to_string();
     // Fields after the command's closing parenthesis; utime and stime are
     // the 14th and 15th fields of the whole line.
@@ -131,25 +131,24 @@ fn stat_cpu(stat: &str) -> Option<(String, f64)> {
     Some((name, (ticks(11)? + ticks(12)?) / 100.0))
 }
 
-/// CPU seconds so far: the whole process, and its server threads'.
-fn cpu_seconds() -> (f64, f64) {
-    let total = std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| stat_cpu(&s))
-        .map_or(f64::NAN, |(_, cpu)| cpu);
+/// CPU seconds so far: the whole process (as the load test and the server
+/// read their own, [`quiver_flags::process::cpu_seconds`]), and its server
+/// threads' (which only `/proc`'s per-thread lines tell apart).
+fn cpu_seconds() -> Result<(f64, f64)> {
+    let total = quiver_flags::process::cpu_seconds()
+        .context("this platform does not say the process's CPU time")?;
     let mut server = 0.0;
-    if let Ok(tasks) = std::fs::read_dir("/proc/self/task") {
-        for task in tasks.flatten() {
-            if let Some((name, cpu)) = std::fs::read_to_string(task.path().join("stat"))
-                .ok()
-                .and_then(|s| stat_cpu(&s))
-                && name == SERVER_THREADS
-            {
-                server += cpu;
-            }
+    let tasks = std::fs::read_dir("/proc/self/task").context("reading /proc/self/task")?;
+    for task in tasks.flatten() {
+        if let Some((name, cpu)) = std::fs::read_to_string(task.path().join("stat"))
+            .ok()
+            .and_then(|s| thread_cpu(&s))
+            && name == SERVER_THREADS
+        {
+            server += cpu;
         }
     }
-    (total, server)
+    Ok((total, server))
 }
 
 /// The server side: accepts connections, counts their datagrams, and sends
@@ -298,9 +297,9 @@ fn main() -> Result<()> {
         tokio::time::sleep(Duration::from_secs(2)).await;
         server_counts.take();
         client_counts.take();
-        let (cpu_before, start) = (cpu_seconds(), Instant::now());
+        let (cpu_before, start) = (cpu_seconds()?, Instant::now());
         tokio::time::sleep(Duration::from_secs_f64(traffic.seconds)).await;
-        let (cpu_after, wall) = (cpu_seconds(), start.elapsed().as_secs_f64());
+        let (cpu_after, wall) = (cpu_seconds()?, start.elapsed().as_secs_f64());
         let (down_sent, up_received) = server_counts.take();
         let (up_sent, down_received) = client_counts.take();
         stop.store(true, Ordering::Relaxed);

@@ -313,10 +313,7 @@ fn sample(
 /// Every rigid body of the snapshots at server time `time`.
 pub fn bodies_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedBody> {
     let timeline = Timeline::new(buffer, time);
-    let ids = timeline.keys(
-        |s| s.bodies.keys().copied(),
-        timeline.retired.bodies.keys().copied(),
-    );
+    let ids = timeline.keys(|s| s.bodies.keys(), timeline.retired.bodies.keys());
     ids.into_iter()
         .filter_map(|id| body_on(&timeline, time, id))
         .collect()
@@ -347,10 +344,7 @@ fn body_on(timeline: &Timeline<'_>, time: f64, id: u32) -> Option<RenderedBody> 
 /// Every free particle of the snapshots at server time `time`.
 pub fn particles_at(buffer: &SnapshotBuffer, time: f64) -> Vec<RenderedParticle> {
     let timeline = Timeline::new(buffer, time);
-    let ids = timeline.keys(
-        |s| s.particles.keys().copied(),
-        timeline.retired.particles.keys().copied(),
-    );
+    let ids = timeline.keys(|s| s.particles.keys(), timeline.retired.particles.keys());
     ids.into_iter()
         .filter_map(|index| particle_on(&timeline, time, index))
         .collect()

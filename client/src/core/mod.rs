@@ -15,10 +15,12 @@
 //!   replay, within a [`replay_budget`]), shown with a smoothed [`correction`];
 //! - [`update`]: what a frame takes and gives; [`outbox`]: what waits for
 //!   the driver; [`metrics`]: what a bot or load test reports; [`session`]:
-//!   the phase, options and counters.
+//!   the phase, options and counters; [`keyed`]: a snapshot's entities as
+//!   flat arrays.
 
 pub mod correction;
 pub mod interpolation;
+pub mod keyed;
 mod lead;
 pub mod metrics;
 mod outbox;

@@ -433,11 +433,17 @@ impl Predictor {
         snapshot
             .particles
             .range(self.first_player..)
-            .filter(|(index, _)| **index != self.server_avatar)
-            .filter_map(|(index, particle)| {
+            .iter()
+            .filter(|particle| particle.index != self.server_avatar)
+            .filter_map(|particle| {
                 let at = quantize::position_from(particle.position);
-                ((at - position).length() <= TOUCH_RADIUS)
-                    .then(|| (*index, at, quantize::velocity_from(particle.velocity)))
+                ((at - position).length() <= TOUCH_RADIUS).then(|| {
+                    (
+                        particle.index,
+                        at,
+                        quantize::velocity_from(particle.velocity),
+                    )
+                })
             })
             .collect()
     }
@@ -479,8 +485,8 @@ impl Predictor {
         }
         // Scene particles have the server's indices (below the avatar's).
         let scene_end = self.first_player.min(self.avatar.0);
-        for (&index, particle) in snapshot.particles.range(..scene_end) {
-            let id = ParticleId(index);
+        for particle in snapshot.particles.range(..scene_end) {
+            let id = ParticleId(particle.index);
             let _ = self
                 .world
                 .teleport(id, quantize::position_from(particle.position));

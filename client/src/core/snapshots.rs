@@ -11,6 +11,9 @@
 //! A delta names its baseline's tick; a part is refused unless this buffer
 //! holds exactly that snapshot, complete (a stale or unknown baseline can
 //! never be applied to the wrong state).
+//!
+//! Each snapshot's entities, and the retired ones, are flat arrays sorted by
+//! key ([`Keyed`]).
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -19,6 +22,8 @@ use quiver_physics::DVec3;
 use quiver_protocol::ProtocolError;
 use quiver_protocol::datagram::{BodyState, ParticleState, SnapshotBody, SnapshotHeader};
 use quiver_protocol::snapshot::{codec, quantize};
+
+use super::keyed::Keyed;
 
 /// How many snapshot ticks are kept (at least the server's baseline ring).
 const KEEP: usize = 64;
@@ -33,8 +38,8 @@ pub struct ReceivedSnapshot {
     pub received_at: Duration,
     pub parts_expected: u16,
     pub parts_received: u16,
-    pub bodies: BTreeMap<u32, BodyState>,
-    pub particles: BTreeMap<u32, ParticleState>,
+    pub bodies: Keyed<BodyState>,
+    pub particles: Keyed<ParticleState>,
     /// The tick this snapshot's parts are deltas against (0: full).
     pub baseline: u64,
     seen: Vec<bool>,
@@ -75,19 +80,17 @@ pub struct SnapshotBuffer {
 /// far away, which the server sends rarely.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Retired {
-    pub bodies: BTreeMap<u32, (f64, BodyState)>,
-    pub particles: BTreeMap<u32, (f64, ParticleState)>,
+    pub bodies: Keyed<(f64, BodyState)>,
+    pub particles: Keyed<(f64, ParticleState)>,
 }
 
 impl Retired {
-    fn absorb(&mut self, snapshot: ReceivedSnapshot) {
+    fn absorb(&mut self, snapshot: &ReceivedSnapshot) {
         let time = snapshot.server_time;
-        for (id, b) in snapshot.bodies {
-            self.bodies.insert(id, (time, b));
-        }
-        for (index, p) in snapshot.particles {
-            self.particles.insert(index, (time, p));
-        }
+        self.bodies
+            .merge(snapshot.bodies.values().map(|&b| (time, b)));
+        self.particles
+            .merge(snapshot.particles.values().map(|&p| (time, p)));
     }
 }
 
@@ -151,8 +154,8 @@ impl SnapshotBuffer {
                 received_at: now,
                 parts_expected: header.parts,
                 parts_received: 0,
-                bodies: BTreeMap::new(),
-                particles: BTreeMap::new(),
+                bodies: Keyed::default(),
+                particles: Keyed::default(),
                 baseline: header.baseline,
                 seen: vec![false; usize::from(header.parts)],
                 state: None,
@@ -160,22 +163,18 @@ impl SnapshotBuffer {
         entry.seen[usize::from(header.part)] = true;
         entry.parts_received += 1;
         entry.ack_input = entry.ack_input.max(header.ack_input);
-        for b in decoded.bodies {
-            entry.bodies.insert(b.id, b);
-        }
-        for p in decoded.particles {
-            entry.particles.insert(p.index, p);
-        }
+        entry.bodies.merge(decoded.bodies);
+        entry.particles.merge(decoded.particles);
         let complete = entry.is_complete();
         if complete {
             entry.state = Some(SnapshotBody {
-                bodies: entry.bodies.values().copied().collect(),
-                particles: entry.particles.values().copied().collect(),
+                bodies: entry.bodies.as_slice().to_vec(),
+                particles: entry.particles.as_slice().to_vec(),
             });
         }
         while self.by_tick.len() > KEEP {
             if let Some((_, oldest)) = self.by_tick.pop_first() {
-                self.retired.absorb(oldest);
+                self.retired.absorb(&oldest);
             }
         }
         Ok(complete)
@@ -188,16 +187,12 @@ impl SnapshotBuffer {
 
     /// The newest state held of every rigid body, in id order.
     pub fn latest_bodies(&self) -> Vec<BodyState> {
-        let mut latest: BTreeMap<u32, BodyState> = self
-            .retired
-            .bodies
-            .iter()
-            .map(|(&id, (_, b))| (id, *b))
-            .collect();
+        let mut latest = Keyed::default();
+        latest.merge(self.retired.bodies.values().map(|&(_, b)| b));
         for s in self.by_tick.values() {
-            latest.extend(s.bodies.iter().map(|(&id, b)| (id, *b)));
+            latest.merge(s.bodies.values().copied());
         }
-        latest.into_values().collect()
+        latest.as_slice().to_vec()
     }
 
     /// Parts refused so far (bad, inconsistent, or without their baseline).
@@ -227,8 +222,9 @@ impl SnapshotBuffer {
         };
         newest
             .particles
-            .values()
-            .filter(|p| p.index >= first_avatar && p.index != own)
+            .range(first_avatar..)
+            .iter()
+            .filter(|p| p.index != own)
             .map(|p| (p.index, quantize::position_from(p.position)))
             .collect()
     }

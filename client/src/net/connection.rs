@@ -1,13 +1,14 @@
 //! [`Connection`]: one QUIC connection to a server running a [`ClientCore`].
 //!
-//! A reader task forwards stream chunks and datagrams to the connection's
-//! queue; a writer task owns the send half of the control stream, so a frame
-//! is never half-written when a caller drops a future. `next_event` feeds the
-//! core and hands back its events; it is cancel-safe.
+//! `next_event` reads the control stream and the datagrams itself (quinn's
+//! reads are cancel-safe), feeds the core and hands back its events; it is
+//! cancel-safe. A writer task owns the send half of the control stream, so a
+//! frame is never half-written when a caller drops a future. Reading in the
+//! caller's task, not a reader task's, saves every datagram a task wake-up
+//! and a queue hop: a swarm's process receives thousands a second.
 
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use bytes::Bytes;
@@ -25,14 +26,12 @@ use crate::core::{ClientCore, ClientEvent, ClientOptions, ClientTransmit, Contro
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 /// Largest stream chunk read at once.
 const CHUNK: usize = 64 * 1024;
-/// Received items waiting for `next_event`; the reader waits when it is full.
-const QUEUE: usize = 1024;
-/// Datagrams waiting for `next_event` beyond which new ones are dropped
-/// (about a second of snapshots): a client that falls behind sheds stale
-/// state instead of queueing seconds of it, which would also delay its
-/// `Pong`s, raise its measured round trip and its input lead, and keep it
-/// behind. Stream chunks are never dropped.
-const MAX_WAITING_DATAGRAMS: usize = 32;
+/// Datagram bytes quinn holds for `next_event` before it drops the oldest
+/// (about a second of snapshots at 1,200 bytes): a client that falls behind
+/// sheds stale state instead of queueing seconds of it, which would also
+/// delay its `Pong`s, raise its measured round trip and its input lead, and
+/// keep it behind. Stream chunks are never dropped.
+const DATAGRAM_RECEIVE_BUFFER: usize = 32 * 1200;
 
 /// Where to connect and how to trust the server.
 #[derive(Clone, Debug)]
@@ -71,15 +70,18 @@ impl ConnectOptions {
     }
 }
 
-enum Incoming {
-    Stream(Bytes),
-    Datagram(Bytes),
-    Closed(String),
-}
-
 enum Outgoing {
     Frame(Vec<u8>),
     Close(String),
+}
+
+/// What one read of the connection gave.
+enum Received {
+    Stream(Bytes),
+    Datagram(Bytes),
+    /// The server finished the control stream (datagrams may still come).
+    Finished,
+    Closed(String),
 }
 
 /// A live session with a server.
@@ -90,22 +92,13 @@ pub struct Connection {
     /// Held so the UDP endpoint lives as long as the connection (it may be shared).
     _endpoint: quinn::Endpoint,
     quic: quinn::Connection,
-    incoming: mpsc::Receiver<Incoming>,
+    /// The control stream's receive half; `None` once the server finished it.
+    recv: Option<quinn::RecvStream>,
     control: mpsc::UnboundedSender<Outgoing>,
     writer: JoinHandle<()>,
     transport_gone: bool,
-    /// Datagrams the reader dropped because too many were waiting.
-    shed: Arc<AtomicU64>,
-}
-
-impl std::fmt::Debug for Incoming {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Incoming::Stream(b) => write!(f, "Stream({} bytes)", b.len()),
-            Incoming::Datagram(b) => write!(f, "Datagram({} bytes)", b.len()),
-            Incoming::Closed(r) => write!(f, "Closed({r})"),
-        }
-    }
+    /// Datagrams handed to the core.
+    datagrams_read: u64,
 }
 
 impl std::fmt::Debug for Outgoing {
@@ -194,14 +187,6 @@ impl Connection {
         let (send, recv) = tokio::time::timeout(options.handshake_timeout, quic.open_bi())
             .await
             .map_err(|_| fail("opening the control stream timed out".into()))??;
-        let (incoming_tx, incoming) = mpsc::channel(QUEUE);
-        let shed = Arc::new(AtomicU64::new(0));
-        tokio::spawn(read_connection(
-            quic.clone(),
-            recv,
-            incoming_tx,
-            shed.clone(),
-        ));
         let (control, control_rx) = mpsc::unbounded_channel();
         let writer = tokio::spawn(write_control(quic.clone(), send, control_rx));
         let start = Instant::now();
@@ -210,11 +195,11 @@ impl Connection {
             start,
             _endpoint: endpoint,
             quic,
-            incoming,
+            recv: Some(recv),
             control,
             writer,
             transport_gone: false,
-            shed,
+            datagrams_read: 0,
         };
         connection.flush();
         Ok(connection)
@@ -226,9 +211,11 @@ impl Connection {
     }
 
     /// Datagrams dropped on arrival because this client was too far behind
-    /// to use them (see [`MAX_WAITING_DATAGRAMS`]).
+    /// to use them (see [`DATAGRAM_RECEIVE_BUFFER`]): those the transport
+    /// received and `next_event` has not read (the few still waiting count).
     pub fn datagrams_shed(&self) -> u64 {
-        self.shed.load(Ordering::Relaxed)
+        let received = self.quic.stats().frame_rx.datagram;
+        received.saturating_sub(self.datagrams_read)
     }
 
     pub fn core(&self) -> &ClientCore {
@@ -251,20 +238,41 @@ impl Connection {
             if self.transport_gone {
                 return None;
             }
-            let item = self.incoming.recv().await;
+            let item = Self::receive(&self.quic, &mut self.recv).await;
             let now = self.now();
             match item {
-                Some(Incoming::Stream(bytes)) => self.core.handle_stream_bytes(now, &bytes),
-                Some(Incoming::Datagram(bytes)) => self.core.handle_datagram(now, &bytes),
-                Some(Incoming::Closed(reason)) => {
+                Received::Stream(bytes) => self.core.handle_stream_bytes(now, &bytes),
+                Received::Datagram(bytes) => {
+                    self.datagrams_read += 1;
+                    self.core.handle_datagram(now, &bytes);
+                }
+                Received::Finished => self.recv = None,
+                Received::Closed(reason) => {
                     self.transport_gone = true;
                     self.core.transport_closed(&reason);
                 }
-                None => {
-                    self.transport_gone = true;
-                    self.core.transport_closed("reader stopped");
-                }
             }
+        }
+    }
+
+    /// The next stream chunk or datagram; cancel-safe, as quinn's reads are.
+    async fn receive(quic: &quinn::Connection, recv: &mut Option<quinn::RecvStream>) -> Received {
+        let stream = async {
+            match recv {
+                Some(recv) => recv.read_chunk(CHUNK, true).await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            chunk = stream => match chunk {
+                Ok(Some(chunk)) => Received::Stream(chunk.bytes),
+                Ok(None) => Received::Finished,
+                Err(e) => Received::Closed(e.to_string()),
+            },
+            datagram = quic.read_datagram() => match datagram {
+                Ok(bytes) => Received::Datagram(bytes),
+                Err(e) => Received::Closed(e.to_string()),
+            },
         }
     }
 
@@ -370,7 +378,7 @@ async fn probe_port(addr: SocketAddr) -> Option<()> {
 const PROBE_WAIT: Duration = Duration::from_millis(300);
 
 /// The QUIC transport settings of a client connection: keep-alive and idle
-/// timeout as `options` say.
+/// timeout as `options` say, and [`DATAGRAM_RECEIVE_BUFFER`].
 pub fn client_transport(options: &ConnectOptions) -> Result<quinn::TransportConfig, NetError> {
     let mut transport = quinn::TransportConfig::default();
     transport.keep_alive_interval(Some(options.keep_alive));
@@ -378,6 +386,7 @@ pub fn client_transport(options: &ConnectOptions) -> Result<quinn::TransportConf
         quinn::IdleTimeout::try_from(options.idle_timeout)
             .map_err(|e| NetError::Quic(e.to_string()))?,
     ));
+    transport.datagram_receive_buffer_size(Some(DATAGRAM_RECEIVE_BUFFER));
     Ok(transport)
 }
 
@@ -413,43 +422,6 @@ pub fn udp_socket(addr: SocketAddr) -> std::io::Result<std::net::UdpSocket> {
     let _ = socket.set_send_buffer_size(SOCKET_BUFFER);
     socket.bind(&addr.into())?;
     Ok(socket.into())
-}
-
-/// Forwards stream chunks and datagrams until the connection ends; drops
-/// (and counts in `shed`) a datagram that finds [`MAX_WAITING_DATAGRAMS`]
-/// items waiting.
-async fn read_connection(
-    quic: quinn::Connection,
-    mut recv: quinn::RecvStream,
-    out: mpsc::Sender<Incoming>,
-    shed: Arc<AtomicU64>,
-) {
-    let mut stream_open = true;
-    loop {
-        let item = tokio::select! {
-            chunk = recv.read_chunk(CHUNK, true), if stream_open => match chunk {
-                Ok(Some(chunk)) => Incoming::Stream(chunk.bytes),
-                Ok(None) => {
-                    stream_open = false;
-                    continue;
-                }
-                Err(e) => Incoming::Closed(e.to_string()),
-            },
-            datagram = quic.read_datagram() => match datagram {
-                Ok(bytes) => Incoming::Datagram(bytes),
-                Err(e) => Incoming::Closed(e.to_string()),
-            },
-        };
-        let waiting = out.max_capacity() - out.capacity();
-        if matches!(item, Incoming::Datagram(_)) && waiting >= MAX_WAITING_DATAGRAMS {
-            shed.fetch_add(1, Ordering::Relaxed);
-            continue;
-        }
-        let last = matches!(item, Incoming::Closed(_));
-        if out.send(item).await.is_err() || last {
-            return;
-        }
-    }
 }
 
 /// Writes control frames in order; on `Close`, finishes the stream, waits

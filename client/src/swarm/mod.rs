@@ -4,6 +4,14 @@
 //! often as its inputs go (every tick, or once per snapshot); the
 //! swarm ramps them up, shows live counts, and gathers each bot's metrics for
 //! the [`report`].
+//!
+//! The ramp is paced by what the server admits as well as by its rate: a
+//! swarm's bots all come from one address, and a server's admission gate
+//! sets up only a few connections of one source at once (a flood's defence),
+//! refusing the rest. At most [`SETTING_UP`] bots are between their first
+//! Initial and their `Welcome` at a time; the others wait their turn, so
+//! that none spends its connect deadline on refusals while an overloaded
+//! machine finishes the handshakes before it.
 
 pub mod attack;
 pub mod report;
@@ -16,6 +24,7 @@ use std::time::{Duration, Instant};
 
 use quiver_physics::rng::SplitMix64;
 use quiver_protocol::token::{self, TokenClaims, TokenSecret};
+use tokio::sync::Semaphore;
 
 use crate::bot::{Behaviour, Brain};
 use crate::core::{
@@ -25,6 +34,10 @@ use crate::net::{CertPin, ConnectOptions, Connection, NetError, connection::clie
 
 pub use report::{BotOutcome, Report};
 pub use thresholds::Thresholds;
+
+/// Bots being set up at once: the server's default per-source limit
+/// (`quiver-server`'s admission gate), which more only turn into refusals.
+pub const SETTING_UP: usize = 8;
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -92,6 +105,7 @@ pub struct Live {
 /// Runs the swarm until every bot finished (its duration, or a failure).
 pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>, NetError> {
     let endpoint = client_endpoint(config.server)?;
+    let setting_up = Arc::new(Semaphore::new(SETTING_UP));
     let started = Instant::now();
     let mut tasks = Vec::with_capacity(config.bots);
     for k in 0..config.bots {
@@ -114,6 +128,7 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
         );
         tasks.push(tokio::spawn(run_bot(
             endpoint.clone(),
+            setting_up.clone(),
             options,
             config.client,
             brain,
@@ -185,9 +200,11 @@ fn frame_timer(core: &crate::core::ClientCore) -> tokio::time::Interval {
     frame
 }
 
-/// One bot: connect, wait for `Welcome`, play for `duration`, leave.
+/// One bot: wait for a place among those `setting_up`, connect, wait for
+/// `Welcome` (freeing the place), play for `duration`, leave.
 async fn run_bot(
     endpoint: quinn::Endpoint,
+    setting_up: Arc<Semaphore>,
     options: ConnectOptions,
     client: ClientOptions,
     mut brain: Brain,
@@ -195,6 +212,8 @@ async fn run_bot(
     live: Arc<Live>,
 ) -> BotOutcome {
     let name = options.name.clone();
+    // The semaphore is never closed; were it, the bot would go unpaced.
+    let mut place = setting_up.acquire_owned().await.ok();
     live.attempted.fetch_add(1, Ordering::Relaxed);
     let mut connection = match Connection::connect_on(endpoint, options, client).await {
         Ok(c) => c,
@@ -223,6 +242,7 @@ async fn run_bot(
                 Some(ClientEvent::Welcome { client_id, avatar }) => {
                     tracing::debug!("{name}: joined as client {client_id}, avatar {avatar}");
                     welcomed_at = Some(Instant::now());
+                    place = None;
                     live.connected.fetch_add(1, Ordering::Relaxed);
                     frame = frame_timer(connection.core());
                 }
@@ -254,6 +274,7 @@ async fn run_bot(
             }
         }
     }
+    drop(place);
     let connected = welcomed_at.is_some();
     if dropped.is_some() && connected {
         live.dropped.fetch_add(1, Ordering::Relaxed);
