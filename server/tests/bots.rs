@@ -109,6 +109,42 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
     Ok(())
 }
 
+#[test]
+fn a_swarm_started_all_at_once_is_paced_by_the_gate_not_refused() -> anyhow::Result<()> {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let data = scratch_dir("bots-at-once");
+    let mut server = start_server(&data, 64)?;
+    let runtime = tokio::runtime::Runtime::new()?;
+    // Four times the gate's default per-source limit, every bot due at once,
+    // from the one loopback address.
+    let bots = 4 * swarm::SETTING_UP;
+    let config = SwarmConfig {
+        server: server.addr,
+        pin: server.pin()?,
+        bots,
+        ramp_per_s: 0.0,
+        duration: Duration::from_secs(2),
+        behaviour: Behaviour::Idle,
+        seed: 5,
+        client: ClientOptions {
+            prediction: None,
+            ..ClientOptions::default()
+        },
+        token: None,
+        mint: None,
+        names: Names::default(),
+        first_index: 0,
+    };
+    let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
+    let report = Report::from_outcomes(&outcomes, 2.0);
+    assert_eq!(report.connected, bots, "{:?}", report.first_errors);
+    assert_eq!(server.counter("setup_refused_source")?, 0);
+    assert_eq!(server.counter("joins")?, bots as u64);
+    server.signal("TERM")?;
+    assert!(server.wait_exit(Duration::from_secs(10))?.success());
+    Ok(())
+}
+
 /// Plays one client until `until`, returning the jumps of the shown avatar
 /// in each frame beyond its own motion (`|Δshown - v Δt|`) once it is
 /// predicted, and how the shown samples were made.
@@ -283,7 +319,6 @@ fn a_client_that_falls_behind_sheds_stale_snapshots_instead_of_queueing_them() -
         }
         // The client stalls for 3 s: ~90 snapshots arrive meanwhile.
         tokio::time::sleep(Duration::from_secs(3)).await;
-        let shed = connection.datagrams_shed();
         // What was kept is about a second's worth, read at once.
         let mut drained = 0;
         while let Ok(Some(_)) =
@@ -292,6 +327,8 @@ fn a_client_that_falls_behind_sheds_stale_snapshots_instead_of_queueing_them() -
             drained += 1;
             assert!(drained < 500, "events kept coming");
         }
+        // Read once nothing waits: what arrived and was never read.
+        let shed = connection.datagrams_shed();
         println!("shed {shed} datagrams during the stall, {drained} events kept");
         assert!(shed >= 40, "only {shed} shed");
         assert!(drained <= 80, "{drained} events were queued");

@@ -324,10 +324,7 @@ fn under_a_tight_budget_every_snapshot_goes_with_the_own_avatar_and_the_budget_h
         );
     }
     // Priority rotates: over the buffer's 64 snapshots many bodies were sent.
-    let mut seen: Vec<u32> = snapshots
-        .iter()
-        .flat_map(|s| s.bodies.keys().copied())
-        .collect();
+    let mut seen: Vec<u32> = snapshots.iter().flat_map(|s| s.bodies.keys()).collect();
     seen.sort_unstable();
     seen.dedup();
     assert!(

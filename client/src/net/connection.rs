@@ -26,12 +26,14 @@ use crate::core::{ClientCore, ClientEvent, ClientOptions, ClientTransmit, Contro
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 /// Largest stream chunk read at once.
 const CHUNK: usize = 64 * 1024;
-/// Datagram bytes quinn holds for `next_event` before it drops the oldest
-/// (about a second of snapshots at 1,200 bytes): a client that falls behind
-/// sheds stale state instead of queueing seconds of it, which would also
-/// delay its `Pong`s, raise its measured round trip and its input lead, and
-/// keep it behind. Stream chunks are never dropped.
-const DATAGRAM_RECEIVE_BUFFER: usize = 32 * 1200;
+/// Datagram bytes quinn holds for `next_event` before it drops the oldest:
+/// a quarter of a second of a playground bot's snapshots (300 to 450 bytes, 30
+/// a second), more of small deltas. A client that falls behind keeps the
+/// newest few, which are all its interpolation and prediction use, instead
+/// of queueing seconds of stale ones, which would also delay its `Pong`s,
+/// raise its measured round trip and its input lead, and keep it behind.
+/// Stream chunks are never dropped.
+const DATAGRAM_RECEIVE_BUFFER: usize = 3 * 1024;
 
 /// Where to connect and how to trust the server.
 #[derive(Clone, Debug)]

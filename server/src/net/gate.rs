@@ -61,6 +61,9 @@ impl Default for GateLimits {
     /// Eight joins at once from one address (a household or a LAN party
     /// behind one NAT), 256 from everyone: a second's worth of a busy
     /// server's joins, each finished or timed out within [`SETUP_TIMEOUT`].
+    /// A load test is one address too: `quiver-client load` sets up eight
+    /// bots at a time (its `swarm::SETTING_UP`), so this limit paces its
+    /// ramp instead of refusing it, and stays what stops a pre-auth flood.
     fn default() -> Self {
         Self {
             retry: RetryPolicy::Always,
