@@ -1,7 +1,8 @@
 //! The `balloon` scene's balloon crushed under a heavy plate at other
-//! steppings: how fast its fastest skin particle and its fastest plate
-//! particle move (over whole steps and over 0.1 s windows), how well the
-//! volume holds, and whether it re-inflates, per setting. The evidence behind
+//! steppings and deformation dampings: how fast its fastest skin particle
+//! and its fastest plate particle move (over whole steps and over 0.1 s
+//! windows), how well the volume holds, and whether it re-inflates, per
+//! setting. The evidence behind
 //! the scene's settings (`scenes/balloon.toml`) and the figures in
 //! `scene/tests/balloon.rs`; the measurement is `scene/tests/crush/mod.rs`.
 //!
@@ -15,23 +16,33 @@ use quiver_scene::library;
 fn main() {
     let scene = library::load_scene("balloon").expect("loads");
     let base = *scene.settings();
-    for (substeps, iterations, damping) in [
-        (16, 10, base.damping),
-        (16, 20, base.damping),
-        (16, 40, base.damping),
-        (32, 10, base.damping),
-        (8, 20, base.damping),
-        (16, 10, 0.3),
-        (16, 10, 0.5),
+    let balloon = crush::scene_balloon(&scene);
+    let scene_damping = balloon.deformation_damping;
+    for (substeps, iterations, damping, deformation) in [
+        (16, 10, base.damping, scene_damping),
+        (16, 10, base.damping, 0.0),
+        (16, 10, base.damping, 0.2),
+        (16, 10, base.damping, 0.5),
+        (16, 20, base.damping, scene_damping),
+        (32, 10, base.damping, scene_damping),
+        (16, 5, base.damping, scene_damping),
+        (16, 20, base.damping, 0.0),
+        (32, 10, base.damping, 0.0),
+        (16, 10, 0.5, 0.0),
     ] {
         let mut settings = base;
         settings.solver.substeps = substeps;
         settings.solver.iterations = iterations;
         settings.damping = damping;
+        let balloon = quiver_physics::builders::BalloonDesc {
+            deformation_damping: deformation,
+            ..balloon
+        };
         for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
-            let c = crush::crush(settings, scene.dt(), mass, gap);
+            let c = crush::crush(&balloon, settings, scene.dt(), mass, gap);
             println!(
-                "{substeps:>2} substeps x {iterations:>2} iterations, damping {damping}: {mass} kg: \
+                "{substeps:>2} substeps x {iterations:>2} iterations, damping {damping}, \
+                 deformation damping {deformation}: {mass} kg: \
                  per step skin {:.2} / plate {:.2} m/s ({:.2}x), per {} s {:.2} / {:.2} m/s \
                  ({:.2}x), volume within {:.2}%, freed {:.2}%",
                 c.skin.step,

@@ -48,7 +48,13 @@ fn keys_of(kind: BodyKindName) -> (&'static [&'static str], &'static [&'static s
         ),
         K::Balloon => (
             &["position", "radius", "mass"],
-            &["subdivisions", "pressure", "slack", "particle_radius"],
+            &[
+                "subdivisions",
+                "pressure",
+                "slack",
+                "particle_radius",
+                "deformation_damping",
+            ],
         ),
         K::SoftBox => (
             &["position", "half_extents", "mass", "stiffness"],
@@ -56,7 +62,13 @@ fn keys_of(kind: BodyKindName) -> (&'static [&'static str], &'static [&'static s
         ),
         K::SoftBalloon => (
             &["position", "radius", "mass", "stiffness"],
-            &["subdivisions", "pressure", "damping", "particle_radius"],
+            &[
+                "subdivisions",
+                "pressure",
+                "damping",
+                "particle_radius",
+                "deformation_damping",
+            ],
         ),
         K::Pile => (
             &["count", "radius", "mass", "half_width"],
@@ -157,6 +169,7 @@ impl Resolver<'_> {
                 slack: t.slack.unwrap_or(0.0),
                 particle_radius: t.particle_radius,
                 material,
+                deformation_damping: t.deformation_damping.unwrap_or(0.0),
                 ..BalloonDesc::new(position()?, radius()?, mass)
             })
         };

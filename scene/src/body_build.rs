@@ -45,6 +45,7 @@ fn blame(error: &PhysicsError) -> Option<&'static str> {
         ("balloon particle radius", "particle_radius"),
         ("balloon pressure", "pressure"),
         ("balloon slack", "slack"),
+        ("deformation damping", "deformation_damping"),
         ("soft box centre", "position"),
         ("soft box half extents", "half_extents"),
         ("soft box particle radius", "particle_radius"),

@@ -69,14 +69,19 @@ fn balloon_scene_keeps_its_volume_under_the_box() {
 /// A 20 kg plate dropped from 1 cm onto the 0.5 kg balloon and a 50 kg one
 /// laid on it, at the scene's settings: the volume holds within 1%, once the
 /// plate is lifted off the balloon takes its volume back, and nothing is
-/// thrown off: over 0.1 s no skin particle travels faster than the plate
+/// thrown off: over 0.1 s no skin particle travels faster than the plate,
+/// and over a step none moves faster than 1.5 times the plate's fastest
 /// (`cargo run --release -p quiver-scene --example balloon_crush`,
-/// 2026-12-18: 20 kg 1.35 against 1.58 m/s, 50 kg 1.84 against 1.99 m/s).
+/// 2026-12-18: over 0.1 s 20 kg 1.35 against 1.35 m/s, the skin under the
+/// plate riding with it, 50 kg 1.52 against 1.62 m/s; per step 2.17 against
+/// 1.77 and 2.54 against 2.01 m/s, 2.38 and 2.17 times without the scene's
+/// deformation damping).
 #[test]
 fn a_crushed_balloon_holds_its_volume_throws_nothing_and_reinflates() {
     let scene = library::load_scene("balloon").expect("loads");
+    let balloon = crush::scene_balloon(&scene);
     for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
-        let c = crush::crush(*scene.settings(), scene.dt(), mass, gap);
+        let c = crush::crush(&balloon, *scene.settings(), scene.dt(), mass, gap);
         println!("{mass} kg from {gap} m: {c:?}");
         assert!(
             c.worst < 0.01,
@@ -96,7 +101,7 @@ fn a_crushed_balloon_holds_its_volume_throws_nothing_and_reinflates() {
             c.plate.window
         );
         assert!(
-            c.skin.step < 3.0 * c.plate.step,
+            c.skin.step < 1.5 * c.plate.step,
             "{mass} kg: per step skin {} m/s, plate {} m/s",
             c.skin.step,
             c.plate.step
@@ -105,19 +110,26 @@ fn a_crushed_balloon_holds_its_volume_throws_nothing_and_reinflates() {
 }
 
 /// Target not reached: no skin particle faster than the plate over a single
-/// step. The slack skin's free flanks fall under gravity and are pushed back
-/// out by the gas, a few centimetres in one step, so per step the skin's
-/// fastest particle moves at 2.4× the plate's (20 kg: 4.20 against 1.77 m/s)
-/// and 2.2× (50 kg: 4.79 against 2.21 m/s) while over 0.1 s it travels no
-/// faster than the plate. Neither more iterations (20, 40), more substeps
-/// (32) nor more damping (0.3, 0.5) brings it under 2× (`cargo run --release
-/// -p quiver-scene --example balloon_crush`, 2026-12-18).
+/// step. With the scene's deformation damping the skin keeps no flapping of
+/// its own from one substep to the next, and what is left is where the
+/// plate's rim lands: a skin particle there is carried down at the plate's
+/// speed and pushed out by the gas at once, so per step it moves 1.22× the
+/// plate's fastest (20 kg: 2.17 against 1.77 m/s) and 1.26× (50 kg: 2.54
+/// against 2.01 m/s); the fastest are the icosphere's five-linked vertices.
+/// Neither 5 or 20 iterations nor 32 substeps brings it to 1× (`cargo run
+/// --release -p quiver-scene --example balloon_crush`, 2026-12-18). Tried on
+/// the volume constraint and not kept: leaving the particles in contact with
+/// the ground or the plate out of the gas's push (the skin then bounces
+/// between them: 3.9–175 m/s), a cap on one projection's longest move (the
+/// volume falls behind: 1.7–98% off below 3 mm, no gain above), and a
+/// linearised step instead of the cubic's root (no change).
 #[test]
-#[ignore = "target not reached: per step the flapping skin moves at 2.2-2.4x the plate (see the doc comment)"]
+#[ignore = "target not reached: per step the skin at the plate's rim moves at 1.2-1.3x the plate (see the doc comment)"]
 fn a_crushed_balloon_never_outruns_the_plate_in_a_step() {
     let scene = library::load_scene("balloon").expect("loads");
+    let balloon = crush::scene_balloon(&scene);
     for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
-        let c = crush::crush(*scene.settings(), scene.dt(), mass, gap);
+        let c = crush::crush(&balloon, *scene.settings(), scene.dt(), mass, gap);
         assert!(
             c.skin.step <= c.plate.step,
             "{mass} kg: per step skin {} m/s, plate {} m/s",

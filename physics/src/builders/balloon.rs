@@ -13,14 +13,13 @@
 
 use std::collections::BTreeSet;
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 
 use super::{Built, check_count, check_mass, name_body};
 use crate::bodies::BodyKind;
 use crate::error::{PhysicsError, finite_vec, in_range};
 use crate::material::Material;
 use crate::particles::{ParticleDesc, ParticleId};
-use crate::settings::WorldSettings;
 use crate::world::World;
 
 /// A balloon.
@@ -40,6 +39,12 @@ pub struct BalloonDesc {
     /// so neighbours touch and nothing slips between them.
     pub particle_radius: Option<f64>,
     pub material: Material,
+    /// The fraction, 0 to 1, of the skin's motion relative to the balloon's
+    /// rigid motion removed after every substep
+    /// ([`World::set_deformation_damping`]): the gas's inertia and viscosity,
+    /// which the volume constraint does not have. 0: none, the skin keeps the
+    /// velocity every projection gives it.
+    pub deformation_damping: f64,
 }
 
 impl BalloonDesc {
@@ -53,6 +58,7 @@ impl BalloonDesc {
             slack: 0.0,
             particle_radius: None,
             material: Material::default(),
+            deformation_damping: 0.0,
         }
     }
 }
@@ -227,56 +233,10 @@ pub fn balloon(
     }
     inflate(world, &shell, desc.pressure)?;
     let body = world.add_body(BodyKind::Balloon, &shell.particles, None)?;
+    world.set_deformation_damping(body, desc.deformation_damping)?;
     name_body(world, body, name);
     Ok(Built {
         body,
         particles: shell.particles,
-    })
-}
-
-/// [`balloon_under_plate`]'s world: the balloon's particles and the plate's.
-#[derive(Debug)]
-pub struct BalloonUnderPlate {
-    pub world: World,
-    pub balloon: Vec<ParticleId>,
-    pub plate: Vec<ParticleId>,
-}
-
-/// The crush test's setting: on a [`super::grounded_world_with`] at
-/// `settings` and `dt`, a 0.5 kg balloon of radius 0.5 m (90% pressure, 10%
-/// slack) settled for 2 s, then a 1.2 m square, 0.1 m thick plate of `mass`
-/// kg whose underside is `gap` m above the top of its skin particles.
-pub fn balloon_under_plate(
-    settings: WorldSettings,
-    dt: f64,
-    mass: f64,
-    gap: f64,
-) -> Result<BalloonUnderPlate, PhysicsError> {
-    let mut world = super::grounded_world_with(settings, dt)?;
-    let desc = BalloonDesc {
-        pressure: 0.9,
-        slack: 0.1,
-        ..BalloonDesc::new(DVec3::new(0.0, 0.55, 0.0), 0.5, 0.5)
-    };
-    let balloon = balloon(&mut world, &desc, None)?;
-    for _ in 0..(2.0 / dt).round() as usize {
-        world.step();
-    }
-    let skin = world.particles().radii()[balloon.particles[0].index()];
-    let mut top = f64::NEG_INFINITY;
-    for &p in &balloon.particles {
-        top = top.max(world.position(p)?.y + skin);
-    }
-    let first = world.particle_count();
-    let half = DVec3::new(0.6, 0.05, 0.6);
-    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
-    world.add_box(centre, half, DQuat::IDENTITY, mass, Material::default())?;
-    let plate = (first..world.particle_count())
-        .map(|i| ParticleId(i as u32))
-        .collect();
-    Ok(BalloonUnderPlate {
-        world,
-        balloon: balloon.particles,
-        plate,
     })
 }

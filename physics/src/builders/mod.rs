@@ -18,7 +18,7 @@ mod rope;
 mod soft;
 mod stacks;
 
-pub use balloon::{BalloonDesc, BalloonUnderPlate, balloon, balloon_under_plate, icosphere};
+pub use balloon::{BalloonDesc, balloon, icosphere};
 pub use cloth::{ClothDesc, ClothPin, cloth, cloth_body};
 pub use ground::{grounded_world, grounded_world_with};
 pub use pile::{PileDesc, open_box, pile, sphere_pile};

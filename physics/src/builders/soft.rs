@@ -121,6 +121,7 @@ pub fn soft_balloon(
     springs_between(world, shell.edges.iter().copied(), springs)?;
     inflate(world, &shell, desc.pressure)?;
     let body = world.add_body(BodyKind::Soft, &shell.particles, None)?;
+    world.set_deformation_damping(body, desc.deformation_damping)?;
     name_body(world, body, name);
     Ok(Built {
         body,

@@ -6,13 +6,15 @@
 //! 3. `collide`: swept tests against static colliders and this substep's contacts
 //!    (skipped when the scene has nothing that collides);
 //! 4. [`solve`]: constraint projection (Gauss-Seidel, Jacobi or most-violated-first),
-//!    then the contacts' restitution pass.
+//!    then the contacts' restitution pass, then `deformation`: the damping of
+//!    the bodies given one (their members' motion relative to each other).
 //!
 //! With substeps the four run `substeps` times with `h = dt / substeps`,
 //! over the awake particles only when some sleep; after them, islands that
 //! rest go to sleep (`crate::sleep`).
 
 pub(crate) mod collide;
+pub(crate) mod deformation;
 pub mod forces;
 pub mod integrate;
 mod jacobi;

@@ -10,6 +10,7 @@ use crate::bodies::{
 use crate::error::{PhysicsError, in_range};
 use crate::material::Material;
 use crate::particles::{ParticleDesc, ParticleId};
+use crate::step::deformation::Damped;
 
 impl World {
     pub fn bodies(&self) -> &BodySet {
@@ -184,6 +185,26 @@ impl World {
             rigid.pose.orientation = rotation;
         }
         Ok(id)
+    }
+
+    /// Damps body `id`'s deformation: after every substep's solve, each of
+    /// its particles' velocity is moved by `factor` (0 to 1) towards the
+    /// body's rigid motion, its translation and rotation untouched
+    /// (`step/deformation.rs`). 0 removes the damping.
+    pub fn set_deformation_damping(&mut self, id: BodyId, factor: f64) -> Result<(), PhysicsError> {
+        let count = self.bodies.len();
+        let body = self.bodies.get(id).ok_or(PhysicsError::UnknownHandle {
+            what: "body",
+            index: id.0,
+            count,
+        })?;
+        let factor = in_range("deformation damping", factor, 0.0, 1.0, "0 to 1")?;
+        let members = body.particles.clone();
+        self.deformation.retain(|d| d.body != id.0);
+        if factor > 0.0 {
+            self.deformation.push(Damped::new(id.0, members, factor));
+        }
+        Ok(())
     }
 
     /// Places a rigid body at `pose`, at rest.

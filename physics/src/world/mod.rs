@@ -18,6 +18,7 @@ use crate::particles::{MAX_PARTICLES, ParticleDesc, ParticleId, Particles};
 use crate::settings::{WorldSettings, validate_dt};
 use crate::sleep::Sleep;
 use crate::springs::SpringSet;
+use crate::step::deformation::{self, Damped};
 use crate::step::{
     self, JacobiLayout, StageClock, StageTimings, StepReport, collide, forces, integrate,
 };
@@ -55,6 +56,8 @@ pub struct World {
     /// `(damping, h, (1 - damping)^h)` of the last step: the velocity factor,
     /// recomputed (a `powf`) only when damping or the substep changes.
     keep: (f64, f64, f64),
+    /// The bodies whose deformation is damped (`step/deformation.rs`).
+    pub(crate) deformation: Vec<Damped>,
 }
 
 impl World {
@@ -79,6 +82,7 @@ impl World {
             applied: Applied::Uniform(settings.gravity),
             jacobi: JacobiLayout::default(),
             keep: (f64::NAN, f64::NAN, f64::NAN),
+            deformation: Vec::new(),
         })
     }
 
@@ -269,6 +273,9 @@ impl World {
             });
             if collide::needed(&self.collision, &self.constraints) {
                 collide::restitution(&mut self.particles, &self.collision, &self.constraints, h);
+            }
+            if !self.deformation.is_empty() {
+                deformation::damp(&mut self.particles, &mut self.deformation);
             }
             report.iterations += outcome.iterations;
             report.max_violation = outcome.max_violation;

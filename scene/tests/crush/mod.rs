@@ -1,15 +1,16 @@
-//! The crushed balloon, measured: `builders::balloon_under_plate` stepped 3 s
-//! under the plate, then 1 s with the plate lifted away. Shared by
-//! `tests/balloon.rs` and `examples/balloon_crush.rs`, so the test's bounds
-//! and the example's table are one measurement.
+//! The crushed balloon, measured: a balloon settled 2 s on the ground, then
+//! stepped 3 s under a heavy plate, then 1 s with the plate lifted away.
+//! Shared by `tests/balloon.rs` and `examples/balloon_crush.rs`, so the
+//! test's bounds and the example's table are one measurement.
 //!
 //! A speed is a position change over a whole step (what a viewer at the
 //! tick rate sees) or over a 0.1 s window (how far a particle travels), never
 //! a substep's displacement over `h`: that reads the same jitter faster the
 //! finer the stepping.
 
-use quiver_physics::builders::{self, BalloonUnderPlate};
-use quiver_physics::{DVec3, ParticleId, World, WorldSettings};
+use quiver_physics::builders::{self, BalloonDesc};
+use quiver_physics::{DQuat, DVec3, Material, ParticleId, World, WorldSettings};
+use quiver_scene::{BodySpec, Scene};
 
 /// The window of the travel speed (s).
 pub const WINDOW: f64 = 0.1;
@@ -45,13 +46,63 @@ fn speed(before: &[DVec3], now: &[DVec3], ids: &[ParticleId], span: f64) -> f64 
         .fold(0.0, f64::max)
 }
 
-/// The crush under a plate of `mass` kg dropped from `gap` m, at `settings`.
-pub fn crush(settings: WorldSettings, dt: f64, mass: f64, gap: f64) -> Crush {
-    let BalloonUnderPlate {
-        mut world,
-        balloon,
-        plate,
-    } = builders::balloon_under_plate(settings, dt, mass, gap).expect("balloon under a plate");
+/// The balloon of `scene` (its one balloon body).
+pub fn scene_balloon(scene: &Scene) -> BalloonDesc {
+    scene
+        .bodies()
+        .iter()
+        .find_map(|b| match &b.spec {
+            BodySpec::Balloon(desc) => Some(*desc),
+            _ => None,
+        })
+        .expect("a balloon body")
+}
+
+/// The crush's world: on a grounded world at `settings` and `dt`, `balloon`
+/// settled for 2 s, then a 1.2 m square, 0.1 m thick plate of `mass` kg whose
+/// underside is `gap` m above the top of the skin's particles. Returns the
+/// world, the balloon's particles and the plate's.
+fn balloon_under_plate(
+    balloon: &BalloonDesc,
+    settings: WorldSettings,
+    dt: f64,
+    mass: f64,
+    gap: f64,
+) -> (World, Vec<ParticleId>, Vec<ParticleId>) {
+    let mut world = builders::grounded_world_with(settings, dt).expect("world");
+    let skin = builders::balloon(&mut world, balloon, None)
+        .expect("balloon")
+        .particles;
+    for _ in 0..(2.0 / dt).round() as usize {
+        world.step();
+    }
+    let radius = world.particles().radii()[skin[0].index()];
+    let top = skin
+        .iter()
+        .map(|&p| world.position(p).expect("skin").y + radius)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = world.particle_count();
+    let half = DVec3::new(0.6, 0.05, 0.6);
+    let centre = DVec3::new(0.0, top + gap + half.y, 0.0);
+    world
+        .add_box(centre, half, DQuat::IDENTITY, mass, Material::default())
+        .expect("plate");
+    let plate = (first..world.particle_count())
+        .map(|i| ParticleId(i as u32))
+        .collect();
+    (world, skin, plate)
+}
+
+/// The crush of `balloon` under a plate of `mass` kg dropped from `gap` m,
+/// at `settings`.
+pub fn crush(
+    balloon: &BalloonDesc,
+    settings: WorldSettings,
+    dt: f64,
+    mass: f64,
+    gap: f64,
+) -> Crush {
+    let (mut world, balloon, plate) = balloon_under_plate(balloon, settings, dt, mass, gap);
     let rest = world
         .constraints()
         .volume
