@@ -145,5 +145,7 @@ fn two_load_processes_merge_into_one_report_of_all_their_bots() -> Result<()> {
     assert!((all.bot_seconds - (a.bot_seconds + b.bot_seconds)).abs() < 1e-9);
     assert!((all.cpu_s - (a.cpu_s + b.cpu_s)).abs() < 1e-9);
     assert_eq!(all.prediction, "none");
+    // The server's process CPU reached both loads in its stats messages.
+    assert!(a.server_cpu_s > 0.0 && b.server_cpu_s > 0.0, "{a:?}");
     Ok(())
 }

@@ -4,8 +4,8 @@
 //! It serialises as its non-empty buckets (`[[index, count], ...]`) with the
 //! count, sum and maximum, so that reports written by separate processes
 //! merge into exact quantiles of the whole (never averages of quantiles);
-//! reading one back refuses a bucket index out of range or counts that do
-//! not add up.
+//! reading one back refuses a bucket index out of range, counts that do
+//! not add up, or a total above [`MOST_VALUES`].
 
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +14,10 @@ const GROWTH: f64 = 1.05;
 /// Values below this land in bucket 0.
 const SMALLEST: f64 = 1.0e-3;
 const BUCKETS: usize = 512;
+/// The most values a histogram read back may hold (2^53, where JSON numbers
+/// stop being exact). No run records that many; the bound is what lets
+/// reports from up to 2^11 processes merge without overflowing a count.
+pub const MOST_VALUES: u64 = 1 << 53;
 
 /// Records non-negative values (e.g. milliseconds) and answers quantiles.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -83,15 +87,30 @@ impl TryFrom<Sparse> for Histogram {
     type Error = String;
 
     fn try_from(s: Sparse) -> Result<Self, String> {
+        if s.total > MOST_VALUES {
+            return Err(format!(
+                "histogram total {} is above the most a run records, 2^53",
+                s.total
+            ));
+        }
         let mut h = Histogram::default();
+        let mut counted = 0u64;
         for (b, n) in s.buckets {
             let slot = h
                 .counts
                 .get_mut(b)
                 .ok_or_else(|| format!("histogram bucket {b} is past the last, {}", BUCKETS - 1))?;
+            // Each count is checked against the total before it is added,
+            // so no sum of them can overflow.
+            if n > s.total - counted {
+                return Err(format!(
+                    "histogram buckets hold more values than its total says, {}",
+                    s.total
+                ));
+            }
+            counted += n;
             *slot += n;
         }
-        let counted: u64 = h.counts.iter().sum();
         if counted != s.total {
             return Err(format!(
                 "histogram buckets hold {counted} values but its total says {}",
@@ -161,11 +180,14 @@ impl Histogram {
         *self = Self::default();
     }
 
+    /// Adds `other`'s values. Counts saturate rather than wrap: histograms
+    /// read back hold at most [`MOST_VALUES`], so fewer than 2^11 of them
+    /// merge exactly, and more cannot panic or wrap to a small count.
     pub fn merge(&mut self, other: &Histogram) {
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
-            *a += b;
+            *a = a.saturating_add(*b);
         }
-        self.total += other.total;
+        self.total = self.total.saturating_add(other.total);
         self.sum += other.sum;
         self.max = self.max.max(other.max);
     }
@@ -246,5 +268,37 @@ mod tests {
         };
         let e = Histogram::try_from(bad).expect_err("wrong total");
         assert!(e.contains("total says 5"), "{e}");
+    }
+
+    #[test]
+    fn counts_that_would_overflow_are_refused_not_wrapped() {
+        let bad = Sparse {
+            buckets: vec![(3, u64::MAX), (4, 2)],
+            total: 1,
+            max: 1.0,
+            sum: 1.0,
+        };
+        let e = Histogram::try_from(bad).expect_err("more than the total");
+        assert!(e.contains("more values than its total"), "{e}");
+        let bad = Sparse {
+            buckets: vec![(3, u64::MAX)],
+            total: u64::MAX,
+            max: 1.0,
+            sum: 1.0,
+        };
+        let e = Histogram::try_from(bad).expect_err("above 2^53");
+        assert!(e.contains("2^53"), "{e}");
+        let full = Histogram::try_from(Sparse {
+            buckets: vec![(3, MOST_VALUES)],
+            total: MOST_VALUES,
+            max: 1.0,
+            sum: 1.0,
+        })
+        .expect("at the bound");
+        let mut merged = full.clone();
+        for _ in 0..(1 << 11) {
+            merged.merge(&full);
+        }
+        assert_eq!(merged.count(), u64::MAX);
     }
 }

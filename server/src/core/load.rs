@@ -87,10 +87,15 @@ impl TickLoad {
         self.calm_windows = 0;
     }
 
+    /// Whether [`Self::stats_due`] would say so at `now`, without counting it.
+    pub fn stats_due_at(&self, now: Duration, interval: Duration) -> bool {
+        now.saturating_sub(self.last_stats) >= interval
+    }
+
     /// Whether a `Stats` message is due at `now` (one per `interval`); if
     /// so, the next is `interval` from now.
     pub fn stats_due(&mut self, now: Duration, interval: Duration) -> bool {
-        if now.saturating_sub(self.last_stats) >= interval {
+        if self.stats_due_at(now, interval) {
             self.last_stats = now;
             true
         } else {

@@ -551,9 +551,15 @@ impl ServerCore {
         }
     }
 
-    /// The process's CPU time so far (s), which the driver reads before each
-    /// tick (the core has no clock of its own): it goes in the next stats
-    /// message.
+    /// Whether a tick at `now` sends the stats message, which carries the
+    /// process's CPU time ([`Self::set_process_cpu`]).
+    pub fn stats_due(&self, now: Duration) -> bool {
+        self.load.stats_due_at(now, self.config.stats_interval)
+    }
+
+    /// The process's CPU time so far (s), which the driver reads before a
+    /// tick that [sends stats](Self::stats_due) (the core has no clock of
+    /// its own): it goes in the next stats message.
     pub fn set_process_cpu(&mut self, seconds: Option<f64>) {
         self.load.process_cpu_s = seconds;
     }

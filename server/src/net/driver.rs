@@ -335,13 +335,18 @@ impl Driver {
     }
 
     fn tick(&mut self) {
+        let now = self.now();
+        // A system call, so only when the stats message that carries it
+        // goes, and outside the tick's own timing.
+        if self.core.stats_due(now) {
+            self.core
+                .set_process_cpu(quiver_flags::process::cpu_seconds());
+        }
         let began = std::time::Instant::now();
         // As many steps as the last ones say fit in WAKE_BUDGET (one at
         // least), so the loop comes back to commands and connections.
         let fit = WAKE_BUDGET.as_secs_f64() / self.step_time.as_secs_f64().max(1e-6);
-        self.core
-            .set_process_cpu(quiver_flags::process::cpu_seconds());
-        let steps = self.core.tick_at_most(self.now(), fit.min(1e6) as u32);
+        let steps = self.core.tick_at_most(now, fit.min(1e6) as u32);
         let elapsed = began.elapsed();
         if steps > 0 {
             self.step_time = elapsed / steps;
