@@ -10,13 +10,15 @@
 //! interleaved by hand against another build.
 //!
 //! `cargo run --release -p quiver-physics --example box_contacts -- pile [--seconds S]`
-//! prints the pile's figures each second; `-- pyramid [--seconds S]` the
-//! pyramid's drift (top box, worst box) and kinetic energy every 5 s.
+//! prints the pile's figures each second; `-- pyramid [--seconds S]
+//! [--no-sleep]` the pyramid's drift (top box, worst box), kinetic energy
+//! and sleeping boxes every 5 s. Asleep, a pyramid cannot drift, so
+//! `--no-sleep` is what measures whether the contacts alone hold it.
 
 use std::time::Instant;
 
 use quiver_physics::bodies::{BodyId, box_overlap};
-use quiver_physics::{DVec3, Material, World, WorldSettings, builders};
+use quiver_physics::{DVec3, Material, ParticleId, World, WorldSettings, builders};
 
 const PILE_BOXES: usize = 200;
 const PILE_SIZE: f64 = 0.2;
@@ -138,6 +140,11 @@ fn main() {
         Some("pyramid") => {
             let seconds = number(&args, "--seconds", 60.0) as usize;
             let mut world = pyramid();
+            if args.iter().any(|a| a == "--no-sleep") {
+                let mut sleep = *world.sleep_settings();
+                sleep.enabled = false;
+                world.set_sleep_settings(sleep).expect("sleep settings");
+            }
             let boxes: Vec<BodyId> = world.bodies().rigid_ids().collect();
             let start: Vec<DVec3> = boxes
                 .iter()
@@ -152,10 +159,19 @@ fn main() {
                 };
                 let worst = (0..boxes.len()).map(drift).fold(0.0, f64::max);
                 if second % 5 == 0 {
+                    let asleep = boxes
+                        .iter()
+                        .filter(|&&b| {
+                            let first = world.bodies().get(b).map(|body| body.particles[0]);
+                            first.is_some_and(|p| world.is_asleep(ParticleId(p)).unwrap_or(false))
+                        })
+                        .count();
                     println!(
-                        "t {second:>3} s: top box drift {:.4} m, worst box {worst:.4} m, kinetic {:.3e} J",
-                        drift(boxes.len() - 1),
-                        world.energy().kinetic
+                        "t {second:>3} s: top box drift {:.3} mm, worst box {:.3} mm, kinetic {:.3e} J, {asleep} of {} asleep",
+                        drift(boxes.len() - 1) * 1e3,
+                        worst * 1e3,
+                        world.energy().kinetic,
+                        boxes.len()
                     );
                 }
             }

@@ -58,17 +58,18 @@ fn pyramid_boxes_stay_within_a_few_millimetres_for_five_seconds() {
     );
 }
 
-/// Without stack mass scaling the boxes keep jittering (6.9e-3 J): a few
-/// Gauss-Seidel iterations do not carry ten rows of weight to the ground;
-/// with the scene's scaling they rest (measured 6.8e-5 J).
+/// With the scene's stack mass scaling the boxes rest and fall asleep
+/// (measured 0 J after 5 s; 6.6e-6 J with sleeping off): without it a few
+/// Gauss-Seidel iterations do not carry ten rows of weight to the ground.
 #[test]
 fn pyramid_comes_to_rest_within_five_seconds() {
     let (kinetic, _, _) = settle();
     assert!(kinetic < 1.0e-3, "kinetic energy {kinetic} J after 5 s");
 }
 
-/// The pyramid stands a minute: its top box stays within 1 cm (measured
-/// 4.0 mm with the scene's stack mass scaling 2).
+/// The pyramid stands a minute as shipped, sleeping on: its top box stays
+/// within 1 cm (measured 0.018 mm; with sleeping off, 0.020 mm after 60 s,
+/// `box_contacts -- pyramid --no-sleep`).
 #[test]
 fn pyramid_stands_for_a_minute() {
     let scene = library::load_scene("pyramid").expect("loads");
