@@ -18,17 +18,19 @@ fn main() {
     let base = *scene.settings();
     let balloon = crush::scene_balloon(&scene);
     let scene_damping = balloon.deformation_damping;
-    for (substeps, iterations, damping, deformation) in [
-        (16, 10, base.damping, scene_damping),
-        (16, 10, base.damping, 0.0),
-        (16, 10, base.damping, 0.2),
-        (16, 10, base.damping, 0.5),
-        (16, 20, base.damping, scene_damping),
-        (32, 10, base.damping, scene_damping),
-        (16, 5, base.damping, scene_damping),
-        (16, 20, base.damping, 0.0),
-        (32, 10, base.damping, 0.0),
-        (16, 10, 0.5, 0.0),
+    let level = balloon.subdivisions;
+    for (substeps, iterations, damping, deformation, subdivisions) in [
+        (16, 10, base.damping, scene_damping, level),
+        (16, 10, base.damping, 0.0, level),
+        (16, 10, base.damping, 0.2, level),
+        (16, 10, base.damping, 0.5, level),
+        (16, 20, base.damping, scene_damping, level),
+        (32, 10, base.damping, scene_damping, level),
+        (16, 5, base.damping, scene_damping, level),
+        (16, 10, base.damping, scene_damping, level + 1),
+        (16, 20, base.damping, 0.0, level),
+        (32, 10, base.damping, 0.0, level),
+        (16, 10, 0.5, 0.0, level),
     ] {
         let mut settings = base;
         settings.solver.substeps = substeps;
@@ -36,13 +38,14 @@ fn main() {
         settings.damping = damping;
         let balloon = quiver_physics::builders::BalloonDesc {
             deformation_damping: deformation,
+            subdivisions,
             ..balloon
         };
         for (mass, gap) in [(20.0, 0.01), (50.0, 0.0)] {
             let c = crush::crush(&balloon, settings, scene.dt(), mass, gap);
             println!(
                 "{substeps:>2} substeps x {iterations:>2} iterations, damping {damping}, \
-                 deformation damping {deformation}: {mass} kg: \
+                 deformation damping {deformation}, subdivisions {subdivisions}: {mass} kg: \
                  per step skin {:.2} / plate {:.2} m/s ({:.2}x), per {} s {:.2} / {:.2} m/s \
                  ({:.2}x), volume within {:.2}%, freed {:.2}%",
                 c.skin.step,

@@ -116,8 +116,10 @@ fn a_crushed_balloon_holds_its_volume_throws_nothing_and_reinflates() {
 /// speed and pushed out by the gas at once, so per step it moves 1.22× the
 /// plate's fastest (20 kg: 2.17 against 1.77 m/s) and 1.26× (50 kg: 2.54
 /// against 2.01 m/s); the fastest are the icosphere's five-linked vertices.
-/// Neither 5 or 20 iterations nor 32 substeps brings it to 1× (`cargo run
-/// --release -p quiver-scene --example balloon_crush`, 2026-12-18). Tried on
+/// Neither 5 or 20 iterations nor 32 substeps brings it to 1×; a finer skin
+/// comes close (subdivisions 3, 642 particles, four times the cost: 1.06× and
+/// 1.02×) (`cargo run --release -p quiver-scene --example balloon_crush`,
+/// 2026-12-18). Tried on
 /// the volume constraint and not kept: leaving the particles in contact with
 /// the ground or the plate out of the gas's push (the skin then bounces
 /// between them: 3.9–175 m/s), a cap on one projection's longest move (the
