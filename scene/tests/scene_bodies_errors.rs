@@ -86,6 +86,11 @@ fn invalid_body_values_name_their_field() {
         "0 to 5",
     );
     expect(
+        "[[body]]\nkind = \"balloon\"\nposition = [0, 1, 0]\nradius = 0.5\nmass = 1\ndeformation_damping = 2\n",
+        "body[0].deformation_damping",
+        "0 to 1",
+    );
+    expect(
         "[[body]]\nkind = \"convex\"\npoints = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]\nmass = 1\n",
         "body[0].points",
         "no convex hull",
