@@ -68,13 +68,10 @@ fn serde_json_value(report: &Report) -> String {
     serde_json::to_string_pretty(report).expect("the report serialises")
 }
 
-#[test]
-fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let data = scratch_dir("bots-50");
-    let server = start_server(&data, 64)?;
-    let runtime = tokio::runtime::Runtime::new()?;
-    let config = SwarmConfig {
+/// Fifty wandering bots ramped at 100 a second, ten seconds each, as
+/// `quiver-client bot` runs them by default.
+fn fifty_bots(server: &ServerProcess) -> anyhow::Result<SwarmConfig> {
+    Ok(SwarmConfig {
         server: server.addr,
         pin: server.pin()?,
         bots: 50,
@@ -82,7 +79,6 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
         duration: Duration::from_secs(10),
         behaviour: Behaviour::Wander,
         seed: 3,
-        // What `quiver-client bot` runs by default.
         client: ClientOptions {
             prediction: Some(PredictionScope::Players),
             ..ClientOptions::default()
@@ -91,7 +87,16 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
         mint: None,
         names: Names::default(),
         first_index: 0,
-    };
+    })
+}
+
+#[test]
+fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let data = scratch_dir("bots-50");
+    let server = start_server(&data, 64)?;
+    let runtime = tokio::runtime::Runtime::new()?;
+    let config = fifty_bots(&server)?;
     let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
     let report = Report::from_outcomes(&outcomes, 10.0);
     println!("{}", report.table());
@@ -119,21 +124,15 @@ fn a_swarm_started_all_at_once_is_paced_by_the_gate_not_refused() -> anyhow::Res
     // from the one loopback address.
     let bots = 4 * swarm::SETTING_UP;
     let config = SwarmConfig {
-        server: server.addr,
-        pin: server.pin()?,
         bots,
         ramp_per_s: 0.0,
         duration: Duration::from_secs(2),
         behaviour: Behaviour::Idle,
-        seed: 5,
         client: ClientOptions {
             prediction: None,
             ..ClientOptions::default()
         },
-        token: None,
-        mint: None,
-        names: Names::default(),
-        first_index: 0,
+        ..fifty_bots(&server)?
     };
     let outcomes = runtime.block_on(swarm::run(config, Arc::new(Live::default())))?;
     let report = Report::from_outcomes(&outcomes, 2.0);
