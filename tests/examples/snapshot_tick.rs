@@ -4,7 +4,9 @@
 //! (`cargo bench -p quiver-server --bench tick`) does. Prints, for each
 //! player count, the median wall time of the ticks with and without a
 //! snapshot, each per player, the datagrams sent and the bytes per player
-//! per snapshot.
+//! per snapshot, and what each client's choice went through per snapshot:
+//! the entities within its interest radius, those looked at, those due and
+//! those chosen (with their estimated bits).
 //!
 //! ```sh
 //! cargo build --release -p quiver-tests --example snapshot_tick
@@ -13,9 +15,9 @@
 //!     target/release/examples/snapshot_tick --players 1000 --ticks 20
 //! ```
 //!
-//! Flags: `--scene NAME` (built-in; by default `playground` up to its 1,024
-//! players and `arena-10k`, the same density over ten times the area,
-//! beyond), `--players N[,N...]`,
+//! Flags: `--scene NAME` (built-in; by default `playground` up to its
+//! player capacity and `arena-10k`, the same density over ten times the
+//! area, beyond), `--players N[,N...]`,
 //! `--ticks N` (timed, after `--settle N` untimed), `--client-kbps K` and
 //! `--interest-radius M` (the server's defaults unless given), `--threads N`
 //! (the snapshot path's thread pool).
@@ -24,7 +26,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use quiver_physics::stats::median;
-use quiver_server::core::ServerConfig;
+use quiver_scene::library;
+use quiver_server::core::{ServerConfig, Tally};
 use quiver_tests::crowd::Crowd;
 
 #[derive(Debug)]
@@ -84,13 +87,18 @@ fn parse_args() -> Result<Args> {
 }
 
 /// The scene `players` play on unless `--scene` says: the playground while
-/// they fit in it.
-fn scene_for(args: &Args, players: usize) -> String {
-    match &args.scene {
-        Some(scene) => scene.clone(),
-        None if players <= 1024 => "playground".into(),
-        None => "arena-10k".into(),
+/// they fit in it, else the arena.
+fn scene_for(args: &Args, players: usize) -> Result<String> {
+    if let Some(scene) = &args.scene {
+        return Ok(scene.clone());
     }
+    let playground = library::load_scene("playground").context("loading the playground")?;
+    let capacity = playground.avatar().map_or(0, |a| a.max_players as usize);
+    Ok(if players <= capacity {
+        "playground".into()
+    } else {
+        "arena-10k".into()
+    })
 }
 
 fn main() -> Result<()> {
@@ -107,11 +115,11 @@ fn main() -> Result<()> {
         .build()
         .context("building the thread pool")?;
     println!(
-        "| players | scene | threads | tick with a snapshot (ms) | per player (µs) | tick without (ms) | per player (µs) | datagrams / bytes per player per snapshot |"
+        "| players | scene | threads | tick with a snapshot (ms) | per player (µs) | tick without (ms) | per player (µs) | datagrams / bytes per player per snapshot | per client per snapshot: near / looked / due / chosen (bits) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for &players in &args.players {
-        let scene = scene_for(&args, players);
+        let scene = scene_for(&args, players)?;
         pool.install(|| measure(&args, &scene, players, config.clone()));
     }
     Ok(())
@@ -122,6 +130,7 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
     let mut crowd = Crowd::new(scene, players, config, args.settle);
     let (mut with, mut without) = (Vec::new(), Vec::new());
     let (mut datagrams, mut bytes, mut snapshots) = (0usize, 0usize, 0usize);
+    let mut tally = Tally::default();
     for _ in 0..args.ticks {
         crowd.prepare();
         let start = Instant::now();
@@ -132,6 +141,7 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
             datagrams += sent.datagrams;
             bytes += sent.bytes;
             snapshots += 1;
+            tally += crowd.server.snapshot_tally();
         } else {
             without.push(ms);
         }
@@ -139,12 +149,18 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
     let per_snapshot = |n: usize| n as f64 / (snapshots.max(1) * players) as f64;
     let (with, without) = (median(&mut with), median(&mut without));
     let per_player = |ms: f64| ms * 1e3 / players as f64;
+    let per_client = |n: u64| n as f64 / tally.clients.max(1) as f64;
     println!(
-        "| {players} | {scene} | {} | {with:.3} | {:.2} | {without:.3} | {:.2} | {:.2} / {:.0} |",
+        "| {players} | {scene} | {} | {with:.3} | {:.2} | {without:.3} | {:.2} | {:.2} / {:.0} | {:.0} / {:.0} / {:.0} / {:.1} ({:.0}) |",
         args.threads,
         per_player(with),
         per_player(without),
         per_snapshot(datagrams),
         per_snapshot(bytes),
+        per_client(tally.near),
+        per_client(tally.looked),
+        per_client(tally.due),
+        per_client(tally.chosen),
+        per_client(tally.bits),
     );
 }

@@ -39,15 +39,19 @@ pub struct Crowd {
 }
 
 impl Crowd {
-    /// `scene` (built-in) with `players` joined under `config` (its
-    /// `max_clients` raised to fit them; the adaptive tick rate off, since
-    /// this clock is not the machine's), after `settle` ticks in which the
-    /// players spread out from their spawn points.
+    /// `scene` (built-in) with `players` joined under `config` with the
+    /// scene's settings over it as `quiver-server` applies them (its avatar,
+    /// spawn points and interest radius; `max_clients` raised to fit the
+    /// players; the adaptive tick rate off, since this clock is not the
+    /// machine's), after `settle` ticks in which the players spread out
+    /// from their spawn points.
     pub fn new(scene: &str, players: usize, mut config: ServerConfig, settle: usize) -> Self {
         let source = library::builtin(scene).expect("a built-in scene");
-        let world = Scene::from_str(source, scene)
-            .and_then(|s| s.build())
-            .expect("the scene builds");
+        let scene = Scene::from_str(source, scene).expect("the scene loads");
+        config
+            .apply_scene(&scene)
+            .expect("the scene's settings hold");
+        let world = scene.build().expect("the scene builds");
         config.max_clients = config.max_clients.max(players);
         config.adaptive_tick_rate = false;
         let mut server = ServerCore::new(config, source.to_string(), world).expect("a server");

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use quiver_scene::{AvatarShape, Scene, SceneError, library};
+use quiver_scene::{Scene, SceneError, library};
 
 use super::config::{ConfigFileError, FileSettings};
 use super::secrets::{self, SecretFileError};
@@ -331,21 +331,9 @@ pub fn build_core(settings: &ServeSettings) -> Result<ServerCore, ServeError> {
     let mut config = settings.server_config()?;
     let text = scene_text(&settings.scene)?;
     let scene = Scene::from_str(&text, &settings.scene)?;
-    if let Some(template) = scene.avatar() {
-        // The scene's avatar: its size, mass and spawn points. (A capsule
-        // template is approximated by a sphere of its radius.)
-        config.avatar.spec.radius = match template.shape {
-            AvatarShape::Sphere { radius } | AvatarShape::Capsule { radius, .. } => radius,
-        };
-        config.avatar.spec.mass = template.mass;
-        config.avatar.spawn = template.spawn.clone();
-        // The scene's own limit holds whatever --max-clients allows.
-        config.max_clients = config.max_clients.min(template.max_players as usize);
-        config.validate().map_err(ServerError::from)?;
-    }
-    // Flags and the config file come first; then the scene's own radius;
-    // else the core derives one from the scene's size.
-    config.interest_radius = config.interest_radius.or(scene.interest_radius());
+    // Flags and the config file come first, the scene's own radius after;
+    // the scene's own limit holds whatever --max-clients allows.
+    config.apply_scene(&scene).map_err(ServerError::from)?;
     let world = scene.build()?;
     let mut core = ServerCore::new(config, text, world)?;
     if let Some(path) = &settings.auth_secret_file {

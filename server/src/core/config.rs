@@ -4,6 +4,7 @@ use std::time::Duration;
 
 use quiver_physics::DVec3;
 use quiver_protocol::avatar::AvatarSpec;
+use quiver_scene::{AvatarShape, Scene};
 
 use super::limits::RateLimits;
 
@@ -84,6 +85,23 @@ pub struct ConfigError {
 }
 
 impl ServerConfig {
+    /// These settings with `scene`'s own: its avatar template (size, mass,
+    /// spawn points; a capsule is approximated by a sphere of its radius),
+    /// its player limit over `max_clients`, and its interest radius unless
+    /// one is set (else the core derives one from the scene's size).
+    pub fn apply_scene(&mut self, scene: &Scene) -> Result<(), ConfigError> {
+        if let Some(template) = scene.avatar() {
+            self.avatar.spec.radius = match template.shape {
+                AvatarShape::Sphere { radius } | AvatarShape::Capsule { radius, .. } => radius,
+            };
+            self.avatar.spec.mass = template.mass;
+            self.avatar.spawn = template.spawn.clone();
+            self.max_clients = self.max_clients.min(template.max_players as usize);
+        }
+        self.interest_radius = self.interest_radius.or(scene.interest_radius());
+        self.validate()
+    }
+
     /// Bits a client may be sent per snapshot under `client_kbps` (`None`: no limit).
     pub fn snapshot_budget_bits(&self) -> Option<f64> {
         (self.client_kbps > 0)

@@ -257,6 +257,23 @@ mod tests {
         assert_eq!(small, vec![0, 1, 2, 3, 4]);
     }
 
+    /// The arena's cells are the playground's (`scene/tests/arena.rs`); its
+    /// typed radius is the one the playground derives, so that each of its
+    /// players sees what a playground player sees.
+    #[test]
+    fn the_arena_has_the_radius_the_playground_derives() {
+        let radius = |name: &str| {
+            let scene = quiver_scene::library::load_scene(name).expect("a built-in scene");
+            let spawn = scene.avatar().map(|a| a.spawn.clone()).unwrap_or_default();
+            let derived = scene_radius(&scene.build().expect("it builds"), &spawn);
+            (scene.interest_radius(), derived)
+        };
+        let (playground, derived) = radius("playground");
+        assert_eq!(playground, None, "the playground derives its radius");
+        let (arena, _) = radius("arena-10k");
+        assert_eq!(arena, Some(derived), "the playground derives {derived} m");
+    }
+
     #[test]
     fn a_body_flung_far_away_keeps_the_grid_small() {
         let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("a world");

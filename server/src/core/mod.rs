@@ -74,6 +74,7 @@ pub use limits::RateLimits;
 pub use outbox::Transmit;
 pub use persist::{ResumeError, STATE_FORMAT, SavedState, scene_digest};
 pub use session::{ClientId, Phase, Session};
+pub use snapshot::Tally;
 pub use snapshot::capture as capture_snapshot;
 
 /// The authoritative server.
@@ -195,6 +196,12 @@ impl ServerCore {
     /// The newest snapshot capture, as sent to the players.
     pub fn latest_snapshot(&self) -> Option<LatestSnapshot<'_>> {
         self.snapshots.latest()
+    }
+
+    /// What the newest snapshot's per-client choices went through, summed
+    /// over the clients: entities near, looked at, due and chosen.
+    pub fn snapshot_tally(&self) -> Tally {
+        self.snapshots.tally()
     }
 
     /// The avatar pool's particles (after the scene's own).

@@ -32,7 +32,7 @@ use std::collections::VecDeque;
 use quiver_physics::DVec3;
 
 use super::interest::{InterestGrid, far_slice};
-use super::snapshot::{EntityId, Frame};
+use super::snapshot::{EntityId, Frame, Tally};
 use super::states::StateBits;
 
 /// Gain of a moving entity far away (inside the radius); nearer is more.
@@ -220,7 +220,7 @@ impl ClientView {
         budget_bits: Option<f64>,
         scratch: &mut Scratch,
         chosen: &mut Vec<EntityId>,
-    ) {
+    ) -> Tally {
         let n = frame.entities();
         if self.slots.len() != n {
             self.slots = vec![Slot::default(); n];
@@ -228,6 +228,11 @@ impl ClientView {
         let seq = frame.seq;
         let newest_ack = self.acked;
         let own = focus.avatar.map(|(e, _)| e);
+        let mut tally = Tally {
+            clients: 1,
+            ..Tally::default()
+        };
+        let mut near_count = 0;
         let due = &mut scratch.due;
         due.clear();
         let slots = &mut self.slots;
@@ -235,6 +240,7 @@ impl ClientView {
             if Some(e) == own {
                 return;
             }
+            near_count += 1;
             let s = &mut slots[e as usize];
             match s.holding(frame.changed(e), newest_ack) {
                 Holding::Holds | Holding::InFlight => s.priority = 0.0,
@@ -255,6 +261,7 @@ impl ClientView {
                     if Some(e) == own || frame.get(e).is_none() || grid.is_near(centre, e) {
                         continue;
                     }
+                    tally.looked += 1;
                     let s = &mut slots[e as usize];
                     match s.holding(frame.changed(e), newest_ack) {
                         Holding::Holds | Holding::InFlight => s.priority = 0.0,
@@ -279,6 +286,9 @@ impl ClientView {
                 }
             }
         }
+        tally.near = near_count;
+        tally.looked += near_count;
+        tally.due = due.len() as u64;
         chosen.clear();
         if let Some(own) = own.filter(|&e| frame.get(e).is_some()) {
             chosen.push(own);
@@ -318,10 +328,13 @@ impl ClientView {
                     used += bits;
                     chosen.push(e);
                 }
+                tally.bits = used as u64;
             }
         }
+        tally.chosen = chosen.len() as u64;
         // The codec wants keys in increasing order: entity order.
         chosen.sort_unstable();
+        tally
     }
 
     /// The newest snapshot sent to the client: its tick and entities

@@ -19,7 +19,7 @@ use super::interest::InterestGrid;
 use super::outbox::Outbox;
 use super::priority::{Baseline, ClientView, Focus, Scratch};
 use super::session::{ClientId, Session};
-use super::snapshot::{EntityId, EntityState, Frame, Sent, SnapshotLayout, SnapshotRing};
+use super::snapshot::{EntityId, EntityState, Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
 use super::states::{self, StateBits};
 
 /// Bits of a snapshot datagram besides its entities (bincode header, the
@@ -48,6 +48,7 @@ struct Output {
     client: ClientId,
     datagrams: Vec<Bytes>,
     unencodable: bool,
+    tally: Tally,
 }
 
 /// Working memory of one thread.
@@ -82,6 +83,7 @@ pub fn send(selection: Selection<'_>, playing: Vec<&mut Session>, outbox: &mut O
     let mut sent = Sent::default();
     for output in outputs {
         sent.unencodable += u64::from(output.unencodable);
+        sent.tally += output.tally;
         sent.datagrams += output.datagrams.len() as u64;
         for bytes in output.datagrams {
             outbox.datagram(output.client, bytes);
@@ -112,7 +114,7 @@ fn send_one(
         .and_then(|id| selection.layout.entity_of_particle(id.0))
         .and_then(|e| frame.position(e).map(|p| (e, quantize::position_from(p))));
     let focus = Focus { avatar };
-    session.view.select(
+    output.tally = session.view.select(
         frame,
         grid,
         &focus,

@@ -329,11 +329,40 @@ pub struct Sent {
     pub datagrams: u64,
     /// Encodings the codec refused: those clients got nothing this time.
     pub unencodable: u64,
+    /// What the clients' choices went through (none when every client gets
+    /// the whole world).
+    pub tally: Tally,
 }
 
 impl std::ops::AddAssign for Sent {
     fn add_assign(&mut self, other: Self) {
         self.datagrams += other.datagrams;
         self.unencodable += other.unencodable;
+        self.tally += other.tally;
+    }
+}
+
+/// How many entities one or more clients' choices went through: those
+/// within the interest radius, those looked at (the near ones of this
+/// snapshot's rings and the far slice), those due and those chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tally {
+    pub clients: u64,
+    pub near: u64,
+    pub looked: u64,
+    pub due: u64,
+    pub chosen: u64,
+    /// The chosen entities' estimated bits.
+    pub bits: u64,
+}
+
+impl std::ops::AddAssign for Tally {
+    fn add_assign(&mut self, other: Self) {
+        self.clients += other.clients;
+        self.near += other.near;
+        self.looked += other.looked;
+        self.due += other.due;
+        self.chosen += other.chosen;
+        self.bits += other.bits;
     }
 }

@@ -18,7 +18,7 @@ use super::outbox::Outbox;
 use super::selective::{self, Selection};
 use super::session::{Phase, Session};
 use super::sessions::Sessions;
-use super::snapshot::{Frame, Sent, SnapshotLayout, SnapshotRing};
+use super::snapshot::{Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
 
 /// The newest snapshot capture ([`super::ServerCore::latest_snapshot`]).
 #[derive(Clone, Copy, Debug)]
@@ -50,6 +50,8 @@ pub struct Snapshots {
     /// Metres; 0: none.
     interest_radius: f64,
     next_time: f64,
+    /// What the newest snapshot's choices went through.
+    tally: Tally,
 }
 
 impl Snapshots {
@@ -59,6 +61,7 @@ impl Snapshots {
             ring: SnapshotRing::default(),
             interest_radius,
             next_time: 0.0,
+            tally: Tally::default(),
         }
     }
 
@@ -162,7 +165,14 @@ impl Snapshots {
             send_shared(&frame, &self.ring, sessions, outbox)
         };
         self.ring.push(frame);
+        self.tally = sent.tally;
         sent
+    }
+
+    /// What the newest snapshot's per-client choices went through, summed
+    /// over its clients (for measuring).
+    pub fn tally(&self) -> Tally {
+        self.tally
     }
 }
 
