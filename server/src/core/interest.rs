@@ -4,10 +4,14 @@
 //! it, plus a slice of the rest ([`far_slice`]), never the whole world.
 //!
 //! The grid is two-dimensional (x and z: worlds spread over the ground, and
-//! a tall one only makes more candidates, not wrong ones), its cells as wide
-//! as the radius, so a query reads at most 3 × 3 cells and checks each
-//! candidate's distance in 3D. It is a counting sort of the entities by
-//! cell: two flat arrays, no map, built in one pass.
+//! a tall one only makes more candidates, not wrong ones), its cells a
+//! quarter of the radius wide, so a query reads the cells the disc of the
+//! radius touches, row by row, about 1.6 times the disc's area (cells as
+//! wide as the radius would read 3 × 3 of them, nearly three times the
+//! disc: in a small world, all of it), and checks each candidate's distance
+//! in 3D. It is a counting sort of the entities by cell: flat arrays, no
+//! map, built in one pass, the positions kept in cell order beside the ids
+//! so that a query reads memory in order.
 
 use std::ops::Range;
 
@@ -62,6 +66,9 @@ pub fn far_slice(entities: usize, seq: u32) -> impl Iterator<Item = EntityId> {
     (0..take).map(move |k| ((start + k) % entities) as EntityId)
 }
 
+/// Cells across the interest radius.
+const CELLS_PER_RADIUS: f64 = 4.0;
+
 /// The present entities of one snapshot by grid cell.
 #[derive(Debug)]
 pub struct InterestGrid {
@@ -72,6 +79,8 @@ pub struct InterestGrid {
     /// Cell `c`'s entities are `entities[starts[c]..starts[c + 1]]`.
     starts: Vec<u32>,
     entities: Vec<EntityId>,
+    /// `entities`' positions, in the same order.
+    placed: Vec<DVec3>,
     /// Per entity (by id): its position (NaN when absent).
     positions: Vec<DVec3>,
 }
@@ -98,13 +107,14 @@ impl InterestGrid {
         // cells (more candidates per query) instead of allocating millions.
         let max_cells = (4 * n + 64) as f64;
         let extent = [max[0] - min[0], max[1] - min[1]];
-        let mut cell = radius;
+        let fine = radius / CELLS_PER_RADIUS;
+        let mut cell = fine;
         let cells_at =
             |cell: f64| ((extent[0] / cell).floor() + 1.0) * ((extent[1] / cell).floor() + 1.0);
         if cells_at(cell) > max_cells {
             cell = ((extent[0] + radius) * (extent[1] + radius) / max_cells)
                 .sqrt()
-                .max(radius);
+                .max(fine);
             while cells_at(cell) > max_cells {
                 cell *= 1.5;
             }
@@ -120,6 +130,7 @@ impl InterestGrid {
             dims,
             starts: vec![0; dims[0] * dims[1] + 1],
             entities: Vec::new(),
+            placed: Vec::new(),
             positions,
         };
         let cells: Vec<u32> = grid
@@ -142,11 +153,14 @@ impl InterestGrid {
             grid.starts[c] += grid.starts[c - 1];
         }
         let mut next = grid.starts.clone();
-        grid.entities = vec![0; grid.starts[grid.starts.len() - 1] as usize];
+        let present = grid.starts[grid.starts.len() - 1] as usize;
+        grid.entities = vec![0; present];
+        grid.placed = vec![DVec3::ZERO; present];
         for (e, &c) in cells.iter().enumerate() {
             if c != u32::MAX {
                 let slot = &mut next[c as usize];
                 grid.entities[*slot as usize] = e as EntityId;
+                grid.placed[*slot as usize] = grid.positions[e];
                 *slot += 1;
             }
         }
@@ -166,8 +180,8 @@ impl InterestGrid {
         self.axis_cell(0, p.x) * self.dims[1] + self.axis_cell(1, p.z)
     }
 
-    fn axis_range(&self, axis: usize, centre: f64) -> Range<usize> {
-        self.axis_cell(axis, centre - self.radius)..self.axis_cell(axis, centre + self.radius) + 1
+    fn axis_range(&self, axis: usize, centre: f64, half: f64) -> Range<usize> {
+        self.axis_cell(axis, centre - half)..self.axis_cell(axis, centre + half) + 1
     }
 
     pub fn radius(&self) -> f64 {
@@ -185,16 +199,30 @@ impl InterestGrid {
     }
 
     /// Calls `each(e, squared distance)` for every entity within the radius
-    /// of `centre`, cell by cell.
+    /// of `centre`, cell by cell: in each row of cells, the run of cells
+    /// the disc of the radius reaches in that row.
     pub fn for_each_near(&self, centre: DVec3, mut each: impl FnMut(EntityId, f64)) {
         let squared = self.radius * self.radius;
-        let columns = self.axis_range(1, centre.z);
-        for x in self.axis_range(0, centre.x) {
+        for x in self.axis_range(0, centre.x, self.radius) {
+            // The row's nearest x to the centre bounds how far the disc
+            // reaches along z in it (the edge rows' cells extend past the
+            // grid, so they are unbounded on their outer side).
+            let low = self.origin[0] + x as f64 * self.cell;
+            let high = low + self.cell;
+            let dx = if x == 0 && centre.x < low {
+                0.0
+            } else if x + 1 == self.dims[0] && centre.x > high {
+                0.0
+            } else {
+                (low - centre.x).max(centre.x - high).max(0.0)
+            };
+            let half = (squared - dx * dx).max(0.0).sqrt();
+            let columns = self.axis_range(1, centre.z, half);
             let row = x * self.dims[1];
             let from = self.starts[row + columns.start] as usize;
             let to = self.starts[row + columns.end] as usize;
-            for &e in &self.entities[from..to] {
-                let d = self.positions[e as usize].distance_squared(centre);
+            for (&e, p) in self.entities[from..to].iter().zip(&self.placed[from..to]) {
+                let d = p.distance_squared(centre);
                 if d <= squared {
                     each(e, d);
                 }
@@ -225,20 +253,31 @@ mod tests {
     #[test]
     fn near_finds_exactly_what_is_within_the_radius() {
         let frame = lattice();
-        let grid = InterestGrid::new(&frame, 3.0);
-        let centre = DVec3::new(0.2, 0.5, -0.3);
-        let mut near = Vec::new();
-        grid.for_each_near(centre, |e, _| near.push(e));
-        near.sort_unstable();
-        let expected: Vec<EntityId> = (0..400)
-            .filter(|&e| {
-                frame
-                    .position(e)
-                    .is_some_and(|p| quantize::position_from(p).distance(centre) <= 3.0)
-            })
-            .collect();
-        assert_eq!(near, expected);
-        assert!(near.iter().all(|&e| grid.is_near(centre, e)));
+        // Inside, on cell edges, at the lattice's corner and beyond its edges.
+        for (radius, x, z) in [
+            (3.0, 0.2, -0.3),
+            (3.0, 0.0, 0.0),
+            (2.5, 0.75, 0.75),
+            (3.0, -10.0, -10.0),
+            (4.0, 9.9, -12.5),
+            (3.0, 14.0, 2.0),
+            (7.3, -3.1, 6.6),
+        ] {
+            let grid = InterestGrid::new(&frame, radius);
+            let centre = DVec3::new(x, 0.5, z);
+            let mut near = Vec::new();
+            grid.for_each_near(centre, |e, _| near.push(e));
+            near.sort_unstable();
+            let expected: Vec<EntityId> = (0..400)
+                .filter(|&e| {
+                    frame
+                        .position(e)
+                        .is_some_and(|p| quantize::position_from(p).distance(centre) <= radius)
+                })
+                .collect();
+            assert_eq!(near, expected, "radius {radius} at ({x}, {z})");
+            assert!(near.iter().all(|&e| grid.is_near(centre, e)));
+        }
     }
 
     #[test]

@@ -45,8 +45,23 @@ const STOPPED_WEIGHT: f32 = 0.5;
 const NEAR_SCALE: f64 = 2.0;
 /// An entity is due when its accumulator reaches this.
 const DUE: f32 = 1.0;
-/// Most snapshots of gain an accumulator catches up when looked at again.
+/// Most looks' worth of gain an accumulator catches up when looked at
+/// again (an entity looked at every `p` snapshots catches up `p` times
+/// this many snapshots).
 const MAX_CATCH_UP: u32 = 8;
+/// Rings of equal area the interest radius is cut into: an entity's ring
+/// says how often it is looked at when more are near than a client can be
+/// sent ([`periods`]).
+const RINGS: usize = 4;
+/// Candidates a client looks at per snapshot under a budget, per entity the
+/// budget fits: enough that the nearest and the most overdue still win the
+/// budget as they would if every near entity were looked at.
+const CANDIDATES_PER_FIT: f64 = 4.0;
+/// Bits of a typical entity in a chosen snapshot (a moving avatar's delta
+/// with its key): what says how many entities a budget fits.
+const TYPICAL_ENTITY_BITS: f64 = 64.0;
+/// The longest look period (snapshots) a ring gets, as a power of two.
+const MAX_PERIOD_SHIFT: u32 = 6;
 /// Bits a chosen entity costs beyond its state (key gap, changed bit): an
 /// estimate, so the budget is filled to within a few entities.
 const KEY_BITS: usize = 8;
@@ -137,6 +152,56 @@ pub struct Baseline<'a> {
 #[derive(Debug, Default)]
 pub struct Scratch {
     due: Vec<(f32, EntityId)>,
+    /// The entities near the client: id, ring and squared distance.
+    near: Vec<(EntityId, u32, f64)>,
+}
+
+/// How often the entities of each ring are looked at (every `p` snapshots,
+/// `p` a power of two) so that about `candidates` of the `rings` counts are
+/// looked at per snapshot: the outer rings are slowed first, each ring at
+/// most as often as the one inside it, so the nearest stay looked at every
+/// snapshot as long as they can. An entity looked at every `p` snapshots
+/// gains `p` snapshots' weight when looked at, so its share of the budget
+/// stays what its weight gives it.
+fn periods(rings: &[usize; RINGS], candidates: usize) -> [u32; RINGS] {
+    let at = |shift: u32| {
+        std::array::from_fn(|r| {
+            let slower = shift.saturating_sub((RINGS - 1 - r) as u32);
+            1u32 << slower.min(MAX_PERIOD_SHIFT)
+        })
+    };
+    let mut shift = 0;
+    loop {
+        let p: [u32; RINGS] = at(shift);
+        let expected: usize = (0..RINGS).map(|r| rings[r].div_ceil(p[r] as usize)).sum();
+        if expected <= candidates || shift >= MAX_PERIOD_SHIFT + RINGS as u32 {
+            return p;
+        }
+        shift += 1;
+    }
+}
+
+/// The bits of every one of `due` and what is `chosen` already, if they
+/// fit `budget`: then the priority order cannot change what goes, and is
+/// not worked out.
+fn fits_whole(
+    due: &[(f32, EntityId)],
+    estimate: &impl Fn(EntityId) -> usize,
+    chosen: &[EntityId],
+    budget: f64,
+) -> Option<usize> {
+    let total: usize = chosen
+        .iter()
+        .chain(due.iter().map(|(_, e)| e))
+        .map(|&e| estimate(e))
+        .sum();
+    (total as f64 <= budget).then_some(total)
+}
+
+/// The entity's ring of `squared` distance within `radius` (equal areas).
+fn ring_of(squared: f64, radius: f64) -> u32 {
+    let r = (squared / (radius * radius) * RINGS as f64) as usize;
+    r.min(RINGS - 1) as u32
 }
 
 /// The per-client state of the priority accumulator and of what the client
@@ -207,9 +272,12 @@ impl ClientView {
     /// bits fit `budget_bits` (all of them without a budget), the own avatar
     /// always. Accumulators of the ones left out keep growing. With a
     /// `grid`, only what is near the avatar and the far slice are looked at;
-    /// without one, everything. An entity's bits are estimated from `states`
-    /// (its delta against the snapshot before when the client's baseline
-    /// has it, else its full state).
+    /// without one, everything. Under a budget, when more are near than a
+    /// few times what it fits, the outer rings of the radius are looked at
+    /// only every few snapshots ([`periods`]), so a client's cost follows
+    /// what it can be sent, not how crowded it is. An entity's bits are
+    /// estimated from `states` (its delta against the snapshot before when
+    /// the client's baseline has it, else its full state).
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &mut self,
@@ -232,20 +300,16 @@ impl ClientView {
             clients: 1,
             ..Tally::default()
         };
-        let mut near_count = 0;
         let due = &mut scratch.due;
         due.clear();
         let slots = &mut self.slots;
-        let mut near = |e: EntityId, squared: Option<f64>| {
-            if Some(e) == own {
-                return;
-            }
-            near_count += 1;
+        // Looks at `e` (every `period` snapshots; `squared`: its distance).
+        let mut look = |e: EntityId, squared: Option<f64>, period: u32| {
             let s = &mut slots[e as usize];
             match s.holding(frame.changed(e), newest_ack) {
                 Holding::Holds | Holding::InFlight => s.priority = 0.0,
                 Holding::Needs => {
-                    let gap = seq.wrapping_sub(s.looked).clamp(1, MAX_CATCH_UP);
+                    let gap = seq.wrapping_sub(s.looked).clamp(1, MAX_CATCH_UP * period);
                     s.priority += weight(frame.is_moving(e), squared) * gap as f32;
                     if s.priority >= DUE {
                         due.push((s.priority, e));
@@ -256,7 +320,34 @@ impl ClientView {
         };
         match (grid, focus.avatar) {
             (Some(grid), Some((_, centre))) => {
-                grid.for_each_near(centre, |e, squared| near(e, Some(squared)));
+                let near = &mut scratch.near;
+                near.clear();
+                let mut rings = [0; RINGS];
+                let radius = grid.radius();
+                grid.for_each_near(centre, |e, squared| {
+                    if Some(e) != own {
+                        let ring = ring_of(squared, radius);
+                        rings[ring as usize] += 1;
+                        near.push((e, ring, squared));
+                    }
+                });
+                tally.near = near.len() as u64;
+                let periods = match budget_bits {
+                    Some(budget) => {
+                        let fits = budget / TYPICAL_ENTITY_BITS;
+                        periods(&rings, (fits * CANDIDATES_PER_FIT) as usize + 1)
+                    }
+                    None => [1; RINGS],
+                };
+                for &(e, ring, squared) in near.iter() {
+                    let period = periods[ring as usize];
+                    // Each entity in its turn: every `period` snapshots,
+                    // the ring's entities spread over them.
+                    if e.wrapping_add(seq) & (period - 1) == 0 {
+                        tally.looked += 1;
+                        look(e, Some(squared), period);
+                    }
+                }
                 for e in far_slice(n, seq) {
                     if Some(e) == own || frame.get(e).is_none() || grid.is_near(centre, e) {
                         continue;
@@ -276,25 +367,39 @@ impl ClientView {
             _ => {
                 let centre = focus.avatar.map(|(_, c)| c);
                 for e in 0..n as EntityId {
+                    if Some(e) == own {
+                        continue;
+                    }
                     if let Some(p) = frame.position(e) {
                         let squared = centre.map(|c| {
                             quiver_protocol::snapshot::quantize::position_from(p)
                                 .distance_squared(c)
                         });
-                        near(e, squared);
+                        tally.near += 1;
+                        tally.looked += 1;
+                        look(e, squared, 1);
                     }
                 }
             }
         }
-        tally.near = near_count;
-        tally.looked += near_count;
         tally.due = due.len() as u64;
         chosen.clear();
         if let Some(own) = own.filter(|&e| frame.get(e).is_some()) {
             chosen.push(own);
         }
+        let slots = &self.slots;
+        let estimate = |e: EntityId| {
+            let delta = (newest_ack != 0 && slots[e as usize].acked == newest_ack)
+                .then(|| states.delta(e))
+                .flatten();
+            KEY_BITS + delta.unwrap_or_else(|| states.full(e)).bits as usize
+        };
         match budget_bits {
             None => chosen.extend(due.iter().map(|&(_, e)| e)),
+            Some(budget) if let Some(bits) = fits_whole(due, &estimate, chosen, budget) => {
+                chosen.extend(due.iter().map(|&(_, e)| e));
+                tally.bits = bits as u64;
+            }
             Some(budget) => {
                 // Only the most urgent can fit: order those, not all.
                 let most = (budget / MIN_ENTITY_BITS) as usize + 1;
@@ -306,13 +411,6 @@ impl ClientView {
                     due.truncate(most);
                 }
                 due.sort_unstable_by(order);
-                let slots = &self.slots;
-                let estimate = |e: EntityId| {
-                    let delta = (newest_ack != 0 && slots[e as usize].acked == newest_ack)
-                        .then(|| states.delta(e))
-                        .flatten();
-                    KEY_BITS + delta.unwrap_or_else(|| states.full(e)).bits as usize
-                };
                 let mut used = chosen.first().map_or(0, |&own| estimate(own));
                 let mut misses = 0;
                 for &(_, e) in due.iter() {
@@ -526,6 +624,84 @@ mod tests {
         assert!(first_seen.iter().all(|&t| t > 0), "{first_seen:?}");
         assert_eq!(first_seen[0], 1);
         assert!(first_seen[199] > first_seen[0]);
+    }
+
+    #[test]
+    fn the_outer_rings_slow_first_and_the_candidates_stay_bounded() {
+        assert_eq!(periods(&[10; RINGS], 100), [1; RINGS]);
+        assert_eq!(periods(&[125; RINGS], 200), [2, 4, 8, 16]);
+        for (rings, candidates) in [([300, 0, 50, 900], 64), ([5, 80, 700, 3], 90)] {
+            let p = periods(&rings, candidates);
+            assert!(p.windows(2).all(|w| w[0] <= w[1]), "{p:?}");
+            let looked: usize = (0..RINGS).map(|r| rings[r].div_ceil(p[r] as usize)).sum();
+            assert!(looked <= candidates, "{rings:?}: {p:?} looks at {looked}");
+        }
+        // However crowded, each ring is looked at within its longest period.
+        let p = periods(&[100_000; RINGS], 10);
+        assert_eq!(p, [1 << MAX_PERIOD_SHIFT; RINGS]);
+    }
+
+    /// How often each of 400 moving bodies (all within the radius) is sent
+    /// in 200 snapshots under a budget that fits a few dozen, looked at in
+    /// rings (with a grid) or every one every snapshot (without).
+    fn sends_in_a_crowd(rings: bool) -> Vec<u32> {
+        let mut world = World::new(400);
+        let mut view = ClientView::default();
+        let budget = 1500.0;
+        let candidates = (budget / TYPICAL_ENTITY_BITS * CANDIDATES_PER_FIT) as u64 + 1;
+        let mut sends = vec![0u32; 400];
+        for _ in 0..200 {
+            let frame = world.snapshot(true);
+            let tick = frame.tick;
+            let grid = rings.then(|| InterestGrid::new(frame, 500.0));
+            let focus = Focus {
+                avatar: Some((400, DVec3::new(0.0, 1.0, 0.0))),
+            };
+            let states = StateBits::new(frame, None);
+            let mut chosen = Vec::new();
+            let tally = view.select(
+                frame,
+                grid.as_ref(),
+                &focus,
+                &states,
+                Some(budget),
+                &mut Scratch::default(),
+                &mut chosen,
+            );
+            assert_eq!(tally.near, 400);
+            if rings {
+                assert!(tally.looked <= candidates, "{tally:?}");
+            }
+            assert!(tally.chosen < 60, "{tally:?}");
+            view.record_sent(frame.seq, tick, &chosen);
+            view.acknowledge(tick);
+            for &e in chosen.iter().filter(|&&e| e < 400) {
+                sends[e as usize] += 1;
+            }
+        }
+        sends
+    }
+
+    #[test]
+    fn a_crowd_looked_at_in_rings_gets_the_share_it_gets_looked_at_whole() {
+        let (ringed, whole) = (sends_in_a_crowd(true), sends_in_a_crowd(false));
+        assert!(ringed.iter().all(|&n| n > 0), "{ringed:?}");
+        // Nearer goes more often (weight); each tenth of the crowd by
+        // distance gets what it gets when every body is looked at every
+        // snapshot, to within a fifth.
+        let mean = |sends: &[u32], r: std::ops::Range<usize>| {
+            let len = r.len() as f64;
+            sends[r].iter().map(|&n| f64::from(n)).sum::<f64>() / len
+        };
+        assert!(mean(&ringed, 0..10) > 2.0 * mean(&ringed, 390..400));
+        for tenth in 0..10 {
+            let r = tenth * 40..tenth * 40 + 40;
+            let (a, b) = (mean(&ringed, r.clone()), mean(&whole, r));
+            assert!(
+                (a - b).abs() <= 0.2 * b,
+                "tenth {tenth}: {a} in rings, {b} whole\n{ringed:?}\n{whole:?}"
+            );
+        }
     }
 
     #[test]
