@@ -93,9 +93,7 @@ fn every_cell_of_the_arena_is_the_playground_moved_to_its_place() {
     let arena = table("arena-10k");
     let centres = centres();
 
-    for key in ["collision"] {
-        assert_eq!(arena.get(key), playground.get(key), "[{key}]");
-    }
+    assert_eq!(arena.get("collision"), playground.get("collision"));
     let settings = |t: &Table| {
         let mut world = t["world"].as_table().expect("[world]").clone();
         world.remove("name");

@@ -209,9 +209,9 @@ impl InterestGrid {
             // grid, so they are unbounded on their outer side).
             let low = self.origin[0] + x as f64 * self.cell;
             let high = low + self.cell;
-            let dx = if x == 0 && centre.x < low {
-                0.0
-            } else if x + 1 == self.dims[0] && centre.x > high {
+            let outer_edge =
+                (x == 0 && centre.x < low) || (x + 1 == self.dims[0] && centre.x > high);
+            let dx = if outer_edge {
                 0.0
             } else {
                 (low - centre.x).max(centre.x - high).max(0.0)
