@@ -410,10 +410,27 @@ impl ClientView {
                     due.select_nth_unstable_by(most, order);
                     due.truncate(most);
                 }
-                due.sort_unstable_by(order);
+                // The budget is usually full within the first few times
+                // what it fits of typical entities: order those first, and
+                // the rest only if the budget is not full by then, which
+                // goes through them in the same order a whole sort would.
+                let first =
+                    ((budget / TYPICAL_ENTITY_BITS) as usize + 2 * MAX_MISSES + 1).min(due.len());
+                if due.len() > first {
+                    due.select_nth_unstable_by(first, order);
+                }
+                due[..first].sort_unstable_by(order);
+                let mut ordered = first;
                 let mut used = chosen.first().map_or(0, |&own| estimate(own));
                 let mut misses = 0;
-                for &(_, e) in due.iter() {
+                let mut next = 0;
+                while next < due.len() {
+                    if next == ordered {
+                        due[ordered..].sort_unstable_by(order);
+                        ordered = due.len();
+                    }
+                    let e = due[next].1;
+                    next += 1;
                     let bits = estimate(e);
                     if (used + bits) as f64 > budget {
                         // Smaller ones may still fit; stop looking soon.
