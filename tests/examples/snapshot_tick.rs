@@ -18,11 +18,17 @@
 //! beyond), `--players N[,N...]`,
 //! `--ticks N` (timed, after `--settle N` untimed), `--client-kbps K` and
 //! `--interest-radius M` (the server's defaults unless given), `--threads N`
-//! (the snapshot path's thread pool).
+//! (the thread pool of the snapshot path and the physics step), `--digest 1`
+//! (also print, per row, an FNV-1a digest of every particle's position bits
+//! after the run: equal digests across builds or thread counts mean the
+//! same world).
 
 use std::time::Instant;
 
+use std::hash::Hasher;
+
 use anyhow::{Context, Result, bail};
+use fnv::FnvHasher;
 use quiver_physics::stats::median;
 use quiver_server::core::ServerConfig;
 use quiver_tests::crowd::Crowd;
@@ -36,6 +42,7 @@ struct Args {
     client_kbps: Option<u32>,
     interest_radius: Option<f64>,
     threads: usize,
+    digest: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -47,6 +54,7 @@ fn parse_args() -> Result<Args> {
         client_kbps: None,
         interest_radius: None,
         threads: 1,
+        digest: false,
     };
     let mut argv = std::env::args().skip(1);
     while let Some(flag) = argv.next() {
@@ -74,6 +82,7 @@ fn parse_args() -> Result<Args> {
             "--client-kbps" => args.client_kbps = Some(number("--client-kbps")? as u32),
             "--interest-radius" => args.interest_radius = Some(number("--interest-radius")?),
             "--threads" => args.threads = number("--threads")?.max(1.0) as usize,
+            "--digest" => args.digest = number("--digest")? > 0.0,
             other => bail!("unknown flag {other}"),
         }
     }
@@ -147,4 +156,13 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
         per_snapshot(datagrams),
         per_snapshot(bytes),
     );
+    if args.digest {
+        let mut hasher = FnvHasher::default();
+        for p in crowd.server.world().particles().positions() {
+            for v in [p.x, p.y, p.z] {
+                hasher.write(&v.to_bits().to_le_bytes());
+            }
+        }
+        println!("digest {players} players: {:#018x}", hasher.finish());
+    }
 }

@@ -4,16 +4,18 @@
 //! broad phase.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use super::grid::SpatialHash;
 use super::hulls::{Hulls, Search};
 use crate::constraints::ConstraintStore;
 use crate::constraints::contact::{
-    BodyContactSet, ContactSet, NewContact, Pair, StaticContact, StaticContactSet,
+    BodyContactSet, ContactSet, Local, NewContact, Pair, StaticContact, StaticContactSet,
 };
 use crate::material::Material;
 use crate::particles::Particles;
 use crate::settings::ConstraintOrder;
+use crate::shapes::Shape;
 use crate::springs::SpringSet;
 
 /// How collisions are found.
@@ -226,7 +228,10 @@ pub(crate) fn sweep_statics(
     }
 }
 
-/// Static contacts: every movable particle within reach of a collider.
+/// Static contacts: every movable particle within reach of a collider,
+/// collider by collider in particle order. From [`PARALLEL_WALK_FROM`]
+/// particles each collider's are found in ranges of [`WALK_CHUNK`]
+/// particles on the rayon pool and joined in range order: the same list.
 pub(crate) fn static_contacts(
     particles: &Particles,
     state: &CollisionState,
@@ -234,36 +239,130 @@ pub(crate) fn static_contacts(
     h: f64,
 ) {
     statics.contacts.clear();
-    let margin = state.settings.margin;
-    for (k, (shape, material)) in statics.colliders.iter().enumerate() {
-        let bounds = shape.bounds();
-        // Hulls meet every static shape as a shape (`hulls.rs`), not corner
-        // by corner.
-        for i in 0..particles.len() {
-            if particles.inv_mass[i] == 0.0 || state.hulls.owns(i) {
-                continue;
-            }
-            let p = particles.position[i];
-            let radius = particles.radius[i];
-            let reach = radius * (1.0 + margin) + 1.0e-3;
-            if let Some((lo, hi)) = bounds
-                && ((p - (lo - reach)).min_element() < 0.0
-                    || ((hi + reach) - p).min_element() < 0.0)
-            {
-                continue;
-            }
-            let (distance, n) = shape.distance(p);
-            if distance < reach {
-                let velocity = (p - particles.previous[i]) / h;
-                statics.contacts.push(StaticContact {
-                    particle: i as u32,
-                    collider: k as u32,
-                    material: material.combine(&state.material_of(i)),
-                    approach: velocity.dot(n),
-                    depth: 0.0,
-                });
-            }
+    let n = particles.len();
+    for (k, &(shape, material)) in statics.colliders.iter().enumerate() {
+        let near = |range: std::ops::Range<usize>, out: &mut Vec<StaticContact>| {
+            static_contacts_of(particles, state, (k, shape, material), range, h, out)
+        };
+        if n < PARALLEL_WALK_FROM {
+            near(0..n, &mut statics.contacts);
+            continue;
         }
+        let starts: Vec<usize> = (0..n).step_by(WALK_CHUNK).collect();
+        let found: Vec<Vec<StaticContact>> = starts
+            .par_iter()
+            .map(|&from| {
+                let mut out = Vec::new();
+                near(from..(from + WALK_CHUNK).min(n), &mut out);
+                out
+            })
+            .collect();
+        found
+            .into_iter()
+            .for_each(|f| statics.contacts.extend_from_slice(&f));
+    }
+}
+
+/// Collider `k`'s contacts with the particles of `range`, onto `out`.
+fn static_contacts_of(
+    particles: &Particles,
+    state: &CollisionState,
+    (k, shape, material): (usize, Shape, Material),
+    range: std::ops::Range<usize>,
+    h: f64,
+    out: &mut Vec<StaticContact>,
+) {
+    let margin = state.settings.margin;
+    let bounds = shape.bounds();
+    // Hulls meet every static shape as a shape (`hulls.rs`), not corner
+    // by corner.
+    for i in range {
+        if particles.inv_mass[i] == 0.0 || state.hulls.owns(i) {
+            continue;
+        }
+        let p = particles.position[i];
+        let radius = particles.radius[i];
+        let reach = radius * (1.0 + margin) + 1.0e-3;
+        if let Some((lo, hi)) = bounds
+            && ((p - (lo - reach)).min_element() < 0.0 || ((hi + reach) - p).min_element() < 0.0)
+        {
+            continue;
+        }
+        let (distance, n) = shape.distance(p);
+        if distance < reach {
+            let velocity = (p - particles.previous[i]) / h;
+            out.push(StaticContact {
+                particle: i as u32,
+                collider: k as u32,
+                material: material.combine(&state.material_of(i)),
+                approach: velocity.dot(n),
+                depth: 0.0,
+            });
+        }
+    }
+}
+
+/// From this many colliding particles the broad phase's pairs are walked
+/// in ranges of [`WALK_CHUNK`] entries on the rayon pool, each range's
+/// contacts kept apart and all of them then stored in range order: the same
+/// contacts in the same order as one walk, for any number of threads.
+/// Below it one walk makes and stores them as it goes (no buffer, no task).
+const PARALLEL_WALK_FROM: usize = 512;
+const WALK_CHUNK: usize = 256;
+
+/// What deciding whether two spheres touch reads, besides the copy.
+struct PairTest<'a> {
+    state: &'a CollisionState,
+    /// The combined material of every pair, when there are no per-particle ones.
+    uniform: Option<Material>,
+    any_joined: bool,
+    margin: f64,
+    h: f64,
+}
+
+impl PairTest<'_> {
+    /// The contact of particles `a` and `b` (at entries `ea` and `eb` of the
+    /// copy `local`), if they are close enough and may collide.
+    #[inline]
+    fn contact(&self, local: &Local, [a, b]: [u32; 2], [ea, eb]: [u32; 2]) -> Option<NewContact> {
+        let state = self.state;
+        let (ea, eb) = (ea as usize, eb as usize);
+        let reach = local.radius[ea] + local.radius[eb];
+        let delta = local.position[ea] - local.position[eb];
+        let margin = self.margin;
+        if delta.length_squared() >= (reach * margin) * (reach * margin) {
+            return None;
+        }
+        if (local.inv_mass[ea] == 0.0 && local.inv_mass[eb] == 0.0)
+            || state.same_group(a, b)
+            || (self.any_joined && state.joined(a, b))
+        {
+            return None;
+        }
+        let n = crate::math::normalize_or(delta, DVec3::X);
+        let relative = (delta - (local.previous[ea] - local.previous[eb])) / self.h;
+        let weight_scale = if state.settings.stack_mass_scaling > 0.0 {
+            // Relative to the pair's mid-height, so no factor can overflow.
+            let rise = delta.dot(state.up) * 0.5 * state.settings.stack_mass_scaling;
+            [rise.exp(), (-rise).exp()]
+        } else {
+            [1.0, 1.0]
+        };
+        let material = self.uniform.unwrap_or_else(|| {
+            state
+                .material_of(a as usize)
+                .combine(&state.material_of(b as usize))
+        });
+        Some(NewContact {
+            pair: Pair {
+                ends: [ea as u32, eb as u32],
+                reach,
+                weight_scale,
+                friction: material.friction(),
+            },
+            approach: relative.dot(n),
+            restitution: material.restitution,
+        })
     }
 }
 
@@ -281,58 +380,48 @@ pub(crate) fn particle_contacts(
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
     let mut grid = std::mem::take(&mut state.grid);
     grid.build(&particles.position, members.unwrap_or(&state.members), cell);
-    let margin = 1.0 + state.settings.margin;
-    // Without per-particle materials every contact has the same one.
-    let uniform = state.material.is_none().then(|| {
-        let m = state.material_of(0);
-        m.combine(&m)
-    });
-    let any_joined = !state.joined.is_empty();
     // The narrow phase reads the cell-ordered copy the solve will use.
     contacts
         .local
         .fill(particles, grid.entries(), grid.entry_positions());
-    let mut found = contacts.build(order);
-    grid.for_each_pair(|[a, b], [ea, eb]| {
-        let (ea, eb) = (ea as usize, eb as usize);
-        let local = found.local();
-        let reach = local.radius[ea] + local.radius[eb];
-        let delta = local.position[ea] - local.position[eb];
-        if delta.length_squared() >= (reach * margin) * (reach * margin) {
-            return;
-        }
-        if (local.inv_mass[ea] == 0.0 && local.inv_mass[eb] == 0.0)
-            || state.same_group(a, b)
-            || (any_joined && state.joined(a, b))
-        {
-            return;
-        }
-        let n = crate::math::normalize_or(delta, DVec3::X);
-        let relative = (delta - (local.previous[ea] - local.previous[eb])) / h;
-        let weight_scale = if state.settings.stack_mass_scaling > 0.0 {
-            // Relative to the pair's mid-height, so no factor can overflow.
-            let rise = delta.dot(state.up) * 0.5 * state.settings.stack_mass_scaling;
-            [rise.exp(), (-rise).exp()]
-        } else {
-            [1.0, 1.0]
-        };
-        let material = uniform.unwrap_or_else(|| {
-            state
-                .material_of(a as usize)
-                .combine(&state.material_of(b as usize))
+    let test = PairTest {
+        state,
+        // Without per-particle materials every contact has the same one.
+        uniform: state.material.is_none().then(|| {
+            let m = state.material_of(0);
+            m.combine(&m)
+        }),
+        any_joined: !state.joined.is_empty(),
+        margin: 1.0 + state.settings.margin,
+        h,
+    };
+    let entries = grid.entries().len();
+    if entries < PARALLEL_WALK_FROM {
+        let mut found = contacts.build(order);
+        grid.for_each_pair(|pair, at| {
+            if let Some(c) = test.contact(found.local(), pair, at) {
+                found.push(c);
+            }
         });
-        found.push(NewContact {
-            pair: Pair {
-                ends: [ea as u32, eb as u32],
-                reach,
-                weight_scale,
-                friction: material.friction(),
-            },
-            approach: relative.dot(n),
-            restitution: material.restitution,
-        });
-    });
-    found.finish();
+        found.finish();
+    } else {
+        let local = &contacts.local;
+        let starts: Vec<usize> = (0..entries).step_by(WALK_CHUNK).collect();
+        let made: Vec<Vec<NewContact>> = starts
+            .par_iter()
+            .map(|&from| {
+                let mut made = Vec::new();
+                let range = from..(from + WALK_CHUNK).min(entries);
+                grid.for_each_pair_from(range, |pair, at| {
+                    made.extend(test.contact(local, pair, at));
+                });
+                made
+            })
+            .collect();
+        let mut found = contacts.build(order);
+        made.into_iter().flatten().for_each(|c| found.push(c));
+        found.finish();
+    }
     state.grid = grid;
 }
 

@@ -194,7 +194,19 @@ impl SpatialHash {
     /// and `ej`, for every pair of indexed particles closer than the cell size
     /// (candidates: the caller applies its own test, which must not reach
     /// further than the cell). Pairs come in entry order.
-    pub fn for_each_pair(&self, mut f: impl FnMut([u32; 2], [u32; 2])) {
+    pub fn for_each_pair(&self, f: impl FnMut([u32; 2], [u32; 2])) {
+        self.for_each_pair_from(0..self.entries.len(), f);
+    }
+
+    /// [`Self::for_each_pair`] for the pairs reported from the entries in
+    /// `from` (each pair is reported from one of its entries): the walks of
+    /// consecutive ranges, one after another, are the whole walk, so ranges
+    /// can be walked apart (in parallel) and their pairs joined in order.
+    pub fn for_each_pair_from(
+        &self,
+        from: std::ops::Range<usize>,
+        mut f: impl FnMut([u32; 2], [u32; 2]),
+    ) {
         let reach2 = self.cell * self.cell;
         let mut visit = |e: usize, range: std::ops::Range<usize>, cell: Option<[i64; 3]>| {
             let (i, p) = (self.entries[e], self.entry_positions[e]);
@@ -221,7 +233,7 @@ impl SpatialHash {
                     let last = ((x * ny + y) * nz + z1) as usize;
                     self.start[first] as usize..self.start[last + 1] as usize
                 };
-                for e in 0..self.entries.len() {
+                for e in from {
                     let [x, y, z] = self.entry_cells[e];
                     let (z0, z1) = ((z - 1).max(0), (z + 1).min(nz - 1));
                     // The later entries of this cell, then those of cell z + 1.
@@ -237,7 +249,7 @@ impl SpatialHash {
                 }
             }
             None => {
-                for e in 0..self.entries.len() {
+                for e in from {
                     let c = self.entry_cells[e];
                     let own = self.bucket(c);
                     visit(e, own.start.max(e + 1)..own.end, Some(c));
@@ -249,6 +261,96 @@ impl SpatialHash {
                     }
                 }
             }
+        }
+    }
+
+    /// Calls `f` exactly as [`Self::for_each_pair`] would, in the same order,
+    /// for the pairs of which at least one entry is `marked`, visiting only
+    /// the marked entries' neighbourhoods: a few large shapes among many
+    /// small ones (the hulls among free spheres) then cost their own
+    /// neighbourhoods, not every pair of small ones.
+    ///
+    /// The order is that of the full walk: a dense grid reports each pair
+    /// from its lower entry, the later entries in ascending order (the
+    /// neighbour runs it visits are numbered after it); a hashed grid from
+    /// the entry whose cell the other's lies forward of ([`FORWARD`]), or
+    /// the lower one in one cell, its own cell first, then by offset.
+    pub fn for_each_pair_marked(
+        &self,
+        marked: impl Fn(u32) -> bool,
+        mut f: impl FnMut([u32; 2], [u32; 2]),
+    ) {
+        let reach2 = self.cell * self.cell;
+        // (reporting entry, offset rank, other entry): the full walk's order.
+        let mut found: Vec<(u32, u8, u32)> = Vec::new();
+        for e in 0..self.entries.len() {
+            if !marked(self.entries[e]) {
+                continue;
+            }
+            let (c, p) = (self.entry_cells[e], self.entry_positions[e]);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let d = [dx, dy, dz];
+                        let n = [c[0] + dx, c[1] + dy, c[2] + dz];
+                        let Some(range) = self.cell_entries(n) else {
+                            continue;
+                        };
+                        for k in range {
+                            if k == e
+                                || self.entry_cells[k] != n
+                                || self.entry_positions[k].distance_squared(p) >= reach2
+                            {
+                                continue;
+                            }
+                            found.push(self.reported(e, k, d));
+                        }
+                    }
+                }
+            }
+        }
+        found.sort_unstable();
+        found.dedup();
+        for (e, _, k) in found {
+            let (i, j) = (self.entries[e as usize], self.entries[k as usize]);
+            if i < j {
+                f([i, j], [e, k]);
+            } else {
+                f([j, i], [k, e]);
+            }
+        }
+    }
+
+    /// Where the full walk reports the pair of entries `e` and `k`, the
+    /// cell of `k` being `e`'s moved by `d`: as (reporting entry, rank of
+    /// the offset it is found at, other entry).
+    fn reported(&self, e: usize, k: usize, d: [i64; 3]) -> (u32, u8, u32) {
+        let (e32, k32) = (e as u32, k as u32);
+        if self.dims.is_some() || d == [0, 0, 0] {
+            return (e32.min(k32), 0, e32.max(k32));
+        }
+        let back = d.map(|v| -v);
+        match FORWARD.iter().position(|&f| f == d) {
+            Some(rank) => (e32, rank as u8 + 1, k32),
+            None => {
+                let rank = FORWARD.iter().position(|&f| f == back).unwrap_or(0);
+                (k32, rank as u8 + 1, e32)
+            }
+        }
+    }
+
+    /// The entry range that holds cell `cell` (dense: its own run, `None`
+    /// outside the grid; hashed: its bucket, shared with other cells).
+    fn cell_entries(&self, cell: [i64; 3]) -> Option<std::ops::Range<usize>> {
+        match self.dims {
+            Some(dims) => {
+                if (0..3).any(|a| cell[a] < 0 || cell[a] >= dims[a]) {
+                    return None;
+                }
+                let s = self.slot(cell);
+                Some(self.start[s] as usize..self.start[s + 1] as usize)
+            }
+            None => Some(self.bucket(cell)),
         }
     }
 
@@ -424,6 +526,45 @@ mod tests {
             .map(|_| DVec3::new(next(), next(), next()) * 2000.0)
             .collect();
         near_matches_brute_force(&far, 1.0, false);
+    }
+
+    /// The pairs of marked entries come exactly as the full walk gives
+    /// them, in its order.
+    fn marked_pairs_match_the_full_walk(positions: &[DVec3], cell: f64, dense: bool) {
+        let members: Vec<u32> = (0..positions.len() as u32).collect();
+        let mut grid = SpatialHash::default();
+        grid.build(positions, &members, cell);
+        assert_eq!(grid.dims.is_some(), dense);
+        for every in [1, 7, 50] {
+            let marked = |i: u32| i % every == every / 2;
+            let mut walked = Vec::new();
+            grid.for_each_pair(|pair, entries| {
+                if marked(pair[0]) || marked(pair[1]) {
+                    walked.push((pair, entries));
+                }
+            });
+            let mut found = Vec::new();
+            grid.for_each_pair_marked(marked, |pair, entries| found.push((pair, entries)));
+            assert!(!walked.is_empty());
+            assert_eq!(found, walked, "every {every}th marked");
+        }
+    }
+
+    #[test]
+    fn marked_pairs_come_as_the_full_walk_gives_them() {
+        let mut next = source(31337);
+        let cloud: Vec<DVec3> = (0..600)
+            .map(|_| DVec3::new(next() * 10.0 - 5.0, next() * 4.0, next() * 10.0 - 3.0))
+            .collect();
+        marked_pairs_match_the_full_walk(&cloud, 0.9, true);
+        let mut clusters = Vec::new();
+        for _ in 0..40 {
+            let centre = DVec3::new(next(), next(), next()) * 1000.0 - 500.0;
+            for _ in 0..12 {
+                clusters.push(centre + DVec3::new(next(), next(), next()) * 2.5);
+            }
+        }
+        marked_pairs_match_the_full_walk(&clusters, 0.8, false);
     }
 
     #[test]

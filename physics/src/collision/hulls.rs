@@ -377,7 +377,10 @@ impl Hulls {
             &entries,
             2.0 * largest * (1.0 + search.margin) + 1.0e-6,
         );
-        grid.for_each_pair(|[a, b], _| {
+        // Two free spheres meet nothing here (their contacts are the
+        // sphere contacts'): only the hulls' and limbs' neighbourhoods count.
+        let marked = |e: u32| (e as usize) < hull_count || (e as usize) >= limbs_from;
+        grid.for_each_pair_marked(marked, |[a, b], _| {
             let (a, b) = (a as usize, b as usize);
             if (centres[a] - centres[b]).length() > (radii[a] + radii[b]) * (1.0 + search.margin) {
                 return;

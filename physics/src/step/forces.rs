@@ -4,9 +4,16 @@
 //! acceleration and this stage writes nothing: integration adds `g` directly.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::particles::Particles;
 use crate::springs::SpringSet;
+
+/// From this many particles the external forces are added on the rayon
+/// pool, in chunks of at least [`CHUNK`]; springs, which push both their
+/// ends, are summed in one loop (their order is part of the bits).
+const PARALLEL_FROM: usize = 8192;
+const CHUNK: usize = 2048;
 
 /// Fills `accel` with every movable particle's acceleration and returns true, or
 /// returns false (leaving `accel` untouched) when gravity is all there is.
@@ -39,8 +46,17 @@ fn fill(
     accel.clear();
     accel.resize(particles.len(), gravity);
     if let Some(forces) = external {
-        for ((a, f), w) in accel.iter_mut().zip(forces).zip(&particles.inv_mass) {
-            *a += *f * *w;
+        let add = |(a, f, w): (&mut DVec3, &DVec3, &f64)| *a += *f * *w;
+        if accel.len() >= PARALLEL_FROM {
+            // Each particle's own sum: the bits of one loop, in chunks.
+            (accel.par_iter_mut())
+                .zip(forces)
+                .zip(&particles.inv_mass)
+                .with_min_len(CHUNK)
+                .for_each(|((a, f), w)| add((a, f, w)));
+        } else {
+            (accel.iter_mut().zip(forces).zip(&particles.inv_mass))
+                .for_each(|((a, f), w)| add((a, f, w)));
         }
     }
     if let Some(springs) = springs {

@@ -10,6 +10,7 @@
 //! Immovable particles (`w = 0`) do not move and keep zero velocity.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::particles::Particles;
 
@@ -17,6 +18,13 @@ use crate::particles::Particles;
 pub fn velocity_factor(damping: f64, h: f64) -> f64 {
     (1.0 - damping).powf(h)
 }
+
+/// From this many particles a step over all of them runs in chunks of
+/// [`CHUNK`] on the rayon pool: each particle's step reads and writes only
+/// its own, so the bits are those of one loop. Below it a dispatch costs
+/// more than the loop (a Verlet step is a few nanoseconds a particle).
+const PARALLEL_FROM: usize = 8192;
+const CHUNK: usize = 2048;
 
 /// Advances every movable particle by one Verlet step of length `h`, or
 /// only those of `only` (the awake ones, when some sleep).
@@ -31,28 +39,6 @@ pub fn verlet(
     accel: Option<&[DVec3]>,
     only: Option<&[u32]>,
 ) {
-    match only {
-        None => {
-            let all = 0..particles.len();
-            verlet_over(particles, all, h, keep, gravity, accel);
-        }
-        Some(list) => {
-            let some = list.iter().map(|&i| i as usize);
-            verlet_over(particles, some, h, keep, gravity, accel);
-        }
-    }
-}
-
-#[inline(always)]
-fn verlet_over(
-    particles: &mut Particles,
-    indices: impl Iterator<Item = usize>,
-    h: f64,
-    keep: f64,
-    gravity: DVec3,
-    accel: Option<&[DVec3]>,
-) {
-    let h2 = h * h;
     let Particles {
         position,
         previous,
@@ -60,7 +46,90 @@ fn verlet_over(
         drag,
         ..
     } = particles;
-    let inv_mass: &[f64] = inv_mass;
+    let drag = drag.as_deref();
+    let step = Step { h, keep, gravity };
+    match only {
+        Some(list) => {
+            let some = list.iter().map(|&i| i as usize);
+            let all = Slices::whole(position, previous, inv_mass, drag, accel);
+            verlet_over(all, some, step);
+        }
+        None if position.len() >= PARALLEL_FROM => {
+            (position.par_chunks_mut(CHUNK))
+                .zip(previous.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(k, (position, previous))| {
+                    let len = position.len();
+                    let slices = Slices {
+                        position,
+                        previous,
+                        inv_mass: &inv_mass[k * CHUNK..k * CHUNK + len],
+                        drag: chunk(drag, k),
+                        accel: chunk(accel, k),
+                    };
+                    verlet_over(slices, 0..len, step);
+                });
+        }
+        None => {
+            let every = 0..position.len();
+            let all = Slices::whole(position, previous, inv_mass, drag, accel);
+            verlet_over(all, every, step);
+        }
+    }
+}
+
+/// Chunk `k` of `slice` ([`CHUNK`] long but for the last).
+fn chunk<T>(slice: Option<&[T]>, k: usize) -> Option<&[T]> {
+    slice.map(|s| &s[k * CHUNK..((k + 1) * CHUNK).min(s.len())])
+}
+
+/// The step's constants.
+#[derive(Clone, Copy)]
+struct Step {
+    h: f64,
+    keep: f64,
+    gravity: DVec3,
+}
+
+/// The particles' arrays a Verlet step reads and writes (all of them, or
+/// one chunk of each).
+struct Slices<'a> {
+    position: &'a mut [DVec3],
+    previous: &'a mut [DVec3],
+    inv_mass: &'a [f64],
+    drag: Option<&'a [f64]>,
+    accel: Option<&'a [DVec3]>,
+}
+
+impl<'a> Slices<'a> {
+    fn whole(
+        position: &'a mut [DVec3],
+        previous: &'a mut [DVec3],
+        inv_mass: &'a [f64],
+        drag: Option<&'a [f64]>,
+        accel: Option<&'a [DVec3]>,
+    ) -> Self {
+        Self {
+            position,
+            previous,
+            inv_mass,
+            drag,
+            accel,
+        }
+    }
+}
+
+#[inline(always)]
+fn verlet_over(slices: Slices<'_>, indices: impl Iterator<Item = usize>, step: Step) {
+    let Step { h, keep, gravity } = step;
+    let h2 = h * h;
+    let Slices {
+        position,
+        previous,
+        inv_mass,
+        drag,
+        accel,
+    } = slices;
     let uniform = gravity * h2;
     let with_drag = |drag: &[f64], i: usize| {
         if drag[i] > 0.0 {
@@ -69,8 +138,7 @@ fn verlet_over(
             keep
         }
     };
-    let (position, previous) = (&mut position[..], &mut previous[..]);
-    match (drag.as_deref(), accel) {
+    match (drag, accel) {
         (None, None) => advance(indices, position, previous, inv_mass, |_| keep, |_| uniform),
         (None, Some(a)) => advance(
             indices,

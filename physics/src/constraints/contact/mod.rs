@@ -21,6 +21,7 @@ pub mod sphere;
 pub mod statics;
 
 pub use body::{BodyContact, BodyContactSet, FeatureId, LOOSE, Side};
+pub(crate) use local::Local;
 pub use sphere::{Contact, ContactSet, Contacts};
 pub(crate) use sphere::{NewContact, Pair};
 pub use statics::{StaticContact, StaticContactSet};
