@@ -71,6 +71,10 @@ impl<T: Key> Keyed<T> {
         if in_order {
             return;
         }
+        if appended.windows(2).all(|w| w[0].key() < w[1].key()) {
+            self.update_sorted(start);
+            return;
+        }
         // Stable: of equal keys the one filed last comes last, and is kept.
         self.items.sort_by_key(Key::key);
         self.items.dedup_by(|later, kept| {
@@ -80,6 +84,33 @@ impl<T: Key> Keyed<T> {
             }
             same
         });
+    }
+
+    /// PERF: files the sorted run `items[start..]` into the sorted
+    /// `items[..start]` in one walk of both: entities already filed are
+    /// replaced in place (an entity's newest state filed over its older one,
+    /// the usual case), and only new keys are moved and merged in. No
+    /// allocation when every key was filed before.
+    fn update_sorted(&mut self, start: usize) {
+        let (old, new) = self.items.split_at_mut(start);
+        let (mut i, mut kept) = (0, 0);
+        for k in 0..new.len() {
+            let key = new[k].key();
+            while i < old.len() && old[i].key() < key {
+                i += 1;
+            }
+            if i < old.len() && old[i].key() == key {
+                old[i] = new[k];
+            } else {
+                new[kept] = new[k];
+                kept += 1;
+            }
+        }
+        self.items.truncate(start + kept);
+        if kept > 0 {
+            // Two sorted runs with no key in both: a stable sort merges them.
+            self.items.sort_by_key(Key::key);
+        }
     }
 
     /// The entities with keys in `range`, in key order.
@@ -99,6 +130,13 @@ impl<T: Key> Keyed<T> {
 
     pub fn keys(&self) -> impl DoubleEndedIterator<Item = u32> + '_ {
         self.items.iter().map(Key::key)
+    }
+}
+
+impl<T> Keyed<T> {
+    /// Empties it, keeping its capacity for the next snapshot's entities.
+    pub fn clear(&mut self) {
+        self.items.clear();
     }
 }
 
@@ -149,6 +187,24 @@ mod tests {
         assert_eq!(k.get(&3).map(|p| p.position[0]), Some(2));
         assert_eq!(k.get(&4), None);
         assert!(k.contains_key(&7) && !k.contains_key(&8));
+    }
+
+    #[test]
+    fn a_sorted_run_over_filed_keys_replaces_them_and_adds_the_new() {
+        let mut k = Keyed::default();
+        k.merge([1, 3, 5, 7].map(|i| p(i, 0)));
+        // Interleaved with the filed keys, sorted itself.
+        k.merge([p(0, 1), p(3, 1), p(4, 1), p(7, 1), p(9, 1)]);
+        assert_eq!(
+            xs(&k),
+            [(0, 1), (1, 0), (3, 1), (4, 1), (5, 0), (7, 1), (9, 1)]
+        );
+        // Only keys filed before: replaced where they are.
+        k.merge([p(1, 2), p(5, 2)]);
+        assert_eq!(
+            xs(&k),
+            [(0, 1), (1, 2), (3, 1), (4, 1), (5, 2), (7, 1), (9, 1)]
+        );
     }
 
     #[test]

@@ -43,8 +43,6 @@ pub struct ReceivedSnapshot {
     /// The tick this snapshot's parts are deltas against (0: full).
     pub baseline: u64,
     seen: Vec<bool>,
-    /// The whole state in key order, once complete: a baseline for later deltas.
-    state: Option<SnapshotBody>,
 }
 
 impl ReceivedSnapshot {
@@ -68,11 +66,16 @@ pub enum SnapshotRefused {
     Malformed(#[from] ProtocolError),
 }
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default)]
 pub struct SnapshotBuffer {
     by_tick: BTreeMap<u64, ReceivedSnapshot>,
     retired: Retired,
     refused: u64,
+    /// PERF: a part decodes here and is merged out, and the oldest
+    /// snapshot's arrays are filled again by the next new one, so that
+    /// filing a snapshot allocates nothing once the buffer is full.
+    decoded: SnapshotBody,
+    spare: Option<ReceivedSnapshot>,
 }
 
 /// Each entity's newest state among the snapshots no longer kept, with that
@@ -133,48 +136,54 @@ impl SnapshotBuffer {
         {
             return Err(SnapshotRefused::Inconsistent(header.tick));
         }
-        let mut decoded = SnapshotBody::default();
+        let decoded = &mut self.decoded;
+        decoded.bodies.clear();
+        decoded.particles.clear();
         if header.baseline == 0 {
-            codec::decode_part(payload, None, &mut decoded)?;
+            codec::decode_part_against(payload, None, decoded)?;
         } else {
+            // A complete snapshot's arrays are its whole state in key order.
             let baseline = self
                 .by_tick
                 .get(&header.baseline)
-                .and_then(|s| s.state.as_ref())
+                .filter(|s| s.is_complete())
                 .ok_or(SnapshotRefused::MissingBaseline(header.baseline))?;
-            codec::decode_part(payload, Some(baseline), &mut decoded)?;
+            let against = (baseline.bodies.as_slice(), baseline.particles.as_slice());
+            codec::decode_part_against(payload, Some(against), decoded)?;
         }
-        let entry = self
-            .by_tick
-            .entry(header.tick)
-            .or_insert_with(|| ReceivedSnapshot {
+        let spare = &mut self.spare;
+        let entry = self.by_tick.entry(header.tick).or_insert_with(|| {
+            let (mut bodies, mut particles, mut seen) = match spare.take() {
+                Some(old) => (old.bodies, old.particles, old.seen),
+                None => Default::default(),
+            };
+            bodies.clear();
+            particles.clear();
+            seen.clear();
+            seen.resize(usize::from(header.parts), false);
+            ReceivedSnapshot {
                 tick: header.tick,
                 server_time: header.time,
                 ack_input: header.ack_input,
                 received_at: now,
                 parts_expected: header.parts,
                 parts_received: 0,
-                bodies: Keyed::default(),
-                particles: Keyed::default(),
+                bodies,
+                particles,
                 baseline: header.baseline,
-                seen: vec![false; usize::from(header.parts)],
-                state: None,
-            });
+                seen,
+            }
+        });
         entry.seen[usize::from(header.part)] = true;
         entry.parts_received += 1;
         entry.ack_input = entry.ack_input.max(header.ack_input);
-        entry.bodies.merge(decoded.bodies);
-        entry.particles.merge(decoded.particles);
+        entry.bodies.merge(decoded.bodies.drain(..));
+        entry.particles.merge(decoded.particles.drain(..));
         let complete = entry.is_complete();
-        if complete {
-            entry.state = Some(SnapshotBody {
-                bodies: entry.bodies.as_slice().to_vec(),
-                particles: entry.particles.as_slice().to_vec(),
-            });
-        }
         while self.by_tick.len() > KEEP {
             if let Some((_, oldest)) = self.by_tick.pop_first() {
                 self.retired.absorb(&oldest);
+                self.spare = Some(oldest);
             }
         }
         Ok(complete)

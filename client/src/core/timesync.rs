@@ -72,9 +72,10 @@ impl Window {
         if gaps.is_empty() {
             return 0.0;
         }
-        gaps.sort_by(f64::total_cmp);
         let index = ((gaps.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
-        gaps[index]
+        // The value a sort would put at `index`, without sorting the rest
+        // (asked every frame).
+        *gaps.select_nth_unstable_by(index, f64::total_cmp).1
     }
 }
 

@@ -185,18 +185,21 @@ impl<'a> BitReader<'a> {
                 self.remaining()
             )));
         }
-        let mut value = 0u64;
-        let mut got = 0u32;
-        while got < bits {
-            let byte = self.bytes[self.position / 8];
-            let offset = (self.position % 8) as u32;
-            let take = (8 - offset).min(bits - got);
-            let chunk = (u64::from(byte) >> offset) & ((1u64 << take) - 1);
-            value |= chunk << got;
-            got += take;
-            self.position += take as usize;
-        }
-        Ok(value as u32)
+        let start = self.position / 8;
+        let offset = self.position % 8;
+        // PERF: a field of up to 32 bits at any offset lies within 5 bytes:
+        // one little-endian word load where 8 bytes are left (a client
+        // decodes every field of tens of snapshots a second), byte by byte
+        // at the end of the part. Bits are filed lowest first either way.
+        let word = match self.bytes.get(start..start + 8) {
+            Some(b) => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+            None => self.bytes[start.min(self.bytes.len())..]
+                .iter()
+                .rev()
+                .fold(0u64, |word, &byte| (word << 8) | u64::from(byte)),
+        };
+        self.position += bits as usize;
+        Ok(((word >> offset) & ((1u64 << bits) - 1)) as u32)
     }
 
     pub fn read_bool(&mut self) -> Result<bool, ProtocolError> {

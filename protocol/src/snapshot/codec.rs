@@ -24,7 +24,7 @@
 use super::bits::{BitCounter, BitReader, BitSink, BitStore, BitWriter};
 use super::fields::{Bounds, Entity, GAP};
 use super::plan::{self, KIND_BODIES, Plan, Planned};
-use super::state::SnapshotBody;
+use super::state::{BodyState, ParticleState, SnapshotBody};
 use crate::codec::ProtocolError;
 
 pub use super::plan::MAX_PART_ENTITIES;
@@ -120,6 +120,22 @@ pub fn decode_part(
     baseline: Option<&SnapshotBody>,
     out: &mut SnapshotBody,
 ) -> Result<(), ProtocolError> {
+    decode_part_against(
+        bytes,
+        baseline.map(|b| (&b.bodies[..], &b.particles[..])),
+        out,
+    )
+}
+
+/// [`decode_part`] against a baseline held as its two sorted runs (bodies,
+/// particles), wherever its owner keeps them: a client that files each
+/// snapshot's entities in arrays of its own need not copy them into a
+/// [`SnapshotBody`] to delta against.
+pub fn decode_part_against(
+    bytes: &[u8],
+    baseline: Option<(&[BodyState], &[ParticleState])>,
+    out: &mut SnapshotBody,
+) -> Result<(), ProtocolError> {
     let mut r = BitReader::new(bytes);
     let has_baseline = r.read_bool()?;
     if has_baseline != baseline.is_some() {
@@ -143,13 +159,13 @@ pub fn decode_part(
             KIND_BODIES => decode_section(
                 &mut r,
                 bounds.as_ref(),
-                baseline.map(|b| &b.bodies[..]),
+                baseline.map(|b| b.0),
                 &mut out.bodies,
             )?,
             _ => decode_section(
                 &mut r,
                 bounds.as_ref(),
-                baseline.map(|b| &b.particles[..]),
+                baseline.map(|b| b.1),
                 &mut out.particles,
             )?,
         }
