@@ -228,11 +228,13 @@ struct ConnectArgs {
     behaviour: Behaviour,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// What each bot predicts besides its avatar: `players` (the static world
-    /// and nearby players; cheap), `scene` (also the scene's bodies, as a
-    /// game client does; about ten times the CPU per bot) or `none` (no
-    /// prediction: pure load, and the report says so).
-    #[arg(long, default_value = "players", value_parser = parse_scope)]
+    /// What each bot predicts besides its avatar: `avatar` (the static world
+    /// only, as many game clients predict their player; the cheapest),
+    /// `players` (also nearby players, replaying whenever one is in reach),
+    /// `scene` (also the scene's bodies, as a physics game client does;
+    /// about ten times the CPU per bot) or `none` (no prediction: pure load).
+    /// The report names the scope.
+    #[arg(long, default_value = "avatar", value_parser = parse_scope)]
     predict: Prediction,
     /// Input datagrams once per snapshot, carrying the inputs up to the next
     /// one (`snapshot`: half the datagrams and wake-ups), or every tick
@@ -305,9 +307,10 @@ fn parse_scope(text: &str) -> Result<Prediction, String> {
     match text {
         "scene" => Ok(Prediction(Some(PredictionScope::Scene))),
         "players" => Ok(Prediction(Some(PredictionScope::Players))),
+        "avatar" => Ok(Prediction(Some(PredictionScope::Avatar))),
         "none" => Ok(Prediction(None)),
         other => Err(format!(
-            "unknown prediction scope `{other}` (expected players, scene or none)"
+            "unknown prediction scope `{other}` (expected avatar, players, scene or none)"
         )),
     }
 }

@@ -106,3 +106,41 @@ fn replays_stay_within_the_budget_at_a_long_input_lead() {
         assert!(m.reconciliations * 4 > m.snapshots_received, "{m:?}");
     }
 }
+
+#[test]
+fn predicting_only_the_avatar_keeps_what_a_crowd_would_replay_and_still_corrects() {
+    // Two bots chasing each other: predicting players, every snapshot with
+    // the other in reach is a rewind; predicting the avatar alone, a
+    // snapshot that matches the prediction is kept however near the other
+    // is, and one that does not (a push) is still a rewind.
+    let avatar_only = ClientOptions {
+        prediction: Some(PredictionScope::Avatar),
+        ..ClientOptions::default()
+    };
+    let sum = |ms: Vec<ClientMetrics>, f: fn(&ClientMetrics) -> u64| ms.iter().map(f).sum::<u64>();
+    let players = play(2, Behaviour::Chase, players_only(), 40, 6.0);
+    let avatar = play(2, Behaviour::Chase, avatar_only, 40, 6.0);
+    let confirmed = |m: &ClientMetrics| m.predictions_confirmed;
+    let replayed = |m: &ClientMetrics| m.ticks_replayed;
+    let reconciled = |m: &ClientMetrics| m.reconciliations;
+    let received = |m: &ClientMetrics| m.snapshots_received;
+    println!(
+        "players: confirmed {} replayed {}; avatar: confirmed {} replayed {} reconciled {}",
+        sum(players.clone(), confirmed),
+        sum(players.clone(), replayed),
+        sum(avatar.clone(), confirmed),
+        sum(avatar.clone(), replayed),
+        sum(avatar.clone(), reconciled),
+    );
+    assert!(sum(avatar.clone(), received) > 300, "{avatar:?}");
+    assert!(
+        sum(avatar.clone(), confirmed) > sum(players.clone(), confirmed),
+        "{avatar:?} {players:?}"
+    );
+    assert!(
+        sum(avatar.clone(), replayed) < sum(players.clone(), replayed),
+        "{avatar:?} {players:?}"
+    );
+    // Started once each, then rewound whenever the server disagreed.
+    assert!(sum(avatar.clone(), reconciled) > 2, "{avatar:?}");
+}

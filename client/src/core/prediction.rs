@@ -11,11 +11,12 @@
 //! over a few frames.
 //!
 //! What is predicted is the avatar and what it touches in the prediction
-//! world: the static geometry and stand-ins for the other players within
+//! world: the static geometry, stand-ins for the other players within
 //! [`TOUCH_RADIUS`] (reset from every snapshot, then coasting: their inputs
-//! are unknown), and with [`PredictionScope::Scene`] also the scene's own
-//! bodies (reset from every snapshot). Only the own avatar is *shown*
-//! predicted; everything else is shown interpolated.
+//! are unknown) unless [`PredictionScope::Avatar`], and with
+//! [`PredictionScope::Scene`] also the scene's own bodies (reset from every
+//! snapshot). Only the own avatar is *shown* predicted; everything else is
+//! shown interpolated.
 
 use std::collections::VecDeque;
 
@@ -63,6 +64,12 @@ pub enum PredictionScope {
     /// The static geometry and the other players near the avatar only: an
     /// order of magnitude cheaper, for many simulated players in one process.
     Players,
+    /// The static geometry only: the avatar alone against the level, as
+    /// many game clients predict their player. A push from another player
+    /// is not foreseen and shows as a correction; with no one else in the
+    /// world, a prediction the snapshot confirms is kept whoever is near,
+    /// so a crowd costs no replays. The cheapest prediction, for load bots.
+    Avatar,
 }
 
 impl PredictionScope {
@@ -71,6 +78,7 @@ impl PredictionScope {
         match self {
             PredictionScope::Scene => "scene",
             PredictionScope::Players => "players",
+            PredictionScope::Avatar => "avatar",
         }
     }
 }
@@ -101,7 +109,8 @@ pub enum Outcome {
     /// Prediction (re)started from the snapshot: nothing was predicted past it.
     Started,
     /// The prediction matched the server within [`CONFIRM_POSITION`] and
-    /// [`CONFIRM_VELOCITY`] with no other player near: kept as it was.
+    /// [`CONFIRM_VELOCITY`] with no other player in reach (or none
+    /// predicted, [`PredictionScope::Avatar`]): kept as it was.
     Confirmed,
     /// Rewound to the server's state and this many ticks replayed.
     Replayed(usize),
@@ -154,7 +163,7 @@ pub struct Predictor {
 impl Predictor {
     /// Predicts in `world` (the server's scene built whole for
     /// [`PredictionScope::Scene`], its static part for
-    /// [`PredictionScope::Players`]) at step `dt`, with the avatar that is
+    /// [`PredictionScope::Players`] and [`PredictionScope::Avatar`]) at step `dt`, with the avatar that is
     /// particle `server_avatar` in the server's snapshots, where the
     /// particles from `first_player` on are players.
     pub fn new(
@@ -321,7 +330,7 @@ impl Predictor {
         let near = self.players_near(snapshot, server_position);
         let replay_length = self.replay_length(snapshot.tick);
         let confirmed = self.started
-            && self.scope == PredictionScope::Players
+            && self.scope != PredictionScope::Scene
             && predicted_then.is_some_and(|r| {
                 error <= CONFIRM_POSITION
                     && (r.velocity - server_velocity).length() <= CONFIRM_VELOCITY
@@ -424,12 +433,16 @@ impl Predictor {
     }
 
     /// The other players within [`TOUCH_RADIUS`] of `position` in
-    /// `snapshot`: server index, position, velocity.
+    /// `snapshot`: server index, position, velocity (none when only the
+    /// avatar is predicted).
     fn players_near(
         &self,
         snapshot: &ReceivedSnapshot,
         position: DVec3,
     ) -> Vec<(u32, DVec3, DVec3)> {
+        if self.scope == PredictionScope::Avatar {
+            return Vec::new();
+        }
         snapshot
             .particles
             .range(self.first_player..)

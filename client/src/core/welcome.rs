@@ -5,8 +5,8 @@
 //! The server's scene is parsed and built once, here: the whole world gives
 //! the count of the scene's own particles (the players' avatars follow them
 //! in snapshots), and is itself the prediction world when the whole scene is
-//! predicted; predicting the players only builds the scene's static part
-//! from the same parse instead.
+//! predicted; predicting the players or the avatar only builds the scene's
+//! static part from the same parse instead.
 
 use quiver_physics::World;
 use quiver_protocol::control::Welcome;
@@ -72,7 +72,7 @@ fn build(
     let particles = whole.as_ref().ok().map(|w| w.particle_count() as u32);
     let world = scope.map(|scope| match scope {
         PredictionScope::Scene => whole,
-        PredictionScope::Players => scene.static_only().build(),
+        PredictionScope::Players | PredictionScope::Avatar => scene.static_only().build(),
     });
     (particles, world)
 }
