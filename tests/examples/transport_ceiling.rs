@@ -18,8 +18,15 @@
 //! connection-second: the floors a bot and the server's per-player cost are
 //! held against.
 //!
+//! The traffic is a load test's: `--like REPORT.json` takes the sizes and
+//! rates of a `quiver-client load --report` run (its mean snapshot and
+//! input datagrams, and how many a bot got and sent a second), so that a
+//! bot's CPU is held against the transport carrying exactly what the bots
+//! carried; without it, the defaults are a playground load's.
+//!
 //! ```sh
 //! cargo run --release -p quiver-tests --example transport_ceiling -- --connections 400
+//! cargo run --release -p quiver-tests --example transport_ceiling -- --connections 500 --like load-500.json
 //! ```
 //!
 //! Loopback only; every loop is bounded by `--seconds`.
@@ -33,6 +40,7 @@ use anyhow::{Context, Result, bail};
 use bytes::Bytes;
 use quiver_client::net::connection::{ConnectOptions, client_endpoint, client_transport};
 use quiver_client::net::verify::{self, CertPin};
+use quiver_client::swarm::Report;
 use quiver_protocol::ALPN;
 use quiver_server::net::Identity;
 use quiver_server::net::driver::server_transport;
@@ -52,16 +60,17 @@ struct Traffic {
 }
 
 impl Default for Traffic {
-    /// The load test's measured traffic per bot on playground: 469-byte
-    /// snapshots at 30/s, 158-byte input datagrams at 60/s.
+    /// A load test's traffic per bot on playground (100 bots, inputs per
+    /// snapshot): 300-byte snapshots at 30/s, 157-byte input datagrams at
+    /// 30/s.
     fn default() -> Self {
         Self {
             connections: 200,
             seconds: 15.0,
-            snapshot_bytes: 469,
+            snapshot_bytes: 300,
             snapshot_hz: 30.0,
-            input_bytes: 158,
-            input_hz: 60.0,
+            input_bytes: 157,
+            input_hz: 30.0,
             server_threads: 2,
             client_threads: 1,
         }
@@ -91,6 +100,7 @@ fn parse_args() -> Result<Traffic> {
             "--input-hz" => traffic.input_hz = number("--input-hz")?,
             "--server-threads" => traffic.server_threads = number("--server-threads")? as usize,
             "--client-threads" => traffic.client_threads = number("--client-threads")? as usize,
+            "--like" => traffic.like(&value)?,
             other => bail!("unknown flag {other}"),
         }
     }
@@ -98,6 +108,26 @@ fn parse_args() -> Result<Traffic> {
         bail!("--connections {} is over 5000", traffic.connections);
     }
     Ok(traffic)
+}
+
+impl Traffic {
+    /// The sizes and rates of the load test whose JSON report is at `path`.
+    fn like(&mut self, path: &str) -> Result<()> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("--like {path}"))?;
+        let report: Report =
+            serde_json::from_str(&text).with_context(|| format!("--like {path}: not a report"))?;
+        let bot_seconds = report.bot_seconds;
+        if bot_seconds <= 0.0 || report.snapshot_datagrams == 0 || report.input_datagrams == 0 {
+            bail!("--like {path}: the report has no bot-seconds or datagram counts");
+        }
+        self.snapshot_hz = report.snapshot_datagrams as f64 / bot_seconds;
+        self.input_hz = report.input_datagrams as f64 / bot_seconds;
+        self.snapshot_bytes =
+            (report.snapshot_bytes_down_per_s / self.snapshot_hz).round() as usize;
+        // The up bytes count the few control frames too: near enough.
+        self.input_bytes = (report.bytes_up_per_s / self.input_hz).round() as usize;
+        Ok(())
+    }
 }
 
 /// Counts shared by the tasks of one side.
@@ -312,6 +342,10 @@ fn main() -> Result<()> {
         let server_cpu = (cpu_after.1 - cpu_before.1) / wall;
         let due_down = n * traffic.snapshot_hz * wall;
         let due_up = n * traffic.input_hz * wall;
+        println!(
+            "traffic per connection: down {} B at {:.1}/s, up {} B at {:.1}/s",
+            traffic.snapshot_bytes, traffic.snapshot_hz, traffic.input_bytes, traffic.input_hz
+        );
         println!(
             "connections {} seconds {wall:.1}: down sent {down_sent} ({:.1}% of due) received {down_received} ({:.2}% of sent); up sent {up_sent} ({:.1}% of due) received {up_received} ({:.2}% of sent); cpu {cpu:.2} cores ({:.0} us per connection-second: server {:.0}, client {:.0})",
             traffic.connections,

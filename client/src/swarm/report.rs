@@ -120,9 +120,17 @@ pub struct Report {
     /// Of `bytes_down_per_s`, the snapshot datagrams' (per client, mean):
     /// what `--client-kbps` limits.
     pub snapshot_bytes_down_per_s: f64,
+    /// Snapshot datagrams received and input datagrams sent, over all bots:
+    /// with the byte rates, the sizes and rates `transport_ceiling` is run
+    /// at to hold a bot against the transport alone.
+    #[serde(default)]
+    pub snapshot_datagrams: u64,
+    #[serde(default)]
+    pub input_datagrams: u64,
     pub duration_s: f64,
-    /// What the bots predicted: `players`, `scene`, or `none` (pure load:
-    /// their CPU is the transport and decoding, not a game client's).
+    /// What the bots predicted: `avatar`, `players`, `scene`, or `none`
+    /// (pure load: their CPU is the transport and decoding, not a game
+    /// client's).
     pub prediction: String,
     /// How often they sent inputs: `tick` or `snapshot`.
     pub input_rate: String,
@@ -230,6 +238,8 @@ impl Report {
             report.predictions_confirmed += m.predictions_confirmed;
             report.reconciliations_deferred += m.reconciliations_deferred;
             report.datagrams_shed += o.datagrams_shed;
+            report.snapshot_datagrams += o.counters.snapshot_datagrams;
+            report.input_datagrams += o.counters.input_datagrams;
             report.take_server_cpu(
                 m.server_cpu.cpu_s,
                 m.server_cpu.player_seconds,
@@ -271,6 +281,8 @@ impl Report {
             report.predictions_confirmed += p.predictions_confirmed;
             report.reconciliations_deferred += p.reconciliations_deferred;
             report.datagrams_shed += p.datagrams_shed;
+            report.snapshot_datagrams += p.snapshot_datagrams;
+            report.input_datagrams += p.input_datagrams;
             report.bot_seconds += p.bot_seconds;
             report.cpu_s += p.cpu_s;
             if p.connected > 0 {
@@ -363,6 +375,23 @@ impl Report {
         }
     }
 
+    /// Snapshot datagrams received and input datagrams sent per bot-second,
+    /// with their mean sizes (the input's counts the control stream's few
+    /// bytes too).
+    fn datagram_rates(&self) -> String {
+        let per_s = |n: u64| n as f64 / self.bot_seconds.max(f64::EPSILON);
+        let size = |bytes_per_s: f64, n: u64| {
+            if n == 0 { 0.0 } else { bytes_per_s / per_s(n) }
+        };
+        format!(
+            "{:.1} / {:.1} per s ({:.0} / {:.0} B each)",
+            per_s(self.snapshot_datagrams),
+            per_s(self.input_datagrams),
+            size(self.snapshot_bytes_down_per_s, self.snapshot_datagrams),
+            size(self.bytes_up_per_s, self.input_datagrams),
+        )
+    }
+
     /// The load test's own CPU time over the run, `cpu_s` seconds.
     pub fn set_own_cpu(&mut self, cpu_s: f64) {
         self.cpu_s = cpu_s;
@@ -417,6 +446,7 @@ impl Report {
                     self.bytes_down_per_s, self.bytes_up_per_s, self.snapshot_bytes_down_per_s
                 ),
             ),
+            ("datagrams per client: down / up", self.datagram_rates()),
             (
                 "corrections > 1 cm (p99 error)",
                 format!(
