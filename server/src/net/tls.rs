@@ -55,14 +55,11 @@ impl Identity {
             }
             (false, false) => {
                 fs::create_dir_all(dir).map_err(io(dir, "create"))?;
-                let made = rcgen::generate_simple_self_signed(vec![
-                    "localhost".to_string(),
-                    "quiver-server".to_string(),
-                ])
-                .map_err(|e| NetError::Certificate(e.to_string()))?;
-                let key = made.signing_key.serialize_der();
+                let (cert, signing_key) =
+                    self_signed().map_err(|e| NetError::Certificate(e.to_string()))?;
+                let key = signing_key.serialize_der();
                 write_private(&key_path, &key).map_err(io(&key_path, "write"))?;
-                let cert = made.cert.der().clone();
+                let cert = cert.der().clone();
                 fs::write(&cert_path, cert.as_ref()).map_err(io(&cert_path, "write"))?;
                 Ok(Self {
                     cert,
@@ -78,6 +75,19 @@ impl Identity {
             ))),
         }
     }
+}
+
+/// A new self-signed certificate for `localhost` and `quiver-server`, on a
+/// P-256 key: PERF: every handshake costs the server a signature and the
+/// client its verification, and ring's P-256 is several times faster than
+/// the P-384 that rcgen picks by default (a load test's bots connect by the
+/// hundred).
+fn self_signed() -> Result<(rcgen::Certificate, rcgen::KeyPair), rcgen::Error> {
+    let key = rcgen::KeyPair::generate_for(&rcgen::PKCS_ECDSA_P256_SHA256)?;
+    let params =
+        rcgen::CertificateParams::new(vec!["localhost".to_string(), "quiver-server".to_string()])?;
+    let cert = params.self_signed(&key)?;
+    Ok((cert, key))
 }
 
 /// Writes a new file readable and writable by its owner only.
