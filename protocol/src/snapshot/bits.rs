@@ -27,10 +27,11 @@ impl BitSink for BitCounter {
     }
 }
 
-/// Packs values of up to 32 bits into bytes, 32 bits at a time.
+/// Packs values of up to 32 bits into bytes, 64 bits at a time.
 #[derive(Clone, Debug, Default)]
 pub struct BitWriter {
     bytes: Vec<u8>,
+    /// Bits not yet in `bytes`: the low `scratch_bits` (fewer than 64).
     scratch: u64,
     scratch_bits: u32,
 }
@@ -72,18 +73,45 @@ impl BitWriter {
         for &byte in &other.bytes[whole..] {
             self.write(u32::from(byte), 8);
         }
-        self.write(other.scratch as u32, other.scratch_bits);
+        if other.scratch_bits > 0 {
+            self.write_wide(other.scratch, other.scratch_bits);
+        }
     }
 
     /// Appends `len` bits of `store` from bit `start` (what another writer
-    /// wrote there).
+    /// wrote there), 64 at a time: an entity's state is mostly one copy.
     pub fn append_range(&mut self, store: &BitStore, start: usize, len: usize) {
         let mut at = start;
         let end = start + len;
         while at < end {
-            let take = (end - at).min(32) as u32;
-            self.write(store.read_at(at, take), take);
+            let take = (end - at).min(64) as u32;
+            self.write_wide(store.read_wide_at(at, take), take);
             at += take as usize;
+        }
+    }
+
+    /// Writes the low `bits` (1 to 64) bits of `value`.
+    #[inline]
+    fn write_wide(&mut self, value: u64, bits: u32) {
+        debug_assert!((1..=64).contains(&bits), "1 to 64 bits at a time");
+        let masked = if bits == 64 {
+            value
+        } else {
+            value & ((1u64 << bits) - 1)
+        };
+        self.scratch |= masked << self.scratch_bits;
+        let total = self.scratch_bits + bits;
+        if total >= 64 {
+            self.bytes.extend_from_slice(&self.scratch.to_le_bytes());
+            // What did not fit above the scratch's old bits.
+            self.scratch = if self.scratch_bits == 0 {
+                0
+            } else {
+                masked >> (64 - self.scratch_bits)
+            };
+            self.scratch_bits = total - 64;
+        } else {
+            self.scratch_bits = total;
         }
     }
 
@@ -99,8 +127,8 @@ impl BitWriter {
         self.flush_all();
         store.bytes.clear();
         store.bytes.extend_from_slice(&self.bytes);
-        // Padding so that a read of up to 8 bytes never runs off the end.
-        store.bytes.extend_from_slice(&[0; 8]);
+        // Padding so that a read of up to 16 bytes never runs off the end.
+        store.bytes.extend_from_slice(&[0; STORE_PADDING]);
         self.clear();
     }
 
@@ -122,36 +150,37 @@ impl BitSink for BitWriter {
         if bits == 0 {
             return;
         }
-        let masked = u64::from(value) & ((1u64 << bits) - 1);
-        self.scratch |= masked << self.scratch_bits;
-        self.scratch_bits += bits;
-        if self.scratch_bits >= 32 {
-            self.bytes
-                .extend_from_slice(&(self.scratch as u32).to_le_bytes());
-            self.scratch >>= 32;
-            self.scratch_bits -= 32;
-        }
+        self.write_wide(u64::from(value), bits);
     }
 }
+
+/// Zero bytes after a [`BitStore`]'s bits: a 64-bit read at any bit needs
+/// up to 9 bytes from its first, read as 16.
+const STORE_PADDING: usize = 16;
 
 /// Finished bits that ranges are copied out of ([`BitWriter::append_range`]).
 #[derive(Clone, Debug, Default)]
 pub struct BitStore {
-    /// The bits, then 8 bytes of zero padding.
+    /// The bits, then [`STORE_PADDING`] bytes of zero padding.
     bytes: Vec<u8>,
 }
 
 impl BitStore {
-    /// `bits` (at most 32) bits from bit `at`.
+    /// `bits` (1 to 64) bits from bit `at`, in the low bits (the higher
+    /// ones are whatever follows; [`BitWriter::write_wide`] masks them).
     #[inline]
-    fn read_at(&self, at: usize, bits: u32) -> u32 {
+    fn read_wide_at(&self, at: usize, bits: u32) -> u64 {
+        debug_assert!((1..=64).contains(&bits));
         let byte = at / 8;
-        let word = match self.bytes.get(byte..byte + 8) {
-            Some(b) => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+        let word = match self.bytes.get(byte..byte + 16) {
+            Some(b) => {
+                let mut w = [0u8; 16];
+                w.copy_from_slice(b);
+                u128::from_le_bytes(w)
+            }
             None => 0,
         };
-        let value = word >> (at % 8);
-        (value & ((1u64 << bits) - 1)) as u32
+        (word >> (at % 8)) as u64
     }
 }
 
@@ -263,15 +292,20 @@ mod tests {
         }
 
         #[test]
-        fn appended_bits_follow_on(a in (any::<u32>(), 0u32..=32), b in (any::<u32>(), 0u32..=32)) {
+        fn appended_bits_follow_on(
+            a in (any::<u32>(), 0u32..=32),
+            b in proptest::collection::vec((any::<u32>(), 0u32..=32), 0..6),
+        ) {
             let mut first = BitWriter::new();
             first.write(a.0, a.1);
             let mut second = BitWriter::new();
-            second.write(b.0, b.1);
-            first.append(&second);
             let mut whole = BitWriter::new();
             whole.write(a.0, a.1);
-            whole.write(b.0, b.1);
+            for &(value, bits) in &b {
+                second.write(value, bits);
+                whole.write(value, bits);
+            }
+            first.append(&second);
             prop_assert_eq!(first.finish(), whole.finish());
         }
 
@@ -279,6 +313,8 @@ mod tests {
         fn copied_ranges_are_the_bits_written_there(
             fields in proptest::collection::vec((any::<u32>(), 0u32..=32), 1..40),
             pick in any::<proptest::sample::Index>(),
+            more in 0usize..6,
+            lead in 0u32..=32,
         ) {
             let mut source = BitWriter::new();
             let mut starts = Vec::new();
@@ -288,13 +324,19 @@ mod tests {
             }
             let mut store = BitStore::default();
             source.finish_into(&mut store);
+            // Fields `i..=j` at once (more than 64 bits, often), after
+            // `lead` bits, so that every alignment is copied.
             let i = pick.index(fields.len());
+            let j = (i + more).min(fields.len() - 1);
+            let len: u32 = fields[i..=j].iter().map(|f| f.1).sum();
             let mut copied = BitWriter::new();
-            copied.write(1, 3);
-            copied.append_range(&store, starts[i], fields[i].1 as usize);
+            copied.write(u32::MAX, lead);
+            copied.append_range(&store, starts[i], len as usize);
             let mut direct = BitWriter::new();
-            direct.write(1, 3);
-            direct.write(fields[i].0, fields[i].1);
+            direct.write(u32::MAX, lead);
+            for &(value, bits) in &fields[i..=j] {
+                direct.write(value, bits);
+            }
             prop_assert_eq!(copied.finish(), direct.finish());
         }
 

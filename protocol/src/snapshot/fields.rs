@@ -65,11 +65,11 @@ impl Classes {
         if z == 0 {
             w.write_bool(false);
         } else if z <= 1 << self.small {
-            w.write(0b01, 2);
-            w.write((z - 1) as u32, self.small);
+            // The class and the value in one write (bits go least
+            // significant first, so this is the two writes in turn).
+            Self::write_after(w, 0b01, 2, z - 1, self.small);
         } else if z <= (1 << self.small) + (1 << self.medium) {
-            w.write(0b011, 3);
-            w.write((z - 1 - (1 << self.small)) as u32, self.medium);
+            Self::write_after(w, 0b011, 3, z - 1 - (1 << self.small), self.medium);
         } else {
             debug_assert!(
                 bits_for(z) <= self.raw,
@@ -78,6 +78,17 @@ impl Classes {
             );
             w.write(0b111, 3);
             w.write(z as u32, self.raw);
+        }
+    }
+
+    /// Writes `prefix` (`prefix_bits`) then `value` (`bits`).
+    #[inline]
+    fn write_after(w: &mut impl BitSink, prefix: u32, prefix_bits: u32, value: u64, bits: u32) {
+        if prefix_bits + bits <= 32 {
+            w.write(prefix | ((value as u32) << prefix_bits), prefix_bits + bits);
+        } else {
+            w.write(prefix, prefix_bits);
+            w.write(value as u32, bits);
         }
     }
 

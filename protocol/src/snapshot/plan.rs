@@ -52,16 +52,26 @@ pub struct Plan<'a> {
     pub store: &'a BitStore,
 }
 
-/// A run of bodies or particles, ready to go into a part.
-#[derive(Debug)]
-struct Section {
+/// A run of bodies or particles, measured and ready to write into a part.
+#[derive(Clone, Copy, Debug)]
+struct Section<'p> {
     kind: u32,
-    bits: BitWriter,
+    run: &'p [Planned],
+    /// The run's index within its kind.
+    first: usize,
+    same_keys: bool,
+    /// The section's bits (without its kind and "more" bits).
+    bits: usize,
+    /// Whether the changed entities go by index (else a changed bit each).
+    use_index: bool,
     /// Whether it holds an entity in full (whose position needs the bounds).
     needs_bounds: bool,
 }
 
 /// Packs `plan` into parts of at most `part_bytes` bytes each.
+///
+/// Each section is measured first and written straight into its part, so
+/// an entity's bits are copied once, from the plan's store into the part.
 pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, ProtocolError> {
     let budget = part_bytes.saturating_mul(8);
     let section_budget =
@@ -72,90 +82,77 @@ pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, Protoc
         let same_keys = plan.same_keys[kind as usize];
         let mut start = 0;
         while start < entities.len() {
-            let end = part_end(entities, start, plan.has_baseline, same_keys, entity_budget)?;
-            let mut bits = BitWriter::with_capacity(part_bytes);
-            let needs_bounds = write_section(
-                &mut bits,
-                &entities[start..end],
+            let section = next_section(
+                kind,
+                entities,
                 start,
                 plan.has_baseline,
                 same_keys,
-                plan.store,
-            );
-            sections.push(Section {
-                kind,
-                bits,
-                needs_bounds,
-            });
-            start = end;
+                entity_budget,
+            )?;
+            start += section.run.len();
+            sections.push(section);
         }
     }
     if sections.is_empty() {
         // An empty world still sends one (empty) part per snapshot.
-        let mut bits = BitWriter::new();
-        let needs_bounds = write_section(
-            &mut bits,
+        sections.push(next_section(
+            KIND_BODIES,
             &[],
             0,
             plan.has_baseline,
             plan.same_keys[0],
-            plan.store,
-        );
-        sections.push(Section {
-            kind: KIND_BODIES,
-            bits,
-            needs_bounds,
-        });
+            entity_budget,
+        )?);
     }
     // Pack consecutive sections into parts while they fit.
-    let mut groups: Vec<Vec<Section>> = Vec::new();
-    let mut used = 0usize;
-    for section in sections {
-        let size = section.bits.bit_len() + SECTION_HEADER_BITS;
-        match groups.last_mut() {
-            Some(group) if used + size <= section_budget => {
-                used += size;
-                group.push(section);
-            }
-            _ => {
-                used = size;
-                groups.push(vec![section]);
-            }
+    let mut parts = Vec::new();
+    let mut from = 0;
+    while from < sections.len() {
+        let mut used = sections[from].bits + SECTION_HEADER_BITS;
+        let mut to = from + 1;
+        while to < sections.len()
+            && used + sections[to].bits + SECTION_HEADER_BITS <= section_budget
+        {
+            used += sections[to].bits + SECTION_HEADER_BITS;
+            to += 1;
         }
+        let group = &sections[from..to];
+        let mut w = BitWriter::with_capacity(part_bytes);
+        w.write_bool(plan.has_baseline);
+        let needs_bounds = group.iter().any(|s| s.needs_bounds);
+        w.write_bool(needs_bounds);
+        if needs_bounds {
+            plan.bounds.write(&mut w);
+        }
+        for (i, section) in group.iter().enumerate() {
+            w.write(section.kind, 1);
+            let at = w.bit_len();
+            write_section(&mut w, section, plan.has_baseline, plan.store);
+            debug_assert_eq!(w.bit_len() - at, section.bits, "a section as measured");
+            w.write_bool(i + 1 < group.len());
+        }
+        parts.push(w.finish());
+        from = to;
     }
-    Ok(groups
-        .into_iter()
-        .map(|group| {
-            let mut w = BitWriter::with_capacity(part_bytes);
-            w.write_bool(plan.has_baseline);
-            let needs_bounds = group.iter().any(|s| s.needs_bounds);
-            w.write_bool(needs_bounds);
-            if needs_bounds {
-                plan.bounds.write(&mut w);
-            }
-            let count = group.len();
-            for (i, section) in group.into_iter().enumerate() {
-                w.write(section.kind, 1);
-                w.append(&section.bits);
-                w.write_bool(i + 1 < count);
-            }
-            w.finish()
-        })
-        .collect())
+    Ok(parts)
 }
 
 fn gap_bits(gap: u32) -> usize {
     GAP.bits(gap)
 }
 
-/// The end of the part that starts at `start`: as many entities as fit.
-fn part_end(
+/// The section of `entities` that starts at `start`: as many as fit
+/// `budget` bits, measured (its bits, the smaller changed-entity encoding,
+/// whether any entity goes in full and so needs the bounds).
+fn next_section(
+    kind: u32,
     entities: &[Planned],
     start: usize,
     has_baseline: bool,
     same_keys: bool,
     budget: usize,
-) -> Result<usize, ProtocolError> {
+) -> Result<Section<'_>, ProtocolError> {
     // Bits so far of: the header and keys, the changed-bit mode, the index mode.
     let mut fixed = FIXED_HEADER_BITS + usize::from(has_baseline) * 2;
     if same_keys {
@@ -164,6 +161,7 @@ fn part_end(
     let mut by_bit = 0usize;
     let mut by_index = 16usize;
     let mut last_changed: Option<usize> = None;
+    let mut needs_bounds = false;
     let mut end = start;
     while end < entities.len() && end - start < MAX_PART_ENTITIES {
         let plan = &entities[end];
@@ -197,6 +195,7 @@ fn part_end(
         by_index += index;
         if plan.changed {
             last_changed = Some(end);
+            needs_bounds |= !has_baseline || !plan.in_baseline;
         }
         end += 1;
     }
@@ -206,26 +205,32 @@ fn part_end(
             limit: budget / 8,
         });
     }
-    Ok(end)
+    let use_index = has_baseline && by_index < by_bit;
+    Ok(Section {
+        kind,
+        run: &entities[start..end],
+        first: start,
+        same_keys,
+        bits: fixed
+            + if has_baseline {
+                by_index.min(by_bit)
+            } else {
+                by_bit
+            },
+        use_index,
+        needs_bounds,
+    })
 }
 
-/// Writes a section's count, keys and entities (`run`, which starts at
-/// index `first` of its kind); returns whether any entity went in full (and
-/// so needs the bounds).
-fn write_section(
-    w: &mut BitWriter,
-    run: &[Planned],
-    first: usize,
-    has_baseline: bool,
-    same_keys: bool,
-    store: &BitStore,
-) -> bool {
+/// Writes a measured section's count, keys and entities.
+fn write_section(w: &mut BitWriter, section: &Section<'_>, has_baseline: bool, store: &BitStore) {
+    let run = section.run;
     w.write(run.len() as u32, 16);
     if has_baseline {
-        w.write_bool(same_keys);
+        w.write_bool(section.same_keys);
     }
-    if same_keys {
-        w.write(first as u32, 32);
+    if section.same_keys {
+        w.write(section.first as u32, 32);
     } else {
         let mut previous: Option<u32> = None;
         for e in run {
@@ -243,24 +248,11 @@ fn write_section(
         for e in run {
             state(w, e);
         }
-        return !run.is_empty();
+        return;
     }
-    let mut by_bit = 0usize;
-    let mut by_index = 16usize;
-    let mut next = 0;
-    let mut changed = 0usize;
-    for (i, e) in run.iter().enumerate() {
-        let bits = if e.changed { e.bits as usize } else { 0 };
-        by_bit += usize::from(e.in_baseline) + bits;
-        if e.changed {
-            by_index += gap_bits((i - next) as u32) + bits;
-            next = i + 1;
-            changed += 1;
-        }
-    }
-    let use_index = by_index < by_bit;
-    w.write_bool(use_index);
-    if use_index {
+    w.write_bool(section.use_index);
+    if section.use_index {
+        let changed = run.iter().filter(|e| e.changed).count();
         w.write(changed as u32, 16);
         let mut next = 0;
         for (i, e) in run.iter().enumerate() {
@@ -280,5 +272,4 @@ fn write_section(
             }
         }
     }
-    run.iter().any(|e| e.changed && !e.in_baseline)
 }
