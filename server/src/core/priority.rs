@@ -68,6 +68,10 @@ const KEY_BITS: usize = 8;
 /// The fewest bits an entity can take (a delta of a few changed fields, with
 /// its key): bounds how many candidates a budget can hold.
 const MIN_ENTITY_BITS: f64 = 16.0;
+/// The share of what fits by the due entities' average estimate that is
+/// taken unordered: low enough that it nearly always fits (when it does
+/// not, all are ordered).
+const FIT_GUESS: f64 = 0.9;
 /// Candidates that did not fit, after which the budget counts as full.
 const MAX_MISSES: usize = 8;
 /// Snapshots sent and not yet acknowledged that are remembered: a newer ack
@@ -151,7 +155,10 @@ pub struct Baseline<'a> {
 /// Working memory of choosing, reused from client to client.
 #[derive(Debug, Default)]
 pub struct Scratch {
-    due: Vec<(f32, EntityId)>,
+    /// The due entities as [`urgency`] keys.
+    due: Vec<u64>,
+    /// One bit per entity: what is chosen, put in entity order.
+    marks: Vec<u64>,
     /// The entities near the client: id, ring and squared distance.
     near: Vec<(EntityId, u32, f64)>,
 }
@@ -181,21 +188,79 @@ fn periods(rings: &[usize; RINGS], candidates: usize) -> [u32; RINGS] {
     }
 }
 
-/// The bits of every one of `due` and what is `chosen` already, if they
-/// fit `budget`: then the priority order cannot change what goes, and is
-/// not worked out.
-fn fits_whole(
-    due: &[(f32, EntityId)],
-    estimate: &impl Fn(EntityId) -> usize,
-    chosen: &[EntityId],
-    budget: f64,
-) -> Option<usize> {
-    let total: usize = chosen
-        .iter()
-        .chain(due.iter().map(|(_, e)| e))
-        .map(|&e| estimate(e))
-        .sum();
-    (total as f64 <= budget).then_some(total)
+/// `e` of accumulated `priority` (> 0) as a key that sorts the most urgent
+/// first, and the lower entity first among equals: the order a budget is
+/// filled in, sorted as plain integers.
+fn urgency(priority: f32, e: EntityId) -> u64 {
+    (u64::from(!priority.to_bits()) << 32) | u64::from(e)
+}
+
+/// The entity of an [`urgency`] key.
+fn entity_of(key: u64) -> EntityId {
+    key as EntityId
+}
+
+/// Puts `list` (distinct entities below `marks.len() * 64`) in increasing
+/// order through `marks` (all clear, and left so): a bit per entity and
+/// one pass over the words between the lowest and the highest, cheaper
+/// than a sort for the few dozen entities of a client's snapshot.
+fn in_entity_order(list: &mut Vec<EntityId>, marks: &mut [u64]) {
+    if list.len() < 16 {
+        list.sort_unstable();
+        return;
+    }
+    let (mut low, mut high) = (usize::MAX, 0);
+    for &e in list.iter() {
+        let word = e as usize / 64;
+        marks[word] |= 1 << (e % 64);
+        low = low.min(word);
+        high = high.max(word);
+    }
+    list.clear();
+    for (w, word) in marks[low..=high].iter_mut().enumerate() {
+        let mut bits = std::mem::take(word);
+        while bits != 0 {
+            list.push(((low + w) * 64) as EntityId + bits.trailing_zeros());
+            bits &= bits - 1;
+        }
+    }
+}
+
+/// The estimated bits of `due`'s entities.
+fn bits_of(due: &[u64], estimate: &impl Fn(EntityId) -> usize) -> usize {
+    due.iter().map(|&key| estimate(entity_of(key))).sum()
+}
+
+/// Advances `slot`'s accumulator as its entity `e` is looked at in
+/// snapshot `seq` (every `period` snapshots; `changed`: the snapshot its
+/// state first appeared in; `squared`: its distance), queueing it in `due`
+/// when it is due.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn advance(
+    slot: &mut Slot,
+    changed: u32,
+    moving: bool,
+    squared: Option<f64>,
+    period: u32,
+    seq: u32,
+    newest_ack: u32,
+    e: EntityId,
+    due: &mut Vec<u64>,
+) {
+    match slot.holding(changed, newest_ack) {
+        Holding::Holds | Holding::InFlight => slot.priority = 0.0,
+        Holding::Needs => {
+            let gap = seq
+                .wrapping_sub(slot.looked)
+                .clamp(1, MAX_CATCH_UP * period);
+            slot.priority += weight(moving, squared) * gap as f32;
+            if slot.priority >= DUE {
+                due.push(urgency(slot.priority, e));
+            }
+        }
+    }
+    slot.looked = seq;
 }
 
 /// The entity's ring of `squared` distance within `radius` (equal areas).
@@ -304,19 +369,20 @@ impl ClientView {
         due.clear();
         let slots = &mut self.slots;
         // Looks at `e` (every `period` snapshots; `squared`: its distance).
-        let mut look = |e: EntityId, squared: Option<f64>, period: u32| {
-            let s = &mut slots[e as usize];
-            match s.holding(frame.changed(e), newest_ack) {
-                Holding::Holds | Holding::InFlight => s.priority = 0.0,
-                Holding::Needs => {
-                    let gap = seq.wrapping_sub(s.looked).clamp(1, MAX_CATCH_UP * period);
-                    s.priority += weight(frame.is_moving(e), squared) * gap as f32;
-                    if s.priority >= DUE {
-                        due.push((s.priority, e));
-                    }
-                }
-            }
-            s.looked = seq;
+        // Looks at `e` (every `period` snapshots; `squared`: its distance).
+        let look = |slots: &mut [Slot], due: &mut Vec<u64>, e: EntityId, squared, period| {
+            let (changed, moving) = (frame.changed(e), states.is_moving(e));
+            advance(
+                &mut slots[e as usize],
+                changed,
+                moving,
+                squared,
+                period,
+                seq,
+                newest_ack,
+                e,
+                due,
+            );
         };
         match (grid, focus.avatar) {
             (Some(grid), Some((_, centre))) => {
@@ -345,7 +411,19 @@ impl ClientView {
                     // the ring's entities spread over them.
                     if e.wrapping_add(seq) & (period - 1) == 0 {
                         tally.looked += 1;
-                        look(e, Some(squared), period);
+                        let (changed, moving) = (frame.changed(e), states.is_moving(e));
+                        let slot = &mut slots[e as usize];
+                        advance(
+                            slot,
+                            changed,
+                            moving,
+                            Some(squared),
+                            period,
+                            seq,
+                            newest_ack,
+                            e,
+                            due,
+                        );
                     }
                 }
                 for e in far_slice(n, seq) {
@@ -358,7 +436,7 @@ impl ClientView {
                         Holding::Holds | Holding::InFlight => s.priority = 0.0,
                         Holding::Needs => {
                             s.priority += DUE;
-                            due.push((s.priority, e));
+                            due.push(urgency(s.priority, e));
                         }
                     }
                     s.looked = seq;
@@ -377,7 +455,7 @@ impl ClientView {
                         });
                         tally.near += 1;
                         tally.looked += 1;
-                        look(e, squared, 1);
+                        look(slots, due, e, squared, 1);
                     }
                 }
             }
@@ -394,42 +472,60 @@ impl ClientView {
                 .flatten();
             KEY_BITS + delta.unwrap_or_else(|| states.full(e)).bits as usize
         };
+        let own_bits = chosen.first().map_or(0, |&own| estimate(own));
+        let due_bits = budget_bits.map_or(0, |_| bits_of(due, &estimate));
         match budget_bits {
-            None => chosen.extend(due.iter().map(|&(_, e)| e)),
-            Some(budget) if let Some(bits) = fits_whole(due, &estimate, chosen, budget) => {
-                chosen.extend(due.iter().map(|&(_, e)| e));
-                tally.bits = bits as u64;
+            None => chosen.extend(due.iter().map(|&key| entity_of(key))),
+            // Everything fits: the priority order cannot change what goes,
+            // and is not worked out.
+            Some(budget) if (own_bits + due_bits) as f64 <= budget => {
+                chosen.extend(due.iter().map(|&key| entity_of(key)));
+                tally.bits = (own_bits + due_bits) as u64;
             }
             Some(budget) => {
                 // Only the most urgent can fit: order those, not all.
                 let most = (budget / MIN_ENTITY_BITS) as usize + 1;
-                let order = |a: &(f32, EntityId), b: &(f32, EntityId)| {
-                    b.0.total_cmp(&a.0).then(a.1.cmp(&b.1))
-                };
                 if due.len() > most {
-                    due.select_nth_unstable_by(most, order);
+                    due.select_nth_unstable(most);
                     due.truncate(most);
                 }
+                let mut used = own_bits;
+                // The most urgent that fit together all go, in whatever
+                // order (every prefix of them fits too): guess how many
+                // from the average estimate, and order only the rest.
+                let mut skip = 0;
+                let room = budget - used as f64;
+                let guess = (FIT_GUESS * room / due_bits as f64 * due.len() as f64) as usize;
+                if (1..due.len()).contains(&guess) {
+                    due.select_nth_unstable(guess);
+                    let bits = bits_of(&due[..guess], &estimate);
+                    if (used + bits) as f64 <= budget {
+                        chosen.extend(due[..guess].iter().map(|&key| entity_of(key)));
+                        used += bits;
+                        skip = guess;
+                    }
+                }
+                let due = &mut due[skip..];
                 // The budget is usually full within the first few times
                 // what it fits of typical entities: order those first, and
                 // the rest only if the budget is not full by then, which
                 // goes through them in the same order a whole sort would.
+                let left = budget - used as f64;
                 let first =
-                    ((budget / TYPICAL_ENTITY_BITS) as usize + 2 * MAX_MISSES + 1).min(due.len());
+                    ((left / TYPICAL_ENTITY_BITS) as usize + 2 * MAX_MISSES + 1).min(due.len());
                 if due.len() > first {
-                    due.select_nth_unstable_by(first, order);
+                    due.select_nth_unstable(first);
                 }
-                due[..first].sort_unstable_by(order);
+                due[..first].sort_unstable();
                 let mut ordered = first;
-                let mut used = chosen.first().map_or(0, |&own| estimate(own));
                 let mut misses = 0;
                 let mut next = 0;
                 while next < due.len() {
                     if next == ordered {
-                        due[ordered..].sort_unstable_by(order);
+                        due[ordered..].sort_unstable();
                         ordered = due.len();
                     }
-                    let e = due[next].1;
+                    let e = entity_of(due[next]);
                     next += 1;
                     let bits = estimate(e);
                     if (used + bits) as f64 > budget {
@@ -448,7 +544,9 @@ impl ClientView {
         }
         tally.chosen = chosen.len() as u64;
         // The codec wants keys in increasing order: entity order.
-        chosen.sort_unstable();
+        let marks = &mut scratch.marks;
+        marks.resize(n.div_ceil(64), 0);
+        in_entity_order(chosen, marks);
         tally
     }
 

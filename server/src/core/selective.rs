@@ -127,7 +127,7 @@ fn send_one(
         .view
         .baseline()
         .and_then(|b| selection.ring.by_seq(b.seq).map(|f| (b, &**f)));
-    plan(frame, baseline, states, &session.view, work);
+    let shared = plan(frame, baseline, states, &session.view, work);
     let same_keys = baseline.map_or([false; 2], |(b, _)| same_keys(frame, &work.chosen, b));
     let plan = Plan {
         bodies: &work.bodies,
@@ -135,7 +135,7 @@ fn send_one(
         has_baseline: baseline.is_some(),
         same_keys,
         bounds: states.bounds,
-        store: &work.store,
+        store: if shared { &states.store } else { &work.store },
     };
     let baseline_tick = baseline.map_or(0, |(b, _)| b.tick);
     let Ok(snapshot) = EncodedSnapshot::encode_plan(
@@ -164,16 +164,42 @@ fn send_one(
 
 /// Plans each chosen entity into `work`: a delta when the baseline has it
 /// (the snapshot before's bits when that is the baseline), else in full.
+/// Returns whether the plan's bits are `states.store`'s own: when every
+/// entity's bits were written there already (a client whose baseline is
+/// the snapshot before, or that has none), the plan points at them instead
+/// of copying them; otherwise they are copied into `work.store`, beside
+/// the deltas written for this client alone.
 fn plan(
     frame: &Frame,
     baseline: Option<(Baseline<'_>, &Frame)>,
     states: &StateBits,
     view: &ClientView,
     work: &mut Work,
-) {
+) -> bool {
+    let shared = baseline.is_none_or(|(b, _)| b.seq == states.previous);
+    if shared && plan_from(frame, baseline, states, view, work, None) {
+        return true;
+    }
+    work.bits.clear();
+    let mut bits = std::mem::take(&mut work.bits);
+    plan_from(frame, baseline, states, view, work, Some(&mut bits));
+    bits.finish_into(&mut work.store);
+    work.bits = bits;
+    false
+}
+
+/// [`plan`] into `bits` (`None`: ranges of `states.store`, which fails,
+/// returning false, at an entity whose bits are not there).
+fn plan_from(
+    frame: &Frame,
+    baseline: Option<(Baseline<'_>, &Frame)>,
+    states: &StateBits,
+    view: &ClientView,
+    work: &mut Work,
+    mut bits: Option<&mut BitWriter>,
+) -> bool {
     work.bodies.clear();
     work.particles.clear();
-    work.bits.clear();
     for &e in &work.chosen {
         let Some(now) = frame.get(e) else { continue };
         let key = match now {
@@ -182,30 +208,40 @@ fn plan(
         };
         let base = baseline.filter(|_| view.in_baseline(e));
         let changed = base.is_none_or(|(b, _)| frame.changed(e) > b.seq);
-        let start = work.bits.bit_len();
-        if changed {
-            match base {
-                None => {
-                    let r = states.full(e);
-                    work.bits
-                        .append_range(&states.store, r.start as usize, r.bits as usize);
+        let stored = match base {
+            _ if !changed => Some(states::Range::default()),
+            None => Some(states.full(e)),
+            Some((b, _)) if b.seq == states.previous => states.delta(e),
+            Some(_) => None,
+        };
+        let range = match bits.as_deref_mut() {
+            None => match stored {
+                Some(r) => r,
+                None => return false,
+            },
+            Some(w) => {
+                let start = w.bit_len();
+                match (stored, base) {
+                    (Some(r), _) => {
+                        w.append_range(&states.store, r.start as usize, r.bits as usize)
+                    }
+                    (None, Some((_, base_frame))) => {
+                        states::write(now, base_frame.get(e), &states.bounds, w)
+                    }
+                    (None, None) => {}
                 }
-                Some((b, _)) if b.seq == states.previous && states.delta(e).is_some() => {
-                    let r = states.delta(e).unwrap_or_default();
-                    work.bits
-                        .append_range(&states.store, r.start as usize, r.bits as usize);
-                }
-                Some((_, base_frame)) => {
-                    states::write(now, base_frame.get(e), &states.bounds, &mut work.bits);
+                states::Range {
+                    start: start as u32,
+                    bits: (w.bit_len() - start) as u32,
                 }
             }
-        }
+        };
         let planned = Planned {
             key,
             in_baseline: base.is_some(),
             changed,
-            start: start as u32,
-            bits: (work.bits.bit_len() - start) as u32,
+            start: range.start,
+            bits: range.bits,
         };
         if frame.is_body(e) {
             work.bodies.push(planned);
@@ -213,9 +249,7 @@ fn plan(
             work.particles.push(planned);
         }
     }
-    let mut bits = std::mem::take(&mut work.bits);
-    bits.finish_into(&mut work.store);
-    work.bits = bits;
+    true
 }
 
 /// Per kind: whether the chosen entities are exactly the baseline's.

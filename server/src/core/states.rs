@@ -30,6 +30,9 @@ pub struct StateBits {
     full: Vec<Range>,
     /// Per entity: its delta against `previous`, when present in both and changed.
     delta: Vec<Range>,
+    /// Per entity: whether it is present and moving (what every client's
+    /// accumulators weigh it by, looked up once here).
+    moving: Vec<bool>,
 }
 
 impl StateBits {
@@ -40,6 +43,7 @@ impl StateBits {
         let n = frame.entities();
         let mut full = vec![Range::default(); n];
         let mut delta = vec![Range::default(); n];
+        let moving = (0..n as EntityId).map(|e| frame.is_moving(e)).collect();
         let mut w = BitWriter::with_capacity(n * 24);
         let range = |w: &mut BitWriter, write: &dyn Fn(&mut BitWriter)| {
             let start = w.bit_len();
@@ -66,12 +70,18 @@ impl StateBits {
             store,
             full,
             delta,
+            moving,
         }
     }
 
     /// `e`'s full state.
     pub fn full(&self, e: EntityId) -> Range {
         self.full[e as usize]
+    }
+
+    /// Whether `e` is present and moving.
+    pub fn is_moving(&self, e: EntityId) -> bool {
+        self.moving[e as usize]
     }
 
     /// `e`'s delta against snapshot `previous`, if written.
