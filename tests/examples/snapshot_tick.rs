@@ -22,8 +22,9 @@
 //! `--interest-radius M` (the server's defaults unless given), `--threads N`
 //! (the thread pool of the snapshot path and the physics step), `--digest 1`
 //! (also print, per row, an FNV-1a digest of every particle's position bits
-//! after the run: equal digests across builds or thread counts mean the
-//! same world).
+//! after the run and one of every datagram sent with its client: equal
+//! digests across builds or thread counts mean the same world and the same
+//! bytes on the wire).
 
 use std::time::Instant;
 
@@ -140,10 +141,18 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
     let (mut with, mut without) = (Vec::new(), Vec::new());
     let (mut datagrams, mut bytes, mut snapshots) = (0usize, 0usize, 0usize);
     let mut tally = Tally::default();
+    let mut wire = FnvHasher::default();
     for _ in 0..args.ticks {
         crowd.prepare();
         let start = Instant::now();
-        let sent = crowd.step();
+        let sent = if args.digest {
+            crowd.step_with(|client, bytes| {
+                wire.write(&client.to_le_bytes());
+                wire.write(bytes);
+            })
+        } else {
+            crowd.step()
+        };
         let ms = start.elapsed().as_secs_f64() * 1e3;
         if sent.datagrams > 0 {
             with.push(ms);
@@ -179,6 +188,10 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
                 hasher.write(&v.to_bits().to_le_bytes());
             }
         }
-        println!("digest {players} players: {:#018x}", hasher.finish());
+        println!(
+            "digest {players} players: world {:#018x}, datagrams {:#018x}",
+            hasher.finish(),
+            wire.finish()
+        );
     }
 }
