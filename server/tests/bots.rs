@@ -213,8 +213,12 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         // At 5% loss a handshake with a Retry can lose a flight three times,
         // and QUIC's probe timer backs off 1 s, 2 s, 4 s: past the default
         // 5 s. This part is about the view once connected, so the handshake
-        // may take longer.
+        // may take longer. QUIC ends a handshake that hears nothing for the
+        // idle timeout too (15 s by default, which 1 + 2 + 4 + 8 s of probes
+        // reach), so that is raised with it; the 3 s blackout below is far
+        // inside either.
         options.handshake_timeout = Duration::from_secs(20);
+        options.idle_timeout = Duration::from_secs(30);
         let mut connection = Connection::connect(options).await?;
         let (mut jumps, _, closed) =
             play(&mut connection, Instant::now() + Duration::from_secs(4)).await;

@@ -127,7 +127,10 @@ async fn pump_up(
 ) {
     let mut buf = vec![0u8; 65_536];
     while let Ok((n, from)) = front.recv_from(&mut buf).await {
-        if !from.ip().is_loopback() {
+        // An empty datagram is the client's closed-port probe, sent from a
+        // socket of its own: learning the client from it would send the
+        // server's replies there, and the handshake would never finish.
+        if n == 0 || !from.ip().is_loopback() {
             continue;
         }
         if let Ok(mut c) = client.lock() {

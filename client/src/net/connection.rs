@@ -46,6 +46,9 @@ pub struct ConnectOptions {
     pub server_name: String,
     /// The ALPN offered: [`ALPN`] (another value only to test refusal).
     pub alpn: Vec<u8>,
+    /// How long connecting may take in all. QUIC also ends a handshake that
+    /// hears nothing from the server for `idle_timeout`, so on a lossy path
+    /// raise both.
     pub handshake_timeout: Duration,
     /// Probe for a closed port beside the handshake ([`port_closed`]), so
     /// that a server not running is said at once.
