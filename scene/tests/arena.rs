@@ -6,12 +6,12 @@
 use quiver_scene::library;
 use toml::{Table, Value};
 
-/// The cells' centres (x, z): a 5 × 2 grid 40 m apart.
+/// The cells' centres (x, z): a 5 × 2 grid 100 m apart.
 fn centres() -> Vec<[f64; 2]> {
     let mut centres = Vec::new();
-    for z in [-20.0, 20.0] {
+    for z in [-50.0, 50.0] {
         for k in 0..5 {
-            centres.push([-80.0 + 40.0 * f64::from(k), z]);
+            centres.push([-200.0 + 100.0 * f64::from(k), z]);
         }
     }
     centres
