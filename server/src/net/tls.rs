@@ -107,9 +107,19 @@ fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// rustls' ring provider. rustls 0.23.48 deprecates it for lacking post-quantum
 /// key exchange (only its aws-lc-rs provider has that); the workspace keeps
 /// aws-lc-rs out of the build on purpose, so ring it is, for both sides.
+///
+/// PERF: X25519 is offered first. ring's default order puts P-384 first, and
+/// a client sends its key share for its first group: a P-384 key pair and
+/// agreement cost each side of a handshake ~11 M instructions, X25519's a
+/// few hundred thousand, at the same security (a load test's bots connect by
+/// the hundred, against one server).
 #[allow(deprecated)]
 fn ring_provider() -> CryptoProvider {
-    rustls::crypto::ring::default_provider()
+    use rustls::crypto::ring::kx_group::{SECP256R1, SECP384R1, X25519};
+    CryptoProvider {
+        kx_groups: vec![X25519, SECP256R1, SECP384R1],
+        ..rustls::crypto::ring::default_provider()
+    }
 }
 
 /// The QUIC server configuration: TLS 1.3, this identity, ALPN `quiver/1` (a
