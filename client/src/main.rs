@@ -41,9 +41,9 @@ use quiver_protocol::token::TokenSecret;
     about = "Bots and load tests for a Quiver server"
 )]
 struct Cli {
-    /// Threads the bots run on [default: one per core]; 1 runs them all on
-    /// this thread (no cross-thread wake-ups: the cheapest per bot when the
-    /// server shares the machine)
+    /// Threads the bots run on [default: one per core]: each thread its own
+    /// share of the bots on its own UDP socket, so that a bot's tasks never
+    /// wake one another across threads; 1 runs them all on this thread
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
     #[command(flatten)]
@@ -447,6 +447,7 @@ fn progress(live: Arc<Live>, bots: usize, quiet: bool) -> tokio::task::JoinHandl
 
 async fn run(
     config: SwarmConfig,
+    threads: usize,
     quiet: bool,
     attack: Option<(Duration, AttackConfig)>,
 ) -> Result<(Report, Option<AttackOutcome>)> {
@@ -468,7 +469,7 @@ async fn run(
             None => None,
         }
     };
-    let (outcomes, attacked) = tokio::join!(swarm::run(config, live), attack);
+    let (outcomes, attacked) = tokio::join!(swarm::run_threads(config, live, threads), attack);
     // Every bot is done (the counts may miss one that failed oddly): stop the bar.
     bar.abort();
     let _ = bar.await;
@@ -511,24 +512,23 @@ fn main() -> ExitCode {
 
 /// Runs the command; the exit code for a finished run (a broken gate fails).
 fn run_cli(cli: Cli) -> Result<ExitCode> {
-    let runtime = match cli.threads {
+    let threads = match cli.threads {
         Some(0) => bail!("--threads 0: give at least 1"),
-        Some(1) => tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build(),
-        Some(n) => tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(n)
-            .enable_all()
-            .build(),
-        None => tokio::runtime::Runtime::new(),
-    }
-    .context("starting the async runtime")?;
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    // The bots' threads are the swarm's own (`swarm::run_threads`); this
+    // one runs the progress display, an attack, and the commands' requests.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
     match cli.command {
         Command::Bot(args) => {
             check_count("count", args.count)?;
             let duration = check_duration("duration", args.duration)?;
             let config = swarm_config(&args.connect, args.count, 0.0, duration)?;
-            let (report, _) = runtime.block_on(run(config, true, None))?;
+            let (report, _) = runtime.block_on(run(config, threads, true, None))?;
             if report.connected == 0
                 && let Some(first) = report.first_errors.first()
             {
@@ -565,7 +565,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                     },
                 )
             });
-            let (mut report, attacked) = runtime.block_on(run(config, args.quiet, attack))?;
+            let (mut report, attacked) =
+                runtime.block_on(run(config, threads, args.quiet, attack))?;
             if let Some(shard) = args.shard {
                 report.shards = vec![format!("{}/{}", shard.k, shard.n)];
             }

@@ -1,5 +1,5 @@
-//! Many bots in one process on one quinn endpoint: what `quiver-client bot`
-//! and `quiver-client load` run. Each bot is a full client (interpolation,
+//! Many bots in one process, one quinn endpoint per thread: what
+//! `quiver-client bot` and `quiver-client load` run. Each bot is a full client (interpolation,
 //! and prediction unless `--predict none`) in its own task, updating as
 //! often as its inputs go (every tick, or once per snapshot); the
 //! swarm ramps them up, shows live counts, and gathers each bot's metrics for
@@ -102,16 +102,95 @@ pub struct Live {
     pub rtt_us: AtomicU64,
 }
 
-/// Runs the swarm until every bot finished (its duration, or a failure).
+/// Runs the swarm until every bot finished (its duration, or a failure), on
+/// the caller's runtime and one endpoint.
 pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>, NetError> {
-    let endpoint = client_endpoint(config.server)?;
+    let setting_up = Arc::new(Semaphore::new(SETTING_UP));
+    let lane = Lane {
+        first: 0,
+        stride: 1,
+        started: Instant::now(),
+    };
+    let outcomes = run_lane(&config, &live, setting_up, lane).await?;
+    Ok(outcomes.into_iter().map(|(_, outcome)| outcome).collect())
+}
+
+/// [`run`] on `threads` threads, each a current-thread runtime with its own
+/// endpoint and every `threads`-th bot. PERF: a bot's tasks (its loop, its
+/// connection's driver, the endpoint's) wake one another for every packet;
+/// on one thread that is a queue push, across a work-stealing runtime's
+/// threads it is often a futex wake-up and a context switch. The ramp, the
+/// setting-up limit and the bots' order are those of [`run`].
+pub async fn run_threads(
+    config: SwarmConfig,
+    live: Arc<Live>,
+    threads: usize,
+) -> Result<Vec<BotOutcome>, NetError> {
+    let threads = threads.clamp(1, config.bots.max(1));
     let setting_up = Arc::new(Semaphore::new(SETTING_UP));
     let started = Instant::now();
-    let mut tasks = Vec::with_capacity(config.bots);
-    for k in 0..config.bots {
+    let mut lanes = Vec::with_capacity(threads);
+    for first in 0..threads {
+        let (done, result) = tokio::sync::oneshot::channel();
+        let (config, live, setting_up) = (config.clone(), live.clone(), setting_up.clone());
+        let lane = Lane {
+            first,
+            stride: threads,
+            started,
+        };
+        std::thread::Builder::new()
+            .name(format!("bots-{first}"))
+            .spawn(move || {
+                let outcomes = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .map_err(NetError::Socket)
+                    .and_then(|runtime| {
+                        runtime.block_on(run_lane(&config, &live, setting_up, lane))
+                    });
+                let _ = done.send(outcomes);
+            })
+            .map_err(NetError::Socket)?;
+        lanes.push(result);
+    }
+    let mut outcomes = Vec::with_capacity(config.bots);
+    for lane in lanes {
+        match lane.await {
+            Ok(lane) => outcomes.extend(lane?),
+            Err(_) => {
+                return Err(NetError::Quic(
+                    "a bots thread ended without a result".into(),
+                ));
+            }
+        }
+    }
+    outcomes.sort_by_key(|(k, _)| *k);
+    Ok(outcomes.into_iter().map(|(_, outcome)| outcome).collect())
+}
+
+/// Which of a swarm's bots one runtime runs: `first`, `first + stride`, ...,
+/// each started when the ramp from `started` reaches it.
+#[derive(Clone, Copy, Debug)]
+struct Lane {
+    first: usize,
+    stride: usize,
+    started: Instant,
+}
+
+/// Runs a lane's bots on one endpoint until each finished; each outcome
+/// with its bot's place in the swarm.
+async fn run_lane(
+    config: &SwarmConfig,
+    live: &Arc<Live>,
+    setting_up: Arc<Semaphore>,
+    lane: Lane,
+) -> Result<Vec<(usize, BotOutcome)>, NetError> {
+    let endpoint = client_endpoint(config.server)?;
+    let mut tasks = Vec::new();
+    for k in (lane.first..config.bots).step_by(lane.stride) {
         let i = config.first_index + k;
         if config.ramp_per_s > 0.0 {
-            let due = started + Duration::from_secs_f64(k as f64 / config.ramp_per_s);
+            let due = lane.started + Duration::from_secs_f64(k as f64 / config.ramp_per_s);
             tokio::time::sleep_until(due.into()).await;
         }
         let name = config.names.of(i);
@@ -126,7 +205,7 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
             config.behaviour,
             config.seed.wrapping_mul(0x9E37).wrapping_add(i as u64),
         );
-        tasks.push(tokio::spawn(run_bot(
+        let task = tokio::spawn(run_bot(
             endpoint.clone(),
             setting_up.clone(),
             options,
@@ -134,19 +213,23 @@ pub async fn run(config: SwarmConfig, live: Arc<Live>) -> Result<Vec<BotOutcome>
             brain,
             config.duration,
             live.clone(),
-        )));
+        ));
+        tasks.push((k, task));
     }
     let mut outcomes = Vec::with_capacity(tasks.len());
-    for (k, task) in tasks.into_iter().enumerate() {
-        match task.await {
-            Ok(outcome) => outcomes.push(outcome),
-            Err(e) => outcomes.push(BotOutcome::failed(
+    for (k, task) in tasks {
+        let outcome = match task.await {
+            Ok(outcome) => outcome,
+            Err(e) => BotOutcome::failed(
                 config.names.of(config.first_index + k),
                 format!("bot task failed: {e}"),
-            )),
-        }
+            ),
+        };
+        outcomes.push((k, outcome));
     }
     endpoint.close(0u32.into(), b"swarm done");
+    // Let the endpoint's driver send the closes before a lane's runtime goes.
+    let _ = tokio::time::timeout(Duration::from_secs(1), endpoint.wait_idle()).await;
     Ok(outcomes)
 }
 
