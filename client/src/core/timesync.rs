@@ -40,17 +40,27 @@ struct Sample {
 #[derive(Clone, Debug, Default)]
 struct Window {
     samples: VecDeque<Sample>,
+    /// The samples' values, ascending (`total_cmp`). PERF: a quantile is
+    /// asked every frame; kept in order, it is one read, not a select over
+    /// the window (each push or expiry moves a few hundred bytes instead).
+    sorted: Vec<f64>,
 }
 
 impl Window {
     fn push(&mut self, at: Duration, value: f64) {
         self.samples.push_back(Sample { at, value });
+        let place = self.sorted.partition_point(|v| v.total_cmp(&value).is_le());
+        self.sorted.insert(place, value);
         while self
             .samples
             .front()
             .is_some_and(|s| at.saturating_sub(s.at) > WINDOW)
         {
-            self.samples.pop_front();
+            if let Some(old) = self.samples.pop_front()
+                && let Ok(k) = self.sorted.binary_search_by(|v| v.total_cmp(&old.value))
+            {
+                self.sorted.remove(k);
+            }
         }
     }
 
@@ -62,20 +72,17 @@ impl Window {
         self.samples.iter().map(|s| s.value).reduce(f64::min)
     }
 
-    /// The `q` quantile (0..=1) of `reference - value` over the window.
+    /// The `q` quantile (0..=1) of `reference - value` over the window:
+    /// the value a sort of those gaps would put at `q`'s index. A gap falls
+    /// as its value rises, so it is the gap of the value at the mirrored
+    /// index in ascending order.
     fn spread_quantile(&self, reference: f64, q: f64) -> f64 {
-        let mut gaps: Vec<f64> = self
-            .samples
-            .iter()
-            .map(|s| (reference - s.value).max(0.0))
-            .collect();
-        if gaps.is_empty() {
+        let n = self.sorted.len();
+        if n == 0 {
             return 0.0;
         }
-        let index = ((gaps.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
-        // The value a sort would put at `index`, without sorting the rest
-        // (asked every frame).
-        *gaps.select_nth_unstable_by(index, f64::total_cmp).1
+        let index = ((n - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+        (reference - self.sorted[n - 1 - index]).max(0.0)
     }
 }
 
@@ -199,6 +206,39 @@ impl TimeSync {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The quantile as a sort of every gap in the window gives it.
+    fn sorted_gap_quantile(values: &[f64], reference: f64, q: f64) -> f64 {
+        let mut gaps: Vec<f64> = values.iter().map(|v| (reference - v).max(0.0)).collect();
+        gaps.sort_by(f64::total_cmp);
+        let index = ((gaps.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+        gaps[index]
+    }
+
+    #[test]
+    fn window_quantiles_are_those_of_sorting_the_gaps_as_samples_expire() {
+        let mut window = Window::default();
+        let mut rng = quiver_physics::rng::SplitMix64::new(7);
+        let mut kept: VecDeque<(Duration, f64)> = VecDeque::new();
+        for i in 0..2_000u64 {
+            let at = Duration::from_millis(i * 17);
+            // Coarse values, so that ties are common.
+            let value = (rng.next_u64() % 64) as f64 * 0.001 - 0.02;
+            window.push(at, value);
+            kept.push_back((at, value));
+            while kept.front().is_some_and(|(t, _)| at - *t > WINDOW) {
+                kept.pop_front();
+            }
+            let values: Vec<f64> = kept.iter().map(|(_, v)| *v).collect();
+            let best = window.max().unwrap_or(0.0);
+            for q in [0.0, 0.5, 0.9, 0.95, 1.0] {
+                let quick = window.spread_quantile(best, q);
+                let sorted = sorted_gap_quantile(&values, best, q);
+                assert_eq!(quick.to_bits(), sorted.to_bits(), "sample {i}, q {q}");
+            }
+        }
+        assert_eq!(window.sorted.len(), kept.len());
+    }
 
     fn ms(v: u64) -> Duration {
         Duration::from_millis(v)
