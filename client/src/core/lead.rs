@@ -92,6 +92,11 @@ pub struct InputLead {
     next_sequence: u32,
     /// Inputs sent, oldest first.
     sent: VecDeque<Input>,
+    /// Whether `sent`'s ticks rise strictly (as the frames file them; a
+    /// caller's own `send_input` may not): then an input is found by
+    /// bisection. PERF: it is looked up for every tick predicted or
+    /// replayed, near the newest end of up to [`MAX_SENT`].
+    rising: bool,
     /// The newest tick an input was sent for on the way to a frame's target.
     input_tick: u64,
     /// Input lead added after late inputs (s).
@@ -107,6 +112,7 @@ impl Default for InputLead {
         Self {
             next_sequence: 1,
             sent: VecDeque::new(),
+            rising: true,
             input_tick: 0,
             late_extra: 0.0,
             lead: None,
@@ -132,6 +138,7 @@ impl InputLead {
             jump,
             grab,
         };
+        self.rising &= self.sent.back().is_none_or(|last| last.tick < tick);
         self.sent.push_back(input);
         while self.sent.len() > MAX_SENT {
             self.sent.pop_front();
@@ -156,6 +163,10 @@ impl InputLead {
 
     /// The first input sent for `tick`.
     pub fn input_for(&self, tick: u64) -> Option<Input> {
+        if self.rising {
+            let at = self.sent.partition_point(|i| i.tick < tick);
+            return self.sent.get(at).filter(|i| i.tick == tick).copied();
+        }
         self.sent.iter().find(|i| i.tick == tick).copied()
     }
 
@@ -280,6 +291,37 @@ mod tests {
         match datagram::decode_client(bytes).expect("our own datagram") {
             ClientDatagram::Input { inputs, .. } => inputs,
         }
+    }
+
+    /// What `input_for` promises: the first input sent for the tick.
+    fn first_sent(lead: &InputLead, tick: u64) -> Option<Input> {
+        lead.sent.iter().find(|i| i.tick == tick).copied()
+    }
+
+    #[test]
+    fn an_input_is_found_by_its_tick_with_gaps_evictions_and_repeats() {
+        let mut lead = InputLead::default();
+        // Rising with gaps, past MAX_SENT so that the oldest go.
+        let mut tick = 5;
+        for k in 0..(MAX_SENT as u64 + 40) {
+            tick += 1 + k % 3;
+            lead.file(tick, [k as f32, 0.0, 0.0], false, false);
+        }
+        for t in 0..=tick + 2 {
+            assert_eq!(lead.input_for(t), first_sent(&lead, t), "tick {t}");
+        }
+        assert!(lead.input_for(tick).is_some());
+        assert!(lead.input_for(6).is_none(), "evicted");
+        // A caller's own input for a tick already sent: the first one stays.
+        let again = lead.sent[lead.sent.len() - 3].tick;
+        lead.file(again, [9.0, 9.0, 9.0], true, false);
+        for t in 0..=tick + 2 {
+            assert_eq!(lead.input_for(t), first_sent(&lead, t), "tick {t}");
+        }
+        assert_ne!(
+            lead.input_for(again).map(|i| i.movement),
+            Some([9.0, 9.0, 9.0])
+        );
     }
 
     #[test]
