@@ -89,6 +89,25 @@ pub enum ServerDatagram {
     },
 }
 
+/// What a snapshot datagram's header says besides its part: the snapshot's
+/// tick and time, its baseline's tick (0: none) and the client's newest
+/// applied input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stamp {
+    pub tick: u64,
+    pub time: f64,
+    pub baseline: u64,
+    pub ack_input: u32,
+}
+
+/// `parts` as a datagram's part count (at most `u16::MAX`).
+fn part_count(parts: usize) -> Result<u16, ProtocolError> {
+    u16::try_from(parts).map_err(|_| ProtocolError::TooLarge {
+        size: parts,
+        limit: usize::from(u16::MAX),
+    })
+}
+
 /// Bytes reserved for the tag and header in every snapshot datagram.
 pub const SNAPSHOT_HEADER_BUDGET: usize = 40;
 
@@ -158,17 +177,44 @@ impl EncodedSnapshot {
         max_datagram.saturating_sub(SNAPSHOT_HEADER_BUDGET + 3)
     }
 
-    /// A snapshot planned by the sender ([`snapshot::plan`]) against the
-    /// snapshot of `baseline_tick` (0: none, and the plan has no baseline).
-    pub fn encode_plan(
-        tick: u64,
-        time: f64,
-        baseline_tick: u64,
+    /// The datagrams of a snapshot planned for one client
+    /// ([`snapshot::plan`]), against the snapshot of `stamp.baseline` (0:
+    /// none, and the plan has no baseline), in parts that fit in
+    /// `max_datagram` bytes: each is written into `buffer` (its memory
+    /// reused from client to client) and handed to `each`, so a part's bits
+    /// go straight after its header with no payload or part of their own.
+    /// Returns the bound [`EncodedSnapshot::total_len`] gives for the same
+    /// parts (what a sender charges to the client's budget).
+    pub fn write_planned(
+        stamp: Stamp,
         plan: &snapshot::plan::Plan<'_>,
         max_datagram: usize,
-    ) -> Result<Self, ProtocolError> {
-        let payloads = snapshot::plan::encode(plan, Self::part_budget(max_datagram))?;
-        Self::from_payloads(tick, time, baseline_tick, &payloads)
+        buffer: &mut Vec<u8>,
+        mut each: impl FnMut(&[u8]),
+    ) -> Result<usize, ProtocolError> {
+        let packing = snapshot::plan::pack(plan, Self::part_budget(max_datagram))?;
+        let count = part_count(packing.parts())?;
+        let mut total = 0;
+        for part in 0..packing.parts() {
+            buffer.clear();
+            codec::encode_into(&0u32, buffer, "datagram tag")?;
+            codec::encode_into(
+                &(stamp.tick, stamp.time, stamp.baseline),
+                buffer,
+                "snapshot header",
+            )?;
+            let prefix = buffer.len();
+            codec::encode_into(&stamp.ack_input, buffer, "snapshot ack")?;
+            let shared = buffer.len();
+            codec::encode_into(&(part as u16, count), buffer, "snapshot part index")?;
+            // The payload as serde_bytes has it: its length, then its bytes.
+            let len = packing.part_len(part);
+            codec::encode_into(&(len as u64), buffer, "snapshot payload")?;
+            packing.write_part(part, buffer);
+            total += prefix + 5 + (buffer.len() - shared);
+            each(buffer);
+        }
+        Ok(total)
     }
 
     fn from_payloads(
@@ -177,13 +223,7 @@ impl EncodedSnapshot {
         baseline_tick: u64,
         payloads: &[Vec<u8>],
     ) -> Result<Self, ProtocolError> {
-        if payloads.len() > usize::from(u16::MAX) {
-            return Err(ProtocolError::TooLarge {
-                size: payloads.len(),
-                limit: usize::from(u16::MAX),
-            });
-        }
-        let count = payloads.len() as u16;
+        let count = part_count(payloads.len())?;
         let mut parts = Vec::with_capacity(payloads.len());
         for (index, payload) in payloads.iter().enumerate() {
             let mut part = Vec::with_capacity(payload.len() + 8);
@@ -297,6 +337,81 @@ mod tests {
             snapshot::codec::decode_part(&payload, None, &mut decoded).expect("a full part");
         }
         assert_eq!(decoded, body);
+    }
+
+    /// A full snapshot planned by hand: each entity's state written once
+    /// into a store, as a sender that plans its own entities does.
+    fn planned_datagrams(body: &SnapshotBody, max_datagram: usize) -> (Vec<Vec<u8>>, usize) {
+        use snapshot::bits::{BitStore, BitWriter};
+        use snapshot::plan::{Plan, Planned};
+        let bounds = snapshot::codec::bounds_of(body);
+        let mut w = BitWriter::new();
+        let mut plan_of = |key: u32, write: &dyn Fn(&mut BitWriter)| {
+            let start = w.bit_len();
+            write(&mut w);
+            Planned {
+                key,
+                in_baseline: false,
+                changed: true,
+                start: start as u32,
+                bits: (w.bit_len() - start) as u32,
+            }
+        };
+        let bodies: Vec<Planned> = body
+            .bodies
+            .iter()
+            .map(|b| {
+                plan_of(b.id, &|w| {
+                    snapshot::codec::write_entity(b, None, &bounds, w)
+                })
+            })
+            .collect();
+        let particles: Vec<Planned> = body
+            .particles
+            .iter()
+            .map(|p| {
+                plan_of(p.index, &|w| {
+                    snapshot::codec::write_entity(p, None, &bounds, w)
+                })
+            })
+            .collect();
+        let mut store = BitStore::default();
+        w.finish_into(&mut store);
+        let plan = Plan {
+            bodies: &bodies,
+            particles: &particles,
+            has_baseline: false,
+            same_keys: [false; 2],
+            bounds,
+            store: &store,
+        };
+        let stamp = Stamp {
+            tick: 42,
+            time: 0.7,
+            baseline: 0,
+            ack_input: 7,
+        };
+        let mut datagrams = Vec::new();
+        let mut buffer = Vec::new();
+        let total = EncodedSnapshot::write_planned(stamp, &plan, max_datagram, &mut buffer, |d| {
+            datagrams.push(d.to_vec())
+        })
+        .expect("it fits");
+        (datagrams, total)
+    }
+
+    #[test]
+    fn planned_datagrams_are_the_encoded_snapshots_bytes() {
+        for (bodies, particles) in [(0, 0), (3, 2), (901, 300)] {
+            let body = sample(bodies, particles);
+            let encoded = EncodedSnapshot::encode(42, 0.7, &body, None, 1160).expect("encode");
+            let expected: Vec<Vec<u8>> = (0..encoded.parts.len())
+                .map(|part| encoded.datagram(part, 7).expect("a part"))
+                .collect();
+            let (planned, total) = planned_datagrams(&body, 1160);
+            assert_eq!(planned, expected, "{bodies} bodies, {particles} particles");
+            assert_eq!(total, encoded.total_len());
+        }
     }
 
     #[test]

@@ -80,6 +80,7 @@ impl BitWriter {
 
     /// Appends `len` bits of `store` from bit `start` (what another writer
     /// wrote there), 64 at a time: an entity's state is mostly one copy.
+    #[inline]
     pub fn append_range(&mut self, store: &BitStore, start: usize, len: usize) {
         let mut at = start;
         let end = start + len;
@@ -94,21 +95,14 @@ impl BitWriter {
     #[inline]
     fn write_wide(&mut self, value: u64, bits: u32) {
         debug_assert!((1..=64).contains(&bits), "1 to 64 bits at a time");
-        let masked = if bits == 64 {
-            value
-        } else {
-            value & ((1u64 << bits) - 1)
-        };
+        let masked = value & (u64::MAX >> (64 - bits));
         self.scratch |= masked << self.scratch_bits;
         let total = self.scratch_bits + bits;
         if total >= 64 {
             self.bytes.extend_from_slice(&self.scratch.to_le_bytes());
-            // What did not fit above the scratch's old bits.
-            self.scratch = if self.scratch_bits == 0 {
-                0
-            } else {
-                masked >> (64 - self.scratch_bits)
-            };
+            // What did not fit above the scratch's old bits (none when it
+            // was empty: two shifts, as one by 64 would overflow).
+            self.scratch = (masked >> 1) >> (63 - self.scratch_bits);
             self.scratch_bits = total - 64;
         } else {
             self.scratch_bits = total;
@@ -181,6 +175,83 @@ impl BitStore {
             None => 0,
         };
         (word >> (at % 8)) as u64
+    }
+
+    /// At least 57 bits from bit `at`, in the low bits (the higher ones are
+    /// whatever follows): one 8-byte load, the padding keeping it in range.
+    #[inline(always)]
+    fn read_word_at(&self, at: usize) -> u64 {
+        let byte = at / 8;
+        let word = match self.bytes.get(byte..byte + 8) {
+            Some(b) => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+            None => 0,
+        };
+        word >> (at % 8)
+    }
+}
+
+/// Bytes a [`SliceWriter`] needs after the last one it fills: each write
+/// is one 8-byte word.
+pub const SLICE_PADDING: usize = 8;
+
+/// Bits the [`SliceWriter`] places at once: a 64-bit word at any bit
+/// offset within its first byte holds 57.
+const PLACE_BITS: u32 = 56;
+
+/// Writes bits, least significant first, into zero bytes sized beforehand
+/// (a measured part, and [`SLICE_PADDING`] more): each write ORs one
+/// unaligned word at the next bit, so the writer's whole state is that
+/// bit, and nothing is flushed, checked for room or grown.
+#[derive(Debug)]
+pub struct SliceWriter<'a> {
+    bytes: &'a mut [u8],
+    at: usize,
+}
+
+impl<'a> SliceWriter<'a> {
+    /// A writer at the start of `bytes` (all zero).
+    pub fn new(bytes: &'a mut [u8]) -> Self {
+        Self { bytes, at: 0 }
+    }
+
+    /// Bits written so far.
+    pub fn bit_len(&self) -> usize {
+        self.at
+    }
+
+    /// Places the low `bits` (0 to [`PLACE_BITS`]) of `value`.
+    #[inline(always)]
+    fn place(&mut self, value: u64, bits: u32) {
+        debug_assert!(bits <= PLACE_BITS);
+        let masked = value & !(u64::MAX << bits);
+        let byte = self.at / 8;
+        let word = &mut self.bytes[byte..byte + 8];
+        let old = u64::from_le_bytes([
+            word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
+        ]);
+        word.copy_from_slice(&(old | (masked << (self.at % 8))).to_le_bytes());
+        self.at += bits as usize;
+    }
+
+    /// Appends `len` bits of `store` from bit `start`, [`PLACE_BITS`] at a time.
+    #[inline]
+    pub fn append_range(&mut self, store: &BitStore, start: usize, len: usize) {
+        let mut at = start;
+        let end = start + len;
+        while at < end {
+            let take = (end - at).min(PLACE_BITS as usize) as u32;
+            self.place(store.read_word_at(at), take);
+            at += take as usize;
+        }
+    }
+}
+
+impl BitSink for SliceWriter<'_> {
+    /// Higher bits of `value` than `bits` are ignored.
+    #[inline(always)]
+    fn write(&mut self, value: u32, bits: u32) {
+        debug_assert!(bits <= 32, "at most 32 bits at a time");
+        self.place(u64::from(value), bits);
     }
 }
 
@@ -341,6 +412,42 @@ mod tests {
                 direct.write(value, bits);
             }
             prop_assert_eq!(copied.finish(), direct.finish());
+        }
+
+        #[test]
+        fn a_slice_writer_places_what_a_bit_writer_writes(
+            fields in proptest::collection::vec((any::<u32>(), 0u32..=32), 1..40),
+            ranges in proptest::collection::vec((any::<proptest::sample::Index>(), 0usize..200), 0..6),
+        ) {
+            let mut source = BitWriter::new();
+            for &(value, bits) in &fields {
+                source.write(value, bits);
+            }
+            let stored = source.bit_len();
+            let mut store = BitStore::default();
+            source.finish_into(&mut store);
+            // The same fields, then ranges of the store (of any length and
+            // alignment), through both writers.
+            let mut direct = BitWriter::new();
+            let mut bytes = vec![0; 40 * 4 + 6 * 25 + SLICE_PADDING];
+            let mut placed = SliceWriter::new(&mut bytes);
+            for &(value, bits) in &fields {
+                direct.write(value, bits);
+                placed.write(value, bits);
+            }
+            for &(at, len) in &ranges {
+                let start = at.index(stored.max(1));
+                let len = len.min(stored - start.min(stored));
+                if len > 0 {
+                    direct.append_range(&store, start, len);
+                    placed.append_range(&store, start, len);
+                }
+            }
+            let len = placed.bit_len();
+            prop_assert_eq!(len, direct.bit_len());
+            let direct = direct.finish();
+            prop_assert_eq!(&bytes[..len.div_ceil(8)], &direct[..]);
+            prop_assert!(bytes[len.div_ceil(8)..].iter().all(|&b| b == 0));
         }
 
         #[test]

@@ -59,7 +59,9 @@ impl Classes {
         }
     }
 
-    #[inline]
+    // PERF: inlined into every key gap and delta component a snapshot
+    // writes, where a call costs about as much as the write.
+    #[inline(always)]
     pub fn write(self, w: &mut impl BitSink, z: u32) {
         let z = u64::from(z);
         if z == 0 {

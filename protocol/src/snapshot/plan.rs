@@ -8,7 +8,7 @@
 //! again, and a sender that encodes the same states for many receivers
 //! (a server) can write each state once for all of them.
 
-use super::bits::{BitSink, BitStore, BitWriter};
+use super::bits::{BitCounter, BitSink, BitStore, SLICE_PADDING, SliceWriter};
 use super::fields::{Bounds, GAP};
 use crate::codec::ProtocolError;
 
@@ -69,15 +69,41 @@ struct Section<'p> {
 }
 
 /// Packs `plan` into parts of at most `part_bytes` bytes each.
+pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, ProtocolError> {
+    let packing = pack(plan, part_bytes)?;
+    Ok((0..packing.parts())
+        .map(|part| {
+            let mut bytes = Vec::new();
+            packing.write_part(part, &mut bytes);
+            bytes
+        })
+        .collect())
+}
+
+/// A plan measured into parts: its sections, and which of them go in
+/// each part. Each part's size is known before it is written, so a part
+/// can go straight after its datagram's header, wherever that is.
+#[derive(Debug)]
+pub struct Packing<'p> {
+    sections: Vec<Section<'p>>,
+    /// Per part: the end of its sections in `sections` (each part's
+    /// sections start where the one before ends).
+    ends: Vec<usize>,
+    has_baseline: bool,
+    bounds: Bounds,
+    store: &'p BitStore,
+}
+
+/// Measures `plan` into parts of at most `part_bytes` bytes each.
 ///
 /// Each section is measured first and written straight into its part, so
 /// an entity's bits are copied once, from the plan's store into the part.
-pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, ProtocolError> {
+pub fn pack<'p>(plan: &Plan<'p>, part_bytes: usize) -> Result<Packing<'p>, ProtocolError> {
     let budget = part_bytes.saturating_mul(8);
     let section_budget =
         budget.saturating_sub(PART_HEADER_BITS + SECTION_HEADER_BITS) + SECTION_HEADER_BITS;
     let entity_budget = section_budget - SECTION_HEADER_BITS;
-    let mut sections = Vec::new();
+    let mut sections = Vec::with_capacity(2);
     for (kind, entities) in [(KIND_BODIES, plan.bodies), (KIND_PARTICLES, plan.particles)] {
         let same_keys = plan.same_keys[kind as usize];
         let mut start = 0;
@@ -106,7 +132,7 @@ pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, Protoc
         )?);
     }
     // Pack consecutive sections into parts while they fit.
-    let mut parts = Vec::new();
+    let mut ends = Vec::with_capacity(1);
     let mut from = 0;
     while from < sections.len() {
         let mut used = sections[from].bits + SECTION_HEADER_BITS;
@@ -117,25 +143,69 @@ pub fn encode(plan: &Plan<'_>, part_bytes: usize) -> Result<Vec<Vec<u8>>, Protoc
             used += sections[to].bits + SECTION_HEADER_BITS;
             to += 1;
         }
-        let group = &sections[from..to];
-        let mut w = BitWriter::with_capacity(part_bytes);
-        w.write_bool(plan.has_baseline);
+        ends.push(to);
+        from = to;
+    }
+    Ok(Packing {
+        sections,
+        ends,
+        has_baseline: plan.has_baseline,
+        bounds: plan.bounds,
+        store: plan.store,
+    })
+}
+
+impl Packing<'_> {
+    /// How many parts the plan takes.
+    pub fn parts(&self) -> usize {
+        self.ends.len()
+    }
+
+    fn group(&self, part: usize) -> &[Section<'_>] {
+        let from = part.checked_sub(1).map_or(0, |p| self.ends[p]);
+        &self.sections[from..self.ends[part]]
+    }
+
+    /// Bytes of part `part` (< [`Packing::parts`]) as [`Packing::write_part`] writes it.
+    pub fn part_len(&self, part: usize) -> usize {
+        let group = self.group(part);
+        let mut bits = 2;
+        if group.iter().any(|s| s.needs_bounds) {
+            let mut counter = BitCounter::default();
+            self.bounds.write(&mut counter);
+            bits += counter.bits;
+        }
+        bits += group
+            .iter()
+            .map(|s| s.bits + SECTION_HEADER_BITS)
+            .sum::<usize>();
+        bits.div_ceil(8)
+    }
+
+    /// Appends part `part` (< [`Packing::parts`]) to `out`: its
+    /// [`Packing::part_len`] bytes.
+    pub fn write_part(&self, part: usize, out: &mut Vec<u8>) {
+        let group = self.group(part);
+        let from = out.len();
+        let len = self.part_len(part);
+        out.resize(from + len + SLICE_PADDING, 0);
+        let mut w = SliceWriter::new(&mut out[from..]);
+        w.write_bool(self.has_baseline);
         let needs_bounds = group.iter().any(|s| s.needs_bounds);
         w.write_bool(needs_bounds);
         if needs_bounds {
-            plan.bounds.write(&mut w);
+            self.bounds.write(&mut w);
         }
         for (i, section) in group.iter().enumerate() {
             w.write(section.kind, 1);
             let at = w.bit_len();
-            write_section(&mut w, section, plan.has_baseline, plan.store);
+            write_section(&mut w, section, self.has_baseline, self.store);
             debug_assert_eq!(w.bit_len() - at, section.bits, "a section as measured");
             w.write_bool(i + 1 < group.len());
         }
-        parts.push(w.finish());
-        from = to;
+        debug_assert_eq!(w.bit_len().div_ceil(8), len, "a part as measured");
+        out.truncate(from + len);
     }
-    Ok(parts)
 }
 
 fn gap_bits(gap: u32) -> usize {
@@ -223,7 +293,12 @@ fn next_section(
 }
 
 /// Writes a measured section's count, keys and entities.
-fn write_section(w: &mut BitWriter, section: &Section<'_>, has_baseline: bool, store: &BitStore) {
+fn write_section(
+    w: &mut SliceWriter<'_>,
+    section: &Section<'_>,
+    has_baseline: bool,
+    store: &BitStore,
+) {
     let run = section.run;
     w.write(run.len() as u32, 16);
     if has_baseline {
@@ -241,7 +316,7 @@ fn write_section(w: &mut BitWriter, section: &Section<'_>, has_baseline: bool, s
             previous = Some(e.key);
         }
     }
-    let state = |w: &mut BitWriter, e: &Planned| {
+    let state = |w: &mut SliceWriter<'_>, e: &Planned| {
         w.append_range(store, e.start as usize, e.bits as usize);
     };
     if !has_baseline {

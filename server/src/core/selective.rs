@@ -10,7 +10,7 @@
 use bytes::Bytes;
 use rayon::prelude::*;
 
-use quiver_protocol::datagram::EncodedSnapshot;
+use quiver_protocol::datagram::{EncodedSnapshot, Stamp};
 use quiver_protocol::snapshot::bits::{BitStore, BitWriter};
 use quiver_protocol::snapshot::plan::{Plan, Planned};
 use quiver_protocol::snapshot::quantize;
@@ -60,6 +60,8 @@ struct Work {
     particles: Vec<Planned>,
     bits: BitWriter,
     store: BitStore,
+    /// The datagram being written.
+    datagram: Vec<u8>,
 }
 
 /// Queues each playing client its own choice of `selection.frame`: what
@@ -137,24 +139,25 @@ fn send_one(
         bounds: states.bounds,
         store: if shared { &states.store } else { &work.store },
     };
-    let baseline_tick = baseline.map_or(0, |(b, _)| b.tick);
-    let Ok(snapshot) = EncodedSnapshot::encode_plan(
-        frame.tick,
-        frame.time,
-        baseline_tick,
+    let stamp = Stamp {
+        tick: frame.tick,
+        time: frame.time,
+        baseline: baseline.map_or(0, |(b, _)| b.tick),
+        ack_input: session.last_applied,
+    };
+    let datagrams = &mut output.datagrams;
+    let Ok(total_len) = EncodedSnapshot::write_planned(
+        stamp,
         &plan,
         session.max_datagram,
+        &mut work.datagram,
+        |bytes| datagrams.push(Bytes::copy_from_slice(bytes)),
     ) else {
         output.unencodable = true;
         return output;
     };
     if selection.allowance.is_some() {
-        session.budget_bits -= (snapshot.total_len() * 8) as f64;
-    }
-    for part in 0..snapshot.parts.len() {
-        if let Ok(bytes) = snapshot.datagram(part, session.last_applied) {
-            output.datagrams.push(Bytes::from(bytes));
-        }
+        session.budget_bits -= (total_len * 8) as f64;
     }
     session
         .view
