@@ -168,7 +168,9 @@ impl InterestGrid {
     }
 
     fn axis_cell(&self, axis: usize, value: f64) -> usize {
-        let c = ((value - self.origin[axis]) / self.cell).floor();
+        // The cell is the quotient's floor; above 0 that is its truncation
+        // (`as`), which costs no call to `floor`.
+        let c = (value - self.origin[axis]) / self.cell;
         if c <= 0.0 {
             0
         } else {

@@ -161,6 +161,8 @@ pub struct Scratch {
     marks: Vec<u64>,
     /// The entities near the client: id, ring and squared distance.
     near: Vec<(EntityId, u32, f64)>,
+    /// The rings of the interest radius last used.
+    edges: Option<RingEdges>,
 }
 
 /// How often the entities of each ring are looked at (every `p` snapshots,
@@ -267,6 +269,44 @@ fn advance(
 fn ring_of(squared: f64, radius: f64) -> u32 {
     let r = (squared / (radius * radius) * RINGS as f64) as usize;
     r.min(RINGS - 1) as u32
+}
+
+/// Where the rings of `radius` begin: the smallest squared distance
+/// [`ring_of`] puts in each ring after the first, so that a near entity's
+/// ring is a few comparisons, not a division. `ring_of` never decreases
+/// as the distance grows (a division and a product, each rounded), and
+/// non-negative doubles are ordered as their bits: a bisection over the
+/// bits finds each edge exactly.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RingEdges {
+    radius: f64,
+    starts: [f64; RINGS - 1],
+}
+
+impl RingEdges {
+    fn new(radius: f64) -> Self {
+        let starts = std::array::from_fn(|k| {
+            let ring = k as u32 + 1;
+            // `ring_of` is below `ring` at `low`, at least `ring` at `high`.
+            let (mut low, mut high) = (0.0f64.to_bits(), f64::INFINITY.to_bits());
+            while high - low > 1 {
+                let mid = low + (high - low) / 2;
+                if ring_of(f64::from_bits(mid), radius) >= ring {
+                    high = mid;
+                } else {
+                    low = mid;
+                }
+            }
+            f64::from_bits(high)
+        });
+        Self { radius, starts }
+    }
+
+    /// [`ring_of`] `squared` (not NaN) within the radius.
+    #[inline]
+    fn ring(&self, squared: f64) -> u32 {
+        self.starts.iter().map(|&s| u32::from(squared >= s)).sum()
+    }
 }
 
 /// The per-client state of the priority accumulator and of what the client
@@ -390,9 +430,13 @@ impl ClientView {
                 near.clear();
                 let mut rings = [0; RINGS];
                 let radius = grid.radius();
+                let edges = match scratch.edges {
+                    Some(edges) if edges.radius == radius => edges,
+                    _ => *scratch.edges.insert(RingEdges::new(radius)),
+                };
                 grid.for_each_near(centre, |e, squared| {
                     if Some(e) != own {
-                        let ring = ring_of(squared, radius);
+                        let ring = edges.ring(squared);
                         rings[ring as usize] += 1;
                         near.push((e, ring, squared));
                     }
@@ -739,6 +783,27 @@ mod tests {
         assert!(first_seen.iter().all(|&t| t > 0), "{first_seen:?}");
         assert_eq!(first_seen[0], 1);
         assert!(first_seen[199] > first_seen[0]);
+    }
+
+    #[test]
+    fn ring_edges_give_each_distance_the_ring_a_division_does() {
+        for radius in [10.0, 13.7, 0.3, 250.0, 1.0e-3] {
+            let edges = RingEdges::new(radius);
+            let squared = radius * radius;
+            let mut checked = 0;
+            for k in 0..=RINGS as u32 {
+                // Around each edge, bit by bit, and across the whole disc.
+                let edge = squared * f64::from(k) / RINGS as f64;
+                let around = (0..64u64)
+                    .map(|i| f64::from_bits(edge.to_bits().wrapping_add(i).wrapping_sub(32)));
+                let across = (0..=400).map(|i| squared * 1.2 * f64::from(i) / 400.0);
+                for d in around.chain(across).filter(|d| *d >= 0.0 && !d.is_nan()) {
+                    assert_eq!(edges.ring(d), ring_of(d, radius), "{d} in {radius}");
+                    checked += 1;
+                }
+            }
+            assert!(checked > 1000);
+        }
     }
 
     #[test]

@@ -19,7 +19,7 @@ use super::interest::InterestGrid;
 use super::outbox::Outbox;
 use super::priority::{Baseline, ClientView, Focus, Scratch};
 use super::session::{ClientId, Session};
-use super::snapshot::{EntityId, EntityState, Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
+use super::snapshot::{EntityId, Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
 use super::states::{self, StateBits};
 
 /// Bits of a snapshot datagram besides its entities (bincode header, the
@@ -56,8 +56,10 @@ struct Output {
 struct Work {
     scratch: Scratch,
     chosen: Vec<EntityId>,
-    bodies: Vec<Planned>,
-    particles: Vec<Planned>,
+    /// The chosen entities planned, in the same order: `bodies` bodies,
+    /// then the particles.
+    planned: Vec<Planned>,
+    bodies: usize,
     bits: BitWriter,
     store: BitStore,
     /// The datagram being written.
@@ -131,9 +133,10 @@ fn send_one(
         .and_then(|b| selection.ring.by_seq(b.seq).map(|f| (b, &**f)));
     let shared = plan(frame, baseline, states, &session.view, work);
     let same_keys = baseline.map_or([false; 2], |(b, _)| same_keys(frame, &work.chosen, b));
+    let (bodies, particles) = work.planned.split_at(work.bodies);
     let plan = Plan {
-        bodies: &work.bodies,
-        particles: &work.particles,
+        bodies,
+        particles,
         has_baseline: baseline.is_some(),
         same_keys,
         bounds: states.bounds,
@@ -165,13 +168,15 @@ fn send_one(
     output
 }
 
-/// Plans each chosen entity into `work`: a delta when the baseline has it
-/// (the snapshot before's bits when that is the baseline), else in full.
-/// Returns whether the plan's bits are `states.store`'s own: when every
-/// entity's bits were written there already (a client whose baseline is
-/// the snapshot before, or that has none), the plan points at them instead
-/// of copying them; otherwise they are copied into `work.store`, beside
-/// the deltas written for this client alone.
+/// Plans each chosen entity into `work.planned` (bodies first, then
+/// particles, as the chosen are in entity order): a delta when the
+/// baseline has it (the snapshot before's bits when that is the
+/// baseline), else in full. Returns whether the plan's bits are
+/// `states.store`'s own: when every entity's bits were written there
+/// already (a client whose baseline is the snapshot before, or that has
+/// none: on a fast link, nearly all), the plan points at them instead of
+/// copying them; otherwise they are copied into `work.store`, beside the
+/// deltas written for this client alone.
 fn plan(
     frame: &Frame,
     baseline: Option<(Baseline<'_>, &Frame)>,
@@ -179,35 +184,72 @@ fn plan(
     view: &ClientView,
     work: &mut Work,
 ) -> bool {
-    let shared = baseline.is_none_or(|(b, _)| b.seq == states.previous);
-    if shared && plan_from(frame, baseline, states, view, work, None) {
+    if baseline.is_none_or(|(b, _)| b.seq == states.previous)
+        && plan_shared(frame, baseline.map(|(b, _)| b.seq), states, view, work)
+    {
         return true;
     }
     work.bits.clear();
     let mut bits = std::mem::take(&mut work.bits);
-    plan_from(frame, baseline, states, view, work, Some(&mut bits));
+    plan_copied(frame, baseline, states, view, work, &mut bits);
     bits.finish_into(&mut work.store);
     work.bits = bits;
     false
 }
 
-/// [`plan`] into `bits` (`None`: ranges of `states.store`, which fails,
-/// returning false, at an entity whose bits are not there).
-fn plan_from(
+/// [`plan`] as ranges of `states.store`, against the snapshot numbered
+/// `baseline` (`states.previous`, or none); false at an entity whose bits
+/// are not there.
+fn plan_shared(
+    frame: &Frame,
+    baseline: Option<u32>,
+    states: &StateBits,
+    view: &ClientView,
+    work: &mut Work,
+) -> bool {
+    work.planned.clear();
+    work.bodies = 0;
+    for &e in &work.chosen {
+        let Some(key) = states.key(e) else { continue };
+        let in_baseline = baseline.is_some() && view.in_baseline(e);
+        let changed = !in_baseline || baseline.is_some_and(|seq| frame.changed(e) > seq);
+        let range = if !changed {
+            states::Range::default()
+        } else if in_baseline {
+            match states.delta(e) {
+                Some(r) => r,
+                None => return false,
+            }
+        } else {
+            states.full(e)
+        };
+        work.bodies += usize::from(frame.is_body(e));
+        work.planned.push(Planned {
+            key,
+            in_baseline,
+            changed,
+            start: range.start,
+            bits: range.bits,
+        });
+    }
+    true
+}
+
+/// [`plan`] into `bits`: each entity's bits copied there from
+/// `states.store`, or written against its baseline's state.
+fn plan_copied(
     frame: &Frame,
     baseline: Option<(Baseline<'_>, &Frame)>,
     states: &StateBits,
     view: &ClientView,
     work: &mut Work,
-    mut bits: Option<&mut BitWriter>,
-) -> bool {
-    work.bodies.clear();
-    work.particles.clear();
+    w: &mut BitWriter,
+) {
+    work.planned.clear();
+    work.bodies = 0;
     for &e in &work.chosen {
-        let Some(now) = frame.get(e) else { continue };
-        let key = match now {
-            EntityState::Body(b) => b.id,
-            EntityState::Particle(p) => p.index,
+        let (Some(now), Some(key)) = (frame.get(e), states.key(e)) else {
+            continue;
         };
         let base = baseline.filter(|_| view.in_baseline(e));
         let changed = base.is_none_or(|(b, _)| frame.changed(e) > b.seq);
@@ -217,42 +259,23 @@ fn plan_from(
             Some((b, _)) if b.seq == states.previous => states.delta(e),
             Some(_) => None,
         };
-        let range = match bits.as_deref_mut() {
-            None => match stored {
-                Some(r) => r,
-                None => return false,
-            },
-            Some(w) => {
-                let start = w.bit_len();
-                match (stored, base) {
-                    (Some(r), _) => {
-                        w.append_range(&states.store, r.start as usize, r.bits as usize)
-                    }
-                    (None, Some((_, base_frame))) => {
-                        states::write(now, base_frame.get(e), &states.bounds, w)
-                    }
-                    (None, None) => {}
-                }
-                states::Range {
-                    start: start as u32,
-                    bits: (w.bit_len() - start) as u32,
-                }
+        let start = w.bit_len();
+        match (stored, base) {
+            (Some(r), _) => w.append_range(&states.store, r.start as usize, r.bits as usize),
+            (None, Some((_, base_frame))) => {
+                states::write(now, base_frame.get(e), &states.bounds, w)
             }
-        };
-        let planned = Planned {
+            (None, None) => {}
+        }
+        work.bodies += usize::from(frame.is_body(e));
+        work.planned.push(Planned {
             key,
             in_baseline: base.is_some(),
             changed,
-            start: range.start,
-            bits: range.bits,
-        };
-        if frame.is_body(e) {
-            work.bodies.push(planned);
-        } else {
-            work.particles.push(planned);
-        }
+            start: start as u32,
+            bits: (w.bit_len() - start) as u32,
+        });
     }
-    true
 }
 
 /// Per kind: whether the chosen entities are exactly the baseline's.

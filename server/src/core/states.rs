@@ -30,6 +30,8 @@ pub struct StateBits {
     full: Vec<Range>,
     /// Per entity: its delta against `previous`, when present in both and changed.
     delta: Vec<Range>,
+    /// Per entity: its key in the codec (body id or particle index).
+    keys: Vec<u32>,
     /// Per entity: whether it is present and moving (what every client's
     /// accumulators weigh it by, looked up once here).
     moving: Vec<bool>,
@@ -44,6 +46,13 @@ impl StateBits {
         let mut full = vec![Range::default(); n];
         let mut delta = vec![Range::default(); n];
         let moving = (0..n as EntityId).map(|e| frame.is_moving(e)).collect();
+        let keys = (0..n as EntityId)
+            .map(|e| match frame.get(e) {
+                Some(EntityState::Body(b)) => b.id,
+                Some(EntityState::Particle(p)) => p.index,
+                None => 0,
+            })
+            .collect();
         let mut w = BitWriter::with_capacity(n * 24);
         let range = |w: &mut BitWriter, write: &dyn Fn(&mut BitWriter)| {
             let start = w.bit_len();
@@ -70,6 +79,7 @@ impl StateBits {
             store,
             full,
             delta,
+            keys,
             moving,
         }
     }
@@ -77,6 +87,12 @@ impl StateBits {
     /// `e`'s full state.
     pub fn full(&self, e: EntityId) -> Range {
         self.full[e as usize]
+    }
+
+    /// `e`'s key in the codec, if present (a present entity's full state
+    /// takes some bits).
+    pub fn key(&self, e: EntityId) -> Option<u32> {
+        (self.full[e as usize].bits > 0).then(|| self.keys[e as usize])
     }
 
     /// Whether `e` is present and moving.
