@@ -203,7 +203,18 @@ impl InterestGrid {
     /// Calls `each(e, squared distance)` for every entity within the radius
     /// of `centre`, cell by cell: in each row of cells, the run of cells
     /// the disc of the radius reaches in that row.
-    pub fn for_each_near(&self, centre: DVec3, mut each: impl FnMut(EntityId, f64)) {
+    pub fn for_each_near(&self, centre: DVec3, each: impl FnMut(EntityId, f64)) {
+        let mut runs = Vec::new();
+        self.runs(centre, &mut runs);
+        self.for_each_near_in(centre, &runs, each);
+    }
+
+    /// The candidates of a query at `centre` into `runs` (cleared first):
+    /// per row of cells, the range of `entities` in the cells the disc of
+    /// the radius reaches. Their total length bounds how many are near
+    /// before any distance is measured.
+    pub fn runs(&self, centre: DVec3, runs: &mut Vec<Range<u32>>) {
+        runs.clear();
         let squared = self.radius * self.radius;
         for x in self.axis_range(0, centre.x, self.radius) {
             // The row's nearest x to the centre bounds how far the disc
@@ -221,8 +232,21 @@ impl InterestGrid {
             let half = (squared - dx * dx).max(0.0).sqrt();
             let columns = self.axis_range(1, centre.z, half);
             let row = x * self.dims[1];
-            let from = self.starts[row + columns.start] as usize;
-            let to = self.starts[row + columns.end] as usize;
+            runs.push(self.starts[row + columns.start]..self.starts[row + columns.end]);
+        }
+    }
+
+    /// [`InterestGrid::for_each_near`] over the candidates `runs` of the
+    /// same `centre` ([`InterestGrid::runs`]).
+    pub fn for_each_near_in(
+        &self,
+        centre: DVec3,
+        runs: &[Range<u32>],
+        mut each: impl FnMut(EntityId, f64),
+    ) {
+        let squared = self.radius * self.radius;
+        for run in runs {
+            let (from, to) = (run.start as usize, run.end as usize);
             for (&e, p) in self.entities[from..to].iter().zip(&self.placed[from..to]) {
                 let d = p.distance_squared(centre);
                 if d <= squared {

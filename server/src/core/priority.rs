@@ -163,6 +163,8 @@ pub struct Scratch {
     near: Vec<(EntityId, u32, f64)>,
     /// The rings of the interest radius last used.
     edges: Option<RingEdges>,
+    /// The candidates of the grid query ([`InterestGrid::runs`]).
+    runs: Vec<std::ops::Range<u32>>,
 }
 
 /// How often the entities of each ring are looked at (every `p` snapshots,
@@ -426,6 +428,17 @@ impl ClientView {
         };
         match (grid, focus.avatar) {
             (Some(grid), Some((_, centre))) => {
+                let runs = &mut scratch.runs;
+                grid.runs(centre, runs);
+                let candidates = budget_bits.map_or(usize::MAX, |budget| {
+                    let fits = budget / TYPICAL_ENTITY_BITS;
+                    (fits * CANDIDATES_PER_FIT) as usize + 1
+                });
+                let bound: usize = runs.iter().map(|r| r.len()).sum();
+                // No more can be near than are looked at per snapshot: all
+                // are, every snapshot (what `periods` would give them), so
+                // each is looked at as it is found, without its ring.
+                let all = bound <= candidates;
                 let near = &mut scratch.near;
                 near.clear();
                 let mut rings = [0; RINGS];
@@ -434,21 +447,24 @@ impl ClientView {
                     Some(edges) if edges.radius == radius => edges,
                     _ => *scratch.edges.insert(RingEdges::new(radius)),
                 };
-                grid.for_each_near(centre, |e, squared| {
-                    if Some(e) != own {
+                grid.for_each_near_in(centre, runs, |e, squared| {
+                    if Some(e) == own {
+                        return;
+                    }
+                    if all {
+                        tally.near += 1;
+                        look(slots, due, e, Some(squared), 1);
+                    } else {
                         let ring = edges.ring(squared);
                         rings[ring as usize] += 1;
                         near.push((e, ring, squared));
                     }
                 });
-                tally.near = near.len() as u64;
-                let periods = match budget_bits {
-                    Some(budget) => {
-                        let fits = budget / TYPICAL_ENTITY_BITS;
-                        periods(&rings, (fits * CANDIDATES_PER_FIT) as usize + 1)
-                    }
-                    None => [1; RINGS],
-                };
+                if all {
+                    tally.looked += tally.near;
+                }
+                tally.near += near.len() as u64;
+                let periods = periods(&rings, candidates);
                 for &(e, ring, squared) in near.iter() {
                     let period = periods[ring as usize];
                     // Each entity in its turn: every `period` snapshots,
