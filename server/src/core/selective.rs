@@ -156,6 +156,7 @@ fn send_one(
         &mut work.datagram,
         |bytes| datagrams.push(Bytes::copy_from_slice(bytes)),
     ) else {
+        output.datagrams.clear();
         output.unencodable = true;
         return output;
     };
