@@ -246,6 +246,17 @@ impl<'a> SliceWriter<'a> {
     }
 }
 
+impl SliceWriter<'_> {
+    /// A set bit, then [`SliceWriter::append_range`]: the bit goes in with
+    /// the range's first bits.
+    #[inline]
+    pub fn append_range_after_one(&mut self, store: &BitStore, start: usize, len: usize) {
+        let first = len.min(PLACE_BITS as usize - 1);
+        self.place((store.read_word_at(start) << 1) | 1, first as u32 + 1);
+        self.append_range(store, start + first, len - first);
+    }
+}
+
 impl BitSink for SliceWriter<'_> {
     /// Higher bits of `value` than `bits` are ignored.
     #[inline(always)]
@@ -429,16 +440,22 @@ mod tests {
             // The same fields, then ranges of the store (of any length and
             // alignment), through both writers.
             let mut direct = BitWriter::new();
-            let mut bytes = vec![0; 40 * 4 + 6 * 25 + SLICE_PADDING];
+            let mut bytes = vec![0; 40 * 4 + 6 * 26 + SLICE_PADDING];
             let mut placed = SliceWriter::new(&mut bytes);
             for &(value, bits) in &fields {
                 direct.write(value, bits);
                 placed.write(value, bits);
             }
-            for &(at, len) in &ranges {
+            for (k, &(at, len)) in ranges.iter().enumerate() {
                 let start = at.index(stored.max(1));
                 let len = len.min(stored - start.min(stored));
-                if len > 0 {
+                if k % 2 == 1 {
+                    direct.write(1, 1);
+                    if len > 0 {
+                        direct.append_range(&store, start, len);
+                    }
+                    placed.append_range_after_one(&store, start, len);
+                } else if len > 0 {
                     direct.append_range(&store, start, len);
                     placed.append_range(&store, start, len);
                 }

@@ -339,11 +339,12 @@ fn write_section(
         }
     } else {
         for e in run {
-            if e.in_baseline {
-                w.write_bool(e.changed);
-            }
-            if e.changed {
-                state(w, e);
+            match (e.in_baseline, e.changed) {
+                // The changed bit and the state in one go.
+                (true, true) => w.append_range_after_one(store, e.start as usize, e.bits as usize),
+                (true, false) => w.write_bool(false),
+                (false, true) => state(w, e),
+                (false, false) => {}
             }
         }
     }
