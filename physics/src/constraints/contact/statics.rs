@@ -104,14 +104,39 @@ impl StaticContactSet {
         project(&self.colliders, &self.contacts[index], position, 0, &reads)
     }
 
+    /// `iterations` Gauss-Seidel sweeps (at least one) when these contacts
+    /// are all a solve has; returns the last one's largest violation (what
+    /// `Largest` keeps of it).
+    ///
+    /// A sweep in which no projection wrote leaves every position as it
+    /// found it, and each depth at `max(0, depth)`, which a second sweep
+    /// leaves as it is: every sweep after it would find and do the same.
+    /// So the sweeps stop there, with the bits all of them would have left
+    /// and the same last violation (none). A particle resting on the ground
+    /// reaches that within a few of a substep's iterations.
+    pub(crate) fn cascade(&mut self, particles: &mut Particles, iterations: u32) -> f64 {
+        let mut largest = 0.0;
+        for _ in 0..iterations {
+            let (swept, moved) = self.sweep_in_ranges(particles);
+            largest = if swept > 0.0 { swept } else { 0.0 };
+            if !moved {
+                break;
+            }
+        }
+        largest
+    }
+
     /// One sweep, each collider's contacts in ranges on the rayon pool when
     /// there are enough of them: a collider's contacts are one per particle,
     /// in particle order, so its ranges move disjoint runs of particles and
-    /// the sweep's bits are those of one loop. Returns the largest violation.
-    fn sweep_in_ranges(&mut self, particles: &mut Particles) -> f64 {
+    /// the sweep's bits are those of one loop. Returns the largest violation
+    /// and whether any projection wrote (its violation is then not 0: a
+    /// positive depth, or NaN).
+    fn sweep_in_ranges(&mut self, particles: &mut Particles) -> (f64, bool) {
         let (position, reads) = Reads::split(particles);
         let colliders = &self.colliders;
         let mut largest = 0.0f64;
+        let mut moved = false;
         let mut rest = &mut self.contacts[..];
         while let Some(first) = rest.first() {
             let collider = first.collider;
@@ -123,6 +148,7 @@ impl StaticContactSet {
                     let (violation, depth) = project(colliders, c, position, 0, &reads);
                     c.depth = depth.max(c.depth);
                     largest = largest.max(violation);
+                    moved |= violation != 0.0;
                 }
                 continue;
             }
@@ -144,17 +170,20 @@ impl StaticContactSet {
                 .into_par_iter()
                 .map(|(contacts, part, from)| {
                     let mut largest = 0.0f64;
+                    let mut moved = false;
                     for c in contacts.iter_mut() {
                         let (violation, depth) = project(colliders, c, part, from, &reads);
                         c.depth = depth.max(c.depth);
                         largest = largest.max(violation);
+                        moved |= violation != 0.0;
                     }
-                    largest
+                    (largest, moved)
                 })
-                .reduce(|| 0.0, f64::max);
-            largest = largest.max(found);
+                .reduce(|| (0.0, false), |a, b| (a.0.max(b.0), a.1 | b.1));
+            largest = largest.max(found.0);
+            moved |= found.1;
         }
-        largest
+        (largest, moved)
     }
 
     pub(crate) fn restitution(&self, particles: &mut Particles, h: f64, threshold: f64) {
@@ -187,7 +216,7 @@ impl ConstraintSet for StaticContactSet {
     fn prepare(&mut self, _particles: &Particles, _order: ConstraintOrder) {}
     fn couple(&self, _join: &mut dyn FnMut(u32, u32)) {}
     fn project_all(&mut self, particles: &mut Particles) -> f64 {
-        self.sweep_in_ranges(particles)
+        self.sweep_in_ranges(particles).0
     }
     fn project_one(&mut self, index: usize, particles: &mut Particles) -> f64 {
         let (violation, depth) = self.project(index, particles);
@@ -204,5 +233,82 @@ impl ConstraintSet for StaticContactSet {
     }
     fn is_local(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DQuat, DVec3};
+
+    use crate::constraints::ConstraintSet;
+    use crate::material::Material;
+    use crate::shapes::Shape;
+    use crate::{ParticleDesc, World, WorldSettings};
+
+    /// The cascade that stops at a sweep which wrote nothing leaves the
+    /// positions, the depths and the last violation bit for bit as every
+    /// sweep run would: checked substep after substep for particles
+    /// resting, sliding, and falling onto a slope and a tilted box.
+    #[test]
+    fn a_cascade_that_stops_early_leaves_the_bits_of_every_sweep() {
+        let mut world = World::new(WorldSettings::default(), 1.0 / 60.0).expect("world");
+        let slope = DVec3::new(0.1, 1.0, 0.05).normalize();
+        let shapes = [
+            Shape::HalfSpace {
+                point: DVec3::ZERO,
+                normal: slope,
+            },
+            Shape::Box {
+                center: DVec3::new(2.0, 0.3, 0.0),
+                rotation: DQuat::from_rotation_y(0.4) * DQuat::from_rotation_x(0.2),
+                half_extents: DVec3::new(0.5, 0.3, 0.5),
+            },
+        ];
+        for shape in shapes {
+            world
+                .add_collider(shape, Material::default())
+                .expect("collider");
+        }
+        for k in 0..12 {
+            let at = DVec3::new(0.35 * k as f64, 0.1 + 0.2 * (k % 4) as f64, 0.0);
+            world
+                .add_particle(ParticleDesc::new(at, 1.0).with_radius(0.1))
+                .expect("particle");
+        }
+        let mut stopped_early = 0;
+        for _ in 0..240 {
+            world.step();
+            let statics = world.constraints.static_contact.as_mut().expect("statics");
+            if statics.contacts.is_empty() {
+                continue;
+            }
+            let (positions, contacts) =
+                (world.particles.position.clone(), statics.contacts.clone());
+            let last = statics.cascade(&mut world.particles, 8);
+            let cascaded = (world.particles.position.clone(), statics.contacts.clone());
+            world.particles.position = positions;
+            statics.contacts = contacts;
+            let mut every = 0.0;
+            let mut sweeps_writing = 0;
+            for _ in 0..8 {
+                let before = world.particles.position.clone();
+                every = statics.project_all(&mut world.particles);
+                sweeps_writing += usize::from(before != world.particles.position);
+            }
+            stopped_early += usize::from(sweeps_writing < 7);
+            let bits = |v: &[DVec3]| {
+                v.iter()
+                    .map(|p| p.to_array().map(f64::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&cascaded.0), bits(&world.particles.position));
+            let depths = |c: &[super::StaticContact]| {
+                c.iter().map(|c| c.depth.to_bits()).collect::<Vec<_>>()
+            };
+            assert_eq!(depths(&cascaded.1), depths(&statics.contacts));
+            assert_eq!(last.to_bits(), every.max(0.0).to_bits());
+        }
+        // The stop is what is tested: it must have come before the end.
+        assert!(stopped_early > 0);
     }
 }
