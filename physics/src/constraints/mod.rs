@@ -283,7 +283,58 @@ macro_rules! define_store {
 
 store_kinds!(define_store);
 
+/// What a store holds, as far as a solve can skip planning its sweeps.
+#[derive(Debug)]
+pub(crate) enum Lone<'a> {
+    /// No constraint at all.
+    Nothing,
+    /// Static contacts and nothing else (a lone particle against the level:
+    /// a bot's prediction).
+    Statics(&'a mut StaticContactSet),
+    /// Anything else.
+    More,
+}
+
 impl ConstraintStore {
+    /// Whether the store is empty or holds static contacts alone: found
+    /// with a test of each kind, without planning a sweep.
+    pub(crate) fn lone(&mut self) -> Lone<'_> {
+        fn absent(set: Option<&impl ConstraintSet>) -> bool {
+            set.is_none_or(|s| s.is_empty())
+        }
+        // Every kind by name, so that a new one cannot be forgotten here.
+        let ConstraintStore {
+            distance,
+            min_distance,
+            max_distance,
+            angle,
+            coplanar,
+            collinear,
+            volume,
+            contact,
+            body_contact,
+            static_contact,
+            pin,
+            plane,
+        } = self;
+        let others_absent = absent(distance.as_ref())
+            && absent(min_distance.as_ref())
+            && absent(max_distance.as_ref())
+            && absent(angle.as_ref())
+            && absent(coplanar.as_ref())
+            && absent(collinear.as_ref())
+            && absent(volume.as_ref())
+            && absent(contact.as_ref())
+            && absent(body_contact.as_ref())
+            && absent(pin.as_ref())
+            && absent(plane.as_ref());
+        match static_contact {
+            _ if !others_absent => Lone::More,
+            Some(statics) if !statics.is_empty() => Lone::Statics(statics),
+            _ => Lone::Nothing,
+        }
+    }
+
     /// Runs `f` with the sweeps of one Gauss-Seidel iteration over the
     /// non-empty kinds, in solve order (`plan.rs`): planned once, for every
     /// iteration of a solve.

@@ -252,9 +252,6 @@ impl<'a> SweepPlan<'a> {
         if let Some(pairs) = self.pairs_in_order() {
             return pairs.cascade(&mut particles.position, &particles.inv_mass, iterations);
         }
-        if let Some(statics) = self.statics_alone() {
-            return statics.cascade(particles, iterations);
-        }
         for _ in 1..iterations {
             self.sweep_unmeasured(particles);
         }
@@ -274,22 +271,6 @@ impl<'a> SweepPlan<'a> {
                 at_least: InOrder::new(at_least),
                 at_most: InOrder::new(at_most),
             }),
-            _ => None,
-        }
-    }
-
-    /// The static contacts, when they are all the plan has (a lone particle
-    /// against the level: a bot's prediction).
-    fn statics_alone(&mut self) -> Option<&mut StaticContactSet> {
-        if self.others_len != 1
-            || !self.distance.is_empty()
-            || !self.min_distance.is_empty()
-            || !self.max_distance.is_empty()
-        {
-            return None;
-        }
-        match &mut self.others[0] {
-            Some(OtherSet::StaticContact(set)) => Some(&mut **set),
             _ => None,
         }
     }

@@ -12,7 +12,7 @@
 //! cascade sweeps those with the projections alone and measures only the last
 //! one, for the step's report.
 
-use crate::constraints::{ConstraintStore, SweepPlan};
+use crate::constraints::{ConstraintStore, Lone, SweepPlan};
 use crate::particles::Particles;
 use crate::settings::{ConstraintOrder, SolverKind, SolverSettings};
 
@@ -43,6 +43,19 @@ pub(crate) fn run(
     let cascade = settings.solver == SolverKind::GaussSeidel
         && settings.order != ConstraintOrder::MostViolatedFirst;
     if cascade {
+        // Nothing, or static contacts alone, needs no plan.
+        match constraints.lone() {
+            Lone::Nothing => return NOTHING_TO_SOLVE,
+            Lone::Statics(statics) if settings.tolerance == 0.0 && settings.iterations > 0 => {
+                let largest = statics.cascade(particles, settings.iterations);
+                return SolveOutcome {
+                    iterations: settings.iterations,
+                    max_violation: largest,
+                    converged: largest <= 0.0,
+                };
+            }
+            _ => {}
+        }
         // The kinds present are found once; every iteration sweeps only those.
         return constraints.with_plan(|plan| {
             if plan.is_empty() {
