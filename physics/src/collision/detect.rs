@@ -238,14 +238,20 @@ pub(crate) fn static_contacts(
     statics: &mut StaticContactSet,
     h: f64,
 ) {
-    statics.contacts.clear();
+    let StaticContactSet {
+        colliders,
+        contacts,
+    } = statics;
+    contacts.clear();
     let n = particles.len();
-    for (k, &(shape, material)) in statics.colliders.iter().enumerate() {
+    // Each collider by reference: a copy of its shape and material per
+    // substep costs more than a lone particle's test against it.
+    for (k, (shape, material)) in colliders.iter().enumerate() {
         let near = |range: std::ops::Range<usize>, out: &mut Vec<StaticContact>| {
             static_contacts_of(particles, state, (k, shape, material), range, h, out)
         };
         if n < PARALLEL_WALK_FROM {
-            near(0..n, &mut statics.contacts);
+            near(0..n, contacts);
             continue;
         }
         let starts: Vec<usize> = (0..n).step_by(WALK_CHUNK).collect();
@@ -259,7 +265,7 @@ pub(crate) fn static_contacts(
             .collect();
         found
             .into_iter()
-            .for_each(|f| statics.contacts.extend_from_slice(&f));
+            .for_each(|f| contacts.extend_from_slice(&f));
     }
 }
 
@@ -267,7 +273,7 @@ pub(crate) fn static_contacts(
 fn static_contacts_of(
     particles: &Particles,
     state: &CollisionState,
-    (k, shape, material): (usize, Shape, Material),
+    (k, shape, material): (usize, &Shape, &Material),
     range: std::ops::Range<usize>,
     h: f64,
     out: &mut Vec<StaticContact>,
