@@ -65,11 +65,11 @@ impl Window {
     }
 
     fn max(&self) -> Option<f64> {
-        self.samples.iter().map(|s| s.value).reduce(f64::max)
+        self.sorted.last().copied()
     }
 
     fn min(&self) -> Option<f64> {
-        self.samples.iter().map(|s| s.value).reduce(f64::min)
+        self.sorted.first().copied()
     }
 
     /// The `q` quantile (0..=1) of `reference - value` over the window:

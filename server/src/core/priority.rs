@@ -411,7 +411,6 @@ impl ClientView {
         due.clear();
         let slots = &mut self.slots;
         // Looks at `e` (every `period` snapshots; `squared`: its distance).
-        // Looks at `e` (every `period` snapshots; `squared`: its distance).
         let look = |slots: &mut [Slot], due: &mut Vec<u64>, e: EntityId, squared, period| {
             let (changed, moving) = (frame.changed(e), states.is_moving(e));
             advance(
@@ -471,19 +470,7 @@ impl ClientView {
                     // the ring's entities spread over them.
                     if e.wrapping_add(seq) & (period - 1) == 0 {
                         tally.looked += 1;
-                        let (changed, moving) = (frame.changed(e), states.is_moving(e));
-                        let slot = &mut slots[e as usize];
-                        advance(
-                            slot,
-                            changed,
-                            moving,
-                            Some(squared),
-                            period,
-                            seq,
-                            newest_ack,
-                            e,
-                            due,
-                        );
+                        look(slots, due, e, Some(squared), period);
                     }
                 }
                 for e in far_slice(n, seq) {
