@@ -269,7 +269,8 @@ struct LoadArgs {
     /// How long each bot plays once connected (`30`, `30s`, `2m`).
     #[arg(long, default_value = "30", value_parser = quiver_flags::duration)]
     duration: Duration,
-    /// Fail when more snapshots than this are lost (a percentage: 1%).
+    /// Fail when more of the snapshot datagrams the server sent than this
+    /// are lost (a percentage: 1%).
     #[arg(long, value_parser = quiver_flags::percent)]
     max_loss: Option<f64>,
     /// Fail when the RTT's p99 is over this (with a unit: 50ms).

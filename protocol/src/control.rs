@@ -60,14 +60,17 @@ pub enum ServerControl {
         dt: f64,
         tick: u64,
     },
-    /// The server's own tick cost, for load tests (milliseconds), and its
+    /// The server's own tick cost, for load tests (milliseconds), its
     /// process's CPU time so far (s; `None` where the platform does not say),
-    /// which a load test divides by the player-seconds between two messages.
+    /// which a load test divides by the player-seconds between two messages,
+    /// and the snapshot datagrams it has queued for this client so far,
+    /// which a load test holds the datagrams it received against.
     Stats {
         tick_ms_p50: f64,
         tick_ms_p99: f64,
         clients: u32,
         process_cpu_s: Option<f64>,
+        snapshot_datagrams: u64,
     },
     /// The server closes this session; `reason` says why.
     Kick {

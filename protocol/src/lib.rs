@@ -33,7 +33,7 @@ pub use codec::ProtocolError;
 pub const ALPN: &[u8] = b"quiver/1";
 
 /// Bumped on every incompatible change of the messages.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Largest control frame accepted (bytes): a `Welcome` carries the scene.
 pub const MAX_CONTROL_FRAME: usize = 16 * 1024 * 1024;

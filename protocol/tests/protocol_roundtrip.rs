@@ -146,16 +146,20 @@ fn server_control() -> impl Strategy<Value = ServerControl> {
             finite(),
             finite(),
             any::<u32>(),
-            proptest::option::of(finite())
+            proptest::option::of(finite()),
+            any::<u64>()
         )
-            .prop_map(|(tick_ms_p50, tick_ms_p99, clients, process_cpu_s)| {
-                ServerControl::Stats {
-                    tick_ms_p50,
-                    tick_ms_p99,
-                    clients,
-                    process_cpu_s,
+            .prop_map(
+                |(tick_ms_p50, tick_ms_p99, clients, process_cpu_s, snapshot_datagrams)| {
+                    ServerControl::Stats {
+                        tick_ms_p50,
+                        tick_ms_p99,
+                        clients,
+                        process_cpu_s,
+                        snapshot_datagrams,
+                    }
                 }
-            }),
+            ),
         ".{0,80}".prop_map(|reason| ServerControl::Kick { reason }),
         ".{0,80}".prop_map(|reason| ServerControl::Bye { reason }),
         any::<u64>().prop_map(|nonce| ServerControl::Pong { nonce }),

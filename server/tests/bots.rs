@@ -103,6 +103,7 @@ fn fifty_bots_play_ten_seconds_and_get_their_snapshots() -> anyhow::Result<()> {
     assert_eq!(report.connected, 50, "{:?}", report.first_errors);
     assert_eq!(report.dropped, 0, "{:?}", report.first_errors);
     assert!(report.worst_client_delivery >= 0.95, "{report:?}");
+    assert!(report.rate_kept >= 0.95, "{report:?}");
     // The link is clean: no prediction error stays above 10 cm (a push by
     // another player may show one briefly until the next snapshots).
     assert!(report.longest_error_run_s < 0.5, "{report:?}");

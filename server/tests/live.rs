@@ -387,5 +387,10 @@ async fn a_hundred_spectators_at_once_meet_the_limit_and_players_do_not_notice()
         alone.delivery > 0.9 && crowd.delivery > 0.9,
         "{alone:?} {crowd:?}"
     );
+    // Nor does the server fall behind its snapshot rate for them.
+    assert!(
+        alone.rate_kept > 0.9 && crowd.rate_kept > 0.9,
+        "{alone:?} {crowd:?}"
+    );
     Ok(())
 }

@@ -64,6 +64,9 @@ pub struct ClientMetrics {
     pub server_tick_ms_p99_max: f64,
     /// The server's process CPU over this session, from its stats messages.
     pub server_cpu: ServerCpu,
+    /// The snapshot datagrams the server queued for this client against
+    /// those that arrived, from its stats messages.
+    pub delivery: Delivery,
     /// Why prediction is off, when it was asked for and could not start.
     pub prediction_unavailable: Option<String>,
 }
@@ -103,6 +106,35 @@ impl ServerCpu {
         } else {
             0.0
         }
+    }
+}
+
+/// Snapshot datagrams the server says it queued for this client, and those
+/// that arrived, between the first and the newest stats message. Datagrams
+/// in flight at either end of the window roughly cancel, so
+/// `received / sent` is the loss on the way whatever rate the server kept
+/// (a server that falls behind its snapshot rate sends less, and that is not
+/// loss).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Delivery {
+    /// The counts at the first stats message.
+    first: Option<(u64, u64)>,
+    pub sent: u64,
+    pub received: u64,
+}
+
+impl Delivery {
+    /// A stats message: the server had queued `sent` so far, and `received`
+    /// had arrived.
+    pub fn on_stats(&mut self, sent: u64, received: u64) {
+        let (sent_before, received_before) = *self.first.get_or_insert((sent, received));
+        self.sent = sent.saturating_sub(sent_before);
+        self.received = received.saturating_sub(received_before);
+    }
+
+    /// `received / sent` (at most 1), or `None` before any was sent.
+    pub fn ratio(&self) -> Option<f64> {
+        (self.sent > 0).then(|| self.received.min(self.sent) as f64 / self.sent as f64)
     }
 }
 

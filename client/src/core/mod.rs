@@ -52,7 +52,7 @@ use remote::Remote;
 
 pub use correction::{Correction, SmoothingConfig};
 pub use interpolation::{Interpolator, RenderedBody, RenderedParticle, Sampled};
-pub use metrics::{ClientMetrics, ServerCpu};
+pub use metrics::{ClientMetrics, Delivery, ServerCpu};
 pub use outbox::{ClientEvent, ClientTransmit, MAX_EVENTS};
 pub use prediction::{PredictionScope, Predictor, Reconciled};
 pub use session::{ClientCounters, ClientOptions, ClientPhase};
@@ -202,9 +202,13 @@ impl ClientCore {
                 tick_ms_p99,
                 clients,
                 process_cpu_s,
+                snapshot_datagrams,
             } => {
                 self.metrics
                     .on_stats(now, tick_ms_p50, tick_ms_p99, clients, process_cpu_s);
+                self.metrics
+                    .delivery
+                    .on_stats(snapshot_datagrams, self.counters.snapshot_datagrams);
                 self.outbox.event(ClientEvent::Stats {
                     tick_ms_p50,
                     tick_ms_p99,

@@ -97,10 +97,26 @@ pub struct Report {
     pub connections_attempted: usize,
     pub connections_established: usize,
     pub connect_errors: usize,
-    /// received / expected over all clients (1 when nothing was expected).
+    /// Snapshot datagrams received over those the server queued for the
+    /// bots (`received_of_sent` / `server_sent`): the loss on the way. When
+    /// no bot heard two stats messages, `snapshots_received /
+    /// snapshots_expected` stands in (1 when nothing was expected).
     pub delivery: f64,
-    /// The worst single client's received / expected.
+    /// The worst single client's delivery, on the same terms.
     pub worst_client_delivery: f64,
+    /// Snapshot datagrams the server says it queued for the bots, each bot
+    /// counted between its first and newest stats message, and of those,
+    /// the ones that arrived ([`crate::core::Delivery`]).
+    #[serde(default)]
+    pub server_sent: u64,
+    #[serde(default)]
+    pub received_of_sent: u64,
+    /// `snapshots_received / snapshots_expected`: snapshots that arrived
+    /// over those the snapshot rate called for in real time. Below
+    /// `delivery` when the server fell behind its rate (its adaptive tick
+    /// slowed, so it sent fewer) rather than lost what it sent.
+    #[serde(default)]
+    pub rate_kept: f64,
     /// The largest prediction error after warm-up over all clients (m).
     pub largest_prediction_error_m: f64,
     /// The longest time any client's prediction error stayed above 10 cm (s).
@@ -216,10 +232,14 @@ impl Report {
             let received = m.snapshots_received.min(expected);
             report.snapshots_expected += expected;
             report.snapshots_received += received;
-            if expected > 0 {
-                report.worst_client_delivery = report
-                    .worst_client_delivery
-                    .min(received as f64 / expected as f64);
+            report.server_sent += m.delivery.sent;
+            report.received_of_sent += m.delivery.received.min(m.delivery.sent);
+            let delivery = m
+                .delivery
+                .ratio()
+                .or((expected > 0).then(|| received as f64 / expected as f64));
+            if let Some(delivery) = delivery {
+                report.worst_client_delivery = report.worst_client_delivery.min(delivery);
             }
             let h = &mut report.histograms;
             h.snapshot_interval_ms.merge(&m.snapshot_interval_ms);
@@ -271,6 +291,8 @@ impl Report {
             report.dropped += p.dropped;
             report.snapshots_expected += p.snapshots_expected;
             report.snapshots_received += p.snapshots_received;
+            report.server_sent += p.server_sent;
+            report.received_of_sent += p.received_of_sent;
             report.corrections.count += p.corrections.count;
             report.connections_attempted += p.connections_attempted;
             report.connections_established += p.connections_established;
@@ -365,10 +387,15 @@ impl Report {
             self.bytes_up_per_s = totals.up / self.bot_seconds;
             self.snapshot_bytes_down_per_s = totals.snapshot_down / self.bot_seconds;
         }
-        self.delivery = if self.snapshots_expected > 0 {
+        self.rate_kept = if self.snapshots_expected > 0 {
             self.snapshots_received as f64 / self.snapshots_expected as f64
         } else {
             1.0
+        };
+        self.delivery = if self.server_sent > 0 {
+            self.received_of_sent as f64 / self.server_sent as f64
+        } else {
+            self.rate_kept
         };
         if self.connected == 0 {
             self.worst_client_delivery = 0.0;
@@ -414,13 +441,22 @@ impl Report {
                 ),
             ),
             (
-                "snapshots received / expected",
+                "snapshot datagrams received / sent",
                 format!(
                     "{} / {} ({:.2}%, worst client {:.2}%)",
-                    self.snapshots_received,
-                    self.snapshots_expected,
+                    self.received_of_sent,
+                    self.server_sent,
                     self.delivery * 100.0,
                     self.worst_client_delivery * 100.0
+                ),
+            ),
+            (
+                "snapshots received / due at the rate",
+                format!(
+                    "{} / {} ({:.2}%)",
+                    self.snapshots_received,
+                    self.snapshots_expected,
+                    self.rate_kept * 100.0
                 ),
             ),
             (
@@ -558,5 +594,43 @@ mod tests {
         // An average of the parts' p99s would be (3 + 41) / 2 = 22 ms.
         assert!(merged.rtt_ms.p99 > 35.0, "{:?}", merged.rtt_ms);
         assert!(Report::merge(&[]).is_none());
+    }
+
+    /// A server that fell behind its snapshot rate sent fewer snapshots:
+    /// that is not loss. Loss is what it sent and the bot never got.
+    #[test]
+    fn delivery_counts_against_what_the_server_sent() {
+        // 150 of the 300 snapshots 10 s at 30 Hz call for, all received.
+        let mut slow = bot("slow", 300, &[], 0);
+        slow.metrics.snapshots_received = 150;
+        slow.metrics.delivery.on_stats(10, 10);
+        slow.metrics.delivery.on_stats(160, 160);
+        // A server at its rate that lost 30 of 300 on the way.
+        let mut lossy = bot("lossy", 300, &[], 0);
+        lossy.metrics.delivery.on_stats(0, 0);
+        lossy.metrics.delivery.on_stats(300, 270);
+
+        let alone = Report::from_outcomes(std::slice::from_ref(&slow), 10.0);
+        assert_eq!((alone.server_sent, alone.received_of_sent), (150, 150));
+        assert_eq!(alone.delivery, 1.0);
+        assert!((alone.rate_kept - 0.5).abs() < 0.01, "{}", alone.rate_kept);
+
+        let both = Report::from_outcomes(&[slow, lossy], 10.0);
+        assert_eq!((both.server_sent, both.received_of_sent), (450, 420));
+        assert!((both.delivery - 420.0 / 450.0).abs() < 1e-12);
+        assert!((both.worst_client_delivery - 0.9).abs() < 1e-12);
+        assert!(
+            both.table().contains("420 / 450 (93.33%"),
+            "{}",
+            both.table()
+        );
+    }
+
+    /// With no stats message from the server, the snapshot rate stands in.
+    #[test]
+    fn without_the_servers_count_delivery_is_against_the_rate() {
+        let report = Report::from_outcomes(&[bot("a", 300, &[], 0)], 10.0);
+        assert_eq!(report.server_sent, 0);
+        assert_eq!(report.delivery, report.rate_kept);
     }
 }

@@ -6,7 +6,8 @@ use super::report::Report;
 /// Limits a run must hold; `None` is no limit.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Thresholds {
-    /// Largest fraction of snapshots lost over all clients (0.01 = 1%).
+    /// Largest fraction of the snapshot datagrams the server sent that may
+    /// be lost, over all clients (0.01 = 1%; [`Report::delivery`]).
     pub max_loss: Option<f64>,
     pub max_rtt_p99_ms: Option<f64>,
     pub max_server_tick_p99_ms: Option<f64>,
@@ -21,7 +22,7 @@ impl Thresholds {
             && loss > max
         {
             out.push(format!(
-                "snapshot loss {:.2}% is over --max-loss {:.2}%",
+                "snapshot datagram loss {:.2}% is over --max-loss {:.2}%",
                 loss * 100.0,
                 max * 100.0
             ));

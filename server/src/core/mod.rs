@@ -571,16 +571,19 @@ impl ServerCore {
         self.load.process_cpu_s = seconds;
     }
 
-    /// This period's step cost to every player.
+    /// This period's step cost to every player, with the snapshot
+    /// datagrams queued for each so far.
     fn send_stats(&mut self) {
         let (tick_ms_p50, tick_ms_p99) = self.load.take_period();
-        let message = ServerControl::Stats {
-            tick_ms_p50,
-            tick_ms_p99,
-            clients: self.sessions.players() as u32,
-            process_cpu_s: self.load.process_cpu_s,
-        };
+        let clients = self.sessions.players() as u32;
         for session in self.sessions.playing() {
+            let message = ServerControl::Stats {
+                tick_ms_p50,
+                tick_ms_p99,
+                clients,
+                process_cpu_s: self.load.process_cpu_s,
+                snapshot_datagrams: session.snapshot_datagrams,
+            };
             self.outbox.control(session.id, &message);
         }
     }

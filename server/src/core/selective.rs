@@ -166,6 +166,7 @@ fn send_one(
     session
         .view
         .record_sent(frame.seq, frame.tick, &work.chosen);
+    session.snapshot_datagrams += output.datagrams.len() as u64;
     output
 }
 

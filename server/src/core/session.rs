@@ -65,6 +65,10 @@ pub struct Session {
     /// debt after a large snapshot; it waits until the debt is paid).
     pub budget_bits: f64,
     pub max_datagram: usize,
+    /// Snapshot datagrams queued for it so far (its stats messages carry
+    /// the count, so a load test can tell loss on the way from a server
+    /// that sent less).
+    pub snapshot_datagrams: u64,
     /// What it holds and how urgently it needs the rest (budgeted or
     /// interest-limited snapshots).
     pub view: ClientView,
@@ -121,6 +125,7 @@ impl Session {
             ack_snapshot_tick: 0,
             budget_bits: 0.0,
             max_datagram,
+            snapshot_datagrams: 0,
             view: ClientView::default(),
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),

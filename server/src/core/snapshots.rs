@@ -219,10 +219,12 @@ fn send_shared(
         if let Ok(first) = snapshot.datagram(0, session.last_applied) {
             outbox.datagram(session.id, Bytes::from(first));
             sent.datagrams += 1;
+            session.snapshot_datagrams += 1;
         }
         for bytes in common {
             outbox.datagram(session.id, bytes.clone());
             sent.datagrams += 1;
+            session.snapshot_datagrams += 1;
         }
     }
     sent
