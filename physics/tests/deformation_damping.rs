@@ -30,16 +30,23 @@ fn balloon(world: &mut World, damping: f64) -> Vec<ParticleId> {
         .particles
 }
 
-/// Centre of mass and angular momentum about it (per particle, all of one mass).
+/// Centre of mass and angular momentum about it, per kilogram (the skin's
+/// particles weigh as their shares of its area).
 fn motion(w: &World, ids: &[ParticleId]) -> (DVec3, DVec3) {
     let x: Vec<DVec3> = ids.iter().map(|&p| w.position(p).expect("x")).collect();
-    let centre = x.iter().copied().sum::<DVec3>() / x.len() as f64;
+    let m: Vec<f64> = ids
+        .iter()
+        .map(|p| 1.0 / w.particles().inverse_masses()[p.index()])
+        .collect();
+    let total: f64 = m.iter().sum();
+    let centre = x.iter().zip(&m).map(|(x, m)| *x * *m).sum::<DVec3>() / total;
     let spin = ids
         .iter()
         .zip(&x)
-        .map(|(&p, x)| (*x - centre).cross(w.velocity(p).expect("v")))
+        .zip(&m)
+        .map(|((&p, x), m)| *m * (*x - centre).cross(w.velocity(p).expect("v")))
         .sum::<DVec3>()
-        / x.len() as f64;
+        / total;
     (centre, spin)
 }
 

@@ -10,6 +10,14 @@
 //! gas does not: the two then fight); below it, the balloon is soft and
 //! squashes at constant volume until its skin is taut. [`super::soft_balloon`]
 //! has an elastic skin (springs) instead.
+//!
+//! The skin's mass is spread by area, as an even skin's is: the icosphere's
+//! twelve five-linked vertices have the smallest triangles, and with an equal
+//! share of the mass each they were heavier per area than the rest, pushed
+//! less by the gas than their neighbours: squashed under a plate, the one
+//! next to the contact patch slid along the skin at 1.13–1.16 times the
+//! speed the volume allows (1.03–1.08 spread by area;
+//! `scene/tests/balloon.rs`).
 
 use std::collections::BTreeSet;
 
@@ -29,7 +37,8 @@ pub struct BalloonDesc {
     pub radius: f64,
     /// Icosphere level: 12 · 4^level particles or so (0: 12, 1: 42, 2: 162, 3: 642).
     pub subdivisions: u32,
-    /// Total mass of the skin (kg).
+    /// Total mass of the skin (kg), spread over its particles by area (an
+    /// even skin).
     pub mass: f64,
     /// Rest volume as a multiple of the starting volume.
     pub pressure: f64,
@@ -176,10 +185,10 @@ pub(crate) fn shell(
         Some(r) => in_range("balloon particle radius", r, 0.0, 1.0e4, "0 to 1e4 m")?,
         None => 0.5 * shortest,
     };
-    let each = mass / unit.len() as f64;
+    let shares = area_shares(&unit, &tris);
     let mut particles = Vec::with_capacity(unit.len());
-    for v in &unit {
-        let p = ParticleDesc::new(centre + *v * radius, each).with_radius(particle_radius);
+    for (v, share) in unit.iter().zip(shares) {
+        let p = ParticleDesc::new(centre + *v * radius, mass * share).with_radius(particle_radius);
         let id = world.add_particle(p)?;
         world.set_material(id, material)?;
         particles.push(id);
@@ -190,6 +199,24 @@ pub(crate) fn shell(
         edges: edges.iter().map(|&(a, b)| (id(a), id(b))).collect(),
         particles,
     })
+}
+
+/// Each vertex's share of the mesh's area: a third of each of its triangles'.
+/// A skin of even thickness weighs as its area does, and the gas pushes each
+/// vertex in proportion to its share of the area (its volume gradient), so
+/// with the mass spread the same way every vertex of the skin is pushed to
+/// the same speed.
+pub(crate) fn area_shares(vertices: &[DVec3], triangles: &[[u32; 3]]) -> Vec<f64> {
+    let mut area = vec![0.0; vertices.len()];
+    for &[a, b, c] in triangles {
+        let [pa, pb, pc] = [a, b, c].map(|i| vertices[i as usize]);
+        let third = (pb - pa).cross(pc - pa).length() / 6.0;
+        for v in [a, b, c] {
+            area[v as usize] += third;
+        }
+    }
+    let total: f64 = area.iter().sum();
+    area.iter().map(|a| a / total).collect()
 }
 
 /// Adds the gas: a volume constraint at `pressure` times the shell's volume now.
@@ -239,4 +266,52 @@ pub fn balloon(
         body,
         particles: shell.particles,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builders;
+
+    /// The skin's mass goes with its area: every particle weighs the same per
+    /// square metre of its share, and the twelve five-linked vertices, whose
+    /// triangles are the icosphere's smallest, are the lightest.
+    #[test]
+    fn the_skin_weighs_as_its_area() {
+        let mut world =
+            builders::grounded_world_with(Default::default(), 1.0 / 60.0).expect("world");
+        let desc = BalloonDesc::new(DVec3::new(0.0, 1.0, 0.0), 0.5, 0.5);
+        let built = balloon(&mut world, &desc, None).expect("balloon");
+        let (unit, triangles) = icosphere(desc.subdivisions);
+        let mut area = vec![0.0; unit.len()];
+        let mut links = vec![0; unit.len()];
+        for &[a, b, c] in &triangles {
+            let at = |i: u32| world.position(built.particles[i as usize]).expect("skin");
+            let third = (at(b) - at(a)).cross(at(c) - at(a)).length() / 6.0;
+            for v in [a, b, c] {
+                area[v as usize] += third;
+                links[v as usize] += 1;
+            }
+        }
+        let total_area: f64 = area.iter().sum();
+        let masses: Vec<f64> = built
+            .particles
+            .iter()
+            .map(|&p| 1.0 / world.particles().inverse_masses()[p.index()])
+            .collect();
+        let total: f64 = masses.iter().sum();
+        assert!((total - desc.mass).abs() < 1e-12, "{total} kg");
+        for (m, a) in masses.iter().zip(&area) {
+            let density = m / a;
+            let even = desc.mass / total_area;
+            assert!(
+                (density / even - 1.0).abs() < 1e-9,
+                "{density} kg/m² against {even}"
+            );
+        }
+        let lightest = masses.iter().copied().fold(f64::INFINITY, f64::min);
+        for (m, l) in masses.iter().zip(&links) {
+            assert_eq!(*l == 5, *m < lightest * (1.0 + 1e-9), "{l} links, {m} kg");
+        }
+    }
 }

@@ -18,7 +18,7 @@
 //! light skin pushed by a massless gas keeps whatever velocity each
 //! projection gave it, flaps, and bounces a heavy load off its
 //! half-converged, stretched skin (a 20 kg plate on the 0.5 kg `balloon`:
-//! the skin's fastest particle moved 2.4× faster than the plate in a step;
+//! the skin's fastest particle moves 2.8× faster than the plate in a step;
 //! `scene/tests/balloon.rs`).
 //!
 //! Velocities are Verlet's `p - p_old`, so the stage rewrites `p_old`;
