@@ -154,7 +154,8 @@ fn a_crushed_balloon_keeps_its_skin_between_the_plate_and_the_ground() {
 /// plate's speed, and the bound is 1.09–1.10 times the plate's; the
 /// fastest particle is one of the icosphere's five-linked vertices one ring
 /// outside the plate's patch, moving along the skin, not out: 1.03 and 1.08
-/// times the bound (`cargo run --release -p quiver-scene --example
+/// times the bound (1.15 and 1.08 times its own step's: the 20 kg plate
+/// slows in that step) (`cargo run --release -p quiver-scene --example
 /// balloon_crush`, 2026-12-18; with an equal share of the skin's mass per
 /// particle instead of its area's, 1.13 and 1.16; without the scene's
 /// deformation damping 5.3 and 3.7; a 642-particle skin, 0.99 and 1.06).
