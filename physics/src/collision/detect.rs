@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::grid::SpatialHash;
 use super::hulls::{Hulls, Search};
+use super::pairs::{PARALLEL_WALK_FROM, PairCache, SKIN, WALK_CHUNK};
 use crate::constraints::ConstraintStore;
 use crate::constraints::contact::{
     BodyContactSet, ContactSet, Local, NewContact, Pair, StaticContact, StaticContactSet,
@@ -70,6 +71,8 @@ pub struct CollisionState {
     joined_start: Vec<u32>,
     joined: Vec<u32>,
     grid: SpatialHash,
+    /// The grid's candidate pairs, kept while nobody moved half a skin.
+    pairs: PairCache,
     /// The world's up (against gravity), for stack mass scaling.
     pub(crate) up: DVec3,
     /// The magnitude of gravity (m/s²).
@@ -122,6 +125,7 @@ impl CollisionState {
         if self.materials.is_empty() {
             self.materials.push(Material::default());
         }
+        self.pairs.forget();
         self.members = (0..particles.len() as u32)
             .filter(|&i| particles.radius[i as usize] > 0.0)
             .collect();
@@ -308,13 +312,13 @@ fn static_contacts_of(
     }
 }
 
-/// From this many colliding particles the broad phase's pairs are walked
-/// in ranges of [`WALK_CHUNK`] entries on the rayon pool, each range's
-/// contacts kept apart and all of them then stored in range order: the same
-/// contacts in the same order as one walk, for any number of threads.
-/// Below it one walk makes and stores them as it goes (no buffer, no task).
-const PARALLEL_WALK_FROM: usize = 512;
-const WALK_CHUNK: usize = 256;
+/// From this many candidate pairs they are tested in ranges of
+/// [`TEST_CHUNK`] on the rayon pool, each range's contacts kept apart and
+/// all of them then stored in range order: the same contacts in the same
+/// order as one pass, for any number of threads. Below it one pass makes
+/// and stores them as it goes (no buffer, no task).
+const PARALLEL_TEST_FROM: usize = 4096;
+const TEST_CHUNK: usize = 2048;
 
 /// What deciding whether two spheres touch reads, besides the copy.
 struct PairTest<'a> {
@@ -385,11 +389,19 @@ pub(crate) fn particle_contacts(
 ) {
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
     let mut grid = std::mem::take(&mut state.grid);
-    grid.build(&particles.position, members.unwrap_or(&state.members), cell);
+    let mut cache = std::mem::take(&mut state.pairs);
+    cache.update(
+        &mut grid,
+        &particles.position,
+        members.unwrap_or(&state.members),
+        cell,
+        SKIN * state.largest_radius,
+    );
+    state.grid = grid;
     // The narrow phase reads the cell-ordered copy the solve will use.
     contacts
         .local
-        .fill(particles, grid.entries(), grid.entry_positions());
+        .fill(particles, cache.entries(), cache.positions());
     let test = PairTest {
         state,
         // Without per-particle materials every contact has the same one.
@@ -401,34 +413,31 @@ pub(crate) fn particle_contacts(
         margin: 1.0 + state.settings.margin,
         h,
     };
-    let entries = grid.entries().len();
-    if entries < PARALLEL_WALK_FROM {
+    let candidates = cache.pairs();
+    if candidates.len() < PARALLEL_TEST_FROM {
         let mut found = contacts.build(order);
-        grid.for_each_pair(|pair, at| {
+        for &(pair, at) in candidates {
             if let Some(c) = test.contact(found.local(), pair, at) {
                 found.push(c);
             }
-        });
+        }
         found.finish();
     } else {
         let local = &contacts.local;
-        let starts: Vec<usize> = (0..entries).step_by(WALK_CHUNK).collect();
-        let made: Vec<Vec<NewContact>> = starts
-            .par_iter()
-            .map(|&from| {
-                let mut made = Vec::new();
-                let range = from..(from + WALK_CHUNK).min(entries);
-                grid.for_each_pair_from(range, |pair, at| {
-                    made.extend(test.contact(local, pair, at));
-                });
-                made
+        let made: Vec<Vec<NewContact>> = candidates
+            .par_chunks(TEST_CHUNK)
+            .map(|chunk| {
+                chunk
+                    .iter()
+                    .filter_map(|&(pair, at)| test.contact(local, pair, at))
+                    .collect()
             })
             .collect();
         let mut found = contacts.build(order);
         made.into_iter().flatten().for_each(|c| found.push(c));
         found.finish();
     }
-    state.grid = grid;
+    state.pairs = cache;
 }
 
 /// Body contacts: rigid hulls against each other, static boxes and spheres,

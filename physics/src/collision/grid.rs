@@ -1,10 +1,10 @@
-//! Broad phase: a uniform grid rebuilt every substep in linear time (counting
+//! Broad phase: a uniform grid rebuilt in linear time (counting
 //! sort of particles by cell). Each particle is paired with the later entries of
 //! its own cell and every entry of the 13 cells of the half-neighbourhood
 //! "after" it (the other 13 of the 3×3×3 block pair with it from their side), so
 //! every pair of neighbouring cells is visited once. Cost is O(n + pairs) for
 //! particles of similar size; the cell is the largest diameter plus the contact
-//! margin.
+//! margin (and the neighbour list's skin, [`super::pairs`]).
 //!
 //! When the particles' bounding box holds few enough cells (a pile, a cloud), the
 //! grid is dense: cells are numbered axis-major, so the entries are sorted in
@@ -358,6 +358,12 @@ impl SpatialHash {
     /// `reach` around `p` touches (candidates: the caller tests distances).
     /// A query of a grid of points that do not move, from points that do.
     pub fn for_each_near(&self, p: DVec3, reach: f64, mut f: impl FnMut(u32)) {
+        self.for_each_entry_near(p, reach, |k| f(self.entries[k]));
+    }
+
+    /// [`Self::for_each_near`] by entry: `f(k)` for the entries `k` of those
+    /// cells, in entry order within each cell.
+    pub fn for_each_entry_near(&self, p: DVec3, reach: f64, mut f: impl FnMut(usize)) {
         if self.entries.is_empty() {
             return;
         }
@@ -380,7 +386,7 @@ impl SpatialHash {
                         let first = ((x * dims[1] + y) * nz + zs.start()) as usize;
                         let last = ((x * dims[1] + y) * nz + zs.end()) as usize;
                         let run = self.start[first] as usize..self.start[last + 1] as usize;
-                        self.entries[run].iter().for_each(|&i| f(i));
+                        run.for_each(&mut f);
                     }
                 }
             }
@@ -391,7 +397,7 @@ impl SpatialHash {
                             let cell = [x, y, z];
                             for k in self.bucket(cell) {
                                 if self.entry_cells[k] == cell {
-                                    f(self.entries[k]);
+                                    f(k);
                                 }
                             }
                         }

@@ -1,4 +1,5 @@
-//! Collision detection: a linear broad phase ([`grid`]) and the narrow phase
+//! Collision detection: a linear broad phase ([`grid`]) whose sphere pairs
+//! are kept across substeps as a neighbour list ([`pairs`]), and the narrow phase
 //! that makes each substep's contacts ([`detect`]: sphere–sphere and
 //! sphere–static, with swept tests against static geometry so fast particles
 //! do not tunnel; [`hulls`]: rigid hulls against each other, static shapes
@@ -8,6 +9,7 @@
 pub mod detect;
 pub mod grid;
 pub(crate) mod hulls;
+pub(crate) mod pairs;
 pub(crate) mod polytope;
 
 pub use detect::CollisionSettings;

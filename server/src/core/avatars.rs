@@ -63,8 +63,8 @@ impl AvatarPool {
             return Ok(None);
         };
         let id = self.particles[slot];
-        let spawn = spawn_point(config, self.next_spawn);
-        self.next_spawn += 1;
+        let (spawn, k) = free_spawn(world, config, self.next_spawn);
+        self.next_spawn = k + 1;
         world.teleport(id, spawn)?;
         world.set_mass(id, config.spec.mass)?;
         world.set_velocity(id, DVec3::ZERO)?;
@@ -86,8 +86,39 @@ impl AvatarPool {
     }
 }
 
+/// Spawn positions tried for a free one before a player is placed in the
+/// last anyway (the contacts then push it out).
+const SPAWN_TRIES: usize = 64;
+
+/// The first spawn position from the `k`-th on that no particle overlaps,
+/// and its number. Spirals of neighbouring spawn points meet once they grow
+/// (a thousand players on 24 points), and players walk onto spawn points:
+/// a player placed inside another is pushed out within one substep, at
+/// tens of metres a second.
+fn free_spawn(world: &World, config: &AvatarConfig, k: usize) -> (DVec3, usize) {
+    let particles = world.particles();
+    let radius = config.spec.radius;
+    let free = |at: DVec3| {
+        particles
+            .positions()
+            .iter()
+            .zip(particles.radii())
+            .all(|(p, r)| *r <= 0.0 || p.distance_squared(at) >= (r + radius) * (r + radius))
+    };
+    let mut last = (spawn_point(config, k), k);
+    for k in k..k + SPAWN_TRIES {
+        let at = spawn_point(config, k);
+        if free(at) {
+            return (at, k);
+        }
+        last = (at, k);
+    }
+    last
+}
+
 /// The `k`-th spawn position: the spawn points in turn, each round moved out
-/// along a spiral so that no two players ever appear inside each other.
+/// along a spiral, so that players of one spawn point never appear inside
+/// each other.
 fn spawn_point(config: &AvatarConfig, k: usize) -> DVec3 {
     let n = config.spawn.len();
     let round = k / n;
@@ -100,4 +131,54 @@ fn spawn_point(config: &AvatarConfig, k: usize) -> DVec3 {
     let angle = round as f64 * 2.399_963_229_728_653;
     let distance = spacing * (round as f64).sqrt();
     base + DVec3::new(angle.cos() * distance, 0.0, angle.sin() * distance)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two spawn points whose spirals meet after a few rounds, and a player
+    /// standing where the next spawn would be: nobody appears inside anyone.
+    #[test]
+    fn a_crowd_joining_appears_without_overlap() {
+        let mut world = quiver_physics::builders::grounded_world(4, 8, 1.0 / 60.0).expect("world");
+        let config = AvatarConfig {
+            spawn: vec![DVec3::new(0.0, 1.0, 0.0), DVec3::new(3.0, 1.0, 0.0)],
+            ..AvatarConfig::default()
+        };
+        let mut pool = AvatarPool::new(&mut world, 200, &config).expect("pool");
+        let first = pool
+            .claim(&mut world, &config)
+            .expect("claims")
+            .expect("an avatar");
+        // Walks onto the next spawn point.
+        world.teleport(first, config.spawn[1]).expect("moves");
+        let mut placed = vec![first];
+        for _ in 1..200 {
+            let id = pool
+                .claim(&mut world, &config)
+                .expect("claims")
+                .expect("an avatar");
+            placed.push(id);
+        }
+        let r = config.spec.radius;
+        for (n, a) in placed.iter().enumerate() {
+            let pa = world.position(*a).expect("placed");
+            for b in &placed[n + 1..] {
+                let pb = world.position(*b).expect("placed");
+                assert!(
+                    pa.distance(pb) >= 2.0 * r,
+                    "{a:?} at {pa} and {b:?} at {pb}"
+                );
+            }
+        }
+        // Without the check the spirals overlap: the test can tell.
+        let overlapping = (0..200).any(|k| {
+            (k + 1..200).any(|j| {
+                let (a, b) = (spawn_point(&config, k), spawn_point(&config, j));
+                a.distance(b) < 2.0 * r
+            })
+        });
+        assert!(overlapping, "the spirals alone should meet");
+    }
 }
