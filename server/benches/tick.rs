@@ -1,8 +1,9 @@
 //! One server tick with 100, 1,000 and 10,000 connected (in-memory) players
 //! ([`quiver_tests::crowd`]): every player's input decoded and applied, the
-//! world stepped, and on every second tick (30 snapshots/s at 60 Hz) a
-//! snapshot captured, chosen per player, split into datagrams and queued.
-//! The ticks with and without a snapshot are timed apart. 100 and 1,000
+//! world stepped, and the snapshots of the players whose turn it is
+//! captured, chosen, split into datagrams and queued (each player's on its
+//! own tick of the snapshot period: 30 snapshots/s at 60 Hz, half the
+//! players on each tick). Every tick is timed alike. 100 and 1,000
 //! players play on `playground`; 1,000 and 10,000 on `arena-10k`, ten
 //! playground cells at the playground's density, so 10,000 against 1,000
 //! there says how the cost per player grows with the crowd. Each case's
@@ -25,25 +26,19 @@ use quiver_tests::harness::MAX_DATAGRAM;
 /// Ticks in which the players spread out from their spawn points first.
 const SETTLE: usize = 120;
 
-/// Times `iterations` ticks of `crowd` that send a snapshot (`snapshot`) or
-/// that do not, stepping the others untimed.
-fn timed_ticks(crowd: &mut Crowd, iterations: u64, snapshot: bool) -> Duration {
+/// Times `iterations` consecutive ticks of `crowd`.
+fn timed_ticks(crowd: &mut Crowd, iterations: u64) -> Duration {
     let mut timed = Duration::ZERO;
-    let mut counted = 0;
-    while counted < iterations {
+    for _ in 0..iterations {
         crowd.prepare();
         let start = Instant::now();
-        let sent = crowd.step();
-        let elapsed = start.elapsed();
-        if (sent.datagrams > 0) == snapshot {
-            timed += elapsed;
-            counted += 1;
-        }
+        black_box(crowd.step());
+        timed += start.elapsed();
     }
     timed
 }
 
-/// Both kinds of tick of `players` on `scene` under `config`, named `name`.
+/// The ticks of `players` on `scene` under `config`, named `name`.
 fn bench_crowd(
     group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
@@ -53,11 +48,9 @@ fn bench_crowd(
 ) {
     let mut crowd = Crowd::new(scene, players, config, SETTLE);
     group.throughput(Throughput::Elements(players as u64));
-    for (kind, snapshot) in [("snapshot-tick", true), ("plain-tick", false)] {
-        group.bench_function(format!("{name}-{kind}"), |b| {
-            b.iter_custom(|iterations| timed_ticks(&mut crowd, iterations, snapshot))
-        });
-    }
+    group.bench_function(format!("{name}-tick"), |b| {
+        b.iter_custom(|iterations| timed_ticks(&mut crowd, iterations))
+    });
     assert_eq!(crowd.server.players(), players, "players were dropped");
 }
 

@@ -2,11 +2,21 @@
 //! for callgrind: instruction counts of the step and of the snapshot path do
 //! not depend on the machine's load, where the criterion bench
 //! (`cargo bench -p quiver-server --bench tick`) does. Prints, for each
-//! player count, the median wall time of the ticks with and without a
-//! snapshot, each per player, the datagrams sent and the bytes per player
-//! per snapshot, and what each client's choice went through per snapshot:
-//! the entities within its interest radius, those looked at, those due and
+//! player count, the median and the worst wall time of the timed ticks,
+//! each per player, the datagrams sent and the bytes per player per
+//! snapshot, and what each client's choice went through per snapshot: the
+//! entities within its interest radius, those looked at, those due and
 //! those chosen (with their estimated bits).
+//!
+//! Each player's snapshot goes on its own tick of the snapshot period
+//! (`server/src/core/stagger.rs`), so every tick sends some: the median is
+//! what a tick costs, the worst what the tick rate has to hold (the tick's
+//! peak, what its p99 follows). Read the worst against a tick budget (the
+//! issue's 4 ms on one thread and 2.5 ms on two at 1,000 players), and
+//! against the worst of the same run with `--client-kbps 0
+//! --interest-radius 0` (the shared encodings of the whole world, every
+//! client on the period's first tick) for its 1.2×. Without per-client
+//! snapshots the median is a tick without one.
 //!
 //! ```sh
 //! cargo build --release -p quiver-tests --example snapshot_tick
@@ -15,16 +25,7 @@
 //!     target/release/examples/snapshot_tick --players 1000 --ticks 20
 //! ```
 //!
-//! Flags: `--scene NAME` (built-in; by default `playground` up to its
-//! player capacity and `arena-10k`, the same density over ten times the
-//! area, beyond), `--players N[,N...]`,
-//! `--ticks N` (timed, after `--settle N` untimed), `--client-kbps K` and
-//! `--interest-radius M` (the server's defaults unless given), `--threads N`
-//! (the thread pool of the snapshot path and the physics step), `--digest 1`
-//! (also print, per row, an FNV-1a digest of every particle's position bits
-//! after the run and one of every datagram sent with its client: equal
-//! digests across builds or thread counts mean the same world and the same
-//! bytes on the wire).
+//! Flags: see [`USAGE`] (`--help` prints it).
 
 use std::time::Instant;
 
@@ -36,6 +37,26 @@ use quiver_physics::stats::median;
 use quiver_scene::library;
 use quiver_server::core::{ServerConfig, Tally};
 use quiver_tests::crowd::Crowd;
+
+/// What `--help` prints.
+const USAGE: &str = "\
+usage: snapshot_tick [FLAG VALUE]...
+  --scene NAME          built-in scene (default: playground up to its player
+                        capacity, arena-10k beyond: the same density over ten
+                        times the area)
+  --players N[,N...]    player counts, a row each (default 1000)
+  --ticks N             ticks timed (default 20), after
+  --settle N            ticks untimed (default 120)
+  --client-kbps K       per-client budget (default: the server's)
+  --interest-radius M   interest radius, m (default: the server's; 0: none)
+  --threads N           threads of the snapshot path and the step (default 1)
+  --digest 1            also print, per row, an FNV-1a digest of every
+                        particle's position bits after the run and one of
+                        every datagram sent with its client: equal digests
+                        across builds or thread counts mean the same world
+                        and the same bytes on the wire
+Prints per row the median and the worst timed tick (ms, and per player).
+";
 
 #[derive(Debug)]
 struct Args {
@@ -62,6 +83,10 @@ fn parse_args() -> Result<Args> {
     };
     let mut argv = std::env::args().skip(1);
     while let Some(flag) = argv.next() {
+        if flag == "--help" || flag == "-h" {
+            print!("{USAGE}");
+            std::process::exit(0);
+        }
         let value = argv
             .next()
             .with_context(|| format!("{flag} needs a value"))?;
@@ -125,7 +150,7 @@ fn main() -> Result<()> {
         .build()
         .context("building the thread pool")?;
     println!(
-        "| players | scene | threads | tick with a snapshot (ms) | per player (µs) | tick without (ms) | per player (µs) | datagrams / bytes per player per snapshot | per client per snapshot: near / looked / due / chosen (bits) |"
+        "| players | scene | threads | median tick (ms) | per player (µs) | worst tick (ms) | per player (µs) | datagrams / bytes per player per snapshot | per client per snapshot: near / looked / due / chosen (bits) |"
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for &players in &args.players {
@@ -138,7 +163,7 @@ fn main() -> Result<()> {
 /// One row: `players` on `scene`, `--ticks` timed after `--settle`.
 fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
     let mut crowd = Crowd::new(scene, players, config, args.settle);
-    let (mut with, mut without) = (Vec::new(), Vec::new());
+    let mut ticks = Vec::new();
     let (mut datagrams, mut bytes, mut snapshots) = (0usize, 0usize, 0usize);
     let mut tally = Tally::default();
     let mut wire = FnvHasher::default();
@@ -153,26 +178,24 @@ fn measure(args: &Args, scene: &str, players: usize, config: ServerConfig) {
         } else {
             crowd.step()
         };
-        let ms = start.elapsed().as_secs_f64() * 1e3;
-        if sent.datagrams > 0 {
-            with.push(ms);
-            datagrams += sent.datagrams;
-            bytes += sent.bytes;
-            snapshots += 1;
+        ticks.push(start.elapsed().as_secs_f64() * 1e3);
+        datagrams += sent.datagrams;
+        bytes += sent.bytes;
+        snapshots += sent.clients;
+        if sent.clients > 0 {
             tally += crowd.server.snapshot_tally();
-        } else {
-            without.push(ms);
         }
     }
-    let per_snapshot = |n: usize| n as f64 / (snapshots.max(1) * players) as f64;
-    let (with, without) = (median(&mut with), median(&mut without));
+    let per_snapshot = |n: usize| n as f64 / snapshots.max(1) as f64;
+    let worst = ticks.iter().copied().fold(0.0, f64::max);
+    let typical = median(&mut ticks);
     let per_player = |ms: f64| ms * 1e3 / players as f64;
     let per_client = |n: u64| n as f64 / tally.clients.max(1) as f64;
     println!(
-        "| {players} | {scene} | {} | {with:.3} | {:.2} | {without:.3} | {:.2} | {:.2} / {:.0} | {:.0} / {:.0} / {:.0} / {:.1} ({:.0}) |",
+        "| {players} | {scene} | {} | {typical:.3} | {:.2} | {worst:.3} | {:.2} | {:.2} / {:.0} | {:.0} / {:.0} / {:.0} / {:.1} ({:.0}) |",
         args.threads,
-        per_player(with),
-        per_player(without),
+        per_player(typical),
+        per_player(worst),
         per_snapshot(datagrams),
         per_snapshot(bytes),
         per_client(tally.near),

@@ -2,12 +2,13 @@
 //! the server's tick bench and the callgrind count of a snapshot tick run.
 //!
 //! Every player sends one input datagram per tick (pushing in a direction of
-//! its own) that acknowledges the newest snapshot sent, as a client on
+//! its own) that acknowledges the newest snapshot it was sent, as a client on
 //! loopback would: its ack reaches the server before the next snapshot, so
 //! deltas, held state and baselines work as they do in a load test. The
 //! clock advances one tick per step, so the per-connection rate limits see
 //! 60 inputs a second and keep every player.
 
+use std::collections::HashMap;
 use std::time::Duration;
 
 use quiver_scene::{Scene, library};
@@ -23,6 +24,8 @@ pub const TICK: Duration = Duration::from_micros(16_667);
 pub struct Sent {
     pub datagrams: usize,
     pub bytes: usize,
+    /// Players sent a snapshot.
+    pub clients: usize,
 }
 
 /// A server and its players' inputs.
@@ -32,8 +35,12 @@ pub struct Crowd {
     players: Vec<(ClientId, [f32; 3])>,
     pub now: Duration,
     sequence: u32,
-    /// The newest snapshot tick sent, which the next inputs acknowledge.
-    newest_snapshot: u64,
+    /// Per player: the newest snapshot tick it was sent, which its next
+    /// inputs acknowledge.
+    newest_snapshot: HashMap<ClientId, u64>,
+    /// The players sent a snapshot on the last tick, and that tick (filed
+    /// in `newest_snapshot` by `prepare`, outside what is timed).
+    served: (u64, Vec<ClientId>),
     /// This tick's input datagram of each player.
     inputs: Vec<Vec<u8>>,
 }
@@ -62,7 +69,8 @@ impl Crowd {
             players: joined,
             now: Duration::ZERO,
             sequence: 0,
-            newest_snapshot: 0,
+            newest_snapshot: HashMap::new(),
+            served: (0, Vec::new()),
             inputs: Vec::new(),
         };
         for _ in 0..settle {
@@ -80,16 +88,24 @@ impl Crowd {
     pub fn prepare(&mut self) {
         self.sequence += 1;
         let tick = self.server.tick_count() + 1;
-        let ack = self.newest_snapshot;
+        let (served_tick, served) = &mut self.served;
+        for client in served.drain(..) {
+            self.newest_snapshot.insert(client, *served_tick);
+        }
+        let acks = &self.newest_snapshot;
         self.inputs = self
             .players
             .iter()
-            .map(|&(_, movement)| harness::push_datagram(self.sequence, tick, movement, ack))
+            .map(|&(client, movement)| {
+                let ack = acks.get(&client).copied().unwrap_or(0);
+                harness::push_datagram(self.sequence, tick, movement, ack)
+            })
             .collect();
     }
 
-    /// One tick: the prepared inputs handed in, one step (with a snapshot
-    /// when one is due), and everything it queued drained.
+    /// One tick: the prepared inputs handed in, one step (with the
+    /// snapshots of the players whose turn it is), and everything it
+    /// queued drained.
     pub fn step(&mut self) -> Sent {
         self.step_with(|_, _| {})
     }
@@ -102,16 +118,18 @@ impl Crowd {
         }
         self.server.step_once();
         let mut sent = Sent::default();
+        self.served.0 = self.server.tick_count();
         while let Some(t) = self.server.poll_transmit() {
             if let Transmit::Datagram { client, bytes } = t {
                 each(client, &bytes);
                 sent.datagrams += 1;
                 sent.bytes += bytes.len();
+                if self.served.1.last() != Some(&client) {
+                    self.served.1.push(client);
+                }
             }
         }
-        if sent.datagrams > 0 {
-            self.newest_snapshot = self.server.tick_count();
-        }
+        sent.clients = self.served.1.len();
         sent
     }
 }

@@ -54,14 +54,15 @@ pub fn scene_radius(world: &World, spawn: &[DVec3]) -> f64 {
     (diagonal / 4.0).max(MIN_SCENE_RADIUS)
 }
 
-/// The entities snapshot number `seq` looks at beyond the radius: a window
-/// of [`FAR_SLICE`] entity ids, the next one each snapshot, wrapping around.
-pub fn far_slice(entities: usize, seq: u32) -> impl Iterator<Item = EntityId> {
+/// The entities a client's snapshot of period `round` looks at beyond the
+/// radius: a window of [`FAR_SLICE`] entity ids, the next one each period,
+/// wrapping around.
+pub fn far_slice(entities: usize, round: u32) -> impl Iterator<Item = EntityId> {
     let take = entities.min(FAR_SLICE);
     let start = if entities == 0 {
         0
     } else {
-        (seq as usize * FAR_SLICE) % entities
+        (round as usize * FAR_SLICE) % entities
     };
     (0..take).map(move |k| ((start + k) % entities) as EntityId)
 }

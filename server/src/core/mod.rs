@@ -15,8 +15,8 @@
 //! - [`Simulation`](simulation): the world, the avatar pool, the tick and its rate;
 //! - [`Sessions`](sessions): every connection's [`Session`](session), by id;
 //! - [`Admission`](admission): who may join (the admin token, the [`Authenticator`](auth));
-//! - [`Snapshots`](snapshots): when a snapshot is due and who gets what
-//!   ([`snapshot`], [`selective`], [`priority`], [`interest`]);
+//! - [`Snapshots`](snapshots): whose snapshot is due on which tick and who gets what
+//!   ([`stagger`], [`snapshot`], [`selective`], [`priority`], [`interest`]);
 //! - [`TickLoad`](load): what steps cost, and the adaptive tick rate;
 //! - [`Outbox`](outbox): what waits for the driver; [`Counters`](counters): what happened;
 //!   [`Events`](events): joins, refusals, kicks, leaves and rate changes, for the log.
@@ -41,6 +41,7 @@ mod sessions;
 mod simulation;
 mod snapshot;
 mod snapshots;
+mod stagger;
 mod states;
 pub mod status;
 
@@ -517,23 +518,21 @@ impl ServerCore {
     }
 
     /// Runs exactly one step now, regardless of time (tests and benchmarks),
-    /// and sends a snapshot if one is due.
+    /// and sends the snapshots of the clients whose turn it is.
     pub fn step_once(&mut self) {
         let spec = &self.config.avatar.spec;
         self.counters.inputs_applied += self.sim.step(self.sessions.playing_mut(), spec);
         self.counters.ticks += 1;
-        let world = self.sim.world();
-        if self.snapshots.due(world.time(), self.config.snapshot_hz) {
-            let sent = self.snapshots.send(
-                world,
-                self.sim.tick(),
-                &mut self.sessions,
-                &self.config,
-                &mut self.outbox,
-            );
-            self.counters.snapshot_datagrams += sent.datagrams;
-            self.counters.snapshots_unencodable += sent.unencodable;
-        }
+        let sent = self.snapshots.after_step(
+            self.sim.world(),
+            self.sim.tick(),
+            self.sim.tick_hz(),
+            &mut self.sessions,
+            &self.config,
+            &mut self.outbox,
+        );
+        self.counters.snapshot_datagrams += sent.datagrams;
+        self.counters.snapshots_unencodable += sent.unencodable;
     }
 
     /// Drops sessions not heard from within `idle_timeout`.
@@ -617,7 +616,7 @@ impl ServerCore {
         self.change_tick_rate(saved.tick_hz, RateCause::Resume)
             .map_err(|_| ResumeError::TickRate(saved.tick_hz))?;
         self.sim.restore(saved)?;
-        self.snapshots.resume_at(saved.time);
+        self.snapshots.resume();
         Ok(())
     }
 

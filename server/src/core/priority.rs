@@ -83,7 +83,8 @@ const IN_FLIGHT: usize = 32;
 #[derive(Clone, Copy, Debug, Default)]
 struct Slot {
     priority: f32,
-    /// The snapshot the accumulator was last advanced in.
+    /// The snapshot period ([`Frame::round`]) the accumulator was last
+    /// advanced in.
     looked: u32,
     /// The newest snapshot that carried it.
     sent: u32,
@@ -236,7 +237,7 @@ fn bits_of(due: &[u64], estimate: &impl Fn(EntityId) -> usize) -> usize {
 }
 
 /// Advances `slot`'s accumulator as its entity `e` is looked at in
-/// snapshot `seq` (every `period` snapshots; `changed`: the snapshot its
+/// snapshot period `round` (every `period` of the client's snapshots; `changed`: the snapshot its
 /// state first appeared in; `squared`: its distance), queueing it in `due`
 /// when it is due.
 #[inline(always)]
@@ -247,7 +248,7 @@ fn advance(
     moving: bool,
     squared: Option<f64>,
     period: u32,
-    seq: u32,
+    round: u32,
     newest_ack: u32,
     e: EntityId,
     due: &mut Vec<u64>,
@@ -255,7 +256,7 @@ fn advance(
     match slot.holding(changed, newest_ack) {
         Holding::Holds | Holding::InFlight => slot.priority = 0.0,
         Holding::Needs => {
-            let gap = seq
+            let gap = round
                 .wrapping_sub(slot.looked)
                 .clamp(1, MAX_CATCH_UP * period);
             slot.priority += weight(moving, squared) * gap as f32;
@@ -264,7 +265,7 @@ fn advance(
             }
         }
     }
-    slot.looked = seq;
+    slot.looked = round;
 }
 
 /// The entity's ring of `squared` distance within `radius` (equal areas).
@@ -400,7 +401,9 @@ impl ClientView {
         if self.slots.len() != n {
             self.slots = vec![Slot::default(); n];
         }
-        let seq = frame.seq;
+        // The choices' rhythm (catching up, rings' turns, the far slice) is
+        // the client's snapshots: one a period.
+        let round = frame.round;
         let newest_ack = self.acked;
         let own = focus.avatar.map(|(e, _)| e);
         let mut tally = Tally {
@@ -419,7 +422,7 @@ impl ClientView {
                 moving,
                 squared,
                 period,
-                seq,
+                round,
                 newest_ack,
                 e,
                 due,
@@ -468,12 +471,12 @@ impl ClientView {
                     let period = periods[ring as usize];
                     // Each entity in its turn: every `period` snapshots,
                     // the ring's entities spread over them.
-                    if e.wrapping_add(seq) & (period - 1) == 0 {
+                    if e.wrapping_add(round) & (period - 1) == 0 {
                         tally.looked += 1;
                         look(slots, due, e, Some(squared), period);
                     }
                 }
-                for e in far_slice(n, seq) {
+                for e in far_slice(n, round) {
                     if Some(e) == own || frame.get(e).is_none() || grid.is_near(centre, e) {
                         continue;
                     }
@@ -486,7 +489,7 @@ impl ClientView {
                             due.push(urgency(s.priority, e));
                         }
                     }
-                    s.looked = seq;
+                    s.looked = round;
                 }
             }
             _ => {

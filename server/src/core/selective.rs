@@ -34,6 +34,9 @@ const CLIENTS_PER_TASK: usize = 16;
 #[derive(Clone, Copy, Debug)]
 pub struct Selection<'a> {
     pub frame: &'a Frame,
+    /// The capture the shared deltas are written against: the one these
+    /// clients were sent last, on a fast link their baseline.
+    pub previous: Option<&'a Frame>,
     pub ring: &'a SnapshotRing,
     pub layout: &'a SnapshotLayout,
     /// Bits each client may be sent per snapshot (`None`: no limit).
@@ -74,8 +77,7 @@ pub fn send(selection: Selection<'_>, playing: Vec<&mut Session>, outbox: &mut O
     let frame = selection.frame;
     let grid = (selection.interest_radius > 0.0)
         .then(|| InterestGrid::new(frame, selection.interest_radius));
-    let previous = selection.ring.newest().map(|f| &**f);
-    let states = StateBits::new(frame, previous);
+    let states = StateBits::new(frame, selection.previous);
     let mut playing = playing;
     let outputs: Vec<Output> = playing
         .par_iter_mut()

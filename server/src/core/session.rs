@@ -70,6 +70,9 @@ pub struct Session {
     pub view: ClientView,
     pub decoder: FrameDecoder,
     pub limits: SessionLimits,
+    /// The tick of each snapshot period its snapshot goes on (per-client
+    /// snapshots; `None` until the next step gives it one: [`super::stagger`]).
+    pub snapshot_phase: Option<u32>,
 }
 
 /// What a batch of control-stream bytes held.
@@ -124,6 +127,7 @@ impl Session {
             view: ClientView::default(),
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),
+            snapshot_phase: None,
         }
     }
 

@@ -153,6 +153,7 @@ impl SnapshotLayout {
         );
         let mut frame = Frame {
             seq,
+            round: seq,
             tick,
             time,
             bodies: self.bodies.len(),
@@ -188,6 +189,10 @@ impl SnapshotLayout {
 pub struct Frame {
     /// Its number: snapshots captured before it.
     pub seq: u32,
+    /// The snapshot period it was captured in ([`super::stagger::Turn::round`]):
+    /// a client is sent one capture per period, so its choices advance by
+    /// this, not by `seq` (which counts every tick's capture).
+    pub round: u32,
     pub tick: u64,
     /// The world's time at that tick.
     pub time: f64,
@@ -267,13 +272,22 @@ impl Frame {
     }
 }
 
-/// Snapshots kept as baselines: a client's ack older than this many
-/// snapshots gets a full snapshot. The client keeps at least as many
-/// (`SnapshotBuffer` keeps 64), so a delta's baseline is still there.
-pub const BASELINE_RING: usize = 32;
+/// Snapshot periods kept as baselines: a client's ack older than this many
+/// periods gets a full snapshot. The client keeps at least as many of its
+/// snapshots (`SnapshotBuffer` keeps 64, one per period), so a delta's
+/// baseline is still there.
+pub const BASELINE_PERIODS: u32 = 32;
 
-/// The recent snapshots, newest last, each shared by every client's
-/// encoding that uses it as a baseline.
+/// The most captures kept, whatever the periods: with a capture on every
+/// tick, a tick rate far above the snapshot rate (over 16 ticks a period)
+/// keeps fewer periods rather than unbounded memory.
+pub const MAX_CAPTURES: usize = 512;
+
+/// The recent captures, newest last, each shared by every client's
+/// encoding that uses it as a baseline. A capture is made on every tick
+/// that serves someone, so the ring is held over a span of world time
+/// (the same [`BASELINE_PERIODS`] periods whatever the ticks per period),
+/// not a count.
 #[derive(Debug, Default)]
 pub struct SnapshotRing {
     frames: VecDeque<Arc<Frame>>,
@@ -290,10 +304,17 @@ impl SnapshotRing {
         self.frames.back()
     }
 
-    pub fn push(&mut self, frame: Arc<Frame>) {
+    /// Adds `frame` (the newest) and lets go of those `span` seconds of
+    /// world time or more older than it (and beyond [`MAX_CAPTURES`]).
+    pub fn push(&mut self, frame: Arc<Frame>, span: f64) {
+        // Captures are whole ticks apart: a margin far below a tick keeps
+        // a capture exactly `span` old from staying by rounding.
+        let oldest = frame.time - span + 1e-6;
         self.pushed = self.pushed.wrapping_add(1);
         self.frames.push_back(frame);
-        while self.frames.len() > BASELINE_RING {
+        while self.frames.len() > MAX_CAPTURES
+            || self.frames.len() > 1 && self.frames.front().is_some_and(|f| f.time < oldest)
+        {
             self.frames.pop_front();
         }
     }
@@ -323,14 +344,14 @@ pub fn capture(world: &World) -> SnapshotBody {
     SnapshotLayout::of(world).capture(world, 0, 0, None).state
 }
 
-/// What sending one snapshot did, for the counters.
+/// What one tick's snapshots did, for the counters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Sent {
     pub datagrams: u64,
     /// Encodings the codec refused: those clients got nothing this time.
     pub unencodable: u64,
-    /// What the clients' choices went through (none when every client gets
-    /// the whole world).
+    /// What the choices of the clients served went through (none when every
+    /// client gets the whole world).
     pub tally: Tally,
 }
 
@@ -364,5 +385,38 @@ impl std::ops::AddAssign for Tally {
         self.due += other.due;
         self.chosen += other.chosen;
         self.bits += other.bits;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A capture of nothing at `tick`, `1 / tick_hz` apart.
+    fn frame(seq: u32, tick: u64, tick_hz: f64) -> Arc<Frame> {
+        let layout = SnapshotLayout::from_keys(Vec::new(), Vec::new());
+        let time = tick as f64 / tick_hz;
+        Arc::new(layout.frame(seq, tick, time, SnapshotBody::default(), None))
+    }
+
+    #[test]
+    fn the_ring_holds_the_same_periods_whatever_the_ticks_per_period() {
+        let span = f64::from(BASELINE_PERIODS) / 30.0;
+        for (tick_hz, every) in [(30.0, 1), (60.0, 1), (60.0, 2), (120.0, 1)] {
+            let mut ring = SnapshotRing::default();
+            let mut seq = 0;
+            for tick in (1..=400u64).filter(|t| t % every == 0) {
+                seq += 1;
+                ring.push(frame(seq, tick, tick_hz), span);
+            }
+            let (oldest, newest) = (ring.frames[0].time, ring.newest().map_or(0.0, |f| f.time));
+            let periods = (newest - oldest) * 30.0;
+            // The newest and the 31 periods before it, not the 32nd.
+            assert!(
+                (periods - 31.0).abs() < 1.0 + 1e-9 && periods < 32.0 - 1e-9,
+                "{tick_hz} Hz every {every}: {periods} periods held"
+            );
+            assert!(ring.by_seq(seq).is_some() && ring.get(400).is_some());
+        }
     }
 }

@@ -1,11 +1,22 @@
-//! Sending snapshots: when one is due, and how each playing client gets it.
+//! Sending snapshots: whose turn it is on each tick, and how each playing
+//! client gets its snapshot.
 //!
-//! One is captured every `1 / snapshot_hz` of world time and kept in a ring
-//! of baselines ([`SnapshotRing`]). With a budget or an interest radius (the
-//! default: both) each client gets its own choice ([`super::selective`]);
-//! without either every client gets the whole world, as a delta against the
-//! newest snapshot it acknowledged (if still held) or in full, and clients
-//! with the same baseline and datagram size share one encoding.
+//! Each client is sent one snapshot per period (`1 / snapshot_hz`), on its
+//! own tick of the period ([`super::stagger`]), of the world at that tick:
+//! a tick that serves anyone makes a capture, which joins the ring of
+//! baselines ([`SnapshotRing`], held over the same span of world time
+//! whatever the ticks per period). With a budget or an interest radius (the
+//! default: both) each client gets its own choice ([`super::selective`]),
+//! the tick's capture, state bits and interest grid shared by the clients
+//! it serves, its deltas written against the capture one period before
+//! (what those clients acknowledged, on a fast link). Without either, every
+//! client gets the whole world on the period's first tick, not staggered:
+//! that path's cost is the encodings, one per baseline and datagram size
+//! shared by every client that has them, and spreading the clients over
+//! the ticks would make one per tick instead of one per period. A capture
+//! is made on every period's first tick even when it serves nobody: that
+//! is what spectators are shown ([`Snapshots::latest`]), at the snapshot
+//! rate.
 
 use std::sync::Arc;
 
@@ -18,12 +29,14 @@ use super::outbox::Outbox;
 use super::selective::{self, Selection};
 use super::session::{Phase, Session};
 use super::sessions::Sessions;
-use super::snapshot::{Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
+use super::snapshot::{BASELINE_PERIODS, Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
+use super::stagger::{Stagger, Turn};
 
-/// The newest snapshot capture ([`super::ServerCore::latest_snapshot`]).
+/// The newest capture of a period's first tick
+/// ([`super::ServerCore::latest_snapshot`]).
 #[derive(Clone, Copy, Debug)]
 pub struct LatestSnapshot<'a> {
-    /// Captures made so far (this one included).
+    /// Periods' first captures made so far (this one included).
     pub sequence: u64,
     pub tick: u64,
     /// The world's time at that tick.
@@ -40,17 +53,18 @@ pub struct LastSent {
 }
 
 /// The snapshot state of a server: the layout it captures with, the ring of
-/// baselines, the interest radius in force and when the next snapshot is
-/// due (world time).
+/// baselines, the interest radius in force and the schedule of turns.
 #[derive(Debug)]
 pub struct Snapshots {
     layout: SnapshotLayout,
-    /// Recent snapshots, the baselines of clients' deltas.
+    /// Recent captures, the baselines of clients' deltas.
     ring: SnapshotRing,
     /// Metres; 0: none.
     interest_radius: f64,
-    next_time: f64,
-    /// What the newest snapshot's choices went through.
+    stagger: Stagger,
+    /// The newest capture of a period's first tick, and how many were made.
+    shown: Option<(u64, Arc<Frame>)>,
+    /// What the newest capture's choices went through.
     tally: Tally,
 }
 
@@ -60,7 +74,8 @@ impl Snapshots {
             layout: SnapshotLayout::of(world),
             ring: SnapshotRing::default(),
             interest_radius,
-            next_time: 0.0,
+            stagger: Stagger::default(),
+            shown: None,
             tally: Tally::default(),
         }
     }
@@ -70,35 +85,19 @@ impl Snapshots {
         self.interest_radius
     }
 
-    /// Whether a snapshot is due at world time `time`; if so, the next one
-    /// is `1 / snapshot_hz` later.
-    pub fn due(&mut self, time: f64, snapshot_hz: u32) -> bool {
-        if time + 1e-9 >= self.next_time {
-            self.next_time = time + 1.0 / f64::from(snapshot_hz);
-            true
-        } else {
-            false
-        }
-    }
-
     /// Whether each client gets its own choice ([`super::selective`]): with
     /// a budget or an interest radius.
     pub fn selective(&self, config: &ServerConfig) -> bool {
         config.snapshot_budget_bits().is_some() || self.interest_radius > 0.0
     }
 
-    /// The newest capture and how many were made (this one included).
-    /// Spectators are shown this, the very state the players were sent.
-    pub fn newest(&self) -> Option<(u64, &Frame)> {
-        let frame = self.ring.newest()?;
-        Some((u64::from(self.ring.sequence()), frame))
-    }
-
-    /// The newest capture, as the players were sent it.
+    /// The newest capture of a period's first tick and how many were made
+    /// (this one included): spectators are shown these, at the snapshot
+    /// rate, each the very state the players served on that tick were sent.
     pub fn latest(&self) -> Option<LatestSnapshot<'_>> {
-        let (sequence, frame) = self.newest()?;
+        let (sequence, frame) = self.shown.as_ref()?;
         Some(LatestSnapshot {
-            sequence,
+            sequence: *sequence,
             tick: frame.tick,
             time: frame.time,
             state: &frame.state,
@@ -111,7 +110,7 @@ impl Snapshots {
         if session.phase != Phase::Playing {
             return None;
         }
-        let (_, newest) = self.newest()?;
+        let newest = self.ring.newest()?;
         if self.selective(config) {
             let (tick, entities) = session.view.last_sent()?;
             // Entity ids number the bodies first.
@@ -130,54 +129,96 @@ impl Snapshots {
         }
     }
 
-    /// A resumed world at `time`: its first snapshot is due then.
-    pub fn resume_at(&mut self, time: f64) {
-        self.next_time = time;
+    /// A resumed world: its first snapshots are due on the next step.
+    pub fn resume(&mut self) {
+        self.stagger.restart();
     }
 
-    /// Captures `world` at `tick` and queues a snapshot for every playing
-    /// client; the capture joins the ring of baselines.
-    pub fn send(
+    /// After the step to `tick` (at `tick_hz`): captures `world` if the
+    /// tick serves anyone or starts a period, and queues the snapshot of
+    /// every playing client whose turn it is; the capture joins the ring of
+    /// baselines.
+    pub fn after_step(
         &mut self,
         world: &World,
         tick: u64,
+        tick_hz: u32,
         sessions: &mut Sessions,
         config: &ServerConfig,
         outbox: &mut Outbox,
     ) -> Sent {
+        let selective = self.selective(config);
+        let turn = self
+            .stagger
+            .next_turn(tick_hz, config.snapshot_hz, sessions, selective);
+        if turn.clients == 0 && !turn.starts_period() {
+            return Sent::default();
+        }
         let seq = self.ring.sequence().wrapping_add(1).max(1);
-        let frame =
-            Arc::new(
-                self.layout
-                    .capture(world, seq, tick, self.ring.newest().map(|f| &**f)),
-            );
-        let allowance = config.snapshot_budget_bits();
-        let sent = if self.selective(config) {
-            let selection = Selection {
-                frame: &frame,
-                ring: &self.ring,
-                layout: &self.layout,
-                allowance,
-                interest_radius: self.interest_radius,
-            };
-            selective::send(selection, sessions.playing_mut().collect(), outbox)
+        let mut frame = self
+            .layout
+            .capture(world, seq, tick, self.ring.newest().map(|f| &**f));
+        frame.round = turn.round;
+        let frame = Arc::new(frame);
+        let sent = if turn.clients == 0 {
+            Sent::default()
+        } else if selective {
+            self.send_selective(&frame, turn, sessions, config, outbox)
         } else {
             send_shared(&frame, &self.ring, sessions, outbox)
         };
-        self.ring.push(frame);
+        if turn.starts_period() {
+            let shown = self.shown.as_ref().map_or(0, |(n, _)| *n) + 1;
+            self.shown = Some((shown, Arc::clone(&frame)));
+        }
+        let span = f64::from(BASELINE_PERIODS) / f64::from(config.snapshot_hz.max(1));
+        self.ring.push(frame, span);
         self.tally = sent.tally;
         sent
     }
 
-    /// What the newest snapshot's per-client choices went through, summed
-    /// over its clients (for measuring).
+    /// Each client on `turn`'s phase gets its own choice of `frame`, with
+    /// deltas against the capture one period before, the one those
+    /// clients were sent last (the newest capture when that one is gone).
+    fn send_selective(
+        &self,
+        frame: &Frame,
+        turn: Turn,
+        sessions: &mut Sessions,
+        config: &ServerConfig,
+        outbox: &mut Outbox,
+    ) -> Sent {
+        let previous = self
+            .ring
+            .get(frame.tick.saturating_sub(u64::from(turn.ticks)))
+            .or_else(|| self.ring.newest())
+            .map(|f| &**f);
+        let selection = Selection {
+            frame,
+            previous,
+            ring: &self.ring,
+            layout: &self.layout,
+            allowance: config.snapshot_budget_bits(),
+            interest_radius: self.interest_radius,
+        };
+        let phase = Some(turn.phase);
+        let served = sessions
+            .playing_mut()
+            .filter(|s| s.snapshot_phase == phase)
+            .collect();
+        selective::send(selection, served, outbox)
+    }
+
+    /// What the newest capture's per-client choices went through, summed
+    /// over the clients it served (for measuring).
     pub fn tally(&self) -> Tally {
         self.tally
     }
 }
 
-/// Every playing client gets the whole of `frame`; clients with the same
-/// baseline and datagram size share one encoding.
+/// Every playing client gets the whole of `frame` (on a period's first
+/// tick); clients with the same baseline and datagram size share one
+/// encoding.
 fn send_shared(
     frame: &Frame,
     ring: &SnapshotRing,
