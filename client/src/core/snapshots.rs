@@ -25,7 +25,8 @@ use quiver_protocol::snapshot::{codec, quantize};
 
 use super::keyed::Keyed;
 
-/// How many snapshot ticks are kept (at least the server's baseline ring).
+/// How many snapshot ticks are kept (at least the periods of the server's
+/// baseline ring: a client is sent one snapshot a period).
 const KEEP: usize = 64;
 
 /// One server tick's state as received so far.

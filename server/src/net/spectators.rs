@@ -1,8 +1,10 @@
 //! The spectator feed's shared half: what the driver publishes after a tick
 //! and what every spectator's connection ([`super::live`]) reads.
 //!
-//! The driver hands over the snapshot capture the players were just sent
-//! (an `Arc`, no copy) through a `watch` channel: one slot, always the
+//! The driver hands over the newest capture of a snapshot period's first
+//! tick, the state the players served on that tick were sent, so spectators
+//! get frames at the snapshot rate however the players are spread over the
+//! period's ticks (an `Arc`, no copy), through a `watch` channel: one slot, always the
 //! newest. A spectator that is slow to take it finds a newer one there, so
 //! frames are dropped, never queued, and the tick never waits on anyone. A
 //! frame is encoded once, by the first spectator that sends it, off the
