@@ -9,8 +9,7 @@
 //! its end, so a rate change (the adaptive rate's or `SetTickRate`'s) takes
 //! effect at the next period: every client present at a period's start is
 //! served exactly once in it, whatever the rates on either side (the
-//! period that straddles a change runs its ticks at both, so the snapshot
-//! gaps across it are one old and one new tick longer or shorter). When the
+//! period that straddles a change lasts its ticks at both rates). When the
 //! length changes, phases are dealt again in session order (`i mod k`);
 //! otherwise a client keeps its phase for as long as it plays, and a client
 //! without one (just welcomed, or on a phase the period no longer has) gets
