@@ -6,7 +6,6 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::grid::SpatialHash;
 use super::hulls::{Hulls, Search};
 use super::pairs::{PARALLEL_WALK_FROM, PairCache, SKIN, WALK_CHUNK};
 use crate::constraints::ConstraintStore;
@@ -70,8 +69,7 @@ pub struct CollisionState {
     /// Per particle, the sorted particles joined to it by a constraint or spring.
     joined_start: Vec<u32>,
     joined: Vec<u32>,
-    grid: SpatialHash,
-    /// The grid's candidate pairs, kept while nobody moved half a skin.
+    /// The broad phase's candidate pairs, kept while nobody moved half a skin.
     pairs: PairCache,
     /// The world's up (against gravity), for stack mass scaling.
     pub(crate) up: DVec3,
@@ -388,16 +386,13 @@ pub(crate) fn particle_contacts(
     h: f64,
 ) {
     let cell = 2.0 * state.largest_radius * (1.0 + state.settings.margin);
-    let mut grid = std::mem::take(&mut state.grid);
     let mut cache = std::mem::take(&mut state.pairs);
     cache.update(
-        &mut grid,
         &particles.position,
         members.unwrap_or(&state.members),
         cell,
         SKIN * state.largest_radius,
     );
-    state.grid = grid;
     // The narrow phase reads the cell-ordered copy the solve will use.
     contacts
         .local

@@ -52,10 +52,9 @@ pub(crate) struct PairCache {
     /// The reach the list was walked for, skin excluded.
     reach: f64,
     skin: f64,
-    /// The particle of each entry, in the walk's cell order, and its
-    /// position at the walk.
-    entries: Vec<u32>,
-    walked_at: Vec<DVec3>,
+    /// The walk's grid: each entry's particle, in cell order, and its
+    /// position at the walk; the escaped are looked up in it.
+    grid: SpatialHash,
     /// Candidates in walk order: particles `i < j` and their entries.
     pairs: Vec<([u32; 2], [u32; 2])>,
     /// The entries' positions this substep.
@@ -93,23 +92,16 @@ impl PairCache {
     /// contact reach of `reach` (the grid's cell without skin): kept when the
     /// members and the reach are those of the last walk and none moved half
     /// the skin since; patched when a few did (their candidates looked up
-    /// in the walk's `grid`); else walked afresh with `grid`.
-    pub(crate) fn update(
-        &mut self,
-        grid: &mut SpatialHash,
-        positions: &[DVec3],
-        members: &[u32],
-        reach: f64,
-        skin: f64,
-    ) {
+    /// in the walk's grid); else walked afresh.
+    pub(crate) fn update(&mut self, positions: &[DVec3], members: &[u32], reach: f64, skin: f64) {
         match self.fit(positions, members, reach, skin) {
             Fit::Whole => self.reuses += 1,
             Fit::Patched => {
-                self.patch(grid);
+                self.patch();
                 self.patches += 1;
             }
             Fit::Stale => {
-                self.walk(grid, positions, members, reach, skin);
+                self.walk(positions, members, reach, skin);
                 self.walks += 1;
             }
         }
@@ -127,7 +119,8 @@ impl PairCache {
         }
         let limit = 0.25 * skin * skin;
         self.positions.clear();
-        for (e, (&particle, at)) in self.entries.iter().zip(&self.walked_at).enumerate() {
+        let walked = self.grid.entries().iter().zip(self.grid.entry_positions());
+        for (e, (&particle, at)) in walked.enumerate() {
             let p = positions[particle as usize];
             if p.distance_squared(*at) > limit {
                 self.escaped.push(e as u32);
@@ -139,7 +132,7 @@ impl PairCache {
         // few a walk is cheaper.
         if self.escaped.is_empty() {
             Fit::Whole
-        } else if self.escaped.len() <= (self.entries.len() / MAX_ESCAPED_SHARE).max(4) {
+        } else if self.escaped.len() <= (self.grid.entries().len() / MAX_ESCAPED_SHARE).max(4) {
             Fit::Patched
         } else {
             Fit::Stale
@@ -150,8 +143,8 @@ impl PairCache {
     /// then each escaped member's: a member within reach of it now is
     /// within reach plus half the skin of where the walk indexed it (or
     /// escaped too, and paired with the other escaped directly).
-    fn patch(&mut self, grid: &SpatialHash) {
-        let escaped = &self.is_escaped;
+    fn patch(&mut self) {
+        let (grid, escaped) = (&self.grid, &self.is_escaped);
         self.patched.clear();
         self.patched.extend(
             self.pairs
@@ -160,7 +153,7 @@ impl PairCache {
         );
         let radius = self.reach + 0.5 * self.skin;
         let oriented = |(ea, eb): (u32, u32)| {
-            let (a, b) = (self.entries[ea as usize], self.entries[eb as usize]);
+            let (a, b) = (grid.entries()[ea as usize], grid.entries()[eb as usize]);
             if a < b {
                 ([a, b], [ea, eb])
             } else {
@@ -179,21 +172,14 @@ impl PairCache {
         }
     }
 
-    fn walk(
-        &mut self,
-        grid: &mut SpatialHash,
-        positions: &[DVec3],
-        members: &[u32],
-        reach: f64,
-        skin: f64,
-    ) {
-        grid.build(positions, members, reach + skin);
+    fn walk(&mut self, positions: &[DVec3], members: &[u32], reach: f64, skin: f64) {
+        self.grid.build(positions, members, reach + skin);
+        let grid = &self.grid;
         self.pairs.clear();
         let entries = grid.entries().len();
         if entries < PARALLEL_WALK_FROM {
             grid.for_each_pair(|pair, at| self.pairs.push((pair, at)));
         } else {
-            let grid = &*grid;
             let starts: Vec<usize> = (0..entries).step_by(WALK_CHUNK).collect();
             let found: Vec<Vec<([u32; 2], [u32; 2])>> = starts
                 .par_iter()
@@ -208,10 +194,6 @@ impl PairCache {
                 .into_iter()
                 .for_each(|part| self.pairs.extend_from_slice(&part));
         }
-        self.entries.clear();
-        self.entries.extend_from_slice(grid.entries());
-        self.walked_at.clear();
-        self.walked_at.extend_from_slice(grid.entry_positions());
         self.positions.clear();
         self.positions.extend_from_slice(grid.entry_positions());
         self.escaped.clear();
@@ -226,7 +208,7 @@ impl PairCache {
 
     /// The particle of each entry, in cell order.
     pub(crate) fn entries(&self) -> &[u32] {
-        &self.entries
+        self.grid.entries()
     }
 
     /// The entries' positions this substep.
@@ -292,7 +274,6 @@ mod tests {
         let members: Vec<u32> = (0..n as u32).collect();
         let (reach, skin) = (1.0, 0.5);
         let mut cache = PairCache::default();
-        let mut grid = SpatialHash::default();
         for substep in 0..100 {
             for (k, p) in positions.iter_mut().enumerate() {
                 let step = match (substep % 10, substep < 50, k % 100) {
@@ -302,7 +283,7 @@ mod tests {
                 };
                 *p += DVec3::new(noise.next(), noise.next(), noise.next()) * step;
             }
-            cache.update(&mut grid, &positions, &members, reach, skin);
+            cache.update(&positions, &members, reach, skin);
             let mut kept: Vec<[u32; 2]> = cache
                 .pairs()
                 .iter()
@@ -335,16 +316,15 @@ mod tests {
             .map(|i| DVec3::new(f64::from(i), 0.0, 0.0))
             .collect();
         let mut cache = PairCache::default();
-        let mut grid = SpatialHash::default();
         let all: Vec<u32> = (0..10).collect();
-        cache.update(&mut grid, &positions, &all, 1.5, 0.5);
-        cache.update(&mut grid, &positions, &all, 1.5, 0.5);
+        cache.update(&positions, &all, 1.5, 0.5);
+        cache.update(&positions, &all, 1.5, 0.5);
         assert_eq!((cache.walks, cache.reuses), (1, 1));
-        cache.update(&mut grid, &positions, &all[..5], 1.5, 0.5);
+        cache.update(&positions, &all[..5], 1.5, 0.5);
         assert_eq!(cache.walks, 2);
         assert!(cache.entries().iter().all(|&e| e < 5));
         cache.forget();
-        cache.update(&mut grid, &positions, &all[..5], 1.5, 0.5);
+        cache.update(&positions, &all[..5], 1.5, 0.5);
         assert_eq!(cache.walks, 3);
     }
 }
