@@ -8,7 +8,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use quiver_client::bot::Behaviour;
-use quiver_client::core::{ClientEvent, ClientOptions, Controls, PredictionScope, Sampled};
+use quiver_client::core::{
+    ClientEvent, ClientOptions, Controls, PredictionScope, ReceivedSnapshot, Sampled,
+};
 use quiver_client::net::{ConnectOptions, Connection};
 use quiver_client::swarm::{self, Live, Names, Report, SwarmConfig};
 use quiver_tests::relay::{Impairment, Relay};
@@ -195,6 +197,53 @@ async fn play(
     }
 }
 
+/// A snapshot's server time less its arrival time: a constant clock offset
+/// less its delay, so one that waited in a queue is lower than the rest.
+fn path_sample(s: &ReceivedSnapshot) -> f64 {
+    s.server_time - s.received_at.as_secs_f64()
+}
+
+/// The ticks of the snapshots held that arrived at or after `since` more
+/// than `by` seconds later than the `fastest` path sample.
+fn late_arrivals(connection: &Connection, since: Duration, fastest: f64, by: f64) -> Vec<u64> {
+    connection
+        .core()
+        .snapshots()
+        .iter()
+        .filter(|s| s.received_at >= since && fastest - path_sample(s) > by)
+        .map(|s| s.tick)
+        .collect()
+}
+
+/// Where the client's clocks stand against the snapshots it holds: what a
+/// failed "live again" needs to be told apart (an offset too far ahead of
+/// the arrivals, or arrivals that stopped).
+fn clock_report(connection: &Connection) -> String {
+    let core = connection.core();
+    let now = connection.now();
+    let arrivals: Vec<String> = core
+        .snapshots()
+        .iter()
+        .rev()
+        .take(8)
+        .map(|s| {
+            format!(
+                "tick {} at server {:.3} s arrived {:.3} s",
+                s.tick,
+                s.server_time,
+                s.received_at.as_secs_f64()
+            )
+        })
+        .collect();
+    format!(
+        "now {:.3} s, render time {:?}, delay {:?}, jitter p95 {:?}, newest snapshots: {arrivals:#?}",
+        now.as_secs_f64(),
+        core.render_time(now),
+        core.interpolation_delay(),
+        core.time_sync().map(|t| t.jitter(0.95)),
+    )
+}
+
 #[test]
 fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_reported()
 -> anyhow::Result<()> {
@@ -240,6 +289,13 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         assert!(p95 < 0.08, "p95 jump {p95} m");
         assert!(worst < 0.5, "worst jump {worst} m");
         let before = connection.core().metrics().snapshots_received;
+        let fastest = connection
+            .core()
+            .snapshots()
+            .iter()
+            .map(path_sample)
+            .reduce(f64::max)
+            .context("snapshots before the blackout")?;
 
         // A 3 s blackout: QUIC keeps the connection, the view holds, then resumes.
         relay.set_blackout(true);
@@ -251,9 +307,11 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
             "remote bodies are held when snapshots stop"
         );
         relay.set_blackout(false);
+        let restored_at = connection.now();
         // QUIC's probe timer backed off during the blackout: recovery can take
         // a few seconds. Wait for it, bounded.
         let restored = Instant::now();
+        let mut late = std::collections::BTreeSet::new();
         while connection.core().metrics().snapshots_received < before + 30 {
             assert!(
                 restored.elapsed() < Duration::from_secs(12),
@@ -262,10 +320,23 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
             let (_, _, closed) =
                 play(&mut connection, Instant::now() + Duration::from_millis(250)).await;
             assert_eq!(closed, None);
+            late.extend(late_arrivals(&connection, restored_at, fastest, 0.25));
         }
         println!(
-            "snapshots flowing again {:?} after the blackout",
-            restored.elapsed()
+            "snapshots flowing again {:?} after the blackout, {} of them over 0.25 s late",
+            restored.elapsed(),
+            late.len()
+        );
+        // A client silent through the blackout is sent a probe every 8
+        // snapshot periods (3.75 a second at 30 Hz), up to 12 of which wait
+        // in its connection's queue for the link, and a queue that does not
+        // empty (the slow start after it) is not added to after a quarter
+        // second: not the 45 to 60 old snapshots a full rate queued ahead
+        // of the current ones.
+        assert!(
+            late.len() <= 24,
+            "{} snapshots over 0.25 s late after the blackout: {late:?}",
+            late.len()
         );
         // The time sync and the delay settle on the new arrivals within a few seconds.
         let (_, samples, closed) =
@@ -274,8 +345,8 @@ fn through_a_lossy_relay_the_view_stays_smooth_and_a_blackout_is_survived_or_rep
         let recent: Vec<Sampled> = samples.iter().rev().take(20).copied().collect();
         assert!(
             recent.iter().all(|s| *s != Sampled::Held),
-            "the view is live again: {recent:?}, delay {:?}",
-            connection.core().interpolation_delay()
+            "the view is live again: {recent:?}\n{}",
+            clock_report(&connection)
         );
 
         // A blackout past the client's idle timeout: a clear disconnect. This
@@ -321,8 +392,15 @@ fn a_client_that_falls_behind_sheds_stale_snapshots_instead_of_queueing_them() -
             let _ = tokio::time::timeout(Duration::from_millis(20), connection.next_event()).await;
             connection.update(Controls::default());
         }
-        // The client stalls for 3 s: ~90 snapshots arrive meanwhile.
-        tokio::time::sleep(Duration::from_secs(3)).await;
+        // The client stops reading for 3 s while it still sends its inputs
+        // (a frame loop far behind on what arrives): ~90 snapshots arrive
+        // meanwhile. (A client silent as well is sent only probes, which
+        // the lossy relay's blackout checks.)
+        let stalled = Instant::now();
+        while stalled.elapsed() < Duration::from_secs(3) {
+            tokio::time::sleep(Duration::from_millis(33)).await;
+            connection.update(Controls::default());
+        }
         // What was kept is about a second's worth, read at once.
         let mut drained = 0;
         while let Ok(Some(_)) =

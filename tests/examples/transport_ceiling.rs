@@ -3,7 +3,7 @@
 //!
 //! One process, two runtimes, as `quiver-server` and `quiver-client --threads
 //! 1 load` run them: a server endpoint (multi-threaded runtime, the server's
-//! TLS identity and [`server_transport`]) and one client endpoint shared by N
+//! TLS identity and [`server_transport`] at the default budget) and one client endpoint shared by N
 //! connections (current-thread runtime, or `--client-threads N`,
 //! [`client_transport`]). Every
 //! connection sends an `--input-bytes` datagram `--input-hz` times a second;
@@ -285,7 +285,8 @@ fn main() -> Result<()> {
 
     let endpoint = {
         let _guard = server_runtime.enter();
-        let config = tls::server_config(&identity, server_transport())?;
+        let kbps = quiver_server::core::ServerConfig::default().client_kbps;
+        let config = tls::server_config(&identity, server_transport(kbps))?;
         let socket =
             quiver_client::net::connection::udp_socket(SocketAddr::from(([127, 0, 0, 1], 0)))?;
         quinn::Endpoint::new(

@@ -40,7 +40,7 @@ mod session;
 mod sessions;
 mod simulation;
 mod snapshot;
-mod snapshots;
+pub(crate) mod snapshots;
 mod stagger;
 mod states;
 pub mod status;
@@ -161,6 +161,11 @@ impl ServerCore {
 
     pub fn max_clients(&self) -> usize {
         self.config.max_clients
+    }
+
+    /// The most a client is sent a second (kbit/s; 0: no limit).
+    pub fn client_kbps(&self) -> u32 {
+        self.config.client_kbps
     }
 
     /// Particles awake and asleep after the last step.
@@ -506,6 +511,7 @@ impl ServerCore {
     pub fn tick_at_most(&mut self, now: Duration, max_steps: u32) -> u32 {
         self.expire_idle(now);
         self.expire_unwelcomed(now);
+        self.sessions.note_quiet(now, snapshots::QUIET_AFTER);
         let most = self.config.max_catch_up.min(max_steps).max(1);
         let steps = self.sim.steps_due(now, most);
         for _ in 0..steps {

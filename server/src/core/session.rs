@@ -77,6 +77,10 @@ pub struct Session {
     /// The tick of each snapshot period its snapshot goes on (per-client
     /// snapshots; `None` until the next step gives it one: [`super::stagger`]).
     pub snapshot_phase: Option<u32>,
+    /// Not heard from for [`super::snapshots::QUIET_AFTER`] at the last
+    /// tick: its link or the client stalled, and it is sent only a probe
+    /// now and then ([`super::snapshots::PROBE_PERIODS`]).
+    pub quiet: bool,
 }
 
 /// What a batch of control-stream bytes held.
@@ -133,6 +137,7 @@ impl Session {
             decoder: FrameDecoder::new(MAX_CLIENT_CONTROL_FRAME),
             limits: SessionLimits::new(limits, now),
             snapshot_phase: None,
+            quiet: false,
         }
     }
 

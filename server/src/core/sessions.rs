@@ -81,6 +81,14 @@ impl Sessions {
             .collect()
     }
 
+    /// Marks the sessions not heard from for more than `after` at `now` as
+    /// quiet ([`Session::quiet`]), and the others as not.
+    pub fn note_quiet(&mut self, now: Duration, after: Duration) {
+        for session in self.by_id.values_mut() {
+            session.quiet = now.saturating_sub(session.last_heard) > after;
+        }
+    }
+
     /// Connections still without a `Welcome` more than `timeout` after they
     /// opened.
     pub fn unwelcomed(&self, now: Duration, timeout: Duration) -> Vec<ClientId> {

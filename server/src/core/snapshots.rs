@@ -17,8 +17,19 @@
 //! is made on every period's first tick even when it serves nobody: that
 //! is what spectators are shown ([`Snapshots::latest`]), at the snapshot
 //! rate.
+//!
+//! A client not heard from for [`QUIET_AFTER`] (a playing client sends its
+//! inputs at the snapshot rate) is sent a snapshot only every
+//! [`PROBE_PERIODS`] periods until it is heard again. Its link has stalled
+//! (a blackout, a congestion window collapsed by loss) or the client has:
+//! what is sent meanwhile waits in its connection's queue and arrives, all
+//! at once, ahead of the current state when the link comes back. At the
+//! full rate a 3 s blackout delivered 1.5 to 2 s of old snapshots first,
+//! which the client's clock sync read as seconds of jitter. The probes
+//! keep the link tested, so it is heard again as soon as it works.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use bytes::Bytes;
 use quiver_physics::World;
@@ -31,6 +42,18 @@ use super::session::{Phase, Session};
 use super::sessions::Sessions;
 use super::snapshot::{BASELINE_PERIODS, Frame, Sent, SnapshotLayout, SnapshotRing, Tally};
 use super::stagger::{Stagger, Turn};
+
+/// Silence (no input, no control message) after which a client is quiet.
+/// Inputs come at the snapshot rate: at 30 Hz this is 15 of them lost in
+/// a row.
+pub const QUIET_AFTER: Duration = Duration::from_millis(500);
+/// A quiet client is sent the snapshot of one period in this many.
+pub const PROBE_PERIODS: u32 = 8;
+
+/// Whether `session` is sent its snapshot of period `round`.
+fn is_sent(session: &Session, round: u32) -> bool {
+    !session.quiet || round.is_multiple_of(PROBE_PERIODS)
+}
 
 /// The newest capture of a period's first tick
 /// ([`super::ServerCore::latest_snapshot`]).
@@ -165,7 +188,7 @@ impl Snapshots {
         } else if selective {
             self.send_selective(&frame, turn, sessions, config, outbox)
         } else {
-            send_shared(&frame, &self.ring, sessions, outbox)
+            send_shared(&frame, turn.round, &self.ring, sessions, outbox)
         };
         if turn.starts_period() {
             let shown = self.shown.as_ref().map_or(0, |(n, _)| *n) + 1;
@@ -204,7 +227,7 @@ impl Snapshots {
         let phase = Some(turn.phase);
         let served = sessions
             .playing_mut()
-            .filter(|s| s.snapshot_phase == phase)
+            .filter(|s| s.snapshot_phase == phase && is_sent(s, turn.round))
             .collect();
         selective::send(selection, served, outbox)
     }
@@ -216,18 +239,19 @@ impl Snapshots {
     }
 }
 
-/// Every playing client gets the whole of `frame` (on a period's first
-/// tick); clients with the same baseline and datagram size share one
-/// encoding.
+/// Every playing client gets the whole of `frame` (on the first tick of
+/// period `round`); clients with the same baseline and datagram size share
+/// one encoding.
 fn send_shared(
     frame: &Frame,
+    round: u32,
     ring: &SnapshotRing,
     sessions: &mut Sessions,
     outbox: &mut Outbox,
 ) -> Sent {
     let mut sent = Sent::default();
     let mut encoded: Vec<(usize, u64, EncodedSnapshot, Vec<Bytes>)> = Vec::new();
-    for session in sessions.playing_mut() {
+    for session in sessions.playing_mut().filter(|s| is_sent(s, round)) {
         let size = session.max_datagram;
         // Parts after the first are byte-identical for every client with the
         // same baseline and size (the ack travels in part 0): sent as views

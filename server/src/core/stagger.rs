@@ -239,6 +239,77 @@ mod tests {
         phases
     }
 
+    /// A client that falls silent is sent one snapshot in
+    /// [`PROBE_PERIODS`] periods once [`QUIET_AFTER`] has passed, and every
+    /// period again from the tick after it is heard; a client heard all
+    /// along is served every period throughout.
+    #[test]
+    fn a_silent_client_is_sent_probes_until_it_is_heard_again() {
+        use crate::core::snapshots::{PROBE_PERIODS, QUIET_AFTER};
+        let mut server = server();
+        let heard = join(&mut server, "heard");
+        let silent = join(&mut server, "silent");
+        while server.poll_transmit().is_some() {}
+        let mut clock = Clock::default();
+        // Both heard for half a second, then only `heard` for 3.5 s.
+        clock.run(&mut server, 30, &[heard, silent]);
+        let fell_silent = clock.now;
+        clock.run(&mut server, 210, &[heard]);
+        let quiet_end = clock.now;
+        let quiet_from = fell_silent + QUIET_AFTER + TICK;
+        let periods = ((quiet_end - quiet_from).as_secs_f64() * 30.0).round() as usize;
+        assert_eq!(clock.sent(heard, quiet_from, quiet_end), periods);
+        let probes = clock.sent(silent, quiet_from, quiet_end);
+        let expected = periods / PROBE_PERIODS as usize;
+        assert!(
+            (expected..=expected + 1).contains(&probes),
+            "{probes} snapshots in {periods} quiet periods, not one in {PROBE_PERIODS}"
+        );
+        assert_eq!(
+            clock.sent(silent, fell_silent, fell_silent + QUIET_AFTER),
+            15,
+            "at the full rate until quiet"
+        );
+        // Heard again: every period.
+        clock.run(&mut server, 60, &[heard, silent]);
+        assert_eq!(clock.sent(silent, quiet_end, clock.now), 30);
+    }
+
+    const TICK: Duration = Duration::from_nanos(1_000_000_000 / 60);
+
+    /// Time, and when each client was sent a snapshot datagram.
+    #[derive(Default)]
+    struct Clock {
+        now: Duration,
+        sent: BTreeMap<ClientId, Vec<Duration>>,
+    }
+
+    impl Clock {
+        /// `ticks` ticks of 1/60 s on the server's own clock, each after a
+        /// ping from each of `ping`.
+        fn run(&mut self, server: &mut ServerCore, ticks: u32, ping: &[ClientId]) {
+            for _ in 0..ticks {
+                self.now += TICK;
+                for &client in ping {
+                    server.handle_control(self.now, client, ClientControl::Ping { nonce: 1 });
+                }
+                server.tick(self.now);
+                while let Some(t) = server.poll_transmit() {
+                    if let Transmit::Datagram { client, .. } = t {
+                        self.sent.entry(client).or_default().push(self.now);
+                    }
+                }
+            }
+        }
+
+        /// Snapshot datagrams `client` was sent in `(from, to]`.
+        fn sent(&self, client: ClientId, from: Duration, to: Duration) -> usize {
+            self.sent.get(&client).map_or(0, |times| {
+                times.iter().filter(|&&t| t > from && t <= to).count()
+            })
+        }
+    }
+
     #[test]
     fn each_client_gets_one_snapshot_a_period_on_its_phase_across_rate_changes() {
         let mut server = server();

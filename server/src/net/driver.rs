@@ -18,6 +18,7 @@ use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
+use super::backlog::{self, Backlog};
 use super::commands::{OperatorCommand, OperatorRequest, USAGE};
 use super::connection::{self, ConnEvent, ConnHandle, ConnId, FLUSH_TIMEOUT, Outgoing};
 use super::error::NetError;
@@ -68,6 +69,7 @@ struct Peer {
     conn: ConnId,
     handle: ConnHandle,
     max_datagram: usize,
+    backlog: Backlog,
 }
 
 /// A bound server, ready to [`run`](Server::run).
@@ -85,16 +87,43 @@ pub struct Server {
     telemetry: Telemetry,
 }
 
+/// How much of a client's budget (s) its connection's datagram queue
+/// holds. Datagrams wait there when the link carries less than the server
+/// queues (a congestion window shrunk by loss, a slow link), and quinn
+/// drops the oldest once the queue is full: so what a client gets is at
+/// most this far behind at its budget, where quinn's default (1 MiB) is
+/// half a minute at 256 kbit/s, and a gigabyte over a thousand stalled
+/// connections. (A queue that does not empty is not added to: the
+/// `backlog` module; and a client that falls silent is sent little:
+/// `QUIET_AFTER` in `core/snapshots.rs`.)
+pub const DATAGRAM_QUEUE_TIME: f64 = 0.25;
+/// The smallest datagram queue (bytes): a few full-size datagrams, so the
+/// parts of one snapshot never push one another out.
+pub const MIN_DATAGRAM_QUEUE: usize = 4 * 1500;
+
+/// The datagram queue of a connection whose client may be sent
+/// `client_kbps` (0: no limit, so no size a snapshot keeps to, and quinn's
+/// default stays).
+pub fn datagram_queue_bytes(client_kbps: u32) -> Option<usize> {
+    (client_kbps > 0).then(|| {
+        let per_second = f64::from(client_kbps) * 1000.0 / 8.0;
+        ((per_second * DATAGRAM_QUEUE_TIME) as usize).max(MIN_DATAGRAM_QUEUE)
+    })
+}
+
 /// The QUIC transport settings of every server connection: one
-/// bidirectional stream (the control stream), no unidirectional ones, and a
-/// 15 s idle timeout.
-pub fn server_transport() -> quinn::TransportConfig {
+/// bidirectional stream (the control stream), no unidirectional ones, a
+/// 15 s idle timeout, and a datagram queue of [`datagram_queue_bytes`].
+pub fn server_transport(client_kbps: u32) -> quinn::TransportConfig {
     let mut transport = quinn::TransportConfig::default();
     transport.max_concurrent_bidi_streams(1u32.into());
     transport.max_concurrent_uni_streams(0u32.into());
     transport.max_idle_timeout(Some(quinn::IdleTimeout::from(quinn::VarInt::from_u32(
         15_000,
     ))));
+    if let Some(bytes) = datagram_queue_bytes(client_kbps) {
+        transport.datagram_send_buffer_size(bytes);
+    }
     transport
 }
 
@@ -102,7 +131,7 @@ impl Server {
     /// Listens on `addr` (port 0: any free port). Must be called inside a
     /// tokio runtime.
     pub fn bind(addr: SocketAddr, core: ServerCore, identity: &Identity) -> Result<Self, NetError> {
-        let config = tls::server_config(identity, server_transport())?;
+        let config = tls::server_config(identity, server_transport(core.client_kbps()))?;
         let endpoint = udp_socket(addr)
             .and_then(|socket| {
                 quinn::Endpoint::new(
@@ -389,6 +418,7 @@ impl Driver {
                         conn,
                         handle,
                         max_datagram,
+                        backlog: Backlog::default(),
                     },
                 );
             }
@@ -535,6 +565,15 @@ impl Driver {
         };
         if let Some(publisher) = &mut self.publisher {
             publisher.sent(client, bytes.len());
+        }
+        let space = peer.handle.quic.datagram_send_buffer_space();
+        if !peer.backlog.admits(std::time::Instant::now(), space) {
+            tracing::debug!(
+                client,
+                "datagram not queued: the queue has not emptied for {:?}",
+                backlog::MAX_BACKLOG
+            );
+            return;
         }
         let len = bytes.len() as u64;
         match peer.handle.quic.send_datagram(bytes) {

@@ -1,0 +1,80 @@
+//! How long a connection's datagram queue has held something: while it has
+//! not emptied for [`MAX_BACKLOG`], the link carries less than the server
+//! queues, and new snapshot datagrams are not queued behind the old ones.
+//!
+//! quinn queues datagrams for as long as the congestion window is full (a
+//! window shrunk by loss, a link slower than the budget, the slow start
+//! after a blackout) and drops only the oldest once its byte limit is
+//! reached. For small snapshots that limit is seconds of them, each older
+//! than the next, all sent before the current state. Not queueing while the
+//! queue is backlogged sends at the rate the link carries with what is
+//! queued never more than this far behind. What is not queued is lost on
+//! the way as far as the client and the core know: the client does not
+//! acknowledge it, so what it carried is sent again, current.
+//!
+//! quinn does not say how old its queued datagrams are, only how much room
+//! is left ([`quinn::Connection::datagram_send_buffer_space`]), which is
+//! all it takes: the queue is empty when the room is the most ever seen.
+
+use std::time::{Duration, Instant};
+
+/// The longest a connection's datagram queue may go without emptying
+/// before new datagrams are not queued.
+pub const MAX_BACKLOG: Duration = Duration::from_millis(250);
+
+/// One connection's datagram queue, as seen at each send.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Backlog {
+    /// The most room the queue has had: what an empty one has.
+    empty_space: usize,
+    /// Since when it has held something at every send.
+    since: Option<Instant>,
+}
+
+impl Backlog {
+    /// Whether a datagram is to be queued at `now`, the queue having
+    /// `space` bytes of room.
+    pub fn admits(&mut self, now: Instant, space: usize) -> bool {
+        self.empty_space = self.empty_space.max(space);
+        if space >= self.empty_space {
+            self.since = None;
+            return true;
+        }
+        let since = *self.since.get_or_insert(now);
+        now.saturating_duration_since(since) <= MAX_BACKLOG
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_queue_that_empties_between_sends_is_never_backlogged() {
+        let mut backlog = Backlog::default();
+        let start = Instant::now();
+        for k in 0..100u32 {
+            let now = start + Duration::from_millis(33) * k;
+            // Each snapshot's parts see the queue fill, and it empties before
+            // the next snapshot.
+            assert!(backlog.admits(now, 8000));
+            assert!(backlog.admits(now, 6800));
+            assert!(backlog.admits(now, 5600));
+        }
+    }
+
+    #[test]
+    fn a_queue_that_does_not_empty_refuses_after_the_bound_until_it_empties() {
+        let mut backlog = Backlog::default();
+        let start = Instant::now();
+        assert!(backlog.admits(start, 8000));
+        let at = |ms: u64| start + Duration::from_millis(ms);
+        assert!(backlog.admits(at(33), 7000), "held for the first time");
+        assert!(backlog.admits(at(250), 4000), "held 217 ms");
+        assert!(backlog.admits(at(283), 3000), "held exactly the bound");
+        assert!(!backlog.admits(at(284), 3000), "held past the bound");
+        assert!(!backlog.admits(at(900), 5000), "still never empty");
+        assert!(backlog.admits(at(933), 8000), "empty again");
+        assert!(backlog.admits(at(966), 7000), "and the clock starts anew");
+    }
+}
