@@ -3,7 +3,9 @@
 //! links, with wandering bots. For one observed client it measures
 //!
 //! - the error of interpolated remote bodies and particles against the
-//!   server's true state at the rendered time (RMS and max);
+//!   server's true state at the rendered time (RMS and max), over all of
+//!   them and over those within the server's interest radius of the
+//!   observer's avatar (the rest are sent rarely, by design);
 //! - the error of the predicted avatar as shown, against the server's state at
 //!   the tick it was predicted for;
 //! - the largest visible correction in one frame, and the interpolation delay.
@@ -55,6 +57,11 @@ pub struct Quality {
     pub interpolation_rms_m: f64,
     pub interpolation_max_m: f64,
     pub interpolated_samples: usize,
+    /// The same over what was within the interest radius of the observer's
+    /// avatar (both where the server had them at the rendered time).
+    pub near_interpolation_rms_m: f64,
+    pub near_interpolation_max_m: f64,
+    pub near_samples: usize,
     pub predicted_rms_m: f64,
     pub predicted_max_m: f64,
     pub predicted_samples: usize,
@@ -73,6 +80,30 @@ pub struct Quality {
     /// |predicted - server| at reconciled snapshots: p99 and max (m).
     pub reconcile_p99_m: f64,
     pub reconcile_max_m: f64,
+}
+
+/// A sum of errors: their squares, the largest, how many.
+#[derive(Clone, Copy, Debug, Default)]
+struct ErrorSum {
+    squares: f64,
+    max: f64,
+    n: usize,
+}
+
+impl ErrorSum {
+    fn add(&mut self, e: f64) {
+        self.squares += e * e;
+        self.max = self.max.max(e);
+        self.n += 1;
+    }
+
+    fn rms(&self) -> f64 {
+        if self.n > 0 {
+            (self.squares / self.n as f64).sqrt()
+        } else {
+            0.0
+        }
+    }
 }
 
 /// The server's true state at one tick.
@@ -123,8 +154,10 @@ pub fn measure(config: QualityConfig) -> Quality {
     }
     let mut truth: VecDeque<Truth> = VecDeque::new();
     let mut predicted: BTreeMap<u64, DVec3> = BTreeMap::new();
-    let (mut interp_sq, mut interp_max, mut interp_n) = (0.0, 0.0f64, 0usize);
-    let (mut pred_sq, mut pred_max, mut pred_n) = (0.0, 0.0f64, 0usize);
+    let radius = h.server.interest_radius();
+    let mut all = ErrorSum::default();
+    let mut near = ErrorSum::default();
+    let mut prediction = ErrorSum::default();
     let (mut delay_sum, mut delay_n) = (0.0, 0usize);
     let mut last_tick = 0;
     let mut step = 0u32;
@@ -162,10 +195,7 @@ pub fn measure(config: QualityConfig) -> Quality {
                 && h.now.as_secs_f64() >= config.warm_up
                 && let Some(real) = world.particles().positions().get(index as usize)
             {
-                let e = (shown - *real).length();
-                pred_sq += e * e;
-                pred_max = pred_max.max(e);
-                pred_n += 1;
+                prediction.add((shown - *real).length());
             }
             predicted.retain(|&t, _| t > last_tick);
         }
@@ -184,20 +214,31 @@ pub fn measure(config: QualityConfig) -> Quality {
         let Some((a, b, alpha)) = lerp_truth(&truth, view.render_time) else {
             continue;
         };
-        let mut add = |e: f64| {
-            interp_sq += e * e;
-            interp_max = interp_max.max(e);
-            interp_n += 1;
+        let at = |pa: &DVec3, pb: &DVec3| pa.lerp(*pb, alpha);
+        let own = observer.avatar_index().and_then(|i| {
+            Some(at(
+                a.particles.get(i as usize)?,
+                b.particles.get(i as usize)?,
+            ))
+        });
+        // No radius (0) means everything is near.
+        let is_near = |p: DVec3| radius <= 0.0 || own.is_some_and(|o| o.distance(p) <= radius);
+        let mut add = |real: DVec3, shown: DVec3| {
+            let e = (real - shown).length();
+            all.add(e);
+            if is_near(real) {
+                near.add(e);
+            }
         };
         for body in &view.bodies {
             if let (Some(pa), Some(pb)) = (a.bodies.get(&body.id), b.bodies.get(&body.id)) {
-                add((pa.lerp(*pb, alpha) - body.position).length());
+                add(at(pa, pb), body.position);
             }
         }
         for particle in &view.particles {
             let i = particle.index as usize;
             if let (Some(pa), Some(pb)) = (a.particles.get(i), b.particles.get(i)) {
-                add((pa.lerp(*pb, alpha) - particle.position).length());
+                add(at(pa, pb), particle.position);
             }
         }
     }
@@ -205,14 +246,16 @@ pub fn measure(config: QualityConfig) -> Quality {
     let metrics = observer.metrics();
     let spacing = 1.0 / f64::from(ServerConfig::default().snapshot_hz);
     let correction = observer.predictor().map(|p| *p.correction());
-    let rms = |sq: f64, n: usize| if n > 0 { (sq / n as f64).sqrt() } else { 0.0 };
     Quality {
-        interpolation_rms_m: rms(interp_sq, interp_n),
-        interpolation_max_m: interp_max,
-        interpolated_samples: interp_n,
-        predicted_rms_m: rms(pred_sq, pred_n),
-        predicted_max_m: pred_max,
-        predicted_samples: pred_n,
+        interpolation_rms_m: all.rms(),
+        interpolation_max_m: all.max,
+        interpolated_samples: all.n,
+        near_interpolation_rms_m: near.rms(),
+        near_interpolation_max_m: near.max,
+        near_samples: near.n,
+        predicted_rms_m: prediction.rms(),
+        predicted_max_m: prediction.max,
+        predicted_samples: prediction.n,
         largest_visible_correction_m: correction.map_or(0.0, |c| c.largest_step()),
         snaps: correction.map_or(0, |c| c.snaps()),
         corrections: metrics.corrections,

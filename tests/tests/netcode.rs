@@ -12,6 +12,11 @@ fn interpolation_and_prediction_stay_close_to_the_truth_on_a_bad_link() {
     // Remote bodies: lerp between 30 Hz snapshots of avatars moving at up to
     // 6 m/s, plus quantisation; a lost run longer than the delay extrapolates.
     assert!(q.interpolation_rms_m < 0.01, "{q:?}");
+    // Within the interest radius, where every snapshot can carry them, the
+    // error is lerp and quantisation alone: a few millimetres (those
+    // beyond it are sent a few times a second and make up the rest).
+    assert!(q.near_samples > q.interpolated_samples / 4, "{q:?}");
+    assert!(q.near_interpolation_rms_m < 0.003, "{q:?}");
     // The own avatar as shown against where the server put it at that tick.
     assert!(q.predicted_rms_m < 0.06, "{q:?}");
     // No frame shows a correction jump larger than 6 cm, and nothing snaps.
