@@ -310,6 +310,31 @@ fn a_particle_that_may_not_sleep_keeps_its_island_awake() -> TestResult {
     Ok(())
 }
 
+/// A ball that has rested long enough, kept awake by a touching one that may
+/// not sleep, sleeps within a few steps of that one rolling away: its island
+/// came to rest with no particle newly rested (islands are looked for again
+/// every 8 steps meanwhile, `ISLAND_PERIOD`).
+#[test]
+fn a_ball_left_alone_by_a_moving_neighbour_sleeps_soon_after() -> TestResult {
+    let (mut world, id) = sleeping_ball();
+    let other = ball(&mut world, DVec3::new(2.0 * RADIUS, RADIUS, 0.0));
+    world.set_can_sleep(other, false)?;
+    world.wake(id)?;
+    for _ in 0..120 {
+        world.step();
+    }
+    assert!(
+        !world.is_asleep(id)?,
+        "one island with a particle that may not sleep"
+    );
+    world.set_velocity(other, DVec3::new(3.0, 0.0, 0.0))?;
+    let steps = until_asleep(&mut world, id, 60);
+    println!("asleep {steps} steps after its neighbour left");
+    assert!(steps <= 12, "{steps} steps");
+    assert!(!world.is_asleep(other)?);
+    Ok(())
+}
+
 /// Four balls in a row on the ground and a pendulum swinging beside them,
 /// far enough not to touch: two islands.
 fn row_and_pendulum(sleep: bool) -> (World, Vec<ParticleId>, ParticleId) {

@@ -2,11 +2,20 @@
 //! particles, joined by every coupling the constraint sets (contacts among
 //! them) and the springs report, and by the wake test's own reach around
 //! rigid hulls (`wake.rs`), so nothing awake is within an asleep island's
-//! wake reach. Rebuilt from scratch when it runs, which is only at the end of
-//! a step in which some particle has rested long enough: O(particles +
-//! couplings), a small part of the step that made the contacts.
+//! wake reach. Rebuilt from scratch when it runs: O(particles + couplings)
+//! and a grid of the hulls, about a tenth of a 1,000-player crowd's step.
+//! So it runs when some particle has just rested long enough, and, while
+//! others have rested that long already, every [`ISLAND_PERIOD`] steps. A
+//! player standing still among moving ones keeps its island awake; an
+//! island comes to rest without a newly rested particle only when a
+//! coupling that tied it to a moving one ends (a contact, a removed
+//! constraint), and then sleeps at most that many steps late.
 
 use super::{AWAKE, Sleep};
+
+/// Steps after which islands are looked for again while some particles
+/// have rested long enough and none has newly done so.
+pub(crate) const ISLAND_PERIOD: u32 = 8;
 use crate::bodies::BodySet;
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
@@ -34,12 +43,19 @@ fn root(parent: &mut [u32], mut i: u32) -> u32 {
 
 impl Sleep {
     /// At the end of a step of `dt`: updates every awake particle's rest,
-    /// then puts to sleep each island whose particles have all rested
+    /// then, when islands are due to be looked for (the module doc), puts
+    /// to sleep each island whose particles have all rested
     /// [`super::SleepSettings::time`].
     pub(crate) fn settle(&mut self, particles: &mut Particles, world: &WorldParts<'_>, dt: f64) {
-        if !self.settings.enabled || self.update_rest(particles, dt) == 0 {
+        if !self.settings.enabled {
             return;
         }
+        let rested = self.update_rest(particles, dt);
+        self.since_islands = self.since_islands.saturating_add(1);
+        if rested.candidates == 0 || !(rested.new || self.since_islands >= ISLAND_PERIOD) {
+            return;
+        }
+        self.since_islands = 0;
         for island in self.resting_islands(particles, world) {
             self.put_to_sleep(particles, island);
         }

@@ -113,6 +113,15 @@ impl SleepSettings {
     }
 }
 
+/// What a step's rest update found.
+#[derive(Clone, Copy, Debug, Default)]
+struct Rested {
+    /// Awake movable particles that have rested long enough to sleep.
+    candidates: usize,
+    /// Some of them reached that in this step.
+    new: bool,
+}
+
 /// `island_of` for a particle that is awake.
 const AWAKE: u32 = u32::MAX;
 /// `hull_of` for a particle that is no hull's corner.
@@ -194,6 +203,8 @@ pub(crate) struct Sleep {
     awake_movable: usize,
     /// The lists and the wake index are stale.
     dirty: bool,
+    /// Steps since the islands were last looked for ([`islands::ISLAND_PERIOD`]).
+    since_islands: u32,
     wake: wake::WakeIndex,
     /// Per particle: the rigid hull it is a corner of (a world body index,
     /// [`NO_HULL`] for none), looked up as its hull, not alone; the hulls.
@@ -373,9 +384,9 @@ impl Sleep {
     }
 
     /// At the end of a step of `dt`: updates every awake particle's rest and
-    /// returns how many have rested `time` or longer (the candidates whose
-    /// islands may sleep).
-    fn update_rest(&mut self, particles: &Particles, dt: f64) -> usize {
+    /// says how many have rested `time` or longer (the candidates whose
+    /// islands may sleep), and whether any of them reached it in this step.
+    fn update_rest(&mut self, particles: &Particles, dt: f64) -> Rested {
         let SleepSettings {
             velocity,
             displacement,
@@ -383,7 +394,7 @@ impl Sleep {
             ..
         } = self.settings;
         let (step_limit, drift_limit) = (velocity * dt, displacement * time);
-        let mut candidates = 0;
+        let mut rested = Rested::default();
         for i in 0..particles.len() {
             if self.island_of[i] != AWAKE || particles.inv_mass[i] == 0.0 {
                 continue;
@@ -398,6 +409,7 @@ impl Sleep {
                 self.anchor[i] = p;
                 continue;
             }
+            let before = self.rest[i];
             self.rest[i] += dt;
             // The drift allowance is a speed: each window of `time` is checked
             // whole, then the next starts where this one ended. Measured from
@@ -409,8 +421,11 @@ impl Sleep {
                 self.window[i] = 0.0;
                 self.anchor[i] = p;
             }
-            candidates += usize::from(self.rest[i] >= time);
+            if self.rest[i] >= time {
+                rested.candidates += 1;
+                rested.new |= before < time;
+            }
         }
-        candidates
+        rested
     }
 }
