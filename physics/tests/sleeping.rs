@@ -293,8 +293,10 @@ fn an_immovable_particle_put_against_a_sleeper_wakes_it() -> TestResult {
     Ok(())
 }
 
-#[test]
-fn a_particle_that_may_not_sleep_keeps_its_island_awake() -> TestResult {
+/// The sleeping ball woken beside a touching one that may not sleep, and
+/// both stepped 2 s: the ball (first) and its neighbour.
+fn beside_one_that_may_not_sleep()
+-> Result<(World, ParticleId, ParticleId), Box<dyn std::error::Error>> {
     let (mut world, id) = sleeping_ball();
     let other = ball(&mut world, DVec3::new(2.0 * RADIUS, RADIUS, 0.0));
     world.set_can_sleep(other, false)?;
@@ -302,6 +304,12 @@ fn a_particle_that_may_not_sleep_keeps_its_island_awake() -> TestResult {
     for _ in 0..120 {
         world.step();
     }
+    Ok((world, id, other))
+}
+
+#[test]
+fn a_particle_that_may_not_sleep_keeps_its_island_awake() -> TestResult {
+    let (mut world, id, other) = beside_one_that_may_not_sleep()?;
     // Touching, so one island: neither sleeps.
     assert!(!world.is_asleep(id)? && !world.is_asleep(other)?);
     world.set_can_sleep(other, true)?;
@@ -316,13 +324,7 @@ fn a_particle_that_may_not_sleep_keeps_its_island_awake() -> TestResult {
 /// every 8 steps meanwhile, `ISLAND_PERIOD`).
 #[test]
 fn a_ball_left_alone_by_a_moving_neighbour_sleeps_soon_after() -> TestResult {
-    let (mut world, id) = sleeping_ball();
-    let other = ball(&mut world, DVec3::new(2.0 * RADIUS, RADIUS, 0.0));
-    world.set_can_sleep(other, false)?;
-    world.wake(id)?;
-    for _ in 0..120 {
-        world.step();
-    }
+    let (mut world, id, other) = beside_one_that_may_not_sleep()?;
     assert!(
         !world.is_asleep(id)?,
         "one island with a particle that may not sleep"
