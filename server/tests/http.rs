@@ -150,6 +150,14 @@ fn metrics_follow_a_bot_run_and_match_its_report() -> anyhow::Result<()> {
     );
     let datagrams = sample(&after, "quiver_snapshot_datagrams_sent_total")?;
     assert!(datagrams >= report.snapshots_received as f64, "{report:?}");
+    // On loopback a connection's queue empties between snapshots: a
+    // datagram is held back only when a connection's task did not run for
+    // a quarter second.
+    let backlogged = sample(&after, "quiver_snapshot_datagrams_backlogged_total")?;
+    assert!(
+        backlogged <= datagrams * 0.01,
+        "{backlogged} held back of {datagrams}"
+    );
     assert!(sample(&after, "process_cpu_seconds_total")? > 0.0);
     assert!(sample(&after, "quiver_tick_duration_seconds_count")? > 0.0);
     Ok(())

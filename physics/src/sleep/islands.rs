@@ -12,14 +12,14 @@
 //! constraint), and then sleeps at most that many steps late.
 
 use super::{AWAKE, Sleep};
-
-/// Steps after which islands are looked for again while some particles
-/// have rested long enough and none has newly done so.
-pub(crate) const ISLAND_PERIOD: u32 = 8;
 use crate::bodies::BodySet;
 use crate::constraints::ConstraintStore;
 use crate::particles::Particles;
 use crate::springs::SpringSet;
+
+/// Steps after which islands are looked for again while some particles
+/// have rested long enough and none has newly done so.
+pub(crate) const ISLAND_PERIOD: u32 = 8;
 
 /// What of the world island finding reads.
 pub(crate) struct WorldParts<'a> {

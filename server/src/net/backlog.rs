@@ -7,10 +7,11 @@
 //! after a blackout) and drops only the oldest once its byte limit is
 //! reached. For small snapshots that limit is seconds of them, each older
 //! than the next, all sent before the current state. Not queueing while the
-//! queue is backlogged sends at the rate the link carries with what is
-//! queued never more than this far behind. What is not queued is lost on
-//! the way as far as the client and the core know: the client does not
-//! acknowledge it, so what it carried is sent again, current.
+//! queue is backlogged lets it drain at the rate the link carries, and the
+//! backlog never grows past this much of the server's sending. What is not
+//! queued is lost on the way as far as the client and the core know: the
+//! client does not acknowledge it, so what it carried is sent again,
+//! current. The driver counts it (`quiver_snapshot_datagrams_backlogged`).
 //!
 //! quinn does not say how old its queued datagrams are, only how much room
 //! is left ([`quinn::Connection::datagram_send_buffer_space`]), which is

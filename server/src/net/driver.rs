@@ -25,7 +25,7 @@ use super::error::NetError;
 use super::gate::{Gate, GateLimits, Verdict};
 use super::log;
 use super::spectators::{Feed, Publisher};
-use super::telemetry::Telemetry;
+use super::telemetry::{SentCounts, Telemetry};
 use super::tls::{self, Identity};
 use crate::core::{ClientId, Phase, SavedState, ServerCore, Transmit, status};
 
@@ -221,7 +221,7 @@ impl Server {
             by_conn: HashMap::new(),
             closing: Vec::new(),
             telemetry: self.telemetry.clone(),
-            sent: Sent::default(),
+            sent: SentCounts::default(),
             step_time: Duration::ZERO,
         };
         tokio::pin!(shutdown);
@@ -339,16 +339,9 @@ struct Driver {
     /// Writers of closed connections still flushing (awaited at shutdown).
     closing: Vec<JoinHandle<()>>,
     telemetry: Telemetry,
-    sent: Sent,
+    sent: SentCounts,
     /// How long the last wake-up's steps took each.
     step_time: Duration,
-}
-
-/// Snapshot datagrams and bytes handed to QUIC.
-#[derive(Clone, Copy, Debug, Default)]
-struct Sent {
-    datagrams: u64,
-    bytes: u64,
 }
 
 impl Driver {
@@ -382,8 +375,8 @@ impl Driver {
         }
         self.core.record_tick_time(elapsed, steps);
         self.telemetry.observe_tick(elapsed);
-        let sent = (self.sent.datagrams, self.sent.bytes);
-        self.telemetry.publish(&self.core, self.peers.len(), sent);
+        self.telemetry
+            .publish(&self.core, self.peers.len(), self.sent);
         if let Some(publisher) = &mut self.publisher {
             publisher.after_tick(&self.core);
         }
@@ -568,6 +561,7 @@ impl Driver {
         }
         let space = peer.handle.quic.datagram_send_buffer_space();
         if !peer.backlog.admits(std::time::Instant::now(), space) {
+            self.sent.backlogged += 1;
             tracing::debug!(
                 client,
                 "datagram not queued: the queue has not emptied for {:?}",

@@ -26,6 +26,17 @@ const EVENTS_KEPT: usize = 1024;
 /// (or two tick periods, when the tick rate is below 2 Hz).
 pub const ALIVE_WITHIN: Duration = Duration::from_secs(1);
 
+/// The core's snapshot datagrams as the driver handled them, so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SentCounts {
+    /// Handed to QUIC, and their bytes.
+    pub datagrams: u64,
+    pub bytes: u64,
+    /// Not queued: the connection's datagram queue had not emptied for
+    /// a while (`backlog.rs`).
+    pub backlogged: u64,
+}
+
 /// The tick loop's state as of its last tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Published {
@@ -38,9 +49,8 @@ pub struct Published {
     pub counters: Counters,
     /// The world's particles awake and asleep after the tick.
     pub sleep: SleepCounts,
-    /// Snapshot datagrams and their bytes handed to QUIC.
-    pub datagrams_sent: u64,
-    pub bytes_sent: u64,
+    /// What the driver did with the core's snapshot datagrams.
+    pub sent: SentCounts,
     /// When the tick loop last ran.
     pub last_tick: Instant,
     /// Listening and taking new players (false before the loop runs and
@@ -59,8 +69,7 @@ impl Published {
             max_clients,
             counters: Counters::default(),
             sleep: SleepCounts::default(),
-            datagrams_sent: 0,
-            bytes_sent: 0,
+            sent: SentCounts::default(),
             last_tick: now,
             accepting: false,
         }
@@ -101,7 +110,7 @@ impl Telemetry {
     }
 
     /// Copies the core's state out after a tick.
-    pub fn publish(&self, core: &ServerCore, connections: usize, sent: (u64, u64)) {
+    pub fn publish(&self, core: &ServerCore, connections: usize, sent: SentCounts) {
         let now = Instant::now();
         self.published.send_replace(Published {
             tick: core.tick_count(),
@@ -111,8 +120,7 @@ impl Telemetry {
             max_clients: core.max_clients(),
             counters: core.counters(),
             sleep: core.sleep_counts(),
-            datagrams_sent: sent.0,
-            bytes_sent: sent.1,
+            sent,
             last_tick: now,
             accepting: true,
         });

@@ -134,13 +134,19 @@ fn counters(e: &mut DescriptorEncoder, p: &Published) -> Result<(), std::fmt::Er
         e,
         "quiver_snapshot_datagrams_sent",
         "Snapshot datagrams handed to QUIC",
-        p.datagrams_sent,
+        p.sent.datagrams,
     )?;
     counter(
         e,
         "quiver_snapshot_bytes",
         "Snapshot bytes handed to QUIC",
-        p.bytes_sent,
+        p.sent.bytes,
+    )?;
+    counter(
+        e,
+        "quiver_snapshot_datagrams_backlogged",
+        "Snapshot datagrams not queued: their connection's queue had not emptied for 250 ms",
+        p.sent.backlogged,
     )?;
     counter(
         e,
