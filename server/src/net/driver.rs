@@ -87,33 +87,10 @@ pub struct Server {
     telemetry: Telemetry,
 }
 
-/// How much of a client's budget (s) its connection's datagram queue
-/// holds. Datagrams wait there when the link carries less than the server
-/// queues (a congestion window shrunk by loss, a slow link), and quinn
-/// drops the oldest once the queue is full: so what a client gets is at
-/// most this far behind at its budget, where quinn's default (1 MiB) is
-/// half a minute at 256 kbit/s, and a gigabyte over a thousand stalled
-/// connections. (A queue that does not empty is not added to: the
-/// `backlog` module; and a client that falls silent is sent little:
-/// `QUIET_AFTER` in `core/snapshots.rs`.)
-pub const DATAGRAM_QUEUE_TIME: f64 = 0.25;
-/// The smallest datagram queue (bytes): a few full-size datagrams, so the
-/// parts of one snapshot never push one another out.
-pub const MIN_DATAGRAM_QUEUE: usize = 4 * 1500;
-
-/// The datagram queue of a connection whose client may be sent
-/// `client_kbps` (0: no limit, so no size a snapshot keeps to, and quinn's
-/// default stays).
-pub fn datagram_queue_bytes(client_kbps: u32) -> Option<usize> {
-    (client_kbps > 0).then(|| {
-        let per_second = f64::from(client_kbps) * 1000.0 / 8.0;
-        ((per_second * DATAGRAM_QUEUE_TIME) as usize).max(MIN_DATAGRAM_QUEUE)
-    })
-}
-
 /// The QUIC transport settings of every server connection: one
 /// bidirectional stream (the control stream), no unidirectional ones, a
-/// 15 s idle timeout, and a datagram queue of [`datagram_queue_bytes`].
+/// 15 s idle timeout, and a datagram queue of
+/// [`backlog::datagram_queue_bytes`].
 pub fn server_transport(client_kbps: u32) -> quinn::TransportConfig {
     let mut transport = quinn::TransportConfig::default();
     transport.max_concurrent_bidi_streams(1u32.into());
@@ -121,7 +98,7 @@ pub fn server_transport(client_kbps: u32) -> quinn::TransportConfig {
     transport.max_idle_timeout(Some(quinn::IdleTimeout::from(quinn::VarInt::from_u32(
         15_000,
     ))));
-    if let Some(bytes) = datagram_queue_bytes(client_kbps) {
+    if let Some(bytes) = backlog::datagram_queue_bytes(client_kbps) {
         transport.datagram_send_buffer_size(bytes);
     }
     transport
@@ -553,14 +530,12 @@ impl Driver {
     }
 
     fn send_datagram(&mut self, client: ClientId, bytes: Bytes) {
+        let now = self.now();
         let Some(peer) = self.peers.get_mut(&client) else {
             return;
         };
-        if let Some(publisher) = &mut self.publisher {
-            publisher.sent(client, bytes.len());
-        }
         let space = peer.handle.quic.datagram_send_buffer_space();
-        if !peer.backlog.admits(std::time::Instant::now(), space) {
+        if !peer.backlog.admits(now, space) {
             self.sent.backlogged += 1;
             tracing::debug!(
                 client,
@@ -568,6 +543,9 @@ impl Driver {
                 backlog::MAX_BACKLOG
             );
             return;
+        }
+        if let Some(publisher) = &mut self.publisher {
+            publisher.sent(client, bytes.len());
         }
         let len = bytes.len() as u64;
         match peer.handle.quic.send_datagram(bytes) {

@@ -7,8 +7,8 @@
 //! - [`connection`]: a task per connection (handshake, control stream, datagrams);
 //! - [`driver`]: [`Server`], the one task that owns the core: events, the tick
 //!   timer, operator commands and shutdown in one `select!`;
-//! - `backlog`: a connection's datagram queue that does not empty is not
-//!   added to;
+//! - `backlog`: a connection's datagram queue, its size, and one that does
+//!   not empty not added to;
 //! - [`commands`]: operator commands from standard input;
 //! - `log`: one log line per join, refusal, kick, leave and rate change;
 //! - [`telemetry`]: what the tick loop publishes for readers outside it;
